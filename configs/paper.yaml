@@ -1,0 +1,95 @@
+# The paper's setup: Tables I and II (units in the key names), the simulated twin of
+# its rig as backend, and the two shipped references. Every value here is also the
+# built-in default; edit a copy to make your own experiment.
+backend: sim          # sim | daq
+seed: 0               # seeds the twin's sensor noise
+
+controller:
+  method: two_dof     # pid | ff_static | ff_adaptive | fb_adaptive | two_dof
+  sample_rate_hz: 500
+  outer:              # Table I, outer loop (incremental, eq. 2)
+    kp_kpa_per_deg: 1.0e-1
+    ki_kpa_per_deg_s: 1.0e-5
+    kd_kpa_s_per_deg: 0.0
+    pressure_ref_max_kpa: 250.0
+  inner:              # Table I, inner loop (positional around the valve neutral)
+    kp_v_per_kpa: 8.0e-2
+    ki_v_per_kpa_s: 2.0e-5
+    kd_v_s_per_kpa: 0.0
+    valve_neutral_v: 5.0
+    valve_min_v: 0.0
+    valve_max_v: 10.0
+  feedforward:        # Table I, feedforward D (eq. 1)
+    kff_kpa_s_per_deg: 5.0e-3
+  pseudo_differential:  # not given in the paper
+    cutoff_hz: 10.0
+    discretisation: tustin   # tustin | backward_euler
+  tuner:              # Table II, symmetric settings (M1 = M2, b1 = b2, c1 = c2)
+    theta_max_deg: 60.0
+    feedback:
+      m1_kpa_per_deg_s: 1.4
+      m2_kpa_per_deg_s: 1.4
+      b1_deg_s: 20.0
+      b2_deg_s: 20.0
+      c1_deg_s2: 3.5e+5
+      c2_deg_s2: 3.5e+5
+      kappa: 1.0
+      lambda: 0.20
+    feedforward:
+      m1_kpa_per_deg: 0.15
+      m2_kpa_per_deg: 0.15
+      b1_deg_s: 30.0
+      b2_deg_s: 30.0
+      c1_deg_s2: 2.0e+5
+      c2_deg_s2: 2.0e+5
+      mu: 0.60
+
+plant:                # the sim backend: a twin of the paper's rig
+  valve:              # Festo MPYE-5-M5 class, ISO 6358 flow
+    supply_pressure_kpa: 500.0
+    fill_conductance_dm3_per_s_bar: 0.4
+    exhaust_conductance_dm3_per_s_bar: 0.4
+    critical_pressure_ratio: 0.30
+    laminar_pressure_ratio: 0.995
+    neutral_v: 5.04
+    overlap_v: 0.10
+    leakage_fraction: 0.004
+    spool_time_constant_s: 0.004
+    full_stroke_v: 5.0
+  chamber:
+    dead_volume_cm3: 20.0
+    volume_per_deg_cm3: 0.40
+    polytropic_index: 1.2
+    air_temperature_k: 293.15
+    atmospheric_pressure_kpa: 101.325
+  hysteresis:         # generalised Prandtl-Ishlinskii play bank, bands widening with pressure
+    band_fractions: [0.2, 0.5, 0.7, 0.9]
+    weights: [0.35, 0.2, 0.2, 0.25]
+    band_saturation_pressure_kpa: 120.0
+    angle_gain_deg_per_kpa: 0.47
+    saturation_pressure_kpa: 400.0
+  mechanics:
+    natural_frequency_hz: 4.0
+    damping_ratio: 0.8
+  sensors:
+    angle_resolution_deg: 0.015625   # 1/64 deg
+    angle_noise_rms_deg: 0.05
+    pressure_zero_v: 1.0             # 1-5 V for 0-1 MPa
+    pressure_kpa_per_v: 250.0
+    pressure_offset_kpa: 0.5
+    pressure_noise_rms_kpa: 0.2
+    adc_bits: 16
+    adc_min_v: -10.0
+    adc_max_v: 10.0
+    dac_bits: 16
+    dac_min_v: 0.0
+    dac_max_v: 10.0
+  substeps_per_tick: 10
+
+references:           # `run` tracks the first; `compare` tracks all
+  - name: short_30s
+    kind: csv
+    path: ../trajectories/short_30s.csv
+  - name: long_120s
+    kind: csv
+    path: ../trajectories/long_120s.csv

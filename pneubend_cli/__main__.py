@@ -1,0 +1,3 @@
+from pneubend_cli.cli import main
+
+main()

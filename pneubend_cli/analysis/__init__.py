@@ -1,0 +1,1 @@
+"""Data first: metrics, the paper's published tables, and table rendering."""

@@ -1,0 +1,96 @@
+"""Render a method x metric table (one reference) as Markdown, LaTeX (booktabs) or a rich console table.
+
+The best value of each metric is in bold. When the paper published a table for the
+reference, its values are shown beside, labelled "paper (hardware)".
+"""
+
+from rich.markup import escape
+from rich.table import Table
+
+from pneubend_cli.analysis.metrics import METRIC_LABELS, TrackingMetrics, best_values
+from pneubend_cli.analysis.paper_tables import PAPER_LABEL
+from pneubend_cli.config.controller import Method
+
+MetricRows = dict[Method, TrackingMetrics]
+FIELDS = TrackingMetrics._fields
+
+
+def format_value(value: float) -> str:
+    """Three significant figures with trailing zeros kept, as the paper prints them (3.00, 0.846)."""
+    return f"{value:#.3g}".rstrip(".")
+
+
+def _cells(rows: MetricRows) -> list[tuple[str, list[tuple[str, bool]]]]:
+    """(method label, [(text, is_best) per metric]) for each row."""
+    best = best_values(list(rows.values()))
+    return [
+        (method.label, [(format_value(getattr(m, f)), getattr(m, f) == getattr(best, f)) for f in FIELDS])
+        for method, m in rows.items()
+    ]
+
+
+def markdown_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> str:
+    header = "| Method | " + " | ".join(METRIC_LABELS[f].replace("|", r"\|") for f in FIELDS) + " |"
+    rule = "|---|" + "---:|" * len(FIELDS)
+    blocks = [(f"twin (sim), reference `{reference}`", rows)]
+    if paper:
+        blocks.append((PAPER_LABEL, {m: paper[m] for m in rows if m in paper}))
+    out = []
+    for title, block in blocks:
+        out += [f"**{title}**", "", header, rule]
+        for label, cells in _cells(block):
+            out.append(f"| {label} | " + " | ".join(f"**{t}**" if b else t for t, b in cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+_LATEX_HEADER = (
+    r"$e_\text{max}$ [deg] & $e_\text{min}$ [deg] & $|e|_\text{ave}$ [\%] & RMSE [deg] & Var [$\text{deg}^2$]"
+)
+
+
+def latex_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> str:
+    """A booktabs table like the paper's Tables III/IV; needs amsmath and booktabs."""
+    lines = [
+        r"\begin{table}[htb]",
+        r"\centering",
+        rf"\caption{{Performance metrics of tracking the {_latex_escape(reference)} reference.}}",
+        r"\begin{tabular}{lrrrrr}",
+        r"\toprule",
+        r"Method & " + _LATEX_HEADER + r" \\",
+        r"\midrule",
+    ]
+    blocks = [rows]
+    if paper:
+        blocks.append({m: paper[m] for m in rows if m in paper})
+    for index, block in enumerate(blocks):
+        if index:
+            lines += [r"\midrule", rf"\multicolumn{{6}}{{l}}{{\emph{{{PAPER_LABEL}}}}} \\"]
+        for label, cells in _cells(block):
+            lines.append(
+                _latex_escape(label) + " & " + " & ".join(rf"\textbf{{{t}}}" if b else t for t, b in cells) + r" \\"
+            )
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
+    return "\n".join(lines)
+
+
+def console_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> Table:
+    """One row per method from the twin and, beneath it in dim, the paper's row; best of each source in bold."""
+    table = Table(title=f"reference {reference}", title_justify="left")
+    table.add_column("Method", no_wrap=True)
+    table.add_column("source", no_wrap=True)
+    for f in FIELDS:
+        table.add_column(escape(METRIC_LABELS[f]), justify="right")
+    shown_paper = {m: paper[m] for m in rows if m in paper} if paper else {}
+    paper_cells = dict(_cells(shown_paper)) if shown_paper else {}
+    for label, cells in _cells(rows):
+        table.add_row(label, "sim", *(f"[bold]{t}[/bold]" if b else t for t, b in cells))
+        if label in paper_cells:
+            table.add_row(
+                "", PAPER_LABEL, *(f"[bold]{t}[/bold]" if b else t for t, b in paper_cells[label]), style="dim"
+            )
+    return table
+
+
+def _latex_escape(text: str) -> str:
+    return text.replace("_", r"\_").replace("%", r"\%")

@@ -1,0 +1,1 @@
+"""Backends: what the controller drives. One protocol (`base.Backend`), one implementation per rig."""

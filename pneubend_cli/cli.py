@@ -1,0 +1,178 @@
+"""The `pneubend` command line. Each command gathers options and calls one library function.
+
+Bad input (config, CSV, option) prints `error: ...` naming the file, field or line and
+exits with code 2; Ctrl-C exits with 130 after saying where the partial log is.
+"""
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+
+from pneubend_cli.config.controller import Method
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.loading import load_config
+from pneubend_cli.errors import InputError
+
+app = typer.Typer(
+    name="pneubend",
+    help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(highlight=False)
+
+DEFAULT_CONFIG = Path("configs/paper.yaml")
+EXIT_INPUT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
+OptionalConfigArgument = Annotated[
+    Optional[Path], typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
+]
+TrajectoryOption = Annotated[
+    Optional[list[str]],
+    typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file (t_s,angle_deg)."),
+]
+SeedOption = Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the config's seed).")]
+OutOption = Annotated[Path, typer.Option("--out", "-o", help="Parent directory of the new run directory.")]
+SetOption = Annotated[
+    Optional[list[str]],
+    typer.Option("--set", help="Override a config value before validation: PATH=VALUE, e.g. plant.mechanics.damping_ratio=0.6."),
+]
+
+
+@contextmanager
+def reported_errors() -> Iterator[None]:
+    try:
+        yield
+    except InputError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(EXIT_INPUT_ERROR) from None
+
+
+def _load(config_path: Path, overrides: list[str] | None) -> ExperimentConfig:
+    return load_config(config_path, overrides or [])
+
+
+@app.command()
+def run(
+    config_path: ConfigArgument,
+    method: Annotated[Optional[Method], typer.Option("--method", "-m", help="Control method (default: the config's).")] = None,
+    trajectory: Annotated[
+        Optional[str], typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file.")
+    ] = None,
+    seed: SeedOption = None,
+    out: OutOption = Path("results"),
+    overrides: SetOption = None,
+) -> None:
+    """Track one reference with one method; writes a new run directory under --out."""
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.progress import LazyProgress
+    from pneubend_cli.experiment.run import execute_run, resolve_run_config
+    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.references.resolve import build_reference, select_references
+
+    with reported_errors():
+        config = _load(config_path, overrides)
+        base_dir = config_path.resolve().parent
+        ref_config = select_references(config.references, base_dir, [trajectory] if trajectory else None)[0]
+        method = method or config.controller.method
+        seed = config.seed if seed is None else seed
+        reference = build_reference(ref_config, config.controller.dt_s, config.controller.tuner.theta_max_deg, base_dir)
+        run_config = resolve_run_config(config, ref_config, method, seed)
+        backend = make_backend(run_config)
+        run_dir = new_run_dir(out, f"{timestamp()}_{method.value}_{reference.name}")
+    try:
+        with LazyProgress("run", reference.angle_deg.size) as progress:
+            result = execute_run(run_config, backend, reference, run_dir, progress)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: the log so far is kept in {run_dir}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    finally:
+        backend.close()
+    m = result.metrics
+    console.print(f"{method.label} on {reference.name}: RMSE {m.rmse_deg:.3g} deg, e_max {m.e_max_deg:.3g}, "
+                  f"e_min {m.e_min_deg:.3g} deg, |e|_ave {m.e_abs_ave_pct:.3g} %, Var {m.var_deg2:.3g} deg^2")
+    console.print(f"run directory: {result.run_dir}")
+
+
+@app.command()
+def compare(
+    config_path: OptionalConfigArgument = None,
+    trajectory: TrajectoryOption = None,
+    method: Annotated[
+        Optional[list[Method]], typer.Option("--method", "-m", help="Methods to compare (default: all five).")
+    ] = None,
+    seed: SeedOption = None,
+    out: OutOption = Path("results"),
+    overrides: SetOption = None,
+) -> None:
+    """Every method on every reference, with the paper's Tables III/IV beside the twin's."""
+    from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION
+    from pneubend_cli.analysis.paper_tables import PAPER_TABLES
+    from pneubend_cli.analysis.tables import console_table
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.compare import run_compare
+    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.references.resolve import build_reference, select_references
+
+    with reported_errors():
+        config_path = config_path or _default_config()
+        config = _load(config_path, overrides)
+        base_dir = config_path.resolve().parent
+        ref_configs = select_references(config.references, base_dir, trajectory)
+        dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
+        references = [(r, build_reference(r, dt_s, theta_max, base_dir)) for r in ref_configs]
+        methods = list(dict.fromkeys(method or list(Method)))
+        seed = config.seed if seed is None else seed
+        backend = make_backend(config)
+        compare_dir = new_run_dir(out, f"{timestamp()}_compare")
+    try:
+        result = run_compare(config, backend, references, methods, seed, compare_dir)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished runs and the partial log are kept in {compare_dir}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    finally:
+        backend.close()
+    for reference in result.references:
+        console.print(console_table(reference, result.table(reference), PAPER_TABLES.get(reference)))
+    console.print(f"{ABS_AVE_DEFINITION}; e = theta_d - theta_measured; best in bold.")
+    console.print(f"compare directory: {result.compare_dir}")
+
+
+@app.command()
+def references(
+    config_path: ConfigArgument,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the CSV files.")] = Path("."),
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing CSV files.")] = False,
+) -> None:
+    """Write every reference of a config (generators included) as a `t_s,angle_deg` CSV at the control rate."""
+    from pneubend_cli.references.resolve import build_reference, export_references
+
+    with reported_errors():
+        config = _load(config_path, None)
+        base_dir = config_path.resolve().parent
+        dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
+        built = [build_reference(r, dt_s, theta_max, base_dir) for r in config.references]
+        for path in export_references(built, dt_s, out, force):
+            console.print(f"wrote {path}")
+
+
+def _default_config() -> Path:
+    if not DEFAULT_CONFIG.is_file():
+        raise InputError(f"no config given and {DEFAULT_CONFIG} not found in {Path.cwd()}; pass a config file")
+    return DEFAULT_CONFIG
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

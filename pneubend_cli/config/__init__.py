@@ -1,0 +1,1 @@
+"""Validated configuration: strict pydantic models for controller, plant, references and experiment."""

@@ -1,0 +1,137 @@
+"""Controller configuration: the paper's Table I (PID gains) and Table II (adaptive tuner).
+
+Every default is the paper's value in the paper's unit; the unit is in the field name.
+"""
+
+from enum import Enum
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from pneubend_cli.config.base import StrictModel
+
+
+class Method(str, Enum):
+    """The five control methods compared in the paper (Sec. IV)."""
+
+    PID = "pid"
+    FF_STATIC = "ff_static"
+    FF_ADAPTIVE = "ff_adaptive"
+    FB_ADAPTIVE = "fb_adaptive"
+    TWO_DOF = "two_dof"
+
+    @property
+    def label(self) -> str:
+        """The method's name as the paper prints it."""
+        return _LABELS[self]
+
+    @property
+    def feedforward_on(self) -> bool:
+        return self is not Method.PID
+
+    @property
+    def feedforward_adaptive(self) -> bool:
+        return self in (Method.FF_ADAPTIVE, Method.TWO_DOF)
+
+    @property
+    def feedback_adaptive(self) -> bool:
+        return self in (Method.FB_ADAPTIVE, Method.TWO_DOF)
+
+
+_LABELS = {
+    Method.PID: "PID",
+    Method.FF_STATIC: "FF-static",
+    Method.FF_ADAPTIVE: "FF-adaptive",
+    Method.FB_ADAPTIVE: "FB-adaptive",
+    Method.TWO_DOF: "2DoF",
+}
+
+
+class OuterLoopConfig(StrictModel):
+    """Outer (bending angle -> pressure reference) PID, incremental form (paper eq. 2)."""
+
+    kp_kpa_per_deg: float = Field(0.1, gt=0, description="Outer P gain K_P(0), Table I")
+    ki_kpa_per_deg_s: float = Field(1.0e-5, ge=0, description="Outer I gain, Table I")
+    kd_kpa_s_per_deg: float = Field(0.0, ge=0, description="Outer D gain, Table I")
+    pressure_ref_max_kpa: float = Field(
+        250.0, gt=0, description="P_d is clamped to [0, this]; accumulation stops at the clamp"
+    )
+
+
+class InnerLoopConfig(StrictModel):
+    """Inner (pressure -> valve voltage) PID, positional form around the valve neutral."""
+
+    kp_v_per_kpa: float = Field(8.0e-2, gt=0, description="Inner P gain, Table I")
+    ki_v_per_kpa_s: float = Field(2.0e-5, ge=0, description="Inner I gain, Table I")
+    kd_v_s_per_kpa: float = Field(0.0, ge=0, description="Inner D gain, Table I")
+    valve_neutral_v: float = Field(5.0, ge=0, le=10, description="Voltage the controller assumes holds")
+    valve_min_v: float = Field(0.0, ge=0, le=10)
+    valve_max_v: float = Field(10.0, ge=0, le=10)
+
+    @model_validator(mode="after")
+    def _neutral_inside_range(self) -> "InnerLoopConfig":
+        if not self.valve_min_v < self.valve_neutral_v < self.valve_max_v:
+            raise ValueError("expected valve_min_v < valve_neutral_v < valve_max_v")
+        return self
+
+
+class FeedforwardConfig(StrictModel):
+    """Feedforward D element (paper eq. 1): dP_ff = K_ff * thd1."""
+
+    kff_kpa_s_per_deg: float = Field(5.0e-3, gt=0, description="Feedforward D gain K_ff(0), Table I")
+
+
+class PseudoDifferentialConfig(StrictModel):
+    """First-order filtered derivative s / (tau s + 1) giving thd1 and thd2.
+
+    The paper gives no cut-off. 10 Hz (tau = 15.9 ms) keeps the derivative's lag small
+    against U-turns lasting a second or more while rejecting reference rounding noise.
+    """
+
+    cutoff_hz: float = Field(10.0, gt=0, description="Cut-off 1/(2 pi tau)")
+    discretisation: Literal["tustin", "backward_euler"] = "tustin"
+
+
+class FeedbackTunerConfig(StrictModel):
+    """Adaptive rule for the feedback P gain (eqs. 3-8). Table II, symmetric by default."""
+
+    m1_kpa_per_deg_s: float = Field(1.4, ge=0, description="M_1 (thd2 < 0 branch)")
+    m2_kpa_per_deg_s: float = Field(1.4, ge=0, description="M_2 (thd2 > 0 branch)")
+    b1_deg_s: float = Field(20.0, gt=0)
+    b2_deg_s: float = Field(20.0, gt=0)
+    c1_deg_s2: float = Field(3.5e5, gt=0)
+    c2_deg_s2: float = Field(3.5e5, gt=0)
+    kappa: float = Field(1.0, ge=0, description="Error-driven exponent of f (eq. 7)")
+    lambda_: float = Field(0.20, ge=0, alias="lambda", description="Gain-central exponent of g (eq. 8)")
+
+
+class FeedforwardTunerConfig(StrictModel):
+    """Adaptive rule for the feedforward D gain (eqs. 3-5, 9-10). Table II, symmetric by default."""
+
+    m1_kpa_per_deg: float = Field(0.15, ge=0, description="M_1 (thd2 < 0 branch)")
+    m2_kpa_per_deg: float = Field(0.15, ge=0, description="M_2 (thd2 > 0 branch)")
+    b1_deg_s: float = Field(30.0, gt=0)
+    b2_deg_s: float = Field(30.0, gt=0)
+    c1_deg_s2: float = Field(2.0e5, gt=0)
+    c2_deg_s2: float = Field(2.0e5, gt=0)
+    mu: float = Field(0.60, ge=0, description="Natural-gain-decreasing factor of h (eq. 10)")
+
+
+class TunerConfig(StrictModel):
+    theta_max_deg: float = Field(60.0, gt=0, description="Theta of eq. 4, the top of the working range")
+    feedback: FeedbackTunerConfig = FeedbackTunerConfig()
+    feedforward: FeedforwardTunerConfig = FeedforwardTunerConfig()
+
+
+class ControllerConfig(StrictModel):
+    method: Method = Method.TWO_DOF
+    sample_rate_hz: float = Field(500.0, gt=0, description="Control rate; the paper runs 500 Hz")
+    outer: OuterLoopConfig = OuterLoopConfig()
+    inner: InnerLoopConfig = InnerLoopConfig()
+    feedforward: FeedforwardConfig = FeedforwardConfig()
+    pseudo_differential: PseudoDifferentialConfig = PseudoDifferentialConfig()
+    tuner: TunerConfig = TunerConfig()
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.sample_rate_hz

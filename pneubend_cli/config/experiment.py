@@ -1,0 +1,28 @@
+"""The top-level experiment config: backend, seed, controller, plant, references."""
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.controller import ControllerConfig
+from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.config.references import ReferenceConfig
+
+
+class ExperimentConfig(StrictModel):
+    backend: Literal["sim", "daq"] = "sim"
+    seed: int = Field(0, ge=0, description="Seeds the sim's sensor noise; recorded in every manifest")
+    controller: ControllerConfig = ControllerConfig()
+    plant: PlantConfig = PlantConfig()
+    references: list[ReferenceConfig] = Field(
+        min_length=1, description="`run` tracks the first unless told otherwise; `compare` tracks all"
+    )
+
+    @model_validator(mode="after")
+    def _names_unique(self) -> "ExperimentConfig":
+        names = [r.name for r in self.references]
+        duplicated = sorted({n for n in names if names.count(n) > 1})
+        if duplicated:
+            raise ValueError(f"reference names must be unique; repeated: {', '.join(duplicated)}")
+        return self

@@ -1,0 +1,118 @@
+"""Parameters of the simulated actuator (the `sim` backend), every one with its unit in its name.
+
+Defaults describe a digital twin of the paper's rig: a Festo MPYE-5-M5 proportional
+valve on a 500 kPa supply, a PAM bladder of a few tens of cm^3, asymmetric
+pressure-widening hysteresis, a second-order mechanical lag, a bend sensor and a
+1-5 V pressure sensor read by 16-bit boards. Nothing here knows which controller runs.
+"""
+
+from pydantic import Field, model_validator
+
+from pneubend_cli.config.base import StrictModel
+
+
+class ValveConfig(StrictModel):
+    """5/3 proportional flow valve: spool lag, overlap, offset neutral, leakage, ISO 6358 flow."""
+
+    supply_pressure_kpa: float = Field(500.0, gt=0, description="Supply, gauge")
+    fill_conductance_dm3_per_s_bar: float = Field(0.4, gt=0, description="ISO 6358 C, supply->chamber, full opening")
+    exhaust_conductance_dm3_per_s_bar: float = Field(0.4, gt=0, description="ISO 6358 C, chamber->exhaust, full opening")
+    critical_pressure_ratio: float = Field(0.30, gt=0, lt=1, description="ISO 6358 b")
+    laminar_pressure_ratio: float = Field(
+        0.995, gt=0, lt=1, description="Above this downstream/upstream ratio the flow is taken linear (laminar)"
+    )
+    neutral_v: float = Field(5.04, gt=0, lt=10, description="Voltage at which the spool is centred")
+    overlap_v: float = Field(0.10, ge=0, lt=5, description="Half-width of the closed band around neutral")
+    leakage_fraction: float = Field(
+        0.004, ge=0, lt=1, description="Leakage conductance at neutral, as a fraction of full opening, to each port"
+    )
+    spool_time_constant_s: float = Field(0.004, gt=0, description="First-order lag of the spool")
+    full_stroke_v: float = Field(5.0, gt=0, description="Voltage from neutral to full opening")
+
+
+class ChamberConfig(StrictModel):
+    """Bladder air: polytropic, volume growing with bending."""
+
+    dead_volume_cm3: float = Field(20.0, gt=0, description="Volume at 0 deg, tube included")
+    volume_per_deg_cm3: float = Field(0.40, ge=0, description="Volume growth per degree of bending")
+    polytropic_index: float = Field(1.2, ge=1.0, le=1.4)
+    air_temperature_k: float = Field(293.15, gt=0)
+    atmospheric_pressure_kpa: float = Field(101.325, gt=0, description="Exhaust and gauge reference, absolute")
+
+
+class HysteresisConfig(StrictModel):
+    """Generalised Prandtl-Ishlinskii pressure -> angle map.
+
+    Each play operator i holds a state z_i (kPa) inside the band p -+ r_i(p), with
+    r_i(p) = band_i * p / (1 + p / band_saturation_pressure_kpa): zero at 0 kPa, so
+    every loop closes at atmosphere, widening with pressure and levelling off. The
+    weighted mean z of the states goes through the monotone output map
+    angle = gain * saturation * (1 - exp(-z / saturation)).
+    """
+
+    band_fractions: list[float] = Field(
+        default=[0.2, 0.5, 0.7, 0.9],
+        min_length=1,
+        description="Half-width of each play operator's band relative to pressure, at low pressure",
+    )
+    band_saturation_pressure_kpa: float = Field(
+        120.0, gt=0, description="Pressure at which the bands' widening has halved"
+    )
+    weights: list[float] = Field(
+        default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator"
+    )
+    angle_gain_deg_per_kpa: float = Field(0.47, gt=0, description="Slope of the output map at 0 kPa")
+    saturation_pressure_kpa: float = Field(400.0, gt=0, description="Pressure scale of the map's saturation")
+
+    @model_validator(mode="after")
+    def _bank_is_consistent(self) -> "HysteresisConfig":
+        if len(self.band_fractions) != len(self.weights):
+            raise ValueError(
+                f"band_fractions has {len(self.band_fractions)} entries but weights has {len(self.weights)}"
+            )
+        if any(not 0.0 <= band < 1.0 for band in self.band_fractions):
+            raise ValueError("every band fraction must lie in [0, 1)")
+        if any(w < 0 for w in self.weights) or sum(self.weights) <= 0:
+            raise ValueError("weights must be non-negative with a positive sum")
+        return self
+
+
+class MechanicsConfig(StrictModel):
+    """Second-order lag from the hysteretic static angle to the actual bending angle."""
+
+    natural_frequency_hz: float = Field(4.0, gt=0)
+    damping_ratio: float = Field(0.8, gt=0)
+
+
+class SensorsConfig(StrictModel):
+    """Bend sensor, pressure sensor and the analog boards (paper Sec. II.B)."""
+
+    angle_resolution_deg: float = Field(1.0 / 64.0, gt=0, description="Bend sensor quantisation step")
+    angle_noise_rms_deg: float = Field(0.05, ge=0)
+    pressure_zero_v: float = Field(1.0, description="Sensor output at 0 kPa gauge (1-5 V for 0-1 MPa)")
+    pressure_kpa_per_v: float = Field(250.0, gt=0)
+    pressure_offset_kpa: float = Field(0.5, description="Sensor zero error, unknown to the controller")
+    pressure_noise_rms_kpa: float = Field(0.2, ge=0)
+    adc_bits: int = Field(16, ge=8, le=24)
+    adc_min_v: float = -10.0
+    adc_max_v: float = 10.0
+    dac_bits: int = Field(16, ge=8, le=24)
+    dac_min_v: float = 0.0
+    dac_max_v: float = 10.0
+
+    @model_validator(mode="after")
+    def _ranges_ordered(self) -> "SensorsConfig":
+        if not self.adc_min_v < self.adc_max_v:
+            raise ValueError("expected adc_min_v < adc_max_v")
+        if not self.dac_min_v < self.dac_max_v:
+            raise ValueError("expected dac_min_v < dac_max_v")
+        return self
+
+
+class PlantConfig(StrictModel):
+    valve: ValveConfig = ValveConfig()
+    chamber: ChamberConfig = ChamberConfig()
+    hysteresis: HysteresisConfig = HysteresisConfig()
+    mechanics: MechanicsConfig = MechanicsConfig()
+    sensors: SensorsConfig = SensorsConfig()
+    substeps_per_tick: int = Field(10, ge=1, le=1000, description="Integration sub-steps inside one control tick")

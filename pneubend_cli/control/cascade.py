@@ -1,0 +1,211 @@
+"""The cascade controller (paper Sec. III, as fixed in the design reference §1).
+
+Outer loop, incremental (eq. 2):  P_d(t) = P_d(t-1) + dP_ff(t) + dP_fb(t), with
+  dP_ff = K_ff(t) thd1(t)                                   (eq. 1, feedforward D)
+  dP_fb = K_P(t) e + K_I sum(e) Ts + K_D (e(t) - e(t-1)) / Ts
+P_d is clamped to [0, pressure_ref_max_kpa]; past the clamp the error sum stops
+accumulating. Inner loop, positional around the valve neutral:
+  u = u_neutral + Kp (P_d - P) + Ki integral(P_d - P) dt + Kd d(P_d - P)/dt,
+clipped to the valve range, the integral frozen while clipped (no wind-up).
+"""
+
+from typing import NamedTuple
+
+from numba import njit
+
+from pneubend_cli.config.controller import ControllerConfig, Method
+from pneubend_cli.control.pseudo_differential import (
+    DifferentiatorCoefficients,
+    differentiate,
+    differentiator_coefficients,
+)
+from pneubend_cli.control.tuner import AdaptationRule, adapt_feedback_gain, adapt_feedforward_gain, direction
+
+
+class PidGains(NamedTuple):
+    kp: float
+    ki: float
+    kd: float
+
+
+class ControllerParams(NamedTuple):
+    dt_s: float
+    outer: PidGains  # kPa/deg, kPa/(deg s), kPa s/deg; outer.kp is K_P(0)
+    inner: PidGains  # V/kPa, V/(kPa s), V s/kPa
+    kff_initial: float  # kPa s/deg
+    pressure_ref_max_kpa: float
+    valve_neutral_v: float
+    valve_min_v: float
+    valve_max_v: float
+    differentiator: DifferentiatorCoefficients
+    feedback_rule: AdaptationRule
+    kappa: float
+    lam: float
+    feedforward_rule: AdaptationRule
+    mu: float
+    feedforward_on: bool
+    feedforward_adaptive: bool
+    feedback_adaptive: bool
+
+
+class ControllerState(NamedTuple):
+    ref_previous_deg: float
+    thd1_deg_s: float
+    thd2_deg_s2: float
+    pressure_ref_kpa: float
+    error_previous_deg: float
+    error_sum_deg: float
+    inner_integral_kpa_s: float
+    inner_error_previous_kpa: float
+    kp_fb: float
+    kff: float
+
+
+class ControllerOutput(NamedTuple):
+    valve_v: float
+    thd1_deg_s: float
+    thd2_deg_s2: float
+    error_deg: float
+    dp_ff_kpa: float
+    dp_fb_kpa: float
+    pressure_ref_kpa: float
+    kp_fb: float
+    kff: float
+    direction: float
+
+
+def controller_params(config: ControllerConfig, method: Method | None = None) -> ControllerParams:
+    """Compile a validated config into the tuple the compiled step reads; `method` overrides config's."""
+    method = Method(method or config.method)
+    dt_s = config.dt_s
+    tuner = config.tuner
+    fb, ff = tuner.feedback, tuner.feedforward
+    return ControllerParams(
+        dt_s=dt_s,
+        outer=PidGains(config.outer.kp_kpa_per_deg, config.outer.ki_kpa_per_deg_s, config.outer.kd_kpa_s_per_deg),
+        inner=PidGains(config.inner.kp_v_per_kpa, config.inner.ki_v_per_kpa_s, config.inner.kd_v_s_per_kpa),
+        kff_initial=config.feedforward.kff_kpa_s_per_deg,
+        pressure_ref_max_kpa=config.outer.pressure_ref_max_kpa,
+        valve_neutral_v=config.inner.valve_neutral_v,
+        valve_min_v=config.inner.valve_min_v,
+        valve_max_v=config.inner.valve_max_v,
+        differentiator=differentiator_coefficients(
+            config.pseudo_differential.cutoff_hz, dt_s, config.pseudo_differential.discretisation
+        ),
+        feedback_rule=AdaptationRule(
+            fb.m1_kpa_per_deg_s, fb.m2_kpa_per_deg_s, fb.b1_deg_s, fb.b2_deg_s, fb.c1_deg_s2, fb.c2_deg_s2,
+            tuner.theta_max_deg,
+        ),
+        kappa=fb.kappa,
+        lam=fb.lambda_,
+        feedforward_rule=AdaptationRule(
+            ff.m1_kpa_per_deg, ff.m2_kpa_per_deg, ff.b1_deg_s, ff.b2_deg_s, ff.c1_deg_s2, ff.c2_deg_s2,
+            tuner.theta_max_deg,
+        ),
+        mu=ff.mu,
+        feedforward_on=method.feedforward_on,
+        feedforward_adaptive=method.feedforward_adaptive,
+        feedback_adaptive=method.feedback_adaptive,
+    )
+
+
+@njit(cache=True)
+def initial_controller_state(params, first_ref_deg):
+    """At rest, with the differentiators primed on the first reference value (no start-up kick)."""
+    return ControllerState(
+        ref_previous_deg=first_ref_deg,
+        thd1_deg_s=0.0,
+        thd2_deg_s2=0.0,
+        pressure_ref_kpa=0.0,
+        error_previous_deg=0.0,
+        error_sum_deg=0.0,
+        inner_integral_kpa_s=0.0,
+        inner_error_previous_kpa=0.0,
+        kp_fb=params.outer.kp,
+        kff=params.kff_initial,
+    )
+
+
+@njit(cache=True)
+def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
+    """One 500 Hz tick: measured angle and pressure in, valve voltage out. Returns (state, output)."""
+    dt = params.dt_s
+    thd1 = differentiate(params.differentiator, ref_deg, state.ref_previous_deg, state.thd1_deg_s)
+    thd2 = differentiate(params.differentiator, thd1, state.thd1_deg_s, state.thd2_deg_s2)
+    error = ref_deg - angle_deg
+
+    # Gains for this tick, G(t), from G(t-1) (eq. 11 uses the previous value).
+    kp = state.kp_fb
+    if params.feedback_adaptive:
+        kp = adapt_feedback_gain(
+            params.feedback_rule, params.kappa, params.lam, params.outer.kp, state.kp_fb, ref_deg, thd1, thd2, error
+        )
+    kff = state.kff
+    if params.feedforward_adaptive:
+        kff = adapt_feedforward_gain(params.feedforward_rule, params.mu, params.kff_initial, state.kff, ref_deg, thd1, thd2)
+
+    # Outer loop, incremental.
+    dp_ff = kff * thd1 if params.feedforward_on else 0.0
+    error_sum = state.error_sum_deg + error
+    dp_fb = kp * error + params.outer.ki * error_sum * dt + params.outer.kd * (error - state.error_previous_deg) / dt
+    pressure_ref = state.pressure_ref_kpa + dp_ff + dp_fb
+    if pressure_ref > params.pressure_ref_max_kpa:
+        pressure_ref = params.pressure_ref_max_kpa
+        if error > 0.0:  # Avoid wind-up: the clamp holds, so this error is not accumulated
+            error_sum = state.error_sum_deg
+    elif pressure_ref < 0.0:
+        pressure_ref = 0.0
+        if error < 0.0:
+            error_sum = state.error_sum_deg
+
+    valve_v, integral, pressure_error = pressure_loop_step(
+        params, state.inner_integral_kpa_s, state.inner_error_previous_kpa, pressure_ref, pressure_kpa
+    )
+
+    new_state = ControllerState(
+        ref_previous_deg=ref_deg,
+        thd1_deg_s=thd1,
+        thd2_deg_s2=thd2,
+        pressure_ref_kpa=pressure_ref,
+        error_previous_deg=error,
+        error_sum_deg=error_sum,
+        inner_integral_kpa_s=integral,
+        inner_error_previous_kpa=pressure_error,
+        kp_fb=kp,
+        kff=kff,
+    )
+    output = ControllerOutput(
+        valve_v=valve_v,
+        thd1_deg_s=thd1,
+        thd2_deg_s2=thd2,
+        error_deg=error,
+        dp_ff_kpa=dp_ff,
+        dp_fb_kpa=dp_fb,
+        pressure_ref_kpa=pressure_ref,
+        kp_fb=kp,
+        kff=kff,
+        direction=direction(thd1, thd2),
+    )
+    return new_state, output
+
+
+@njit(cache=True)
+def pressure_loop_step(params, integral_kpa_s, error_previous_kpa, pressure_ref_kpa, pressure_kpa):
+    """The inner loop alone: valve voltage for a pressure reference. Returns (valve_v, integral, error).
+
+    Positional PID around the valve neutral, clipped to the valve range; while clipped
+    in the direction the error pushes, the integral is frozen (no wind-up).
+    """
+    dt = params.dt_s
+    error = pressure_ref_kpa - pressure_kpa
+    integral = integral_kpa_s + error * dt
+    unclipped = (
+        params.valve_neutral_v
+        + params.inner.kp * error
+        + params.inner.ki * integral
+        + params.inner.kd * (error - error_previous_kpa) / dt
+    )
+    valve_v = min(max(unclipped, params.valve_min_v), params.valve_max_v)
+    if valve_v != unclipped and (unclipped > valve_v) == (error > 0.0):
+        integral = integral_kpa_s  # Avoid wind-up while the valve is saturated
+    return valve_v, integral, error

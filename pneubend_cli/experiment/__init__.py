@@ -1,0 +1,1 @@
+"""Orchestration: run directories, the closed loop over a backend, logs, compare."""

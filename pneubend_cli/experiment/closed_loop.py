@@ -1,0 +1,121 @@
+"""The closed loop: controller and backend, tick by tick, in chunks so progress and Ctrl-C are seen.
+
+One tick: take the current reading, compute the valve voltage, log the row, hold the
+voltage for one tick, read again. On the sim backend a chunk runs compiled; on any
+other backend it runs tick by tick in Python. Both do the same thing in the same order,
+and a test checks that they agree bit for bit on the sim.
+"""
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+from numba import njit
+
+from pneubend_cli.backends.base import Backend, SensorReading
+from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.control.cascade import ControllerParams, controller_step, initial_controller_state
+from pneubend_cli.experiment.interrupts import deferred_interrupt
+from pneubend_cli.experiment.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
+from pneubend_cli.plant import actuator
+from pneubend_cli.plant.sensors import write_valve_v
+
+# Ticks per chunk: 5 s at 500 Hz, a few milliseconds of compiled work.
+CHUNK_TICKS = 2500
+
+# Called after each chunk with the log rows [start, stop) just filled.
+ChunkCallback = Callable[[np.ndarray, int, int], None]
+# Fills log rows [start, stop).
+ChunkRunner = Callable[[np.ndarray, int, int], None]
+
+
+def run_in_chunks(ticks: int, columns: int, run_chunk: ChunkRunner, on_chunk: ChunkCallback, chunk_ticks: int) -> np.ndarray:
+    """Fill a (ticks x columns) log chunk by chunk, handing each finished chunk to `on_chunk` once.
+
+    `on_chunk` runs with Ctrl-C held back, so a chunk is delivered whole or not at all.
+    A KeyboardInterrupt or backend fault propagates after `on_chunk` has seen every
+    completed row, so whatever ran is kept.
+    """
+    log = np.full((ticks, columns), np.nan)
+    delivered = 0
+    try:
+        while delivered < ticks:
+            stop = min(delivered + chunk_ticks, ticks)
+            run_chunk(log, delivered, stop)
+            start, delivered = delivered, stop
+            with deferred_interrupt():
+                on_chunk(log, start, stop)
+    except BaseException:
+        filled = int(np.count_nonzero(~np.isnan(log[delivered:, 0])))
+        if filled:
+            with deferred_interrupt():
+                on_chunk(log, delivered, delivered + filled)
+        raise
+    return log
+
+
+def run_closed_loop(
+    backend: Backend,
+    params: ControllerParams,
+    reference_deg: np.ndarray,
+    seed: int,
+    on_chunk: ChunkCallback,
+    chunk_ticks: int = CHUNK_TICKS,
+) -> np.ndarray:
+    """Track `reference_deg` (one value per tick); returns the log (ticks x LOG_COLUMNS + extras)."""
+    loop = {"reading": backend.reset(seed), "state": initial_controller_state(params, reference_deg[0])}
+
+    def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
+        if isinstance(backend, SimBackend):
+            noise = backend.draw_noise(stop - start)
+            state, angle, pressure = _simulate_ticks(
+                params, loop["state"], backend.params, backend.state, *loop["reading"],
+                reference_deg, noise, log, start, stop,
+            )
+            loop["state"], loop["reading"] = state, SensorReading(angle, pressure)
+        else:
+            loop["state"], loop["reading"] = _step_ticks(
+                backend, params, loop["state"], loop["reading"], reference_deg, log, start, stop
+            )
+
+    columns = len(LOG_COLUMNS) + len(backend.extra_columns)
+    return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks)
+
+
+def prepare_loop(backend: Backend, params: ControllerParams) -> float:
+    """Compile (or load from the cache) the sim's loop before a timed run; returns the seconds it took."""
+    if not isinstance(backend, SimBackend):
+        return 0.0
+    start = time.perf_counter()
+    columns = len(LOG_COLUMNS) + len(backend.extra_columns)
+    _simulate_ticks(
+        params, initial_controller_state(params, 0.0), backend.params, backend.state.copy(), 0.0, 0.0,
+        np.zeros(1), np.zeros((1, 2)), np.zeros((1, columns)), 0, 1,
+    )
+    return time.perf_counter() - start
+
+
+def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop):
+    dt = params.dt_s
+    for k in range(start, stop):
+        state, out = controller_step(params, state, reference_deg[k], reading.angle_deg, reading.pressure_kpa)
+        row = log[k]
+        row[EXTRA_START:] = backend.extra_values()
+        record_tick(row, k * dt, reference_deg[k], reading.angle_deg, reading.pressure_kpa, out)
+        reading = backend.step(out.valve_v)
+    return state, reading
+
+
+@njit(cache=True)
+def _simulate_ticks(params, state, plant, plant_state, angle, pressure, reference_deg, noise, log, start, stop):
+    """Compiled twin of `_step_ticks` for the sim backend (same order, same noise stream)."""
+    dt = params.dt_s
+    for k in range(start, stop):
+        state, out = controller_step(params, state, reference_deg[k], angle, pressure)
+        row = log[k]
+        row[EXTRA_START] = plant_state[actuator.ANGLE_DEG]
+        row[EXTRA_START + 1] = plant_state[actuator.PRESSURE_KPA]
+        record_tick(row, k * dt, reference_deg[k], angle, pressure, out)
+        actuator.advance(plant, plant_state, write_valve_v(plant.sensors, out.valve_v), dt)
+        angle, pressure = actuator.read_sensors(plant, plant_state, noise[k - start, 0], noise[k - start, 1])
+    return state, angle, pressure

@@ -1,0 +1,114 @@
+"""Compare: every method on every reference, one run directory each, and the paper's metric tables.
+
+The compare directory holds one run directory per (reference, method), summary.csv
+(`trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2`), the tables
+as Markdown (summary.md) and LaTeX (summary.tex), comparison figures and a manifest.
+"""
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from pneubend_cli import plots
+from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, TrackingMetrics
+from pneubend_cli.analysis.paper_tables import PAPER_TABLES
+from pneubend_cli.analysis.tables import latex_table, markdown_table
+from pneubend_cli.backends.base import Backend
+from pneubend_cli.config.controller import Method
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.references import ReferenceConfig
+from pneubend_cli.experiment.progress import LazyProgress
+from pneubend_cli.experiment.run import RunResult, execute_run, resolve_run_config
+from pneubend_cli.experiment.rundir import provenance, write_json
+from pneubend_cli.references.resolve import Reference
+
+SUMMARY_COLUMNS = ("trajectory", "method", *TrackingMetrics._fields)
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    compare_dir: Path
+    runs: list[RunResult]
+
+    def table(self, reference: str) -> dict[Method, TrackingMetrics]:
+        return {r.method: r.metrics for r in self.runs if r.reference == reference}
+
+    @property
+    def references(self) -> list[str]:
+        return list(dict.fromkeys(r.reference for r in self.runs))
+
+
+def run_compare(
+    config: ExperimentConfig,
+    backend: Backend,
+    references: list[tuple[ReferenceConfig, Reference]],
+    methods: list[Method],
+    seed: int,
+    compare_dir: Path,
+    show_progress: bool = True,
+) -> CompareResult:
+    """Run each method on each reference (same seed for all: the same noise for every method)."""
+    manifest = {
+        **provenance(),
+        "status": "running",
+        "seed": seed,
+        "backend": config.backend,
+        "methods": [m.value for m in methods],
+        "references": [ref.name for _, ref in references],
+        "e_abs_ave_definition": ABS_AVE_DEFINITION,
+    }
+    write_json(compare_dir / "manifest.json", manifest)
+    wall_start = time.perf_counter()
+    total_ticks = sum(ref.angle_deg.size for _, ref in references) * len(methods)
+    runs: list[RunResult] = []
+    try:
+        with LazyProgress("compare", total_ticks, enabled=show_progress) as progress:
+            for ref_config, reference in references:
+                for method in methods:
+                    run_config = resolve_run_config(config, ref_config, method, seed)
+                    run_dir = compare_dir / f"{reference.name}_{method.value}"
+                    run_dir.mkdir()
+                    runs.append(execute_run(run_config, backend, reference, run_dir, progress, figures=False))
+    except BaseException:
+        manifest.update(
+            status="interrupted or failed; no summary written",
+            completed_runs=[r.run_dir.name for r in runs],
+            wall_time_s=time.perf_counter() - wall_start,
+        )
+        write_json(compare_dir / "manifest.json", manifest)
+        raise
+    result = CompareResult(compare_dir, runs)
+    _write_summary(result)
+    _write_figures(result)
+    manifest.update(
+        status="completed",
+        runs=[r.run_dir.name for r in runs],
+        wall_time_s=time.perf_counter() - wall_start,
+        simulated_time_s=sum(len(r.log) for r in runs) * config.controller.dt_s,
+    )
+    write_json(compare_dir / "manifest.json", manifest)
+    return result
+
+
+def _write_summary(result: CompareResult) -> None:
+    rows = [(r.reference, r.method.value, *r.metrics) for r in result.runs]
+    pd.DataFrame(rows, columns=SUMMARY_COLUMNS).to_csv(result.compare_dir / "summary.csv", index=False)
+    markdown = [f"# Tracking metrics\n\n{ABS_AVE_DEFINITION}; e = theta_d - theta_measured.\n"]
+    latex = []
+    for reference in result.references:
+        markdown.append(markdown_table(reference, result.table(reference), PAPER_TABLES.get(reference)))
+        latex.append(latex_table(reference, result.table(reference), PAPER_TABLES.get(reference)))
+    (result.compare_dir / "summary.md").write_text("\n".join(markdown))
+    (result.compare_dir / "summary.tex").write_text("\n".join(latex))
+
+
+def _write_figures(result: CompareResult) -> None:
+    for reference in result.references:
+        runs = [(r.method.label, r.log) for r in result.runs if r.reference == reference]
+        out = result.compare_dir
+        plots.save_figure(plots.tracking_figure(runs, reference), out / f"tracking_{reference}.png")
+        plots.save_figure(plots.pressure_figure(runs, reference), out / f"pressure_{reference}.png")
+        adaptive = [(label, log) for label, log in runs if label == Method.TWO_DOF.label] or runs[-1:]
+        plots.save_figure(plots.gains_figure(adaptive, reference), out / f"gains_{reference}.png")

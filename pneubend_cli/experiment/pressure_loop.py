@@ -1,0 +1,69 @@
+"""The inner pressure loop alone, tracking a pressure reference: how `identify` probes hysteresis.
+
+As the paper does (Sec. II.B), the outer angle loop is off; the inner PID drives the
+valve to follow a pressure waveform while pressure and angle are recorded.
+"""
+
+import numpy as np
+from numba import njit
+
+from pneubend_cli.backends.base import Backend, SensorReading
+from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.control.cascade import ControllerParams, pressure_loop_step
+from pneubend_cli.experiment.closed_loop import CHUNK_TICKS, ChunkCallback, run_in_chunks
+from pneubend_cli.plant import actuator
+from pneubend_cli.plant.sensors import write_valve_v
+
+PRESSURE_LOG_COLUMNS = ("t_s", "pressure_ref_kpa", "pressure_kpa", "angle_deg", "valve_v")
+_EXTRA_START = len(PRESSURE_LOG_COLUMNS)
+
+
+def run_pressure_loop(
+    backend: Backend,
+    params: ControllerParams,
+    pressure_ref_kpa: np.ndarray,
+    seed: int,
+    on_chunk: ChunkCallback,
+    chunk_ticks: int = CHUNK_TICKS,
+) -> np.ndarray:
+    """Follow `pressure_ref_kpa` (one value per tick); returns the log (ticks x PRESSURE_LOG_COLUMNS + extras)."""
+    loop = {"reading": backend.reset(seed), "integral": 0.0, "error": 0.0}
+
+    def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
+        if isinstance(backend, SimBackend):
+            noise = backend.draw_noise(stop - start)
+            integral, error, angle, pressure = _simulate_ticks(
+                params, loop["integral"], loop["error"], backend.params, backend.state, *loop["reading"],
+                pressure_ref_kpa, noise, log, start, stop,
+            )
+            loop.update(integral=integral, error=error, reading=SensorReading(angle, pressure))
+            return
+        dt = params.dt_s
+        for k in range(start, stop):
+            reading = loop["reading"]
+            valve_v, loop["integral"], loop["error"] = pressure_loop_step(
+                params, loop["integral"], loop["error"], pressure_ref_kpa[k], reading.pressure_kpa
+            )
+            log[k, :_EXTRA_START] = (k * dt, pressure_ref_kpa[k], reading.pressure_kpa, reading.angle_deg, valve_v)
+            log[k, _EXTRA_START:] = backend.extra_values()
+            loop["reading"] = backend.step(valve_v)
+
+    columns = len(PRESSURE_LOG_COLUMNS) + len(backend.extra_columns)
+    return run_in_chunks(pressure_ref_kpa.size, columns, run_chunk, on_chunk, chunk_ticks)
+
+
+@njit(cache=True)
+def _simulate_ticks(params, integral, error, plant, plant_state, angle, pressure, pressure_ref, noise, log, start, stop):
+    dt = params.dt_s
+    for k in range(start, stop):
+        valve_v, integral, error = pressure_loop_step(params, integral, error, pressure_ref[k], pressure)
+        log[k, 0] = k * dt
+        log[k, 1] = pressure_ref[k]
+        log[k, 2] = pressure
+        log[k, 3] = angle
+        log[k, 4] = valve_v
+        log[k, _EXTRA_START] = plant_state[actuator.ANGLE_DEG]
+        log[k, _EXTRA_START + 1] = plant_state[actuator.PRESSURE_KPA]
+        actuator.advance(plant, plant_state, write_valve_v(plant.sensors, valve_v), dt)
+        angle, pressure = actuator.read_sensors(plant, plant_state, noise[k - start, 0], noise[k - start, 1])
+    return integral, error, angle, pressure

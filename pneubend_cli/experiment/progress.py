@@ -1,0 +1,50 @@
+"""A progress bar on stderr that appears only once work has run longer than about a second."""
+
+import time
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+
+class LazyProgress:
+    """Counts units of work (ticks); shows a bar if the work is still going after `delay_s`."""
+
+    def __init__(self, description: str, total: int, delay_s: float = 1.0, enabled: bool = True):
+        self.description = description
+        self.total = total
+        self.delay_s = delay_s
+        self.enabled = enabled
+        self.completed = 0
+        self._start = time.perf_counter()
+        self._progress: Progress | None = None
+        self._task = None
+
+    def advance(self, amount: int, description: str | None = None) -> None:
+        self.completed += amount
+        if description:
+            self.description = description
+        if self._progress is None:
+            if not self.enabled or time.perf_counter() - self._start < self.delay_s:
+                return
+            self._progress = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
+            )
+            self._progress.start()
+            self._task = self._progress.add_task(self.description, total=self.total)
+        self._progress.update(self._task, completed=self.completed, description=self.description)
+
+    def close(self) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+            self._progress = None
+
+    def __enter__(self) -> "LazyProgress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

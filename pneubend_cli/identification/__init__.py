@@ -1,0 +1,1 @@
+"""Hysteresis identification: pressure waveforms, dead-zone measurement."""

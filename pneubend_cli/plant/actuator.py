@@ -1,0 +1,87 @@
+"""The whole simulated actuator: valve -> chamber air -> hysteresis -> mechanics -> sensors.
+
+The plant is an update function of (params, state, input), python-control style. The
+state is a flat float64 array laid out by the index constants below; the parameters
+are an immutable tuple built once from the validated config.
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.plant.chamber import ChamberParams, chamber_params, pressure_rate_pa_s
+from pneubend_cli.plant.hysteresis import HysteresisParams, hysteresis_params, output_map_deg, update_play_bank
+from pneubend_cli.plant.mechanics import MechanicsParams, advance_mechanics, mechanics_params
+from pneubend_cli.plant.sensors import SensorParams, read_angle_deg, read_pressure_kpa, sensor_params
+from pneubend_cli.plant.valve import ValveParams, net_mass_flow_kg_s, spool_command, valve_params
+
+# Layout of the plant state vector.
+SPOOL = 0  # spool position, -1 (exhaust) .. +1 (fill)
+PRESSURE_KPA = 1  # chamber pressure, gauge
+ANGLE_DEG = 2  # bending angle
+RATE_DEG_S = 3  # bending rate
+PLAY_STATES = 4  # first of the play operators' states, kPa
+
+
+class PlantParams(NamedTuple):
+    valve: ValveParams
+    chamber: ChamberParams
+    hysteresis: HysteresisParams
+    mechanics: MechanicsParams
+    sensors: SensorParams
+    substeps_per_tick: int
+
+
+def plant_params(config: PlantConfig) -> PlantParams:
+    return PlantParams(
+        valve=valve_params(config.valve, config.chamber.atmospheric_pressure_kpa),
+        chamber=chamber_params(config.chamber),
+        hysteresis=hysteresis_params(config.hysteresis),
+        mechanics=mechanics_params(config.mechanics),
+        sensors=sensor_params(config.sensors),
+        substeps_per_tick=config.substeps_per_tick,
+    )
+
+
+def initial_state(params: PlantParams) -> np.ndarray:
+    """At rest: spool centred, chamber at atmosphere, actuator straight."""
+    return np.zeros(PLAY_STATES + params.hysteresis.band_fractions.size)
+
+
+@njit(cache=True)
+def advance(params, state, valve_v, dt_s):
+    """Advance the plant in place by one control tick with the valve held at `valve_v`.
+
+    The tick is split into `substeps_per_tick` semi-implicit Euler steps; the spool lag
+    is integrated exactly over each.
+    """
+    h = dt_s / params.substeps_per_tick
+    spool_target = spool_command(params.valve, valve_v)
+    spool_decay = math.exp(-h / params.valve.spool_time_constant_s)
+    atmosphere_pa = params.chamber.atmospheric_pressure_pa
+    temperature_k = params.chamber.air_temperature_k
+    plays = state[PLAY_STATES:]
+    for _ in range(params.substeps_per_tick):
+        state[SPOOL] = spool_target + (state[SPOOL] - spool_target) * spool_decay
+        chamber_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
+        mass_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], chamber_pa, atmosphere_pa, temperature_k)
+
+        static_angle = output_map_deg(params.hysteresis, update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA]))
+        state[ANGLE_DEG], state[RATE_DEG_S] = advance_mechanics(
+            params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], static_angle, h
+        )
+
+        rate_pa_s = pressure_rate_pa_s(params.chamber, chamber_pa, mass_flow, state[ANGLE_DEG], state[RATE_DEG_S])
+        state[PRESSURE_KPA] += 1e-3 * h * rate_pa_s
+
+
+@njit(cache=True)
+def read_sensors(params, state, angle_noise_deg, pressure_noise_kpa):
+    """What the bend and pressure sensors report through the boards: (angle_deg, pressure_kpa)."""
+    return (
+        read_angle_deg(params.sensors, state[ANGLE_DEG], angle_noise_deg),
+        read_pressure_kpa(params.sensors, state[PRESSURE_KPA], pressure_noise_kpa),
+    )

@@ -1,0 +1,1 @@
+"""Reference trajectories: loading, validating and generating the angle the actuator must follow."""

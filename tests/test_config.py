@@ -1,0 +1,98 @@
+"""Config loading: the paper's file equals the built-in defaults; every error names file, line and field."""
+
+import pytest
+
+from pneubend_cli.config.controller import ControllerConfig, Method
+from pneubend_cli.config.loading import apply_override, load_config
+from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.errors import InputError
+
+from conftest import PAPER_CONFIG
+
+
+def test_paper_config_is_exactly_the_builtin_defaults(paper_config):
+    assert paper_config.controller == ControllerConfig()
+    assert paper_config.plant == PlantConfig()
+    assert paper_config.backend == "sim"
+
+
+def test_paper_tables_i_and_ii_values(paper_config):
+    c = paper_config.controller
+    assert (c.inner.kp_v_per_kpa, c.inner.ki_v_per_kpa_s, c.inner.kd_v_s_per_kpa) == (8.0e-2, 2.0e-5, 0.0)
+    assert (c.outer.kp_kpa_per_deg, c.outer.ki_kpa_per_deg_s, c.outer.kd_kpa_s_per_deg) == (0.1, 1.0e-5, 0.0)
+    assert c.feedforward.kff_kpa_s_per_deg == 5.0e-3
+    fb, ff = c.tuner.feedback, c.tuner.feedforward
+    assert (fb.m1_kpa_per_deg_s, fb.b1_deg_s, fb.c1_deg_s2) == (1.4, 20.0, 3.5e5)
+    assert (ff.m1_kpa_per_deg, ff.b1_deg_s, ff.c1_deg_s2) == (0.15, 30.0, 2.0e5)
+    assert (c.tuner.theta_max_deg, fb.kappa, fb.lambda_, ff.mu) == (60.0, 1.0, 0.2, 0.6)
+    assert c.sample_rate_hz == 500
+
+
+def config_file(tmp_path, body):
+    path = tmp_path / "exp.yaml"
+    path.write_text(body)
+    return path
+
+
+REFS = "references:\n  - {name: a, kind: sine, duration_s: 5}\n"
+
+
+def test_unknown_key_names_file_line_and_field(tmp_path):
+    path = config_file(tmp_path, REFS + "controller:\n  outer:\n    kp_kpa_per_dg: 0.2\n")
+    with pytest.raises(InputError) as error:
+        load_config(path)
+    assert f"{path}:5: controller.outer.kp_kpa_per_dg: Extra inputs are not permitted" in str(error.value)
+
+
+def test_bad_value_names_field_and_value(tmp_path):
+    path = config_file(tmp_path, REFS + "controller:\n  method: lqr\n  outer:\n    kp_kpa_per_deg: -1\n")
+    with pytest.raises(InputError) as error:
+        load_config(path)
+    text = str(error.value)
+    assert f"{path}:4: controller.method: Input should be 'pid', 'ff_static'" in text
+    assert f"{path}:6: controller.outer.kp_kpa_per_deg: Input should be greater than 0 (got -1)" in text
+
+
+def test_reference_errors_point_into_the_list(tmp_path):
+    path = config_file(tmp_path, "references:\n  - {name: a, kind: sine, duration_s: 5}\n  - {name: b, kind: spiral}\n")
+    with pytest.raises(InputError, match=r"exp.yaml:3: references.1: Input tag 'spiral'"):
+        load_config(path)
+    path = config_file(tmp_path, "references:\n  - name: a\n    kind: waypoints\n    duration_s: -3\n")
+    with pytest.raises(InputError, match=r"exp.yaml:4: references.0.duration_s: Input should be greater than 0"):
+        load_config(path)
+
+
+def test_missing_references_and_duplicate_names(tmp_path):
+    with pytest.raises(InputError, match=r"exp.yaml: references: Field required"):
+        load_config(config_file(tmp_path, "seed: 1\n"))
+    with pytest.raises(InputError, match=r"repeated: a"):
+        load_config(config_file(tmp_path, REFS + "  - {name: a, kind: sine, duration_s: 6}\n"))
+
+
+def test_invalid_yaml_names_line_and_column(tmp_path):
+    with pytest.raises(InputError, match=r"exp.yaml:2:\d+: invalid YAML"):
+        load_config(config_file(tmp_path, "seed: 1\n\tcontroller: 2\n"))
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InputError, match="nope.yaml: config file not found"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_hysteresis_bank_lengths_must_agree(tmp_path):
+    path = config_file(tmp_path, REFS + "plant:\n  hysteresis:\n    band_fractions: [0.1, 0.2]\n    weights: [1]\n")
+    with pytest.raises(InputError, match="band_fractions has 2 entries but weights has 1"):
+        load_config(path)
+
+
+def test_overrides_are_validated_like_the_file():
+    config = load_config(PAPER_CONFIG, ["controller.method=pid", "plant.mechanics.damping_ratio=0.6", "references.0.name=x"])
+    assert config.controller.method is Method.PID
+    assert config.plant.mechanics.damping_ratio == 0.6
+    assert config.references[0].name == "x"
+    with pytest.raises(InputError, match=r"controller.outer.kp_kpa_per_deg: Input should be greater than 0"):
+        load_config(PAPER_CONFIG, ["controller.outer.kp_kpa_per_deg=0"])
+    with pytest.raises(InputError, match="expected PATH=VALUE"):
+        apply_override({}, "controller.method")
+    with pytest.raises(InputError, match="references.5 is not an index"):
+        apply_override({"references": []}, "references.5.name=x")
