@@ -35,9 +35,14 @@ def loop_realtime_factors() -> None:
         backend = SimBackend(config.plant, dt_s)
         params = controller_params(config.controller, method)
         prepare_loop(backend, params)
-        best = min(_timed(lambda: run_closed_loop(backend, params, reference.angle_deg, 0, _ignore)) for _ in range(REPEATS))
-        print(f"  {method.label:12s} {best * 1e3:7.1f} ms   {simulated_s / best:7.0f}x real time   "
-              f"{best / reference.angle_deg.size * 1e6:.2f} us/tick")
+        best = min(
+            _timed(lambda b=backend, p=params: run_closed_loop(b, p, reference.angle_deg, 0, _ignore))
+            for _ in range(REPEATS)
+        )
+        print(
+            f"  {method.label:12s} {best * 1e3:7.1f} ms   {simulated_s / best:7.0f}x real time   "
+            f"{best / reference.angle_deg.size * 1e6:.2f} us/tick"
+        )
 
 
 def compare_wall_times() -> None:

@@ -90,7 +90,10 @@ def gains_figure(runs: Sequence[LabelledLog], title: str | None = None) -> Figur
             prefix = f"{label} " if len(runs) > 1 else ""
             ax.plot(log["t_s"], log["kp_fb"] / log["kp_fb"].iloc[0], color=color, label=f"{prefix}FB $K_P/K_P(0)$")
             ax.plot(
-                log["t_s"], log["kff"] / log["kff"].iloc[0], color=color, linestyle="--",
+                log["t_s"],
+                log["kff"] / log["kff"].iloc[0],
+                color=color,
+                linestyle="--",
                 label=f"{prefix}FF $K_{{ff}}/K_{{ff}}(0)$",
             )
         ax.set_xlabel("time [s]")

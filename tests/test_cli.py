@@ -1,7 +1,6 @@
 """The command line as a user meets it: real processes, real files, exit codes, no tracebacks."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -40,7 +39,7 @@ def test_run_writes_a_complete_run_directory(tmp_path):
     }
     log = pd.read_csv(run_dir / "log.csv")
     assert tuple(log.columns[: len(LOG_COLUMNS)]) == LOG_COLUMNS
-    assert list(log.columns[len(LOG_COLUMNS):]) == ["angle_true_deg", "pressure_true_kpa"]
+    assert list(log.columns[len(LOG_COLUMNS) :]) == ["angle_true_deg", "pressure_true_kpa"]
     assert len(log) == 15001 and log["t_s"].iloc[-1] == pytest.approx(30.0)
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["status"] == "completed" and manifest["method"] == "pid" and manifest["backend"] == "sim"
@@ -114,8 +113,14 @@ def test_user_csv_reference(tmp_path):
     "args, message",
     [
         (["run", "missing.yaml"], "missing.yaml: config file not found"),
-        (["run", PAPER_CONFIG, "--set", "controller.outer.kp_kpa_per_deg=-2"], "controller.outer.kp_kpa_per_deg: Input should be greater than 0"),
-        (["run", PAPER_CONFIG, "--set", "plant.valve.spool_lag=3"], "plant.valve.spool_lag: Extra inputs are not permitted"),
+        (
+            ["run", PAPER_CONFIG, "--set", "controller.outer.kp_kpa_per_deg=-2"],
+            "controller.outer.kp_kpa_per_deg: Input should be greater than 0",
+        ),
+        (
+            ["run", PAPER_CONFIG, "--set", "plant.valve.spool_lag=3"],
+            "plant.valve.spool_lag: Extra inputs are not permitted",
+        ),
         (["run", PAPER_CONFIG, "-t", "medium"], "unknown reference 'medium'"),
         (["run", PAPER_CONFIG, "--set", "backend=daq"], "backend 'daq' is not available yet"),
     ],
@@ -144,7 +149,10 @@ def test_ctrl_c_keeps_a_readable_log_and_says_interrupted(tmp_path):
     )
     process = subprocess.Popen(
         [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     deadline = time.monotonic() + 120
     log_path = None

@@ -69,7 +69,9 @@ def test_steady_state_pressure_is_the_inverse_static_map():
     hysteresis = HysteresisConfig(band_fractions=[0.0], weights=[1.0])
     plant = PlantConfig(hysteresis=hysteresis)
     target = 30.0
-    log = run_closed_loop(SimBackend(plant, DT), controller_params(CONTROLLER, Method.PID), np.full(7500, target), 0, ignore)
+    log = run_closed_loop(
+        SimBackend(plant, DT), controller_params(CONTROLLER, Method.PID), np.full(7500, target), 0, ignore
+    )
     settled = log[-2500:]
     gain, scale = hysteresis.angle_gain_deg_per_kpa, hysteresis.saturation_pressure_kpa
     expected_kpa = -scale * math.log(1 - target / (gain * scale))
@@ -87,7 +89,9 @@ def shipped_runs(paper_config):
     for ref_config, schedule_config in zip(paper_config.references, spec.references):
         reference = build_reference(ref_config, DT, 60.0, ROOT / "configs").angle_deg
         for method in (Method.PID, Method.FF_STATIC):
-            log = run_closed_loop(SimBackend(PlantConfig(), DT), controller_params(CONTROLLER, method), reference, 0, ignore)
+            log = run_closed_loop(
+                SimBackend(PlantConfig(), DT), controller_params(CONTROLLER, method), reference, 0, ignore
+            )
             runs[ref_config.name, method] = log
         runs[ref_config.name, "u_turns"] = waypoint_schedule(schedule_config)[0][1:-1]
     return runs

@@ -86,7 +86,9 @@ def test_hysteresis_bank_lengths_must_agree(tmp_path):
 
 
 def test_overrides_are_validated_like_the_file():
-    config = load_config(PAPER_CONFIG, ["controller.method=pid", "plant.mechanics.damping_ratio=0.6", "references.0.name=x"])
+    config = load_config(
+        PAPER_CONFIG, ["controller.method=pid", "plant.mechanics.damping_ratio=0.6", "references.0.name=x"]
+    )
     assert config.controller.method is Method.PID
     assert config.plant.mechanics.damping_ratio == 0.6
     assert config.references[0].name == "x"

@@ -128,6 +128,7 @@ def test_twin_holds_and_vents():
 
 def test_substep_integration_converges():
     """Halving the sub-step changes a 1 s fill/vent trajectory by a small fraction only."""
+
     def trajectory(substeps):
         params = actuator.plant_params(PlantConfig(substeps_per_tick=substeps))
         state = actuator.initial_state(params)

@@ -48,10 +48,17 @@ def test_sine_multisine_triangle():
     assert sine.angle_deg[0] == pytest.approx(10.0) and sine.angle_deg[500] == pytest.approx(50.0)
     multi = build_reference(
         MultiSineReference(
-            kind="multisine", name="m", duration_s=4,
-            components=[SineComponent(amplitude_deg=10, frequency_hz=0.25), SineComponent(amplitude_deg=5, frequency_hz=1)],
+            kind="multisine",
+            name="m",
+            duration_s=4,
+            components=[
+                SineComponent(amplitude_deg=10, frequency_hz=0.25),
+                SineComponent(amplitude_deg=5, frequency_hz=1),
+            ],
         ),
-        DT, 60, ROOT,
+        DT,
+        60,
+        ROOT,
     )
     assert multi.angle_deg[500] == pytest.approx(30 + 10 * np.sin(np.pi / 2) + 5 * np.sin(2 * np.pi), abs=1e-9)
     tri = build_reference(
@@ -66,7 +73,9 @@ def test_sine_multisine_triangle():
 
 def test_generator_outside_range_is_refused():
     with pytest.raises(InputError, match=r"outside \[0, 60\] deg"):
-        build_reference(SineReference(kind="sine", name="s", duration_s=5, offset_deg=50, amplitude_deg=20), DT, 60, ROOT)
+        build_reference(
+            SineReference(kind="sine", name="s", duration_s=5, offset_deg=50, amplitude_deg=20), DT, 60, ROOT
+        )
 
 
 def write(tmp_path, text):

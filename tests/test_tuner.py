@@ -17,12 +17,21 @@ from pneubend_cli.control.tuner import (
 )
 
 # Table II feedback parameters, made asymmetric so each branch's own M, b, c is checked.
-RULE = AdaptationRule(m1=1.4, m2=2.0, b1_deg_s=20.0, b2_deg_s=25.0, c1_deg_s2=3.5e5, c2_deg_s2=3.0e5, theta_max_deg=60.0)
+RULE = AdaptationRule(
+    m1=1.4, m2=2.0, b1_deg_s=20.0, b2_deg_s=25.0, c1_deg_s2=3.5e5, c2_deg_s2=3.0e5, theta_max_deg=60.0
+)
 
 
 @pytest.mark.parametrize(
     "thd1, thd2, expected",
-    [(10.0, -50.0, 1.0), (-10.0, 50.0, 1.0), (10.0, 50.0, -1.0), (-10.0, -50.0, -1.0), (0.0, 50.0, 0.0), (5.0, 0.0, 0.0)],
+    [
+        (10.0, -50.0, 1.0),
+        (-10.0, 50.0, 1.0),
+        (10.0, 50.0, -1.0),
+        (-10.0, -50.0, -1.0),
+        (0.0, 50.0, 0.0),
+        (5.0, 0.0, 0.0),
+    ],
 )
 def test_direction_is_minus_sign_of_velocity_times_acceleration(thd1, thd2, expected):
     assert direction(thd1, thd2) == expected
@@ -83,7 +92,7 @@ def test_feedback_gain_fall_is_amplified_and_floored():
     kp0, kp_prev, error = 0.1, 0.15, -2.0
     theta, thd1, thd2 = 40.0, -10.0, -50.0  # D = -1: accelerating away after a top U-turn
     raw = -1.4 * theta * 50.0 / ((20.0 + 10.0) * (3.5e5 + 50.0))
-    change = raw * 2.0 ** 1.0 * (kp_prev / kp0) ** 0.2
+    change = raw * 2.0**1.0 * (kp_prev / kp0) ** 0.2
     assert change < 0
     got = adapt_feedback_gain(RULE, 1.0, 0.2, kp0, kp_prev, theta, thd1, thd2, error)
     assert got == pytest.approx(kp_prev + change, rel=1e-12)

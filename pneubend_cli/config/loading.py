@@ -64,7 +64,7 @@ def apply_override(raw: dict, override: str) -> None:
         last = depth == len(keys) - 1
         if isinstance(node, list):
             if not key.isdigit() or int(key) >= len(node):
-                raise InputError(f"override {override!r}: {'.'.join(keys[:depth + 1])} is not an index of the list")
+                raise InputError(f"override {override!r}: {'.'.join(keys[: depth + 1])} is not an index of the list")
             key = int(key)
         elif not isinstance(node, dict):
             raise InputError(f"override {override!r}: {'.'.join(keys[:depth])} is not a section")

@@ -16,7 +16,9 @@ class ValveConfig(StrictModel):
 
     supply_pressure_kpa: float = Field(500.0, gt=0, description="Supply, gauge")
     fill_conductance_dm3_per_s_bar: float = Field(0.4, gt=0, description="ISO 6358 C, supply->chamber, full opening")
-    exhaust_conductance_dm3_per_s_bar: float = Field(0.4, gt=0, description="ISO 6358 C, chamber->exhaust, full opening")
+    exhaust_conductance_dm3_per_s_bar: float = Field(
+        0.4, gt=0, description="ISO 6358 C, chamber->exhaust, full opening"
+    )
     critical_pressure_ratio: float = Field(0.30, gt=0, lt=1, description="ISO 6358 b")
     laminar_pressure_ratio: float = Field(
         0.995, gt=0, lt=1, description="Above this downstream/upstream ratio the flow is taken linear (laminar)"
@@ -58,9 +60,7 @@ class HysteresisConfig(StrictModel):
     band_saturation_pressure_kpa: float = Field(
         120.0, gt=0, description="Pressure at which the bands' widening has halved"
     )
-    weights: list[float] = Field(
-        default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator"
-    )
+    weights: list[float] = Field(default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator")
     angle_gain_deg_per_kpa: float = Field(0.47, gt=0, description="Slope of the output map at 0 kPa")
     saturation_pressure_kpa: float = Field(400.0, gt=0, description="Pressure scale of the map's saturation")
 

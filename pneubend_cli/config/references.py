@@ -1,7 +1,7 @@
 """Reference trajectories: a shipped or user CSV, or a generator, chosen by `kind`."""
 
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -93,6 +93,6 @@ class WaypointsReference(StrictModel):
 
 
 ReferenceConfig = Annotated[
-    Union[CsvReference, SineReference, MultiSineReference, TriangleReference, WaypointsReference],
+    CsvReference | SineReference | MultiSineReference | TriangleReference | WaypointsReference,
     Field(discriminator="kind"),
 ]

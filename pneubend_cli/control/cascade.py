@@ -93,13 +93,23 @@ def controller_params(config: ControllerConfig, method: Method | None = None) ->
             config.pseudo_differential.cutoff_hz, dt_s, config.pseudo_differential.discretisation
         ),
         feedback_rule=AdaptationRule(
-            fb.m1_kpa_per_deg_s, fb.m2_kpa_per_deg_s, fb.b1_deg_s, fb.b2_deg_s, fb.c1_deg_s2, fb.c2_deg_s2,
+            fb.m1_kpa_per_deg_s,
+            fb.m2_kpa_per_deg_s,
+            fb.b1_deg_s,
+            fb.b2_deg_s,
+            fb.c1_deg_s2,
+            fb.c2_deg_s2,
             tuner.theta_max_deg,
         ),
         kappa=fb.kappa,
         lam=fb.lambda_,
         feedforward_rule=AdaptationRule(
-            ff.m1_kpa_per_deg, ff.m2_kpa_per_deg, ff.b1_deg_s, ff.b2_deg_s, ff.c1_deg_s2, ff.c2_deg_s2,
+            ff.m1_kpa_per_deg,
+            ff.m2_kpa_per_deg,
+            ff.b1_deg_s,
+            ff.b2_deg_s,
+            ff.c1_deg_s2,
+            ff.c2_deg_s2,
             tuner.theta_max_deg,
         ),
         mu=ff.mu,
@@ -142,7 +152,9 @@ def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
         )
     kff = state.kff
     if params.feedforward_adaptive:
-        kff = adapt_feedforward_gain(params.feedforward_rule, params.mu, params.kff_initial, state.kff, ref_deg, thd1, thd2)
+        kff = adapt_feedforward_gain(
+            params.feedforward_rule, params.mu, params.kff_initial, state.kff, ref_deg, thd1, thd2
+        )
 
     # Outer loop, incremental.
     dp_ff = kff * thd1 if params.feedforward_on else 0.0

@@ -40,9 +40,7 @@ def raw_gain_change(rule, thd0, thd1, thd2, direction_d):
     """dG of eq. 3 (thd2 < 0, weighted by the reference angle) or eq. 4 (thd2 > 0, by its
     distance below Theta); zero when thd2 = 0."""
     if thd2 < 0.0:
-        return (
-            rule.m1 * thd0 * abs(thd2) / ((rule.b1_deg_s + abs(thd1)) * (rule.c1_deg_s2 + abs(thd2))) * direction_d
-        )
+        return rule.m1 * thd0 * abs(thd2) / ((rule.b1_deg_s + abs(thd1)) * (rule.c1_deg_s2 + abs(thd2))) * direction_d
     if thd2 > 0.0:
         return (
             rule.m2

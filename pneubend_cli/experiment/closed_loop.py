@@ -15,7 +15,7 @@ from numba import njit
 from pneubend_cli.backends.base import Backend, SensorReading
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.control.cascade import ControllerParams, controller_step, initial_controller_state
-from pneubend_cli.experiment.interrupts import deferred_interrupt
+from pneubend_cli.experiment.interrupts import InterruptFlag
 from pneubend_cli.experiment.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import write_valve_v
@@ -29,28 +29,29 @@ ChunkCallback = Callable[[np.ndarray, int, int], None]
 ChunkRunner = Callable[[np.ndarray, int, int], None]
 
 
-def run_in_chunks(ticks: int, columns: int, run_chunk: ChunkRunner, on_chunk: ChunkCallback, chunk_ticks: int) -> np.ndarray:
+def run_in_chunks(
+    ticks: int, columns: int, run_chunk: ChunkRunner, on_chunk: ChunkCallback, chunk_ticks: int
+) -> np.ndarray:
     """Fill a (ticks x columns) log chunk by chunk, handing each finished chunk to `on_chunk` once.
 
-    `on_chunk` runs with Ctrl-C held back, so a chunk is delivered whole or not at all.
-    A KeyboardInterrupt or backend fault propagates after `on_chunk` has seen every
-    completed row, so whatever ran is kept.
+    Ctrl-C is taken between chunks (see `interrupts`). A KeyboardInterrupt or a backend
+    fault propagates after `on_chunk` has seen every completed row, so whatever ran is kept.
     """
     log = np.full((ticks, columns), np.nan)
     delivered = 0
-    try:
-        while delivered < ticks:
-            stop = min(delivered + chunk_ticks, ticks)
-            run_chunk(log, delivered, stop)
-            start, delivered = delivered, stop
-            with deferred_interrupt():
+    with InterruptFlag() as interrupt:
+        try:
+            while delivered < ticks:
+                stop = min(delivered + chunk_ticks, ticks)
+                run_chunk(log, delivered, stop)
+                start, delivered = delivered, stop
                 on_chunk(log, start, stop)
-    except BaseException:
-        filled = int(np.count_nonzero(~np.isnan(log[delivered:, 0])))
-        if filled:
-            with deferred_interrupt():
+                interrupt.check()
+        except BaseException:
+            filled = int(np.count_nonzero(~np.isnan(log[delivered:, 0])))
+            if filled:
                 on_chunk(log, delivered, delivered + filled)
-        raise
+            raise
     return log
 
 
@@ -69,8 +70,16 @@ def run_closed_loop(
         if isinstance(backend, SimBackend):
             noise = backend.draw_noise(stop - start)
             state, angle, pressure = _simulate_ticks(
-                params, loop["state"], backend.params, backend.state, *loop["reading"],
-                reference_deg, noise, log, start, stop,
+                params,
+                loop["state"],
+                backend.params,
+                backend.state,
+                *loop["reading"],
+                reference_deg,
+                noise,
+                log,
+                start,
+                stop,
             )
             loop["state"], loop["reading"] = state, SensorReading(angle, pressure)
         else:
@@ -88,10 +97,12 @@ def prepare_loop(backend: Backend, params: ControllerParams) -> float:
         return 0.0
     start = time.perf_counter()
     columns = len(LOG_COLUMNS) + len(backend.extra_columns)
-    _simulate_ticks(
-        params, initial_controller_state(params, 0.0), backend.params, backend.state.copy(), 0.0, 0.0,
-        np.zeros(1), np.zeros((1, 2)), np.zeros((1, columns)), 0, 1,
-    )
+    with InterruptFlag() as interrupt:
+        _simulate_ticks(
+            params, initial_controller_state(params, 0.0), backend.params, backend.state.copy(), 0.0, 0.0,
+            np.zeros(1), np.zeros((1, 2)), np.zeros((1, columns)), 0, 1,
+        )  # fmt: skip
+        interrupt.check()
     return time.perf_counter() - start
 
 

@@ -33,8 +33,17 @@ def run_pressure_loop(
         if isinstance(backend, SimBackend):
             noise = backend.draw_noise(stop - start)
             integral, error, angle, pressure = _simulate_ticks(
-                params, loop["integral"], loop["error"], backend.params, backend.state, *loop["reading"],
-                pressure_ref_kpa, noise, log, start, stop,
+                params,
+                loop["integral"],
+                loop["error"],
+                backend.params,
+                backend.state,
+                *loop["reading"],
+                pressure_ref_kpa,
+                noise,
+                log,
+                start,
+                stop,
             )
             loop.update(integral=integral, error=error, reading=SensorReading(angle, pressure))
             return
@@ -53,7 +62,9 @@ def run_pressure_loop(
 
 
 @njit(cache=True)
-def _simulate_ticks(params, integral, error, plant, plant_state, angle, pressure, pressure_ref, noise, log, start, stop):
+def _simulate_ticks(
+    params, integral, error, plant, plant_state, angle, pressure, pressure_ref, noise, log, start, stop
+):
     dt = params.dt_s
     for k in range(start, stop):
         valve_v, integral, error = pressure_loop_step(params, integral, error, pressure_ref[k], pressure)

@@ -125,7 +125,11 @@ def execute_run(
     metrics = tracking_metrics(frame["ref_deg"].to_numpy(), frame["angle_deg"].to_numpy())
     write_json(
         run_dir / "metrics.json",
-        {**metrics._asdict(), "e_definition": "e = theta_d - theta_measured", "e_abs_ave_definition": ABS_AVE_DEFINITION},
+        {
+            **metrics._asdict(),
+            "e_definition": "e = theta_d - theta_measured",
+            "e_abs_ave_definition": ABS_AVE_DEFINITION,
+        },
     )
     if figures:
         label = [(method.label, frame)]

@@ -69,7 +69,9 @@ def advance(params, state, valve_v, dt_s):
         chamber_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
         mass_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], chamber_pa, atmosphere_pa, temperature_k)
 
-        static_angle = output_map_deg(params.hysteresis, update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA]))
+        static_angle = output_map_deg(
+            params.hysteresis, update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA])
+        )
         state[ANGLE_DEG], state[RATE_DEG_S] = advance_mechanics(
             params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], static_angle, h
         )

@@ -43,4 +43,6 @@ def pressure_rate_pa_s(params, pressure_pa, mass_flow_kg_s, angle_deg, angle_rat
     volume = volume_m3(params, angle_deg)
     volume_rate = params.volume_per_deg_m3 * angle_rate_deg_s if angle_deg > 0.0 else 0.0
     n = params.polytropic_index
-    return (n * AIR_GAS_CONSTANT_J_KG_K * params.air_temperature_k * mass_flow_kg_s - n * pressure_pa * volume_rate) / volume
+    return (
+        n * AIR_GAS_CONSTANT_J_KG_K * params.air_temperature_k * mass_flow_kg_s - n * pressure_pa * volume_rate
+    ) / volume

@@ -18,7 +18,9 @@ def sample_times_s(duration_s: float, dt_s: float) -> np.ndarray:
 
 def sine(config: SineReference, dt_s: float) -> np.ndarray:
     t = sample_times_s(config.duration_s, dt_s)
-    return config.offset_deg + config.amplitude_deg * np.sin(2 * np.pi * config.frequency_hz * t + np.radians(config.phase_deg))
+    return config.offset_deg + config.amplitude_deg * np.sin(
+        2 * np.pi * config.frequency_hz * t + np.radians(config.phase_deg)
+    )
 
 
 def multisine(config: MultiSineReference, dt_s: float) -> np.ndarray:

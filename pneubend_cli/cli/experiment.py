@@ -1,71 +1,35 @@
-"""The `pneubend` command line. Each command gathers options and calls one library function.
+"""Commands `run`, `compare` and `references`."""
 
-Bad input (config, CSV, option) prints `error: ...` naming the file, field or line and
-exits with code 2; Ctrl-C exits with 130 after saying where the partial log is.
-"""
-
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
-from rich.console import Console
 
-from pneubend_cli.config.controller import Method
-from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.loading import load_config
-from pneubend_cli.errors import InputError
-
-app = typer.Typer(
-    name="pneubend",
-    help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
+from pneubend_cli.cli.app import (
+    EXIT_INTERRUPTED,
+    ConfigArgument,
+    OptionalConfigArgument,
+    OutOption,
+    SeedOption,
+    SetOption,
+    TrajectoryOption,
+    app,
+    console,
+    default_config,
+    load,
+    reported_errors,
 )
-console = Console(highlight=False)
-
-DEFAULT_CONFIG = Path("configs/paper.yaml")
-EXIT_INPUT_ERROR = 2
-EXIT_INTERRUPTED = 130
-
-ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
-OptionalConfigArgument = Annotated[
-    Optional[Path], typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
-]
-TrajectoryOption = Annotated[
-    Optional[list[str]],
-    typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file (t_s,angle_deg)."),
-]
-SeedOption = Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the config's seed).")]
-OutOption = Annotated[Path, typer.Option("--out", "-o", help="Parent directory of the new run directory.")]
-SetOption = Annotated[
-    Optional[list[str]],
-    typer.Option("--set", help="Override a config value before validation: PATH=VALUE, e.g. plant.mechanics.damping_ratio=0.6."),
-]
-
-
-@contextmanager
-def reported_errors() -> Iterator[None]:
-    try:
-        yield
-    except InputError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(EXIT_INPUT_ERROR) from None
-
-
-def _load(config_path: Path, overrides: list[str] | None) -> ExperimentConfig:
-    return load_config(config_path, overrides or [])
+from pneubend_cli.config.controller import Method
 
 
 @app.command()
 def run(
     config_path: ConfigArgument,
-    method: Annotated[Optional[Method], typer.Option("--method", "-m", help="Control method (default: the config's).")] = None,
+    method: Annotated[
+        Method | None, typer.Option("--method", "-m", help="Control method (default: the config's).")
+    ] = None,
     trajectory: Annotated[
-        Optional[str], typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file.")
+        str | None, typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file.")
     ] = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
@@ -79,7 +43,7 @@ def run(
     from pneubend_cli.references.resolve import build_reference, select_references
 
     with reported_errors():
-        config = _load(config_path, overrides)
+        config = load(config_path, overrides)
         base_dir = config_path.resolve().parent
         ref_config = select_references(config.references, base_dir, [trajectory] if trajectory else None)[0]
         method = method or config.controller.method
@@ -97,8 +61,10 @@ def run(
     finally:
         backend.close()
     m = result.metrics
-    console.print(f"{method.label} on {reference.name}: RMSE {m.rmse_deg:.3g} deg, e_max {m.e_max_deg:.3g}, "
-                  f"e_min {m.e_min_deg:.3g} deg, |e|_ave {m.e_abs_ave_pct:.3g} %, Var {m.var_deg2:.3g} deg^2")
+    console.print(
+        f"{method.label} on {reference.name}: RMSE {m.rmse_deg:.3g} deg, e_max {m.e_max_deg:.3g}, "
+        f"e_min {m.e_min_deg:.3g} deg, |e|_ave {m.e_abs_ave_pct:.3g} %, Var {m.var_deg2:.3g} deg^2"
+    )
     console.print(f"run directory: {result.run_dir}")
 
 
@@ -107,7 +73,7 @@ def compare(
     config_path: OptionalConfigArgument = None,
     trajectory: TrajectoryOption = None,
     method: Annotated[
-        Optional[list[Method]], typer.Option("--method", "-m", help="Methods to compare (default: all five).")
+        list[Method] | None, typer.Option("--method", "-m", help="Methods to compare (default: all five).")
     ] = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
@@ -123,8 +89,8 @@ def compare(
     from pneubend_cli.references.resolve import build_reference, select_references
 
     with reported_errors():
-        config_path = config_path or _default_config()
-        config = _load(config_path, overrides)
+        config_path = config_path or default_config()
+        config = load(config_path, overrides)
         base_dir = config_path.resolve().parent
         ref_configs = select_references(config.references, base_dir, trajectory)
         dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
@@ -156,23 +122,9 @@ def references(
     from pneubend_cli.references.resolve import build_reference, export_references
 
     with reported_errors():
-        config = _load(config_path, None)
+        config = load(config_path, None)
         base_dir = config_path.resolve().parent
         dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
         built = [build_reference(r, dt_s, theta_max, base_dir) for r in config.references]
         for path in export_references(built, dt_s, out, force):
             console.print(f"wrote {path}")
-
-
-def _default_config() -> Path:
-    if not DEFAULT_CONFIG.is_file():
-        raise InputError(f"no config given and {DEFAULT_CONFIG} not found in {Path.cwd()}; pass a config file")
-    return DEFAULT_CONFIG
-
-
-def main() -> None:
-    app()
-
-
-if __name__ == "__main__":
-    sys.exit(main())

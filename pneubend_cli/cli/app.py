@@ -1,0 +1,72 @@
+"""The `pneubend` Typer app, the options its commands share, and how errors reach the user.
+
+Each command (in the sibling modules) gathers options and calls one library function.
+
+Bad input (config, CSV, option) prints `error: ...` naming the file, field or line and
+exits with code 2; Ctrl-C exits with 130 after saying where the partial log is.
+"""
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.loading import load_config
+from pneubend_cli.errors import InputError
+
+app = typer.Typer(
+    name="pneubend",
+    help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(highlight=False)
+
+DEFAULT_CONFIG = Path("configs/paper.yaml")
+EXIT_INPUT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
+OptionalConfigArgument = Annotated[
+    Path | None, typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
+]
+TrajectoryOption = Annotated[
+    list[str] | None,
+    typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file (t_s,angle_deg)."),
+]
+SeedOption = Annotated[int | None, typer.Option("--seed", help="Noise seed (default: the config's seed).")]
+OutOption = Annotated[Path, typer.Option("--out", "-o", help="Parent directory of the new run directory.")]
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set", help="Override a config value before validation: PATH=VALUE, e.g. plant.mechanics.damping_ratio=0.6."
+    ),
+]
+
+
+@contextmanager
+def reported_errors() -> Iterator[None]:
+    try:
+        yield
+    except InputError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(EXIT_INPUT_ERROR) from None
+
+
+def load(config_path: Path, overrides: list[str] | None) -> ExperimentConfig:
+    return load_config(config_path, overrides or [])
+
+
+def default_config() -> Path:
+    if not DEFAULT_CONFIG.is_file():
+        raise InputError(f"no config given and {DEFAULT_CONFIG} not found in {Path.cwd()}; pass a config file")
+    return DEFAULT_CONFIG
+
+
+def main() -> None:
+    app()
