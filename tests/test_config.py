@@ -98,3 +98,24 @@ def test_overrides_are_validated_like_the_file():
         apply_override({}, "controller.method")
     with pytest.raises(InputError, match="references.5 is not an index"):
         apply_override({"references": []}, "references.5.name=x")
+
+
+def test_plant_fragment_merges_key_by_key_before_overrides(tmp_path):
+    fragment = tmp_path / "plant_fit.yaml"
+    fragment.write_text("plant:\n  mechanics:\n    damping_ratio: 0.5\n  hysteresis:\n    weights: [1, 1, 1, 1]\n")
+    config = load_config(PAPER_CONFIG, ["plant.mechanics.natural_frequency_hz=6"], [fragment])
+    assert config.plant.mechanics.damping_ratio == 0.5
+    assert config.plant.mechanics.natural_frequency_hz == 6.0
+    assert config.plant.hysteresis.weights == [1, 1, 1, 1]
+    assert config.plant.hysteresis.band_fractions == PlantConfig().hysteresis.band_fractions
+    assert config.plant.valve == PlantConfig().valve
+
+
+def test_plant_fragment_must_be_a_plant_section(tmp_path):
+    fragment = tmp_path / "bad.yaml"
+    fragment.write_text("mechanics:\n  damping_ratio: 0.5\n")
+    with pytest.raises(InputError, match=r"bad.yaml: expected a single top-level 'plant:' section"):
+        load_config(PAPER_CONFIG, [], [fragment])
+    fragment.write_text("plant:\n  mechanics:\n    dampng: 0.5\n")
+    with pytest.raises(InputError, match=r"plant.mechanics.dampng: Extra inputs are not permitted"):
+        load_config(PAPER_CONFIG, [], [fragment])

@@ -9,7 +9,7 @@ exits with code 2; Ctrl-C exits with 130 after saying where the partial log is.
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
 from rich.console import Console
@@ -41,6 +41,14 @@ TrajectoryOption = Annotated[
 ]
 SeedOption = Annotated[int | None, typer.Option("--seed", help="Noise seed (default: the config's seed).")]
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Parent directory of the new run directory.")]
+BackendOption = Annotated[
+    Literal["sim", "daq"] | None,
+    typer.Option("--backend", help="Backend to drive: sim (the twin) or daq (the rig) (default: the config's)."),
+]
+PlantOption = Annotated[
+    list[Path] | None,
+    typer.Option("--plant", help="A YAML file with a 'plant:' section (e.g. a fitted twin) merged over the config's."),
+]
 SetOption = Annotated[
     list[str] | None,
     typer.Option(
@@ -58,8 +66,15 @@ def reported_errors() -> Iterator[None]:
         raise typer.Exit(EXIT_INPUT_ERROR) from None
 
 
-def load(config_path: Path, overrides: list[str] | None) -> ExperimentConfig:
-    return load_config(config_path, overrides or [])
+def load(
+    config_path: Path,
+    overrides: list[str] | None,
+    plant_fragments: list[Path] | None = None,
+    backend: str | None = None,
+) -> ExperimentConfig:
+    """The validated config with the command line's plant fragments, --set overrides and --backend applied."""
+    extra = [f"backend={backend}"] if backend else []
+    return load_config(config_path, [*(overrides or []), *extra], plant_fragments or [])
 
 
 def default_config() -> Path:

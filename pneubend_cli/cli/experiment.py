@@ -7,9 +7,11 @@ import typer
 
 from pneubend_cli.cli.app import (
     EXIT_INTERRUPTED,
+    BackendOption,
     ConfigArgument,
     OptionalConfigArgument,
     OutOption,
+    PlantOption,
     SeedOption,
     SetOption,
     TrajectoryOption,
@@ -33,6 +35,8 @@ def run(
     ] = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
+    backend_name: BackendOption = None,
+    plant: PlantOption = None,
     overrides: SetOption = None,
 ) -> None:
     """Track one reference with one method; writes a new run directory under --out."""
@@ -43,7 +47,7 @@ def run(
     from pneubend_cli.references.resolve import build_reference, select_references
 
     with reported_errors():
-        config = load(config_path, overrides)
+        config = load(config_path, overrides, plant, backend_name)
         base_dir = config_path.resolve().parent
         ref_config = select_references(config.references, base_dir, [trajectory] if trajectory else None)[0]
         method = method or config.controller.method
@@ -77,6 +81,8 @@ def compare(
     ] = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
+    backend_name: BackendOption = None,
+    plant: PlantOption = None,
     overrides: SetOption = None,
 ) -> None:
     """Every method on every reference, with the paper's Tables III/IV beside the twin's."""
@@ -90,7 +96,7 @@ def compare(
 
     with reported_errors():
         config_path = config_path or default_config()
-        config = load(config_path, overrides)
+        config = load(config_path, overrides, plant, backend_name)
         base_dir = config_path.resolve().parent
         ref_configs = select_references(config.references, base_dir, trajectory)
         dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg

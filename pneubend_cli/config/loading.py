@@ -14,9 +14,27 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
 
 
-def load_config(path: Path, overrides: list[str] = ()) -> ExperimentConfig:
-    """Read, override and validate a config file."""
+def load_config(path: Path, overrides: list[str] = (), plant_fragments: list[Path] = ()) -> ExperimentConfig:
+    """Read, override and validate a config file.
+
+    Each plant fragment (a YAML file with a top-level `plant:` section, such as the
+    `plant_fit.yaml` that `identify` writes) is merged over the config's plant section,
+    key by key, before the `--set` overrides.
+    """
     text = _read_text(path)
+    raw = _parse_mapping(path, text)
+    for fragment_path in plant_fragments:
+        fragment = _parse_mapping(fragment_path, _read_text(fragment_path))
+        unexpected = sorted(set(fragment) - {"plant"})
+        if unexpected or "plant" not in fragment:
+            raise InputError(f"{fragment_path}: expected a single top-level 'plant:' section, found {sorted(fragment)}")
+        raw["plant"] = _merged(raw.get("plant") or {}, fragment["plant"] or {})
+    for override in overrides:
+        apply_override(raw, override)
+    return validate_config(raw, path, text)
+
+
+def _parse_mapping(path: Path, text: str) -> dict:
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -25,12 +43,21 @@ def load_config(path: Path, overrides: list[str] = ()) -> ExperimentConfig:
         problem = getattr(exc, "problem", None) or str(exc)
         raise InputError(f"{where}: invalid YAML: {problem}") from None
     if raw is None:
-        raw = {}
+        return {}
     if not isinstance(raw, dict):
         raise InputError(f"{path}: expected a mapping of sections at the top level, got {type(raw).__name__}")
-    for override in overrides:
-        apply_override(raw, override)
-    return validate_config(raw, path, text)
+    return raw
+
+
+def _merged(base: dict, update: dict) -> dict:
+    """`update` over `base`, recursing into sections both have (lists are replaced whole)."""
+    result = dict(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(result.get(key), dict):
+            result[key] = _merged(result[key], value)
+        else:
+            result[key] = value
+    return result
 
 
 def validate_config(raw: dict, path: Path, text: str = "") -> ExperimentConfig:
