@@ -114,3 +114,28 @@ def save_figure(fig: Figure, path: Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def sweep_figure(summary: pd.DataFrame, setting: str) -> Figure:
+    """RMSE against one swept setting, one line per method, one panel per reference.
+
+    With several swept settings, each point is the mean over the others (the marginal mean).
+    """
+    references = list(dict.fromkeys(summary["trajectory"]))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(
+            1, len(references), figsize=(COLUMN_WIDTH_IN * len(references), 2.4), squeeze=False, layout="constrained"
+        )
+        numeric = pd.api.types.is_numeric_dtype(summary[setting])
+        for ax, reference in zip(axes[0], references):
+            rows = summary[summary["trajectory"] == reference]
+            for i, (method, by_method) in enumerate(rows.groupby("method", sort=False)):
+                label = Method(method).label
+                mean = by_method.groupby(setting, sort=numeric)["rmse_deg"].mean()
+                x = mean.index if numeric else [str(v) for v in mean.index]
+                ax.plot(x, mean.to_numpy(), marker="o", markersize=3, color=color_for(label, i), label=label)
+            ax.set_title(reference)
+            ax.set_xlabel(setting)
+            ax.set_ylabel("RMSE [deg]")
+        axes[0][0].legend(loc="best")
+    return fig

@@ -6,6 +6,8 @@ pressure-widening hysteresis, a second-order mechanical lag, a bend sensor and a
 1-5 V pressure sensor read by 16-bit boards. Nothing here knows which controller runs.
 """
 
+from typing import Literal
+
 from pydantic import Field, model_validator
 
 from pneubend_cli.config.base import StrictModel
@@ -30,6 +32,12 @@ class ValveConfig(StrictModel):
     )
     spool_time_constant_s: float = Field(0.004, gt=0, description="First-order lag of the spool")
     full_stroke_v: float = Field(5.0, gt=0, description="Voltage from neutral to full opening")
+    opening_exponent: float = Field(
+        1.0,
+        ge=0.5,
+        le=4.0,
+        description="Flow opening = (spool travel past the overlap)^this; >1: low gain near neutral",
+    )
 
 
 class ChamberConfig(StrictModel):
@@ -40,6 +48,21 @@ class ChamberConfig(StrictModel):
     polytropic_index: float = Field(1.2, ge=1.0, le=1.4)
     air_temperature_k: float = Field(293.15, gt=0)
     atmospheric_pressure_kpa: float = Field(101.325, gt=0, description="Exhaust and gauge reference, absolute")
+    line_volume_cm3: float = Field(
+        0.0, ge=0, description="Tube and fittings between valve and bladder as a separate volume; 0: none (lumped)"
+    )
+    line_conductance_dm3_per_s_bar: float = Field(0.3, gt=0, description="ISO 6358 C of the tube into the bladder")
+    pressure_sensor_at: Literal["chamber", "valve"] = Field(
+        "chamber", description="Where the pressure sensor taps: the bladder, or the valve end of the line"
+    )
+
+    @model_validator(mode="after")
+    def _line_integrable(self) -> "ChamberConfig":
+        if 0 < self.line_volume_cm3 < 2.0:
+            raise ValueError("line_volume_cm3 must be 0 (no line) or at least 2 (smaller is too stiff to integrate)")
+        if self.pressure_sensor_at == "valve" and self.line_volume_cm3 == 0:
+            raise ValueError("pressure_sensor_at: valve needs a line (line_volume_cm3 > 0)")
+        return self
 
 
 class HysteresisConfig(StrictModel):
@@ -63,6 +86,10 @@ class HysteresisConfig(StrictModel):
     weights: list[float] = Field(default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator")
     angle_gain_deg_per_kpa: float = Field(0.47, gt=0, description="Slope of the output map at 0 kPa")
     saturation_pressure_kpa: float = Field(400.0, gt=0, description="Pressure scale of the map's saturation")
+    creep_fraction: float = Field(
+        0.0, ge=0, lt=1, description="Share of the bank output reached only through viscoelastic creep; 0: none"
+    )
+    creep_time_constant_s: float = Field(0.3, gt=0, description="Time constant of the bladder's creep")
 
     @model_validator(mode="after")
     def _bank_is_consistent(self) -> "HysteresisConfig":
@@ -82,6 +109,10 @@ class MechanicsConfig(StrictModel):
 
     natural_frequency_hz: float = Field(4.0, gt=0)
     damping_ratio: float = Field(0.8, gt=0)
+    static_friction_deg_per_kpa: float = Field(
+        0.0, ge=0, description="Stick band of bladder/plate/sheath friction, in deg of drive per kPa; 0: none"
+    )
+    kinetic_friction_ratio: float = Field(0.8, ge=0, le=1, description="Sliding over sticking friction")
 
 
 class SensorsConfig(StrictModel):
@@ -89,6 +120,8 @@ class SensorsConfig(StrictModel):
 
     angle_resolution_deg: float = Field(1.0 / 64.0, gt=0, description="Bend sensor quantisation step")
     angle_noise_rms_deg: float = Field(0.05, ge=0)
+    angle_time_constant_s: float = Field(0.0, ge=0, description="First-order lag of the bend sensor; 0: none")
+    angle_backlash_deg: float = Field(0.0, ge=0, description="Half-width of the bend sensor's own hysteresis")
     pressure_zero_v: float = Field(1.0, description="Sensor output at 0 kPa gauge (1-5 V for 0-1 MPa)")
     pressure_kpa_per_v: float = Field(250.0, gt=0)
     pressure_offset_kpa: float = Field(0.5, description="Sensor zero error, unknown to the controller")

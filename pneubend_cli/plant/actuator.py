@@ -12,18 +12,45 @@ import numpy as np
 from numba import njit
 
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.plant.chamber import ChamberParams, chamber_params, pressure_rate_pa_s
-from pneubend_cli.plant.hysteresis import HysteresisParams, hysteresis_params, output_map_deg, update_play_bank
+from pneubend_cli.plant.chamber import (
+    ChamberParams,
+    chamber_params,
+    line_pressure_rate_pa_s,
+    pressure_rate_pa_s,
+)
+from pneubend_cli.plant.hysteresis import (
+    HysteresisParams,
+    creep_step,
+    hysteresis_params,
+    output_map_deg,
+    update_play_bank,
+)
 from pneubend_cli.plant.mechanics import MechanicsParams, advance_mechanics, mechanics_params
-from pneubend_cli.plant.sensors import SensorParams, read_angle_deg, read_pressure_kpa, sensor_params
-from pneubend_cli.plant.valve import ValveParams, net_mass_flow_kg_s, spool_command, valve_params
+from pneubend_cli.plant.sensors import (
+    SensorParams,
+    bend_sensor_step,
+    read_angle_deg,
+    read_pressure_kpa,
+    sensor_params,
+)
+from pneubend_cli.plant.valve import (
+    ValveParams,
+    iso6358_mass_flow_kg_s,
+    net_mass_flow_kg_s,
+    spool_command,
+    valve_params,
+)
 
 # Layout of the plant state vector.
 SPOOL = 0  # spool position, -1 (exhaust) .. +1 (fill)
-PRESSURE_KPA = 1  # chamber pressure, gauge
+PRESSURE_KPA = 1  # bladder pressure, gauge
 ANGLE_DEG = 2  # bending angle
 RATE_DEG_S = 3  # bending rate
-PLAY_STATES = 4  # first of the play operators' states, kPa
+LINE_PRESSURE_KPA = 4  # pressure at the valve end of the line, gauge (the bladder's if there is no line)
+CREEP_KPA = 5  # the bladder's creep state
+SENSOR_LAG_DEG = 6  # the bend sensor's lagged angle
+SENSOR_DEG = 7  # the bend sensor's angle after its backlash
+PLAY_STATES = 8  # first of the play operators' states, kPa
 
 
 class PlantParams(NamedTuple):
@@ -55,35 +82,56 @@ def initial_state(params: PlantParams) -> np.ndarray:
 def advance(params, state, valve_v, dt_s):
     """Advance the plant in place by one control tick with the valve held at `valve_v`.
 
-    The tick is split into `substeps_per_tick` semi-implicit Euler steps; the spool lag
-    is integrated exactly over each.
+    The tick is split into `substeps_per_tick` semi-implicit Euler steps; the spool lag,
+    the creep and the bend sensor's lag are integrated exactly over each.
     """
     h = dt_s / params.substeps_per_tick
+    chamber = params.chamber
     spool_target = spool_command(params.valve, valve_v)
     spool_decay = math.exp(-h / params.valve.spool_time_constant_s)
-    atmosphere_pa = params.chamber.atmospheric_pressure_pa
-    temperature_k = params.chamber.air_temperature_k
+    atmosphere_pa = chamber.atmospheric_pressure_pa
+    temperature_k = chamber.air_temperature_k
+    has_line = chamber.line_volume_m3 > 0.0
     plays = state[PLAY_STATES:]
     for _ in range(params.substeps_per_tick):
         state[SPOOL] = spool_target + (state[SPOOL] - spool_target) * spool_decay
-        chamber_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
-        mass_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], chamber_pa, atmosphere_pa, temperature_k)
+        bladder_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
+        line_pa = atmosphere_pa + 1e3 * state[LINE_PRESSURE_KPA] if has_line else bladder_pa
+        valve_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], line_pa, atmosphere_pa, temperature_k)
+        bladder_flow = valve_flow
+        if has_line:
+            bladder_flow = iso6358_mass_flow_kg_s(
+                chamber.line_conductance_m3_s_pa,
+                params.valve.critical_pressure_ratio,
+                params.valve.laminar_pressure_ratio,
+                line_pa,
+                bladder_pa,
+                temperature_k,
+            )
 
-        static_angle = output_map_deg(
-            params.hysteresis, update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA])
-        )
+        bank = update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA])
+        state[CREEP_KPA], effective = creep_step(params.hysteresis, state[CREEP_KPA], bank, h)
         state[ANGLE_DEG], state[RATE_DEG_S] = advance_mechanics(
-            params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], static_angle, h
+            params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], output_map_deg(params.hysteresis, effective),
+            state[PRESSURE_KPA], h,
+        )  # fmt: skip
+        state[SENSOR_LAG_DEG], state[SENSOR_DEG] = bend_sensor_step(
+            params.sensors, state[SENSOR_LAG_DEG], state[SENSOR_DEG], state[ANGLE_DEG], h
         )
 
-        rate_pa_s = pressure_rate_pa_s(params.chamber, chamber_pa, mass_flow, state[ANGLE_DEG], state[RATE_DEG_S])
+        rate_pa_s = pressure_rate_pa_s(chamber, bladder_pa, bladder_flow, state[ANGLE_DEG], state[RATE_DEG_S])
         state[PRESSURE_KPA] += 1e-3 * h * rate_pa_s
+        if has_line:
+            state[LINE_PRESSURE_KPA] += 1e-3 * h * line_pressure_rate_pa_s(chamber, valve_flow - bladder_flow)
+        else:
+            state[LINE_PRESSURE_KPA] = state[PRESSURE_KPA]
 
 
 @njit(cache=True)
 def read_sensors(params, state, angle_noise_deg, pressure_noise_kpa):
     """What the bend and pressure sensors report through the boards: (angle_deg, pressure_kpa)."""
+    tapped = state[LINE_PRESSURE_KPA] if params.chamber.sensor_at_valve else state[PRESSURE_KPA]
     return (
-        read_angle_deg(params.sensors, state[ANGLE_DEG], angle_noise_deg),
-        read_pressure_kpa(params.sensors, state[PRESSURE_KPA], pressure_noise_kpa),
+        read_angle_deg(params.sensors, state[SENSOR_DEG], angle_noise_deg),
+        read_pressure_kpa(params.sensors, tapped, pressure_noise_kpa),
     )

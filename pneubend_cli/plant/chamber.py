@@ -1,6 +1,10 @@
-"""Bladder air as a polytropic gas in a volume that grows with bending.
+"""Bladder air as a polytropic gas in a volume that grows with bending, and the line that feeds it.
 
 dP/dt = n R T / V * mdot - n P / V * dV/dt   (P absolute, V from the bending angle)
+
+Optionally the tube and fittings between valve and bladder are a volume of their own
+(rigid, dP/dt = n R T / V_line * mdot), joined to the bladder by an ISO 6358 restriction:
+the bladder's pressure then lags the valve's.
 """
 
 from typing import NamedTuple
@@ -8,6 +12,7 @@ from typing import NamedTuple
 from numba import njit
 
 from pneubend_cli.config.plant import ChamberConfig
+from pneubend_cli.plant.valve import DM3_PER_S_BAR_TO_M3_PER_S_PA
 
 AIR_GAS_CONSTANT_J_KG_K = 287.05
 CM3_TO_M3 = 1.0e-6
@@ -19,6 +24,9 @@ class ChamberParams(NamedTuple):
     polytropic_index: float
     air_temperature_k: float
     atmospheric_pressure_pa: float
+    line_volume_m3: float  # 0: no separate line
+    line_conductance_m3_s_pa: float
+    sensor_at_valve: bool
 
 
 def chamber_params(config: ChamberConfig) -> ChamberParams:
@@ -28,6 +36,9 @@ def chamber_params(config: ChamberConfig) -> ChamberParams:
         polytropic_index=config.polytropic_index,
         air_temperature_k=config.air_temperature_k,
         atmospheric_pressure_pa=config.atmospheric_pressure_kpa * 1e3,
+        line_volume_m3=config.line_volume_cm3 * CM3_TO_M3,
+        line_conductance_m3_s_pa=config.line_conductance_dm3_per_s_bar * DM3_PER_S_BAR_TO_M3_PER_S_PA,
+        sensor_at_valve=config.pressure_sensor_at == "valve",
     )
 
 
@@ -46,3 +57,15 @@ def pressure_rate_pa_s(params, pressure_pa, mass_flow_kg_s, angle_deg, angle_rat
     return (
         n * AIR_GAS_CONSTANT_J_KG_K * params.air_temperature_k * mass_flow_kg_s - n * pressure_pa * volume_rate
     ) / volume
+
+
+@njit(cache=True)
+def line_pressure_rate_pa_s(params, mass_flow_kg_s):
+    """Pressure rate of the rigid line volume for a net inflow."""
+    return (
+        params.polytropic_index
+        * AIR_GAS_CONSTANT_J_KG_K
+        * params.air_temperature_k
+        * mass_flow_kg_s
+        / params.line_volume_m3
+    )

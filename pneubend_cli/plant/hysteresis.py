@@ -29,6 +29,8 @@ class HysteresisParams(NamedTuple):
     weights: np.ndarray  # normalised to sum 1, so the bank output is in kPa
     angle_gain_deg_per_kpa: float
     saturation_pressure_kpa: float
+    creep_fraction: float
+    creep_time_constant_s: float
 
 
 def hysteresis_params(config: HysteresisConfig) -> HysteresisParams:
@@ -39,6 +41,8 @@ def hysteresis_params(config: HysteresisConfig) -> HysteresisParams:
         weights=weights / weights.sum(),
         angle_gain_deg_per_kpa=config.angle_gain_deg_per_kpa,
         saturation_pressure_kpa=config.saturation_pressure_kpa,
+        creep_fraction=config.creep_fraction,
+        creep_time_constant_s=config.creep_time_constant_s,
     )
 
 
@@ -60,3 +64,16 @@ def output_map_deg(params, bank_output_kpa):
     """Monotone static map from the bank output to the quasi-static bending angle."""
     scale = params.saturation_pressure_kpa
     return params.angle_gain_deg_per_kpa * scale * (1.0 - math.exp(-bank_output_kpa / scale))
+
+
+@njit(cache=True)
+def creep_step(params, creep_kpa, bank_output_kpa, dt_s):
+    """Viscoelastic creep of the bladder: returns (new creep state, effective bank output).
+
+    A share `creep_fraction` of the bank output is reached only through a first-order
+    lag (integrated exactly over dt_s), the rest at once, as in a standard linear solid:
+    the faster the pressure changes, the further the angle lags.
+    """
+    creep_kpa += (bank_output_kpa - creep_kpa) * (1.0 - math.exp(-dt_s / params.creep_time_constant_s))
+    share = params.creep_fraction
+    return creep_kpa, (1.0 - share) * bank_output_kpa + share * creep_kpa

@@ -6,6 +6,7 @@ with the sensor's nominal calibration, as a controller on the rig would do. The 
 command goes through the output board's DAC.
 """
 
+import math
 from typing import NamedTuple
 
 from numba import njit
@@ -15,6 +16,8 @@ from pneubend_cli.config.plant import SensorsConfig
 
 class SensorParams(NamedTuple):
     angle_resolution_deg: float
+    angle_time_constant_s: float
+    angle_backlash_deg: float
     pressure_zero_v: float
     pressure_kpa_per_v: float
     pressure_offset_kpa: float
@@ -29,6 +32,8 @@ class SensorParams(NamedTuple):
 def sensor_params(config: SensorsConfig) -> SensorParams:
     return SensorParams(
         angle_resolution_deg=config.angle_resolution_deg,
+        angle_time_constant_s=config.angle_time_constant_s,
+        angle_backlash_deg=config.angle_backlash_deg,
         pressure_zero_v=config.pressure_zero_v,
         pressure_kpa_per_v=config.pressure_kpa_per_v,
         pressure_offset_kpa=config.pressure_offset_kpa,
@@ -46,6 +51,17 @@ def quantise(value, low, high, step):
     """Clip to [low, high] and round to the nearest code of a converter with this step."""
     clipped = min(max(value, low), high)
     return low + round((clipped - low) / step) * step
+
+
+@njit(cache=True)
+def bend_sensor_step(params, lagged_deg, backlash_deg, true_angle_deg, dt_s):
+    """The bend sensor's own dynamics: a first-order lag, then backlash. Returns (lagged, backlash) states."""
+    if params.angle_time_constant_s > 0.0:
+        lagged_deg += (true_angle_deg - lagged_deg) * (1.0 - math.exp(-dt_s / params.angle_time_constant_s))
+    else:
+        lagged_deg = true_angle_deg
+    band = params.angle_backlash_deg
+    return lagged_deg, min(max(backlash_deg, lagged_deg - band), lagged_deg + band)
 
 
 @njit(cache=True)

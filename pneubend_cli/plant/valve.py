@@ -30,6 +30,7 @@ class ValveParams(NamedTuple):
     leakage_fraction: float
     spool_time_constant_s: float
     full_stroke_v: float
+    opening_exponent: float
 
 
 def valve_params(config: ValveConfig, atmospheric_pressure_kpa: float) -> ValveParams:
@@ -44,6 +45,7 @@ def valve_params(config: ValveConfig, atmospheric_pressure_kpa: float) -> ValveP
         leakage_fraction=config.leakage_fraction,
         spool_time_constant_s=config.spool_time_constant_s,
         full_stroke_v=config.full_stroke_v,
+        opening_exponent=config.opening_exponent,
     )
 
 
@@ -83,10 +85,18 @@ def spool_command(params, valve_v):
 
 @njit(cache=True)
 def port_openings(params, spool_position):
-    """Fill and exhaust openings (0..1 of full) at a spool position, overlap and leakage included."""
+    """Fill and exhaust openings (0..1 of full) at a spool position, overlap and leakage included.
+
+    The travel past the overlap, as a fraction of what is left of the stroke, is raised
+    to `opening_exponent`: 1 is a linear flow characteristic; above 1 the flow gain
+    falls at small openings, as with a spool whose metering edges open gradually.
+    """
     span = 1.0 - params.overlap_fraction
     fill = max(0.0, spool_position - params.overlap_fraction) / span
     exhaust = max(0.0, -spool_position - params.overlap_fraction) / span
+    if params.opening_exponent != 1.0:
+        fill **= params.opening_exponent
+        exhaust **= params.opening_exponent
     return fill + params.leakage_fraction, exhaust + params.leakage_fraction
 
 

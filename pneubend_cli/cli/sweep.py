@@ -1,0 +1,69 @@
+"""Command `sweep`."""
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pneubend_cli.cli.app import (
+    EXIT_INTERRUPTED,
+    ConfigArgument,
+    OutOption,
+    PlantOption,
+    SeedOption,
+    TrajectoryOption,
+    app,
+    console,
+    reported_errors,
+)
+from pneubend_cli.config.controller import Method
+
+
+@app.command()
+def sweep(
+    config_path: ConfigArgument,
+    settings: Annotated[
+        list[str],
+        typer.Option(
+            "--set",
+            help="A setting to sweep: PATH=V1,V2,... (any config path); several --set give their Cartesian product.",
+        ),
+    ],
+    method: Annotated[
+        list[Method] | None, typer.Option("--method", "-m", help="Methods to run (default: all five).")
+    ] = None,
+    trajectory: TrajectoryOption = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Worker processes (default: the cores).")] = None,
+    seed: SeedOption = None,
+    out: OutOption = Path("results"),
+    plant: PlantOption = None,
+    fixed: Annotated[
+        list[str] | None, typer.Option("--fix", help="A setting held for every point: PATH=VALUE.")
+    ] = None,
+) -> None:
+    """Every method on every reference at each point of a grid of config settings, in parallel."""
+    from pneubend_cli.experiment.progress import LazyProgress
+    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.experiment.sweep import default_jobs, parse_axis, run_sweep, sweep_tasks
+
+    with reported_errors():
+        axes = [parse_axis(text) for text in settings]
+        methods = list(dict.fromkeys(method or list(Method)))
+        jobs = jobs or default_jobs()
+        # Validate every point before any directory is made.
+        _, tasks = sweep_tasks(config_path, fixed or [], plant or [], axes, methods, trajectory, seed)
+        sweep_dir = new_run_dir(out, f"{timestamp()}_sweep")
+    try:
+        frame = run_sweep(
+            config_path, fixed or [], plant or [], axes, methods, trajectory, seed, jobs, sweep_dir,
+            lambda total: LazyProgress("sweep", total),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished runs are in {sweep_dir / 'partial_summary.csv'}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    best = frame.loc[frame.groupby(["trajectory", "method"], sort=False)["rmse_deg"].idxmin()]
+    console.print(f"{len(tasks)} runs; lowest RMSE per reference and method:")
+    for row in best.itertuples(index=False):
+        point = ", ".join(f"{a.path}={row[i]}" for i, a in enumerate(axes))
+        console.print(f"  {row.trajectory:>12s} {Method(row.method).label:12s} {row.rmse_deg:.3g} deg at {point}")
+    console.print(f"sweep directory: {sweep_dir}")
