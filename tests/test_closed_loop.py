@@ -118,3 +118,26 @@ def test_pid_error_peaks_follow_the_u_turns(shipped_runs, reference):
     # The largest error is just after a U-turn, and errors there are twice as large as elsewhere on average.
     assert after_u_turn[np.argmax(error)]
     assert error[after_u_turn].mean() > 2.0 * error[~after_u_turn].mean()
+
+
+def paper_order(values):
+    """PID > FF-static > FF-adaptive, FF-static > FB-adaptive, and both adaptive > 2DoF (paper Tables III, IV)."""
+    v = values
+    return (
+        v[Method.PID] > v[Method.FF_STATIC] > v[Method.FF_ADAPTIVE]
+        and v[Method.FF_STATIC] > v[Method.FB_ADAPTIVE]
+        and min(v[Method.FF_ADAPTIVE], v[Method.FB_ADAPTIVE]) > v[Method.TWO_DOF]
+    )
+
+
+@pytest.mark.parametrize("reference", ["short_30s", "long_120s"])
+def test_default_twin_ranks_the_methods_as_the_paper_does(paper_config, reference):
+    ref_config = next(r for r in paper_config.references if r.name == reference)
+    angle = build_reference(ref_config, DT, 60.0, ROOT / "configs").angle_deg
+    rmse, var = {}, {}
+    for method in Method:
+        log = run_closed_loop(SimBackend(PlantConfig(), DT), controller_params(CONTROLLER, method), angle, 0, ignore)
+        metrics = tracking_metrics(log[:, COL["ref_deg"]], log[:, COL["angle_deg"]])
+        rmse[method], var[method] = metrics.rmse_deg, metrics.var_deg2
+    assert paper_order(rmse), rmse
+    assert paper_order(var), var

@@ -13,7 +13,6 @@ from pneubend_cli.cli.app import (
     SeedOption,
     TrajectoryOption,
     app,
-    console,
     reported_errors,
 )
 from pneubend_cli.config.controller import Method
@@ -62,8 +61,8 @@ def sweep(
         typer.echo(f"interrupted: finished runs are in {sweep_dir / 'partial_summary.csv'}", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     best = frame.loc[frame.groupby(["trajectory", "method"], sort=False)["rmse_deg"].idxmin()]
-    console.print(f"{len(tasks)} runs; lowest RMSE per reference and method:")
+    typer.echo(f"{len(tasks)} runs; lowest RMSE per reference and method:")
     for row in best.itertuples(index=False):
         point = ", ".join(f"{a.path}={row[i]}" for i, a in enumerate(axes))
-        console.print(f"  {row.trajectory:>12s} {Method(row.method).label:12s} {row.rmse_deg:.3g} deg at {point}")
-    console.print(f"sweep directory: {sweep_dir}")
+        typer.echo(f"  {row.trajectory:>12s} {Method(row.method).label:12s} {row.rmse_deg:.3g} deg at {point}")
+    typer.echo(f"sweep directory: {sweep_dir}")

@@ -82,13 +82,16 @@ def sweep_tasks(
     reference_choices: list[str] | None,
     seed: int | None,
 ) -> tuple[ExperimentConfig, list[SweepTask]]:
-    """Validate every point (so a bad value fails before anything runs) and list the runs."""
+    """Validate every point (so a bad value fails before anything runs) and list the runs.
+
+    Returns the first point's config (the others differ only in the swept settings) and the runs.
+    """
     paths = [a.path for a in axes]
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
-    base = load_config(config_path, base_overrides, plant_fragments)
     base_dir = config_path.resolve().parent
     tasks = []
+    first: ExperimentConfig | None = None
     for point in itertools.product(*(a.values for a in axes)):
         overrides = [*base_overrides, *(f"{a.path}={_yaml_scalar(v)}" for a, v in zip(axes, point))]
         try:
@@ -98,6 +101,7 @@ def sweep_tasks(
             raise InputError(f"sweep point {setting}: {exc}") from None
         if config.backend != "sim":
             raise InputError("sweep runs on the sim backend only; set backend: sim")
+        first = first or config
         point_seed = config.seed if seed is None else seed
         references = select_references(config.references, base_dir, reference_choices)
         for reference in references:
@@ -110,7 +114,7 @@ def sweep_tasks(
                         _reference_key(reference), method, point_seed, point,
                     )
                 )  # fmt: skip
-    return base, tasks
+    return first, tasks
 
 
 def evaluate(task: SweepTask) -> TrackingMetrics:
@@ -244,8 +248,8 @@ def run_sweep(
     from pneubend_cli import plots
     from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
 
-    base, tasks = sweep_tasks(config_path, base_overrides, plant_fragments, axes, methods, reference_choices, seed)
-    write_resolved_config(sweep_dir / "base_config.yaml", base)
+    first, tasks = sweep_tasks(config_path, base_overrides, plant_fragments, axes, methods, reference_choices, seed)
+    write_resolved_config(sweep_dir / "first_point_config.yaml", first)
     manifest = {
         **provenance(),
         "status": "running",
@@ -253,7 +257,7 @@ def run_sweep(
         "methods": [m.value for m in methods],
         "runs": len(tasks),
         "jobs": jobs,
-        "seed": seed if seed is not None else base.seed,
+        "seed": seed if seed is not None else first.seed,
     }
     write_json(sweep_dir / "manifest.json", manifest)
     start = time.perf_counter()
