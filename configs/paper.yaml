@@ -93,3 +93,17 @@ references:           # `run` tracks the first; `compare` tracks all
   - name: long_120s
     kind: csv
     path: ../trajectories/long_120s.csv
+
+identify:             # `pneubend identify`: the inner pressure loop alone (paper Sec. II.B, Fig. 3)
+  max_pressure_kpa: 200.0   # top of the slow triangle: the full range, ~0 -> 60 deg
+  rate_kpa_s: 10.0
+  cycles: 2                 # two full cycles: both kinds of reversal after the first rise
+  reversal_curves:          # first-order reversal curves after the triangle; held out of the fit
+    angles_deg: [15.0, 30.0, 45.0]   # [] for the triangle alone
+    rates_kpa_s: [10.0, 20.0]        # every curve at each rate
+  dead_zone_threshold_deg: 0.5       # the angle must move back this far to end a dead zone
+  min_reversal_swing_fraction: 0.02  # a measured signal turns once it comes back 2 % of its range
+  fit:                      # least squares on the major loop: the twin's play bank and static map
+    operators: 4
+    mechanical_lag: fit     # fit (natural frequency; damping from plant.mechanics) | config | none
+    input_smoothing_samples: 11

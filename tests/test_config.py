@@ -3,6 +3,7 @@
 import pytest
 
 from pneubend_cli.config.controller import ControllerConfig, Method
+from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.loading import apply_override, load_config
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.errors import InputError
@@ -13,6 +14,7 @@ from conftest import PAPER_CONFIG
 def test_paper_config_is_exactly_the_builtin_defaults(paper_config):
     assert paper_config.controller == ControllerConfig()
     assert paper_config.plant == PlantConfig()
+    assert paper_config.identify == IdentifyConfig()
     assert paper_config.backend == "sim"
 
 

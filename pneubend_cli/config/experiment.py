@@ -1,4 +1,4 @@
-"""The top-level experiment config: backend, seed, controller, plant, references."""
+"""The top-level experiment config: backend, seed, controller, plant, references, identification."""
 
 from typing import Literal
 
@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from pneubend_cli.config.base import StrictModel
 from pneubend_cli.config.controller import ControllerConfig
+from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.config.references import ReferenceConfig
 
@@ -18,6 +19,7 @@ class ExperimentConfig(StrictModel):
     references: list[ReferenceConfig] = Field(
         min_length=1, description="`run` tracks the first unless told otherwise; `compare` tracks all"
     )
+    identify: IdentifyConfig = IdentifyConfig()
 
     @model_validator(mode="after")
     def _names_unique(self) -> "ExperimentConfig":
@@ -25,4 +27,15 @@ class ExperimentConfig(StrictModel):
         duplicated = sorted({n for n in names if names.count(n) > 1})
         if duplicated:
             raise ValueError(f"reference names must be unique; repeated: {', '.join(duplicated)}")
+        return self
+
+    @model_validator(mode="after")
+    def _identify_inside_the_safety_clamp(self) -> "ExperimentConfig":
+        # The clamp on P_d is the rig's pressure limit; identification must respect it too.
+        limit = self.controller.outer.pressure_ref_max_kpa
+        if self.identify.max_pressure_kpa > limit:
+            raise ValueError(
+                f"identify.max_pressure_kpa ({self.identify.max_pressure_kpa:g}) exceeds "
+                f"controller.outer.pressure_ref_max_kpa ({limit:g})"
+            )
         return self

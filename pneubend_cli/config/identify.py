@@ -1,0 +1,79 @@
+"""`pneubend identify`: the pressure waveform that probes the hysteresis, dead-zone measurement, the fit.
+
+As in the paper (Sec. II.B) the inner pressure loop alone follows a slow triangle over
+the full pressure range (the major loop, which is fitted); first-order reversal curves at
+chosen angles follow it (held out of the fit, so they test the fitted model).
+"""
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from pneubend_cli.config.base import StrictModel
+
+# A measured signal turns once it has come back this fraction of its range.
+DEFAULT_MIN_SWING_FRACTION = 0.02
+
+
+class ReversalCurvesConfig(StrictModel):
+    """First-order reversal curves run after the major loop, at each angle and each rate.
+
+    For each angle the pressure rises from 0 kPa along the loading curve to the pressure
+    that reached that angle in the major loop, then falls back to 0 (an `up_to_down`
+    reversal at that angle); then it rises to the full range and falls along the unloading
+    branch to that angle's unloading pressure before rising again (`down_to_up` there).
+    An empty `angles_deg` leaves the paper's triangle alone.
+    """
+
+    angles_deg: list[float] = Field(
+        default=[15.0, 30.0, 45.0], description="Angles at which the pressure reverses (inside the major loop)"
+    )
+    rates_kpa_s: list[float] = Field(
+        default=[10.0, 20.0], min_length=1, description="Ramp rates; every reversal curve is run at each"
+    )
+
+    @field_validator("angles_deg", "rates_kpa_s")
+    @classmethod
+    def _positive(cls, values: list[float]) -> list[float]:
+        if any(v <= 0 for v in values):
+            raise ValueError("every entry must be positive")
+        return values
+
+
+class HysteresisFitConfig(StrictModel):
+    """Least-squares fit of the twin's hysteresis family (play bank and static map) to the major loop.
+
+    The fitted model is the twin's own: play operators with bands band_i p/(1 + p/p_sat),
+    weighted, through angle = gain S (1 - exp(-z/S)), then the second-order mechanical lag;
+    plus the pressure sensor's zero error, which shifts the whole loop.
+    """
+
+    operators: int = Field(4, ge=1, le=12, description="Number of play operators fitted")
+    mechanical_lag: Literal["fit", "config", "none"] = Field(
+        "fit",
+        description=(
+            "fit: fit the lag's natural frequency (damping from plant.mechanics; slow sweeps only reveal the "
+            "lag's delay); config: use plant.mechanics as it is; none: a rate-independent model"
+        ),
+    )
+    input_smoothing_samples: int = Field(
+        11, ge=1, description="Moving average over the measured pressure before it drives the model (1: none)"
+    )
+
+
+class IdentifyConfig(StrictModel):
+    max_pressure_kpa: float = Field(200.0, gt=0, description="Top of the triangle: the full range, ~0 -> 60 deg")
+    rate_kpa_s: float = Field(10.0, gt=0, description="Ramp rate of the triangle")
+    cycles: int = Field(2, ge=1, description="Full cycles; two give both kinds of reversal after the first rise")
+    reversal_curves: ReversalCurvesConfig = ReversalCurvesConfig()
+    dead_zone_threshold_deg: float = Field(
+        0.5, gt=0, description="The dead zone ends once the angle has moved this far back after a reversal"
+    )
+    min_reversal_swing_fraction: float = Field(
+        DEFAULT_MIN_SWING_FRACTION,
+        gt=0,
+        lt=1,
+        description="Measured signals (a CSV, a tracking run) turn only once they have come back this "
+        "fraction of their range",
+    )
+    fit: HysteresisFitConfig = HysteresisFitConfig()
