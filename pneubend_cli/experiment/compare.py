@@ -20,7 +20,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.experiment.progress import LazyProgress
-from pneubend_cli.experiment.run import RunResult, execute_run, resolve_run_config
+from pneubend_cli.experiment.run import RUN_FIGURES, RunResult, execute_run, resolve_run_config
 from pneubend_cli.experiment.rundir import provenance, write_json
 from pneubend_cli.references.resolve import Reference
 
@@ -105,10 +105,7 @@ def _write_summary(result: CompareResult) -> None:
 
 
 def _write_figures(result: CompareResult) -> None:
+    """Per reference, every method overlaid (one colour each), as `pneubend plot` draws them."""
     for reference in result.references:
-        runs = [(r.method.label, r.log) for r in result.runs if r.reference == reference]
-        out = result.compare_dir
-        plots.save_figure(plots.tracking_figure(runs, reference), out / f"tracking_{reference}.png")
-        plots.save_figure(plots.pressure_figure(runs, reference), out / f"pressure_{reference}.png")
-        adaptive = [(label, log) for label, log in runs if label == Method.TWO_DOF.label] or runs[-1:]
-        plots.save_figure(plots.gains_figure(adaptive, reference), out / f"gains_{reference}.png")
+        traces = [plots.Trace(r.method.label, r.method.label, r.log) for r in result.runs if r.reference == reference]
+        plots.write_trace_figures(traces, RUN_FIGURES, result.compare_dir, suffix=f"_{reference}", title=reference)

@@ -7,9 +7,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 
 class LazyProgress:
-    """Counts units of work (ticks); shows a bar if the work is still going after `delay_s`."""
+    """Counts units of work (ticks); shows a bar if the work is still going after `delay_s`.
 
-    def __init__(self, description: str, total: int, delay_s: float = 1.0, enabled: bool = True):
+    A `total` of None shows a count without an end (a fit's evaluations).
+    """
+
+    def __init__(self, description: str, total: int | None, delay_s: float = 1.0, enabled: bool = True):
         self.description = description
         self.total = total
         self.delay_s = delay_s
@@ -36,7 +39,8 @@ class LazyProgress:
             )
             self._progress.start()
             self._task = self._progress.add_task(self.description, total=self.total)
-        self._progress.update(self._task, completed=self.completed, description=self.description)
+        # `total` may be raised once the work is better known (identify's reversal curves, say).
+        self._progress.update(self._task, total=self.total, completed=self.completed, description=self.description)
 
     def close(self) -> None:
         if self._progress is not None:

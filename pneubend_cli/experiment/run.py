@@ -27,6 +27,9 @@ from pneubend_cli.experiment.progress import LazyProgress
 from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.references.resolve import Reference
 
+# Figures each run writes; `pneubend plot` draws these and more from the saved log.
+RUN_FIGURES = ("tracking", "pressure", "gains")
+
 
 @dataclass(frozen=True)
 class RunResult:
@@ -132,10 +135,8 @@ def execute_run(
         },
     )
     if figures:
-        label = [(method.label, frame)]
-        plots.save_figure(plots.tracking_figure(label, f"{method.label}, {reference.name}"), run_dir / "tracking.png")
-        plots.save_figure(plots.pressure_figure(label), run_dir / "pressure.png")
-        plots.save_figure(plots.gains_figure(label), run_dir / "gains.png")
+        trace = plots.Trace(method.label, method.label, frame)
+        plots.write_trace_figures([trace], RUN_FIGURES, run_dir, title=f"{method.label}, {reference.name}")
     manifest["wall_time_s"] = time.perf_counter() - wall_start
     write_json(run_dir / "manifest.json", manifest)
     return RunResult(run_dir, method, reference.name, metrics, frame)

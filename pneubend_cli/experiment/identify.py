@@ -1,0 +1,299 @@
+"""Identify: probe the actuator's hysteresis with the pressure loop alone, measure its dead zones, fit the twin.
+
+On a backend (paper Sec. II.B): the inner pressure loop follows a slow triangle over the
+full range (segment 0, the major loop, which is fitted), then first-order reversal curves
+at the configured angles, once per rate (segments 1, 2, ..., held out). From a CSV: the
+recorded pair, its tail held out if asked. Either way the run directory holds
+config.yaml, manifest.json, log.csv (with a `segment` column), deadzones.csv, fit.csv,
+fit.json, plant_fit.yaml and the figures hysteresis.png (paper Fig. 3), deadzones.png
+and fit.png.
+
+As in `run`, the manifest is written first ("running") and last ("completed",
+"interrupted" or "failed"); log.csv grows chunk by chunk; Ctrl-C is taken between
+chunks of the loop and between evaluations of the fit, never inside compiled code.
+"""
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pneubend_cli import plots
+from pneubend_cli.backends.base import Backend
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.control.cascade import ControllerParams, controller_params
+from pneubend_cli.experiment.interrupts import InterruptFlag
+from pneubend_cli.experiment.logfile import CsvLog
+from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.experiment.progress import LazyProgress
+from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+from pneubend_cli.identification import outputs
+from pneubend_cli.identification.deadzones import DeadZone
+from pneubend_cli.identification.fit import HysteresisFit, fit_hysteresis
+from pneubend_cli.identification.probe import major_loop, reversal_curve_turning_points
+from pneubend_cli.identification.record import IdentificationRecord
+from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
+
+IDENTIFY_FIGURES = ("hysteresis", "deadzones", "fit")
+SEGMENT_COLUMN = "segment"
+_PRESSURE_REF, _PRESSURE, _ANGLE = (
+    PRESSURE_LOG_COLUMNS.index(c) for c in ("pressure_ref_kpa", "pressure_kpa", "angle_deg")
+)
+
+
+@dataclass(frozen=True)
+class CsvSource:
+    """Where a CSV record came from, for the manifest and the figures' axis labels."""
+
+    path: Path
+    input_column: str
+    output_column: str
+    time_column: str | None
+    held_out_from: float | None
+
+
+@dataclass(frozen=True)
+class IdentifyResult:
+    run_dir: Path
+    record: IdentificationRecord
+    dead_zones: list[DeadZone]
+    fit: HysteresisFit
+    skipped_angles_deg: list[float]  # reversal-curve angles the major loop never reached
+    twin: PlantConfig | None  # the sim's true plant, to set the fit beside; None for a rig or a CSV
+    wall_time_s: float
+
+
+def identify_on_backend(
+    config: ExperimentConfig, backend: Backend, run_dir: Path, show_progress: bool = True
+) -> IdentifyResult:
+    """Run the identification waveform on `backend` (the caller opens and closes it) and analyse it."""
+    write_resolved_config(run_dir / "config.yaml", config)
+    manifest = {
+        **provenance(),
+        "kind": "identify",
+        "source": "backend",
+        "status": "running",
+        "backend": config.backend,
+        "seed": config.seed,
+        "sample_rate_hz": config.controller.sample_rate_hz,
+        "log_columns_units": "s, kPa (gauge), kPa, deg, V; segment 0 = major loop (fitted), k > 0 = reversal "
+        "curves at identify.reversal_curves.rates_kpa_s[k-1] (held out)",
+    }
+    write_json(run_dir / "manifest.json", manifest)
+    wall_start = time.perf_counter()
+    columns = PRESSURE_LOG_COLUMNS + backend.extra_columns + (SEGMENT_COLUMN,)
+    with CsvLog(run_dir / "log.csv", columns) as csv_log, _recorded(manifest, run_dir, wall_start, csv_log):
+        record, skipped, protocol = _record_on_backend(config, backend, csv_log, show_progress)
+        loop_wall_s = time.perf_counter() - wall_start
+        simulated_s = csv_log.rows_written * config.controller.dt_s
+        manifest.update(
+            protocol=protocol,
+            reversal_angles_skipped_deg=skipped,
+            simulated_time_s=simulated_s,
+            loop_wall_time_s=loop_wall_s,
+            realtime_factor=simulated_s / loop_wall_s if loop_wall_s > 0 else None,
+        )
+    twin = config.plant if config.backend == "sim" else None
+    source = f"the {config.backend} backend's pressure loop"
+    return _analyse(
+        config, record, run_dir, manifest, wall_start,
+        labels=plots.AxisLabels(), source=source, twin=twin, skipped=skipped, show_progress=show_progress,
+    )  # fmt: skip
+
+
+def identify_from_csv(
+    config: ExperimentConfig, record: IdentificationRecord, source: CsvSource, run_dir: Path
+) -> IdentifyResult:
+    """Analyse a record read from a CSV (already validated) as if the pressure loop had recorded it."""
+    write_resolved_config(run_dir / "config.yaml", config)
+    time_note = f"{source.time_column!r}" if source.time_column else "the row index (no time column)"
+    manifest = {
+        **provenance(),
+        "kind": "identify",
+        "source": "csv",
+        "status": "running",
+        "csv": str(source.path.resolve()),
+        "input_column": source.input_column,
+        "output_column": source.output_column,
+        "time_column": source.time_column,
+        "held_out_from": source.held_out_from,
+        "log_columns_units": f"t_s is {time_note}; pressure_kpa and angle_deg are the CSV's "
+        f"{source.input_column!r} and {source.output_column!r} in their own units; segment 1 is held out",
+        "axis_labels": _csv_labels(source)._asdict(),
+    }
+    write_json(run_dir / "manifest.json", manifest)
+    wall_start = time.perf_counter()
+    time_column = record.time_s if record.time_s is not None else np.arange(record.pressure_kpa.size, dtype=float)
+    with CsvLog(run_dir / "log.csv", ("t_s", "pressure_kpa", "angle_deg", SEGMENT_COLUMN)) as csv_log:
+        csv_log.append(np.column_stack([time_column, record.pressure_kpa, record.angle_deg, record.segment]))
+    return _analyse(
+        config, record, run_dir, manifest, wall_start,
+        labels=_csv_labels(source), source=source.path.name, twin=None, skipped=[], show_progress=True,
+    )  # fmt: skip
+
+
+def _record_on_backend(
+    config: ExperimentConfig, backend: Backend, csv_log: CsvLog, show_progress: bool
+) -> tuple[IdentificationRecord, list[float], dict]:
+    """The major loop, then the reversal curves at the angles it reached; one record of both."""
+    settings = config.identify
+    params = controller_params(config.controller)
+    dt_s = params.dt_s
+    major_ref = triangle_cycles(settings.max_pressure_kpa, settings.cycles, settings.rate_kpa_s, dt_s)
+    curves = settings.reversal_curves
+    # Each reversal curve travels at most twice the full range; the bar's total is raised to the truth later.
+    estimate = major_ref.size + sum(
+        int((2 * len(curves.angles_deg) + 1) * 2 * settings.max_pressure_kpa / rate / dt_s)
+        for rate in curves.rates_kpa_s
+    )
+    protocol = {
+        "major_loop": {"max_pressure_kpa": settings.max_pressure_kpa, "rate_kpa_s": settings.rate_kpa_s,
+                       "cycles": settings.cycles, "segment": 0},
+        "reversal_curves": [],
+    }  # fmt: skip
+    with LazyProgress("identify: major loop", estimate, enabled=show_progress) as progress:
+        logs = [_run_segment(backend, params, major_ref, np.zeros(major_ref.size), config.seed, 0.0, csv_log, progress)]
+        major = logs[0]
+        loop = major_loop(major[:, _PRESSURE], major[:, _ANGLE], major[:, _PRESSURE_REF], settings.cycles)
+        reached = [a for a in curves.angles_deg if loop.reaches(a)]
+        skipped = [a for a in curves.angles_deg if not loop.reaches(a)]
+        if reached:
+            turning_points = reversal_curve_turning_points(loop, reached, settings.max_pressure_kpa)
+            waves = [ramps_through(turning_points, rate, dt_s) for rate in curves.rates_kpa_s]
+            segments = np.concatenate([np.full(w.size, k + 1) for k, w in enumerate(waves)])
+            progress.total = major_ref.size + segments.size
+            progress.advance(0, "identify: reversal curves")
+            start_s = major_ref.size * dt_s
+            logs.append(
+                _run_segment(
+                    backend, params, np.concatenate(waves), segments, config.seed + 1, start_s, csv_log, progress
+                )
+            )
+            for k, rate in enumerate(curves.rates_kpa_s):
+                protocol["reversal_curves"].append(
+                    {"segment": k + 1, "rate_kpa_s": rate, "angles_deg": reached, "turning_points_kpa": turning_points}
+                )
+    log = np.concatenate(logs)
+    record = IdentificationRecord(
+        time_s=log[:, 0],
+        pressure_kpa=log[:, _PRESSURE],
+        angle_deg=log[:, _ANGLE],
+        pressure_ref_kpa=log[:, _PRESSURE_REF],
+        segment=log[:, -1].astype(int),
+        run_starts=np.cumsum([0] + [part.shape[0] for part in logs[:-1]]).astype(np.int64),
+    )
+    protocol["backend_reset_before_rows"] = record.run_starts.tolist()
+    return record, skipped, protocol
+
+
+def _run_segment(
+    backend: Backend,
+    params: ControllerParams,
+    pressure_ref_kpa: np.ndarray,
+    segments: np.ndarray,
+    seed: int,
+    start_s: float,
+    csv_log: CsvLog,
+    progress: LazyProgress,
+) -> np.ndarray:
+    """One pressure-loop run, its time shifted to follow the previous one, a segment column appended."""
+
+    def on_chunk(log: np.ndarray, start: int, stop: int) -> None:
+        rows = np.column_stack([log[start:stop], segments[start:stop]])
+        rows[:, 0] += start_s
+        csv_log.append(rows)
+        progress.advance(stop - start)
+
+    log = run_pressure_loop(backend, params, pressure_ref_kpa, seed, on_chunk)
+    log[:, 0] += start_s
+    return np.column_stack([log, segments])
+
+
+def _analyse(
+    config: ExperimentConfig,
+    record: IdentificationRecord,
+    run_dir: Path,
+    manifest: dict,
+    wall_start: float,
+    *,
+    labels: plots.AxisLabels,
+    source: str,
+    twin: PlantConfig | None,
+    skipped: list[float],
+    show_progress: bool,
+) -> IdentifyResult:
+    """Dead zones, the fit, their files and figures; the manifest completed."""
+    settings = config.identify
+    with _recorded(manifest, run_dir, wall_start):
+        zones = record.dead_zones(settings.dead_zone_threshold_deg, settings.min_reversal_swing_fraction)
+        fit_start = time.perf_counter()
+        with LazyProgress("identify: fitting", None, enabled=show_progress) as progress, InterruptFlag() as interrupt:
+
+            def on_evaluation() -> None:
+                interrupt.check()
+                progress.advance(1)
+
+            fit = fit_hysteresis(record, settings.fit, config.plant.mechanics, on_evaluation)
+        fit_wall_s = time.perf_counter() - fit_start
+        zone_table, fits = outputs.dead_zone_table(zones), outputs.fit_table(record, fit)
+        outputs.write_tables(run_dir, zone_table, fits)
+        outputs.write_fit_summary(run_dir / "fit.json", fit, twin.hysteresis if twin else None)
+        unit = "deg" if labels == plots.AxisLabels() else f"(in {labels.angle})"
+        outputs.write_plant_fit(run_dir / "plant_fit.yaml", fit, f"{source}, run {run_dir.name}", unit)
+        trace = plots.Trace("identification", None, _log_frame(record))
+        identification = plots.Identification(trace, zone_table, fits, labels)
+        plots.write_identify_figures(identification, IDENTIFY_FIGURES, run_dir)
+        manifest.update(
+            status="completed",
+            dead_zone_threshold_deg=settings.dead_zone_threshold_deg,
+            reversals=len(zones),
+            rmse_fitted_deg=fit.rmse_fitted_deg,
+            rmse_held_out_deg=fit.rmse_held_out_deg,
+            fit_wall_time_s=fit_wall_s,
+            fit_evaluations=fit.evaluations,
+        )
+    wall_s = time.perf_counter() - wall_start
+    manifest["wall_time_s"] = wall_s
+    write_json(run_dir / "manifest.json", manifest)
+    return IdentifyResult(run_dir, record, zones, fit, skipped, twin, wall_s)
+
+
+class _recorded:
+    """Context: on Ctrl-C or a fault, write the manifest as interrupted or failed, then let it propagate."""
+
+    def __init__(self, manifest: dict, run_dir: Path, wall_start: float, csv_log: CsvLog | None = None):
+        self.manifest, self.run_dir, self.wall_start, self.csv_log = manifest, run_dir, wall_start, csv_log
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if self.csv_log is not None:
+            self.manifest["ticks_logged"] = self.csv_log.rows_written
+        if kind is None:
+            return
+        status = "interrupted" if issubclass(kind, KeyboardInterrupt) else "failed"
+        self.manifest.update(status=status, wall_time_s=time.perf_counter() - self.wall_start)
+        if status == "failed":
+            self.manifest["error"] = f"{kind.__name__}: {value}"
+        write_json(self.run_dir / "manifest.json", self.manifest)
+
+
+def _log_frame(record: IdentificationRecord) -> pd.DataFrame:
+    frame = {
+        "t_s": record.time_s if record.time_s is not None else np.arange(record.pressure_kpa.size, dtype=float),
+        "pressure_kpa": record.pressure_kpa,
+        "angle_deg": record.angle_deg,
+    }
+    if record.pressure_ref_kpa is not None:
+        frame["pressure_ref_kpa"] = record.pressure_ref_kpa
+    return pd.DataFrame(frame)
+
+
+def _csv_labels(source: CsvSource) -> plots.AxisLabels:
+    return plots.AxisLabels(
+        pressure=source.input_column, angle=source.output_column, time=source.time_column or "sample"
+    )

@@ -1,0 +1,161 @@
+"""Figures of hysteresis: the loop (paper Fig. 3b), the identification record (Fig. 3), dead zones, the fit.
+
+A loop's branches follow the measured pressure: loading while it rises, unloading while
+it falls, turning where it has come back a couple of percent of its range.
+"""
+
+from collections.abc import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from pneubend_cli.config.identify import DEFAULT_MIN_SWING_FRACTION
+from pneubend_cli.identification.record import input_reversals
+from pneubend_cli.identification.reversals import DOWN_TO_UP, UP_TO_DOWN, branch_signs
+from pneubend_cli.plots.style import (
+    LOADING_COLOR,
+    PAPER_LABELS,
+    REFERENCE_STYLE,
+    STYLE,
+    UNLOADING_COLOR,
+    AxisLabels,
+    Trace,
+    legend_above,
+    line_styles,
+    new_figure,
+)
+
+HELD_OUT_COLOR, FITTED_COLOR, MEASURED_COLOR = "tab:orange", "tab:blue", "0.6"
+
+
+def loop_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
+    """Angle against pressure (paper Fig. 3b), for identification and tracking runs alike.
+
+    An identification run's branches are coloured (loading red, unloading blue); a
+    tracking run keeps its method's colour, loading solid and unloading dotted.
+    """
+    with plt.rc_context(STYLE):
+        fig, (ax,) = new_figure(1, 3.0)
+        for trace, style in zip(traces, line_styles(traces)):
+            if trace.method is None:
+                _draw_branches(ax, trace.log, f"{trace.label} " if len(traces) > 1 else "")
+            else:
+                _draw_branches(ax, trace.log, "", color=style["color"])
+                ax.plot([], [], label=trace.label, color=style["color"])
+        if any(trace.method is not None for trace in traces):
+            ax.plot([], [], color="black", label="loading")
+            ax.plot([], [], color="black", linestyle=":", label="unloading")
+        ax.set_xlabel(labels.pressure)
+        ax.set_ylabel(labels.angle)
+        legend_above(fig, [ax], title)
+    return fig
+
+
+def hysteresis_figure(trace: Trace, title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
+    """The identification record as the paper's Fig. 3: (a) pressure reference, pressure and angle
+    over time; (b) angle against pressure with the loading and unloading branches marked."""
+    log = trace.log
+    with plt.rc_context(STYLE):
+        fig, (top, bottom) = new_figure(2, 4.6, height_ratios=(1, 1.4))
+        if "pressure_ref_kpa" in log:
+            top.plot(log["t_s"], log["pressure_ref_kpa"], label="pressure reference", **REFERENCE_STYLE)
+        top.plot(log["t_s"], log["pressure_kpa"], color="tab:green", label="pressure")
+        angle_axis = top.twinx()
+        angle_axis.plot(log["t_s"], log["angle_deg"], color="tab:purple", label="angle")
+        angle_axis.grid(False)
+        top.set_xlabel(labels.time)
+        top.set_ylabel(labels.pressure)
+        angle_axis.set_ylabel(labels.angle)
+        top.set_title("(a)", loc="left")
+        _draw_branches(bottom, log, "")
+        bottom.set_xlabel(labels.pressure)
+        bottom.set_ylabel(labels.angle)
+        bottom.set_title("(b)", loc="left")
+        legend_above(fig, [top, angle_axis, bottom], title, max_columns=3)
+    return fig
+
+
+def deadzones_figure(table: pd.DataFrame, title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
+    """Dead-zone width against the angle at the reversal, for both directions (one row of
+    deadzones.csv per marker; reversals whose angle never moved back are left out)."""
+    with plt.rc_context(STYLE):
+        fig, (ax,) = new_figure(1, 2.6)
+        for direction, marker, color, text in (
+            (UP_TO_DOWN, "v", LOADING_COLOR, "up_to_down: after pressurising \u2192 depressurising"),
+            (DOWN_TO_UP, "^", UNLOADING_COLOR, "down_to_up: after depressurising \u2192 pressurising"),
+        ):
+            rows = table[(table["direction"] == direction) & table["width_kpa"].notna()]
+            ax.plot(
+                rows["angle_deg"],
+                rows["width_kpa"],
+                marker=marker,
+                markersize=4,
+                markerfacecolor="none",
+                color=color,
+                linestyle="none",
+                label=text,
+            )
+        ax.set_xlabel(f"angle at the reversal {_unit(labels.angle)}")
+        ax.set_ylabel(f"dead-zone width {_unit(labels.pressure)}")
+        ax.set_ylim(bottom=0)
+        legend_above(fig, [ax], title, max_columns=1)
+    return fig
+
+
+def fit_figure(table: pd.DataFrame, title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
+    """The fitted model against the measurement: (a) the loops, (b) the residual over time, the fitted
+    samples blue and the held-out ones orange, each with its RMSE."""
+    held_out = table["segment"].to_numpy() > 0
+    residual = (table["model_deg"] - table["angle_deg"]).to_numpy()
+    with plt.rc_context(STYLE):
+        fig, (top, bottom) = new_figure(2, 4.2, height_ratios=(1.4, 1))
+        top.plot(table["pressure_kpa"], table["angle_deg"], color=MEASURED_COLOR, linewidth=1.6, label="measured")
+        for part, color, name in ((~held_out, FITTED_COLOR, "fitted"), (held_out, HELD_OUT_COLOR, "held out")):
+            if not part.any():
+                continue
+            rmse = float(np.sqrt(np.mean(residual[part] ** 2)))
+            text = f"model, {name} (RMSE {rmse:.3g} {_bare_unit(labels.angle)})"
+            top.plot(_masked(table["pressure_kpa"], part), _masked(table["model_deg"], part), color=color, label=text)
+            bottom.plot(table["t_s"], _masked(residual, part), color=color)
+        top.set_xlabel(labels.pressure)
+        top.set_ylabel(labels.angle)
+        top.set_title("(a)", loc="left")
+        bottom.axhline(0.0, color="black", linewidth=0.5)
+        bottom.set_xlabel(labels.time)
+        bottom.set_ylabel(f"model - measured {_unit(labels.angle)}")
+        bottom.set_title("(b)", loc="left")
+        legend_above(fig, [top], title, max_columns=1)
+    return fig
+
+
+def _draw_branches(ax: Axes, log: pd.DataFrame, prefix: str, color: str | None = None) -> None:
+    """Angle against pressure, split into loading and unloading branches (gaps where the other runs)."""
+    pressure, angle = log["pressure_kpa"].to_numpy(), log["angle_deg"].to_numpy()
+    signs = branch_signs(pressure.size, input_reversals(pressure, DEFAULT_MIN_SWING_FRACTION))
+    for sign, branch_color, linestyle, name in (
+        (1, LOADING_COLOR, "-", "loading"),
+        (-1, UNLOADING_COLOR, ":", "unloading"),
+    ):
+        on = signs == sign
+        if color is None:
+            ax.plot(_masked(pressure, on), _masked(angle, on), color=branch_color, label=f"{prefix}{name}")
+        else:
+            ax.plot(_masked(pressure, on), _masked(angle, on), color=color, linestyle=linestyle)
+
+
+def _masked(values, keep: np.ndarray) -> np.ndarray:
+    values = np.asarray(values, dtype=float).copy()
+    values[~keep] = np.nan
+    return values
+
+
+def _unit(label: str) -> str:
+    """'[deg]' of 'bending angle [deg]'; a CSV column name in parentheses."""
+    return label[label.index("[") :] if "[" in label else f"({label})"
+
+
+def _bare_unit(label: str) -> str:
+    return label[label.index("[") + 1 : label.index("]")] if "[" in label else ""

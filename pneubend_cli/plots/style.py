@@ -1,0 +1,121 @@
+"""How every figure looks: one IEEE column wide, 8 pt text, one colour per method, legends above the data.
+
+Sized for one IEEE column (3.5 in) with 8 pt text, so the figures drop into a paper as
+they are; pdf and svg keep them vector. Legends sit above the axes, outside, so they
+never hide data.
+"""
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never a window
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from pneubend_cli.config.controller import Method  # noqa: E402
+
+COLUMN_WIDTH_IN = 3.5
+STYLE = {
+    "font.size": 8,
+    "axes.labelsize": 8,
+    "axes.titlesize": 8,
+    "figure.titlesize": 8,
+    "legend.fontsize": 7,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "lines.linewidth": 0.8,
+    "axes.grid": True,
+    "grid.linewidth": 0.3,
+    "savefig.dpi": 300,
+}
+# One colour per method, the same in every figure.
+METHOD_COLORS = {
+    Method.PID.label: "tab:gray",
+    Method.FF_STATIC.label: "tab:green",
+    Method.FF_ADAPTIVE.label: "tab:orange",
+    Method.FB_ADAPTIVE.label: "tab:purple",
+    Method.TWO_DOF.label: "tab:blue",
+}
+REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.8}
+# Branches of a hysteresis loop (identification runs, which have no method colour).
+LOADING_COLOR, UNLOADING_COLOR = "tab:red", "tab:blue"
+# A second run of the same method keeps its colour and changes its line.
+REPEAT_LINESTYLES = ("-", "--", ":", "-.")
+FORMATS = ("png", "pdf", "svg")
+
+
+class Trace(NamedTuple):
+    """One run's log as a figure draws it."""
+
+    label: str  # legend entry
+    method: str | None  # the method's label, which fixes the colour; None for an identification run
+    log: pd.DataFrame
+
+
+class AxisLabels(NamedTuple):
+    """Axis labels with units; a CSV identified in its own units names its own columns."""
+
+    pressure: str = "pressure [kPa]"
+    angle: str = "bending angle [deg]"
+    time: str = "time [s]"
+
+
+PAPER_LABELS = AxisLabels()
+
+
+def line_styles(traces: Sequence[Trace]) -> list[dict]:
+    """Colour and line style of each trace: its method's colour, a new line style for a repeated method."""
+    styles, seen = [], {}
+    for index, trace in enumerate(traces):
+        key = trace.method or trace.label
+        repeat = seen.get(key, 0)
+        seen[key] = repeat + 1
+        color = METHOD_COLORS.get(trace.method, f"C{index % 10}")
+        styles.append({"color": color, "linestyle": REPEAT_LINESTYLES[repeat % len(REPEAT_LINESTYLES)]})
+    return styles
+
+
+def new_figure(rows: int, height_in: float, **subplot_kw) -> tuple[Figure, list[Axes]]:
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(
+            rows, 1, figsize=(COLUMN_WIDTH_IN, height_in), layout="constrained", squeeze=False, **subplot_kw
+        )
+    return fig, list(axes[:, 0])
+
+
+def legend_above(fig: Figure, axes: Sequence[Axes], title: str | None = None, max_columns: int = 3) -> None:
+    """One legend for the figure, outside the axes at the top, with every labelled line of `axes`,
+    headed by the title."""
+    handles, labels = [], []
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    with plt.rc_context(STYLE):
+        if handles:
+            # The title heads the legend: a suptitle would compete with it for the top of the figure.
+            fig.legend(
+                handles,
+                labels,
+                loc="outside upper center",
+                ncols=min(max_columns, len(handles)),
+                frameon=False,
+                title=title,
+                title_fontsize=STYLE["font.size"],
+            )
+        elif title:
+            fig.suptitle(title)
+
+
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Save (format from the suffix: png, pdf, svg) and release the figure."""
+    with plt.rc_context(STYLE):
+        fig.savefig(path)
+    plt.close(fig)
+    return path

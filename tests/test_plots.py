@@ -1,0 +1,160 @@
+"""Figures checked through their matplotlib objects: lines, labels with units, legends, series, size."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.figure import Figure
+
+from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure, loop_figure
+from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, Trace
+from pneubend_cli.plots.tracking import error_figure, gains_figure, pressure_figure, tracking_figure
+
+T = np.arange(0.0, 10.0, 0.002)
+
+
+def tracking_log(offset=0.0, adapt_kp=False, adapt_kff=False):
+    reference = 30 + 20 * np.sin(0.5 * T)
+    angle = reference - 1.0 - offset
+    return pd.DataFrame(
+        {
+            "t_s": T,
+            "ref_deg": reference,
+            "angle_deg": angle,
+            "err_deg": reference - angle,
+            "pressure_kpa": 2.5 * angle,
+            "pressure_ref_kpa": 2.5 * reference,
+            "kp_fb": 0.1 * (1 + (np.abs(np.sin(0.5 * T)) if adapt_kp else 0)),
+            "kff": 0.005 * (1 + (np.abs(np.sin(0.5 * T)) if adapt_kff else 0)),
+        }
+    )
+
+
+def legend_texts(fig: Figure) -> list[str]:
+    (legend,) = fig.legends
+    return [text.get_text() for text in legend.get_texts()]
+
+
+def data_lines(ax):
+    """Lines that draw data: not legend proxies (empty) nor zero lines (axhline, two points)."""
+    return [line for line in ax.get_lines() if len(line.get_xdata()) > 2]
+
+
+def test_tracking_overlays_runs_one_colour_per_method_with_the_error_below():
+    traces = [Trace("PID", "PID", tracking_log()), Trace("2DoF", "2DoF", tracking_log(0.5))]
+    fig = tracking_figure(traces, "short_30s")
+    top, bottom = fig.axes
+    assert len(data_lines(top)) == 3 and len(data_lines(bottom)) == 2  # reference + two runs; two errors
+    assert [line.get_color() for line in data_lines(bottom)] == [METHOD_COLORS["PID"], METHOD_COLORS["2DoF"]]
+    assert np.allclose(data_lines(bottom)[1].get_ydata(), 1.5)
+    assert top.get_ylabel() == "bending angle [deg]" and bottom.get_xlabel() == "time [s]"
+    assert bottom.get_ylabel() == "error [deg]"
+    assert legend_texts(fig) == ["reference", "PID", "2DoF"]
+    assert fig.legends[0].get_title().get_text() == "short_30s"
+    assert fig.get_size_inches()[0] == pytest.approx(COLUMN_WIDTH_IN)
+
+
+def test_legend_sits_above_the_axes_not_over_the_data():
+    fig = tracking_figure([Trace("PID", "PID", tracking_log())])
+    fig.canvas.draw()
+    legend_box = fig.legends[0].get_window_extent()
+    for ax in fig.axes:
+        assert legend_box.y0 >= ax.get_window_extent().y1 - 1
+
+
+def test_a_repeated_method_keeps_its_colour_and_changes_its_line():
+    traces = [Trace("PID (a)", "PID", tracking_log()), Trace("PID (b)", "PID", tracking_log(1.0))]
+    lines = data_lines(error_figure(traces).axes[0])
+    assert [line.get_color() for line in lines] == [METHOD_COLORS["PID"]] * 2
+    assert lines[0].get_linestyle() != lines[1].get_linestyle()
+
+
+def test_pressure_figure_draws_pressure_and_its_reference_per_run():
+    fig = pressure_figure([Trace("PID", "PID", tracking_log()), Trace("2DoF", "2DoF", tracking_log())])
+    assert len(data_lines(fig.axes[0])) == 4
+    assert legend_texts(fig) == ["PID $P_d$", "PID $P$", "2DoF $P_d$", "2DoF $P$"]
+    assert fig.axes[0].get_ylabel() == "pressure [kPa]"
+
+
+def test_gains_figure_draws_the_ratios_that_adapt_and_the_reference_on_a_second_axis():
+    traces = [
+        Trace("PID", "PID", tracking_log()),
+        Trace("FB-adaptive", "FB-adaptive", tracking_log(adapt_kp=True)),
+        Trace("2DoF", "2DoF", tracking_log(adapt_kp=True, adapt_kff=True)),
+    ]
+    fig = gains_figure(traces)
+    ratios, reference = fig.axes
+    assert len(data_lines(ratios)) == 3  # FB of FB-adaptive; FB and FF of 2DoF; PID adapts nothing
+    assert data_lines(ratios)[0].get_ydata()[0] == pytest.approx(1.0)
+    assert max(data_lines(ratios)[2].get_ydata()) == pytest.approx(2.0, rel=1e-3)
+    assert len(data_lines(reference)) == 1 and reference.get_ylabel() == "reference angle [deg]"
+    assert "2DoF FF $K_{ff}/K_{ff}(0)$" in legend_texts(fig) and "reference" in legend_texts(fig)
+    # A run without adaptation alone still shows its (flat) ratios.
+    assert len(data_lines(gains_figure(traces[:1]).axes[0])) == 2
+
+
+def loop_log():
+    pressure = np.concatenate([np.linspace(0, 100, 500), np.linspace(100, 0, 500)[1:]])
+    angle = np.concatenate([0.3 * pressure[:500], 0.3 * pressure[500:] + 5 * np.sin(np.linspace(0, np.pi, 499))])
+    return pd.DataFrame({"t_s": np.arange(pressure.size) * 0.1, "pressure_kpa": pressure, "angle_deg": angle})
+
+
+def test_loop_marks_the_loading_and_unloading_branches():
+    fig = loop_figure([Trace("identification", None, loop_log())])
+    loading, unloading = data_lines(fig.axes[0])
+    assert np.count_nonzero(~np.isnan(loading.get_ydata())) == 500
+    assert np.count_nonzero(~np.isnan(unloading.get_ydata())) == 499
+    assert legend_texts(fig) == ["loading", "unloading"]
+    assert (fig.axes[0].get_xlabel(), fig.axes[0].get_ylabel()) == ("pressure [kPa]", "bending angle [deg]")
+
+
+def test_loop_of_tracking_runs_keeps_method_colours_and_marks_branches_by_line():
+    fig = loop_figure([Trace("PID", "PID", loop_log()), Trace("2DoF", "2DoF", loop_log())])
+    lines = data_lines(fig.axes[0])
+    assert len(lines) == 4 and {line.get_color() for line in lines} == {METHOD_COLORS["PID"], METHOD_COLORS["2DoF"]}
+    assert legend_texts(fig) == ["PID", "2DoF", "loading", "unloading"]
+
+
+def test_hysteresis_figure_is_the_papers_fig_3():
+    log = loop_log().assign(pressure_ref_kpa=lambda f: f["pressure_kpa"])
+    fig = hysteresis_figure(Trace("identification", None, log))
+    time_axis, loop_axis, angle_axis = fig.axes
+    assert time_axis.get_title(loc="left") == "(a)" and loop_axis.get_title(loc="left") == "(b)"
+    assert len(data_lines(time_axis)) == 2 and len(data_lines(angle_axis)) == 1 and len(data_lines(loop_axis)) == 2
+    assert angle_axis.get_ylabel() == "bending angle [deg]" and time_axis.get_xlabel() == "time [s]"
+    assert legend_texts(fig) == ["pressure reference", "pressure", "angle", "loading", "unloading"]
+
+
+def test_deadzones_figure_has_a_marker_per_measured_reversal():
+    table = pd.DataFrame(
+        {
+            "direction": ["up_to_down", "down_to_up", "up_to_down", "down_to_up"],
+            "angle_deg": [60.0, 3.0, 30.0, 31.0],
+            "pressure_kpa": [200.0, 5.0, 100.0, 50.0],
+            "width_kpa": [33.0, 6.0, 24.0, np.nan],
+        }
+    )
+    ax = deadzones_figure(table).axes[0]
+    up, down = ax.get_lines()
+    assert list(up.get_xdata()) == [60.0, 30.0] and list(up.get_ydata()) == [33.0, 24.0]
+    assert list(down.get_xdata()) == [3.0]  # the reversal that never moved back is left out
+    assert ax.get_xlabel() == "angle at the reversal [deg]" and ax.get_ylabel() == "dead-zone width [kPa]"
+
+
+def test_fit_figure_shows_model_and_residual_with_their_rmse():
+    log = loop_log()
+    table = log.assign(model_deg=log["angle_deg"] + np.where(log.index < 600, 0.1, -0.2))
+    table["segment"] = (table.index >= 600).astype(int)
+    fig = fit_figure(table)
+    loops, residual = fig.axes
+    assert len(data_lines(loops)) == 3 and len(data_lines(residual)) == 2
+    assert legend_texts(fig) == ["measured", "model, fitted (RMSE 0.1 deg)", "model, held out (RMSE 0.2 deg)"]
+    assert residual.get_ylabel() == "model - measured [deg]"
+
+
+def test_csv_units_label_the_axes_with_the_column_names():
+    from pneubend_cli.plots.style import AxisLabels
+
+    labels = AxisLabels(pressure="p_bar", angle="tip_mm", time="sample")
+    ax = deadzones_figure(pd.DataFrame(columns=["direction", "angle_deg", "pressure_kpa", "width_kpa"]), None, labels)
+    assert ax.axes[0].get_xlabel() == "angle at the reversal (tip_mm)"
+    assert ax.axes[0].get_ylabel() == "dead-zone width (p_bar)"
