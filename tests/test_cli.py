@@ -14,20 +14,9 @@ import yaml
 
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 
-from conftest import PAPER_CONFIG, ROOT
+from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
 
 SUMMARY_COLUMNS = "trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2"
-
-
-def pneubend(*args, cwd=ROOT):
-    return subprocess.run(
-        [sys.executable, "-m", "pneubend_cli", *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300
-    )
-
-
-def only_dir(parent):
-    (child,) = [p for p in parent.iterdir() if p.is_dir()]
-    return child
 
 
 def test_run_writes_a_complete_run_directory(tmp_path):

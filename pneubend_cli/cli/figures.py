@@ -1,0 +1,36 @@
+"""Command `plot`: redraw figures from saved run, compare and identify directories."""
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Literal
+
+import typer
+
+from pneubend_cli.cli.app import app, reported_errors
+from pneubend_cli.plots.kinds import ALL_KINDS
+
+Kind = Enum("Kind", {name: name for name in (*ALL_KINDS, "all")}, type=str)
+
+
+@app.command()
+def plot(
+    directories: Annotated[
+        list[Path], typer.Argument(help="Run, compare or identify directories.", show_default=False)
+    ],
+    kind: Annotated[
+        list[Kind] | None,
+        typer.Option("--kind", "-k", help="Figures to draw (repeatable); default all the directories support."),
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Directory for the figures (default: the one directory given).")
+    ] = None,
+    fmt: Annotated[Literal["png", "pdf", "svg"], typer.Option("--format", "-f", help="File format.")] = "png",
+) -> None:
+    """Regenerate figures from saved logs alone: tracking (Figs. 5, 7), error, pressure (Fig. 6), gains (Fig. 8),
+    loop (Fig. 3b); for identify directories also hysteresis (Fig. 3), deadzones and fit."""
+    from pneubend_cli.plots.saved import regenerate_figures
+
+    with reported_errors():
+        paths = regenerate_figures(directories, [k.value for k in kind] if kind else ["all"], out, fmt)
+    for path in paths:
+        typer.echo(f"wrote {path}")

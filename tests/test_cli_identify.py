@@ -1,0 +1,190 @@
+"""`identify` and `plot` as a user meets them: real processes, real files, exit codes, no tracebacks."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+import yaml
+
+from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
+
+IDENTIFY_FILES = {
+    "config.yaml", "manifest.json", "log.csv", "deadzones.csv", "fit.csv", "fit.json", "plant_fit.yaml",
+    "hysteresis.png", "deadzones.png", "fit.png",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def identify_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("identify")
+    done = pneubend("identify", PAPER_CONFIG, "--out", out)
+    assert done.returncode == 0, done.stderr
+    return only_dir(out), done.stdout
+
+
+def test_identify_writes_a_run_directory_and_prints_dead_zones_and_fit(identify_dir):
+    run_dir, stdout = identify_dir
+    assert IDENTIFY_FILES <= {p.name for p in run_dir.iterdir()}
+    assert (run_dir / "deadzones.csv").read_text().splitlines()[0] == "direction,angle_deg,pressure_kpa,width_kpa"
+    zones = pd.read_csv(run_dir / "deadzones.csv")
+    assert set(zones["direction"]) == {"up_to_down", "down_to_up"}
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    assert manifest["status"] == "completed" and manifest["backend"] == "sim" and manifest["seed"] == 0
+    assert manifest["reversals"] == len(zones)
+    assert "dead zones" in stdout and "up_to_down" in stdout and "twin (true)" in stdout
+    assert f"fit RMSE: fitted {manifest['rmse_fitted_deg']:.3g}, held out {manifest['rmse_held_out_deg']:.3g}" in stdout
+    resolved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert resolved["identify"]["reversal_curves"]["angles_deg"] == [15.0, 30.0, 45.0]
+
+
+def test_compare_runs_on_the_fitted_twin(identify_dir, tmp_path):
+    run_dir, _ = identify_dir
+    fragment = run_dir / "plant_fit.yaml"
+    done = pneubend("compare", PAPER_CONFIG, "-t", "short_30s", "-m", "pid", "--plant", fragment, "--out", tmp_path)
+    assert done.returncode == 0, done.stderr
+    resolved = yaml.safe_load((only_dir(tmp_path) / "short_30s_pid" / "config.yaml").read_text())
+    fitted = yaml.safe_load(fragment.read_text())["plant"]
+    assert resolved["plant"]["hysteresis"] == fitted["hysteresis"]
+    assert resolved["plant"]["sensors"]["pressure_offset_kpa"] == fitted["sensors"]["pressure_offset_kpa"]
+
+
+def test_plot_regenerates_identify_figures_in_vector_formats(identify_dir, tmp_path):
+    run_dir, _ = identify_dir
+    done = pneubend("plot", run_dir, "--out", tmp_path, "--format", "svg")
+    assert done.returncode == 0, done.stderr
+    assert {p.name for p in tmp_path.iterdir()} == {
+        f"{kind}.svg" for kind in ("hysteresis", "loop", "pressure", "deadzones", "fit")
+    }
+    assert (tmp_path / "loop.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_plot_overlays_runs_of_a_reference_and_writes_every_kind(tmp_path):
+    config = tmp_path / "sine.yaml"
+    config.write_text("references:\n  - {name: sine5, kind: sine, duration_s: 5, frequency_hz: 0.4}\n")
+    for method in ("pid", "two_dof"):
+        done = pneubend("run", config, "-m", method, "--out", tmp_path / "runs")
+        assert done.returncode == 0, done.stderr
+    runs = sorted((tmp_path / "runs").iterdir())
+    done = pneubend("plot", *runs, "--kind", "all", "--out", tmp_path / "figs", "--format", "pdf")
+    assert done.returncode == 0, done.stderr
+    assert {p.name for p in (tmp_path / "figs").iterdir()} == {
+        f"{kind}_sine5.pdf" for kind in ("tracking", "error", "pressure", "gains", "loop")
+    }
+    # One run, drawn in place, under the names `run` gives its figures.
+    single = pneubend("plot", runs[0], "--kind", "tracking", "--kind", "loop")
+    assert single.returncode == 0, single.stderr
+    assert (runs[0] / "loop.png").is_file() and f"wrote {runs[0] / 'tracking.png'}" in single.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--kind", "deadzones"], "--kind deadzones is drawn from identify directories only"),
+        (["--kind", "gains"], "missing column(s) kff, needed for --kind gains"),
+    ],
+)
+def test_plot_refuses_what_a_log_cannot_give(tmp_path, args, message):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "manifest.json").write_text(json.dumps({"method": "pid", "reference": "r"}))
+    (run_dir / "log.csv").write_text("t_s,ref_deg,angle_deg,err_deg,kp_fb\n0,1,1,0,0.1\n0.002,1,1,0,0.1\n")
+    done = pneubend("plot", run_dir, *args, "--out", tmp_path / "figs")
+    assert done.returncode == 2 and message in done.stderr
+    assert "Traceback" not in done.stderr
+    assert not (tmp_path / "figs").exists()
+
+
+def test_plot_of_something_else_is_an_error(tmp_path):
+    done = pneubend("plot", tmp_path)
+    assert done.returncode == 2 and "manifest.json: not found" in done.stderr
+    done = pneubend("plot", tmp_path, tmp_path)
+    assert done.returncode == 2 and "pass --out DIR" in done.stderr
+
+
+def test_identify_from_csv_fits_a_recorded_pair(identify_dir, tmp_path):
+    run_dir, _ = identify_dir
+    log = pd.read_csv(run_dir / "log.csv").iloc[::2]  # a rig logging at 250 Hz
+    csv = tmp_path / "rig.csv"
+    pd.DataFrame({"time": log["t_s"], "p": log["pressure_kpa"], "bend": log["angle_deg"]}).to_csv(csv, index=False)
+    args = ["--input-col", "p", "--output-col", "bend", "--time-col", "time", "--held-out-from", 80]
+    done = pneubend("identify", PAPER_CONFIG, "--from-csv", csv, *args, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    csv_dir = only_dir(tmp_path / "out")
+    assert IDENTIFY_FILES <= {p.name for p in csv_dir.iterdir()}
+    from_csv = json.loads((csv_dir / "fit.json").read_text())
+    from_backend = json.loads((run_dir / "fit.json").read_text())
+    # The same data at half the rate gives the same fit.
+    assert from_csv["hysteresis"]["band_fractions"] == pytest.approx(
+        from_backend["hysteresis"]["band_fractions"], abs=5e-3
+    )
+    assert from_csv["rmse_fitted_deg"] < 1.1 * 0.05  # the angle noise, 0.05 deg rms
+    labels = json.loads((csv_dir / "manifest.json").read_text())["axis_labels"]
+    assert labels == {"pressure": "p", "angle": "bend", "time": "time"}
+    assert pneubend("plot", csv_dir, "--kind", "fit", "--out", tmp_path / "figs").returncode == 0
+
+
+@pytest.mark.parametrize(
+    "body, args, message",
+    [
+        ("t,p\n0,1\n", ["--input-col", "p", "--output-col", "y"], "rec.csv:1: missing column(s) y"),
+        ("t,p,y\n0,1,1\n1,NaN,2\n", ["--input-col", "p", "--output-col", "y"], "rec.csv:3: p='NaN' is not finite"),
+        (
+            "t,p,y\n0,0,0\n2,1,1\n1,0,0\n",
+            ["--input-col", "p", "--output-col", "y", "--time-col", "t"],
+            "rec.csv:4: t=1 is not after the previous 2",
+        ),
+        ("p,y\n0,0\n1,1\n2,2\n", ["--input-col", "p", "--output-col", "y"], "column 'p' never turns back"),
+        ("p,y\n0,0\n", ["--input-col", "p"], "--from-csv needs --input-col NAME and --output-col NAME"),
+    ],
+)
+def test_identify_bad_csv_exits_2_and_writes_nothing(tmp_path, body, args, message):
+    csv = tmp_path / "rec.csv"
+    csv.write_text(body)
+    done = pneubend("identify", PAPER_CONFIG, "--from-csv", csv, *args, "--out", tmp_path / "out")
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--backend", "daq"], "backend 'daq' is not available yet"),
+        (["--input-col", "p"], "--input-col: only with --from-csv FILE"),
+        (["--set", "identify.max_pressure_kpa=300"], "exceeds controller.outer.pressure_ref_max_kpa (250)"),
+        (["--set", "identify.reversal_curves.rates_kpa_s=[]"], "identify.reversal_curves.rates_kpa_s: List should"),
+    ],
+)
+def test_identify_bad_input_exits_2(tmp_path, args, message):
+    done = pneubend("identify", PAPER_CONFIG, *args, "--out", tmp_path)
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_identify_ctrl_c_keeps_the_log_and_says_interrupted(tmp_path):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "identify", str(PAPER_CONFIG), "--set", "identify.rate_kpa_s=0.05",
+         "--out", str(tmp_path)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    log_path = None
+    while time.monotonic() < deadline:
+        logs = list(tmp_path.glob("*/log.csv"))
+        if logs and logs[0].stat().st_size > 100_000:
+            log_path = logs[0]
+            break
+        time.sleep(0.05)
+    assert log_path is not None, "identify never started logging"
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr
+    manifest = json.loads((log_path.parent / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted"
+    log = pd.read_csv(log_path)
+    assert len(log) == manifest["ticks_logged"] > 0 and not log.isna().any().any()
+    assert not (log_path.parent / "plant_fit.yaml").exists()
