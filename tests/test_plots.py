@@ -70,26 +70,30 @@ def test_a_repeated_method_keeps_its_colour_and_changes_its_line():
 
 def test_pressure_figure_draws_pressure_and_its_reference_per_run():
     fig = pressure_figure([Trace("PID", "PID", tracking_log()), Trace("2DoF", "2DoF", tracking_log())])
-    assert len(data_lines(fig.axes[0])) == 4
-    assert legend_texts(fig) == ["PID $P_d$", "PID $P$", "2DoF $P_d$", "2DoF $P$"]
+    lines = data_lines(fig.axes[0])
+    assert len(lines) == 4 and [line.get_linestyle() for line in lines] == [":", "-", ":", "-"]
+    assert np.allclose(lines[0].get_ydata(), tracking_log()["pressure_ref_kpa"])
+    assert legend_texts(fig) == ["PID", "2DoF", "$P$ (measured)", "$P_d$ (reference)"]
     assert fig.axes[0].get_ylabel() == "pressure [kPa]"
+    assert legend_texts(pressure_figure([Trace("PID", "PID", tracking_log())])) == ["PID $P_d$", "PID $P$"]
 
 
 def test_gains_figure_draws_the_ratios_that_adapt_and_the_reference_on_a_second_axis():
-    traces = [
-        Trace("PID", "PID", tracking_log()),
-        Trace("FB-adaptive", "FB-adaptive", tracking_log(adapt_kp=True)),
-        Trace("2DoF", "2DoF", tracking_log(adapt_kp=True, adapt_kff=True)),
-    ]
-    fig = gains_figure(traces)
+    pid = Trace("PID", "PID", tracking_log())
+    fb = Trace("FB-adaptive", "FB-adaptive", tracking_log(adapt_kp=True))
+    ff = Trace("FF-adaptive", "FF-adaptive", tracking_log(adapt_kff=True))
+    two_dof = Trace("2DoF", "2DoF", tracking_log(adapt_kp=True, adapt_kff=True))
+    fig = gains_figure([pid, fb, ff])
     ratios, reference = fig.axes
-    assert len(data_lines(ratios)) == 3  # FB of FB-adaptive; FB and FF of 2DoF; PID adapts nothing
-    assert data_lines(ratios)[0].get_ydata()[0] == pytest.approx(1.0)
-    assert max(data_lines(ratios)[2].get_ydata()) == pytest.approx(2.0, rel=1e-3)
+    lines = data_lines(ratios)
+    assert len(lines) == 2  # FB of FB-adaptive, FF of FF-adaptive; PID adapts nothing
+    assert [line.get_linestyle() for line in lines] == ["-", "--"]
+    assert lines[0].get_ydata()[0] == pytest.approx(1.0) and max(lines[1].get_ydata()) == pytest.approx(2.0, rel=1e-3)
     assert len(data_lines(reference)) == 1 and reference.get_ylabel() == "reference angle [deg]"
-    assert "2DoF FF $K_{ff}/K_{ff}(0)$" in legend_texts(fig) and "reference" in legend_texts(fig)
-    # A run without adaptation alone still shows its (flat) ratios.
-    assert len(data_lines(gains_figure(traces[:1]).axes[0])) == 2
+    assert legend_texts(fig) == ["FB-adaptive FB $K_P/K_P(0)$", "FF-adaptive FF $K_{ff}/K_{ff}(0)$", "reference"]
+    # With 2DoF in the group it is drawn alone (paper Fig. 8); a run without adaptation shows its flat ratios.
+    assert legend_texts(gains_figure([pid, fb, two_dof])) == ["FB $K_P/K_P(0)$", "FF $K_{ff}/K_{ff}(0)$", "reference"]
+    assert len(data_lines(gains_figure([pid]).axes[0])) == 2
 
 
 def loop_log():

@@ -103,7 +103,7 @@ class _Problem:
         n = self.n
         pressure, angle = self.pressure[self.fitted], self.record.angle_deg[self.fitted]
         top = max(float(pressure.max()), 1e-9)
-        gain = 1.5 * float(np.ptp(angle)) / max(float(np.ptp(pressure)), 1e-9)
+        gain = max(1.5 * float(np.ptp(angle)) / max(float(np.ptp(pressure)), 1e-9), 1e-9)
         start = [*((np.arange(n) + 0.5) / n * 0.9), *np.full(n, 1.0 / n), *np.log([top / 2, gain, 2 * top]), 0.0]
         lower = [*np.zeros(n), *np.zeros(n), *np.log([1e-3 * top, 1e-3 * gain, 1e-2 * top]), -0.05 * top]
         upper = [*np.full(n, MAX_BAND_FRACTION), *np.full(n, 10.0), *np.log([1e3 * top, 1e3 * gain, 1e3 * top])]

@@ -27,25 +27,23 @@ def fit_console_table(fit: HysteresisFit, twin: PlantConfig | None) -> Table:
     if twin is not None:
         table.add_column("twin (true)", justify="right")
     h, true = fit.hysteresis, twin.hysteresis if twin else None
-    rows = [
-        ("band_fractions", _list(h.band_fractions), true and _list(true.band_fractions)),
-        ("weights (normalised)", _list(h.weights), true and _list(_normalised(true.weights))),
-    ]
+    rows = []
+    for i, (band, weight) in enumerate(zip(h.band_fractions, h.weights)):
+        # Operators are sorted by band in both; the twin may have another count.
+        known = true is not None and i < len(true.band_fractions)
+        rows.append((f"band_fractions[{i}]", f"{band:.3f}", known and f"{true.band_fractions[i]:.3f}"))
+        rows.append((f"weights[{i}] (normalised)", f"{weight:.3f}", known and f"{_normalised(true.weights)[i]:.3f}"))
     for field in ("band_saturation_pressure_kpa", "angle_gain_deg_per_kpa", "saturation_pressure_kpa"):
         rows.append((field, f"{getattr(h, field):.4g}", true and f"{getattr(true, field):.4g}"))
     offset = twin and f"{twin.sensors.pressure_offset_kpa:.3g}"
-    rows.append(("pressure_offset_kpa (sensor zero)", f"{fit.pressure_offset_kpa:.3g}", offset))
+    rows.append(("sensors.pressure_offset_kpa", f"{fit.pressure_offset_kpa:.3g}", offset))
     if fit.natural_frequency_hz is not None:
-        kind = "fitted" if fit.mechanical_lag == "fit" else "from config"
+        kind = "fitted" if fit.mechanical_lag == "fit" else "config"
         frequency = twin and f"{twin.mechanics.natural_frequency_hz:.3g}"
-        rows.append((f"natural_frequency_hz ({kind})", f"{fit.natural_frequency_hz:.3g}", frequency))
+        rows.append((f"mechanics.natural_frequency_hz ({kind})", f"{fit.natural_frequency_hz:.3g}", frequency))
     for name, fitted, known in rows:
-        table.add_row(name, fitted, *([known] if twin is not None else []))
+        table.add_row(name, fitted, *([known or "-"] if twin is not None else []))
     return table
-
-
-def _list(values: list[float]) -> str:
-    return "[" + ", ".join(f"{v:.3f}" for v in values) + "]"
 
 
 def _normalised(weights: list[float]) -> list[float]:

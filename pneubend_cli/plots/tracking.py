@@ -51,41 +51,54 @@ def error_figure(traces: Sequence[Trace], title: str | None = None, labels: Axis
 
 
 def pressure_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
-    """Internal pressure and its reference over time (paper Fig. 6); the reference dotted."""
+    """Internal pressure P (solid) and its reference P_d (dotted) over time (paper Fig. 6).
+
+    Several runs: one legend entry per run (its colour) and one per line style.
+    """
+    single = len(traces) == 1
     with plt.rc_context(STYLE):
         fig, (ax,) = new_figure(1, 2.4)
         for trace, style in zip(traces, line_styles(traces)):
+            prefix = f"{trace.label} " if single else ""
             if "pressure_ref_kpa" in trace.log:
                 ax.plot(
                     trace.log["t_s"],
                     trace.log["pressure_ref_kpa"],
-                    label=f"{trace.label} $P_d$",
+                    label=f"{prefix}$P_d$" if single else None,
                     **{**style, "linestyle": ":"},
                 )
-            ax.plot(trace.log["t_s"], trace.log["pressure_kpa"], label=f"{trace.label} $P$", **style)
+            ax.plot(
+                trace.log["t_s"], trace.log["pressure_kpa"], label=f"{prefix}$P$" if single else trace.label, **style
+            )
+        if not single:
+            ax.plot([], [], color="black", label="$P$ (measured)")
+            ax.plot([], [], color="black", linestyle=":", label="$P_d$ (reference)")
         ax.set_xlabel(labels.time)
         ax.set_ylabel(labels.pressure)
-        legend_above(fig, [ax], title, max_columns=2)
+        legend_above(fig, [ax], title, max_columns=2 if single else 3)
     return fig
 
 
 def gains_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
     """Amplification ratios K_P(t)/K_P(0) (solid) and K_ff(t)/K_ff(0) (dashed), reference on a second
-    axis (paper Fig. 8). Only ratios that move are drawn, unless none does."""
-    ratios = [(trace, style, _gain_ratios(trace)) for trace, style in zip(traces, line_styles(traces))]
-    adapting = any(moving for _, _, gains in ratios for _, _, moving in gains)
+    axis (paper Fig. 8).
+
+    Each run's ratios that adapt are drawn. Runs that adapt both gains (2DoF) are drawn
+    alone, as in the paper: a run adapting one gain follows the same rule and would only
+    hide under it. When nothing adapts, every run's flat ratios are drawn.
+    """
+    shown = _adapting_runs(traces)
     with plt.rc_context(STYLE):
         fig, (ax,) = new_figure(1, 2.6)
-        for trace, style, gains in ratios:
-            prefix = f"{trace.label} " if len(traces) > 1 else ""
+        for trace, style, gains in shown:
+            prefix = f"{trace.label} " if len(shown) > 1 else ""
             for name, ratio, moving in gains:
-                if moving or not adapting:
-                    linestyle = "-" if name == "FB" else "--"
+                if moving or not any(m for _, _, g in shown for _, _, m in g):
                     ax.plot(
                         trace.log["t_s"],
                         ratio,
                         label=f"{prefix}{name} {_RATIO_LABELS[name]}",
-                        **{**style, "linestyle": linestyle},
+                        **{**style, "linestyle": "-" if name == "FB" else "--"},
                     )
         ax.set_xlabel(labels.time)
         ax.set_ylabel("amplification $G(t)/G(0)$")
@@ -99,6 +112,13 @@ def gains_figure(traces: Sequence[Trace], title: str | None = None, labels: Axis
 
 
 _RATIO_LABELS = {"FB": "$K_P/K_P(0)$", "FF": "$K_{ff}/K_{ff}(0)$"}
+
+
+def _adapting_runs(traces: Sequence[Trace]) -> list[tuple[Trace, dict, list]]:
+    runs = [(trace, style, _gain_ratios(trace)) for trace, style in zip(traces, line_styles(traces))]
+    adapting = [run for run in runs if any(moving for _, _, moving in run[2])]
+    both = [run for run in adapting if all(moving for _, _, moving in run[2])]
+    return both or adapting or runs
 
 
 def _gain_ratios(trace: Trace) -> list[tuple[str, object, bool]]:
