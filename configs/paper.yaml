@@ -56,24 +56,34 @@ plant:                # the sim backend: a twin of the paper's rig
     leakage_fraction: 0.004
     spool_time_constant_s: 0.004
     full_stroke_v: 5.0
+    opening_exponent: 1.0            # >1: flow gain falls at small openings (off)
   chamber:
     dead_volume_cm3: 20.0
     volume_per_deg_cm3: 0.40
     polytropic_index: 1.2
     air_temperature_k: 293.15
     atmospheric_pressure_kpa: 101.325
+    line_volume_cm3: 0.0             # tube as its own volume (off)
+    line_conductance_dm3_per_s_bar: 0.3
+    pressure_sensor_at: chamber      # chamber | valve (valve needs a line)
   hysteresis:         # generalised Prandtl-Ishlinskii play bank, bands widening with pressure
     band_fractions: [0.2, 0.5, 0.7, 0.9]
     weights: [0.35, 0.2, 0.2, 0.25]
     band_saturation_pressure_kpa: 120.0
     angle_gain_deg_per_kpa: 0.47
     saturation_pressure_kpa: 400.0
+    creep_fraction: 0.0              # viscoelastic creep of the bladder (off)
+    creep_time_constant_s: 0.3
   mechanics:
     natural_frequency_hz: 4.0
     damping_ratio: 0.8
+    static_friction_deg_per_kpa: 0.0 # stick-slip friction (off)
+    kinetic_friction_ratio: 0.8
   sensors:
     angle_resolution_deg: 0.015625   # 1/64 deg
     angle_noise_rms_deg: 0.05
+    angle_time_constant_s: 0.0       # bend sensor lag (off)
+    angle_backlash_deg: 0.0          # bend sensor hysteresis (off)
     pressure_zero_v: 1.0             # 1-5 V for 0-1 MPa
     pressure_kpa_per_v: 250.0
     pressure_offset_kpa: 0.5
@@ -93,3 +103,17 @@ references:           # `run` tracks the first; `compare` tracks all
   - name: long_120s
     kind: csv
     path: ../trajectories/long_120s.csv
+
+identify:             # `pneubend identify`: the inner pressure loop alone (paper Sec. II.B, Fig. 3)
+  max_pressure_kpa: 200.0   # top of the slow triangle: the full range, ~0 -> 60 deg
+  rate_kpa_s: 10.0
+  cycles: 2                 # two full cycles: both kinds of reversal after the first rise
+  reversal_curves:          # first-order reversal curves after the triangle; held out of the fit
+    angles_deg: [15.0, 30.0, 45.0]   # [] for the triangle alone
+    rates_kpa_s: [10.0, 20.0]        # every curve at each rate
+  dead_zone_threshold_deg: 0.5       # the angle must move back this far to end a dead zone
+  min_reversal_swing_fraction: 0.02  # a measured signal turns once it comes back 2 % of its range
+  fit:                      # least squares on the major loop: the twin's play bank and static map
+    operators: 4
+    mechanical_lag: fit     # fit (natural frequency; damping from plant.mechanics) | config | none
+    input_smoothing_samples: 11

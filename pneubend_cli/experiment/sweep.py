@@ -245,8 +245,9 @@ def run_sweep(
     Interrupted, it writes what finished to partial_summary.csv (never summary.csv) and
     a manifest that says so.
     """
-    from pneubend_cli import plots
     from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+    from pneubend_cli.plots.style import save_figure
+    from pneubend_cli.plots.sweep import sweep_figure
 
     first, tasks = sweep_tasks(config_path, base_overrides, plant_fragments, axes, methods, reference_choices, seed)
     write_resolved_config(sweep_dir / "first_point_config.yaml", first)
@@ -274,7 +275,7 @@ def run_sweep(
     frame = summary_frame(axes, results)
     frame.to_csv(sweep_dir / "summary.csv", index=False)
     for axis in axes:
-        plots.save_figure(plots.sweep_figure(frame, axis.column), sweep_dir / f"rmse_vs_{_file_stem(axis.path)}.png")
+        save_figure(sweep_figure(frame, axis.column), sweep_dir / f"rmse_vs_{_file_stem(axis.path)}.png")
     manifest.update(status="completed", wall_time_s=time.perf_counter() - start)
     write_json(sweep_dir / "manifest.json", manifest)
     return frame
