@@ -1,8 +1,14 @@
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from pneubend_cli.config.loading import load_config
+from pneubend_cli.hil.library import SHM_ENV, build_library
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
@@ -11,3 +17,55 @@ PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
 @pytest.fixture(scope="session")
 def paper_config():
     return load_config(PAPER_CONFIG)
+
+
+@pytest.fixture(scope="session")
+def emulator_library(tmp_path_factory):
+    """The CAIO library backed by the rig emulator, compiled with the machine's C compiler for this session."""
+    return build_library(tmp_path_factory.mktemp("caio"))
+
+
+class Rig:
+    """A rig emulator in its own process (`pneubend emulate-rig`), at `shm_path`."""
+
+    def __init__(self, config: Path, shm_path: Path, library_dir: Path, *options: str):
+        self.shm_path = shm_path
+        self._output: tuple[str, str] | None = None
+        self.env = {**os.environ, SHM_ENV: str(shm_path)}
+        command = ["emulate-rig", config, "--shm", shm_path, "--library-dir", library_dir, *options]
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "pneubend_cli", *map(str, command)],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        deadline = time.monotonic() + 120
+        while not shm_path.exists():
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"the rig emulator did not start:\n{self.stop()[1]}")
+            time.sleep(0.05)
+
+    def stop(self) -> tuple[str, str]:
+        """Ctrl-C the emulator (if still running); returns its (stdout, stderr). Harmless twice."""
+        if self._output is None:
+            if self.process.poll() is None:
+                self.process.send_signal(signal.SIGINT)
+            try:
+                self._output = self.process.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self._output = self.process.communicate()
+        return self._output
+
+
+@pytest.fixture
+def start_rig(tmp_path, emulator_library):
+    """Start emulators for a test (each on its own shared file); all are stopped afterwards."""
+    rigs = []
+
+    def start(config: Path = PAPER_CONFIG, *options: str) -> Rig:
+        rig = Rig(config, tmp_path / f"rig{len(rigs)}.shm", emulator_library.parent, *options)
+        rigs.append(rig)
+        return rig
+
+    yield start
+    for rig in rigs:
+        rig.stop()

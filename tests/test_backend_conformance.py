@@ -1,28 +1,45 @@
-"""One conformance test of the Backend contract, run against every backend (backends/base.py)."""
+"""One conformance test of the Backend contract, run against every backend (backends/base.py).
+
+The daq backend runs against the rig emulator in its own process, in real time: real
+ctypes calls, real pacing, real interlocks.
+"""
 
 import math
 
 import numpy as np
 import pytest
 
-from pneubend_cli.backends.base import Backend, SensorReading
+from pneubend_cli.backends.base import Backend, SensorReading, VentOutcome
+from pneubend_cli.backends.daq import DaqBackend
 from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.hil.library import SHM_ENV
 
 DT = 0.002
-VENT_V, FILL_V = 0.0, 10.0
+# Filling at 6 V for 0.1 s gives the twin about 130 kPa and 35 deg: inside a real rig's interlocks.
+VENT_V, FILL_V, FILL_S = 0.0, 6.0, 0.1
 
 
-def sim_backend():
+def sim_backend(request):
     return SimBackend(PlantConfig(), DT)
 
 
-BACKENDS = {"sim": sim_backend}
+def daq_backend(request):
+    rig = request.getfixturevalue("start_rig")()
+    request.getfixturevalue("monkeypatch").setenv(SHM_ENV, str(rig.shm_path))
+    library = request.getfixturevalue("emulator_library")
+    # A loaded test machine may miss deadlines; here they must not stop the run.
+    config = DaqConfig.model_validate({"library_path": str(library), "pacing": {"max_overruns": 10**6}})
+    return DaqBackend(config, DT, 5.0)
+
+
+BACKENDS = {"sim": sim_backend, "daq": daq_backend}
 
 
 @pytest.fixture(params=sorted(BACKENDS))
 def backend(request):
-    made = BACKENDS[request.param]()
+    made = BACKENDS[request.param](request)
     yield made
     made.close()
 
@@ -42,12 +59,20 @@ def test_backend_honours_the_contract(backend):
 
     vented = hold(backend, VENT_V, 0.5)
     assert max(abs(r.pressure_kpa) for r in vented) < 2.0
-    filled = hold(backend, FILL_V, 0.1)
+    filled = hold(backend, FILL_V, FILL_S)
     assert filled[-1].pressure_kpa > 20.0
     bent = hold(backend, 5.0, 1.0)
     assert bent[-1].angle_deg > 1.0
     relaxed = hold(backend, VENT_V, 3.0)
     assert abs(relaxed[-1].pressure_kpa) < 3.0 and abs(relaxed[-1].angle_deg) < 1.0
+    values = backend.extra_values()
+    assert len(values) == len(backend.extra_columns) and all(math.isfinite(v) for v in values)
+
+    hold(backend, FILL_V, FILL_S)
+    outcome = backend.vent()  # from tens of kPa: the pressure must read low again, in bounded time
+    assert isinstance(outcome, VentOutcome) and outcome.reached, outcome
+    assert outcome.pressure_kpa < 5.0 and 0.0 < outcome.waited_s < 5.0
+    assert isinstance(backend.run_report(), dict)
 
     again = backend.reset(seed=0)
     assert abs(again.angle_deg) < 0.5 and abs(again.pressure_kpa) < 2.0
@@ -56,7 +81,7 @@ def test_backend_honours_the_contract(backend):
 
 
 def test_sim_is_deterministic_per_seed():
-    a, b = sim_backend(), sim_backend()
+    a, b = sim_backend(None), sim_backend(None)
     readings_a = [a.reset(3)] + hold(a, 7.0, 0.2)
     readings_b = [b.reset(3)] + hold(b, 7.0, 0.2)
     assert readings_a == readings_b
@@ -64,7 +89,7 @@ def test_sim_is_deterministic_per_seed():
 
 def test_sim_noise_is_one_pair_per_reading():
     """Drawing noise for n readings at once equals drawing it one reading at a time."""
-    a, b = sim_backend(), sim_backend()
+    a, b = sim_backend(None), sim_backend(None)
     a.reset(11)
     b.reset(11)
     block = a.draw_noise(50)

@@ -122,7 +122,11 @@ def test_user_csv_reference(tmp_path):
             "plant.valve.spool_lag: Extra inputs are not permitted",
         ),
         (["run", PAPER_CONFIG, "-t", "medium"], "unknown reference 'medium'"),
-        (["run", PAPER_CONFIG, "--set", "backend=daq"], "backend 'daq' is not available yet"),
+        (
+            ["run", PAPER_CONFIG, "--backend", "daq", "--set", "daq.library_path=/nonexistent/libcaio.so"],
+            "daq.library_path: cannot load '/nonexistent/libcaio.so'",
+        ),
+        (["run", PAPER_CONFIG, "--set", "daq.input.angle.channel=1"], "angle and pressure are both on channel 1"),
     ],
 )
 def test_bad_input_exits_2_with_a_precise_message_and_no_traceback(tmp_path, args, message):

@@ -38,6 +38,12 @@ class TickByTick:
     def extra_values(self):
         return self.sim.extra_values()
 
+    def vent(self):
+        return self.sim.vent()
+
+    def run_report(self):
+        return self.sim.run_report()
+
     def close(self):
         self.sim.close()
 

@@ -3,9 +3,12 @@
 Each command (in the sibling modules) gathers options and calls one library function.
 
 Bad input (config, CSV, option) prints `error: ...` naming the file, field or line and
-exits with code 2; Ctrl-C exits with 130 after saying where the partial log is.
+exits with code 2; a fault of the rig (an interlock, a sensor that makes no sense, too
+many missed deadlines) exits with 3; Ctrl-C exits with 130. Both say where the partial
+log is. Warnings (a real-time setting the system refused, say) print as `warning: ...`.
 """
 
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,9 +17,10 @@ from typing import Annotated, Literal
 import typer
 from rich.console import Console
 
+from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, RigFault
 
 app = typer.Typer(
     name="pneubend",
@@ -29,6 +33,7 @@ console = Console(highlight=False)
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 EXIT_INPUT_ERROR = 2
+EXIT_FAULT = 3
 EXIT_INTERRUPTED = 130
 
 ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
@@ -66,6 +71,29 @@ def reported_errors() -> Iterator[None]:
         raise typer.Exit(EXIT_INPUT_ERROR) from None
 
 
+@contextmanager
+def reported_run_end(kept_in: Path, backend: Backend) -> Iterator[None]:
+    """Ctrl-C -> exit 130, a rig fault -> exit 3; each says how venting went and where the log so far is kept."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted{_vented(backend)}; the log so far is kept in {kept_in}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except RigFault as exc:
+        typer.echo(f"fault ({exc.kind}): {exc}", err=True)
+        typer.echo(f"stopped{_vented(backend)}; the log so far is kept in {kept_in}", err=True)
+        raise typer.Exit(EXIT_FAULT) from None
+
+
+def _vented(backend: Backend) -> str:
+    vent = backend.run_report().get("vent")
+    if not vent:
+        return ""
+    if vent["reached"]:
+        return f"; valve vented, pressure {vent['pressure_kpa']:.1f} kPa after {vent['waited_s']:.2f} s"
+    return f"; valve left at vent, but {vent['note']}"
+
+
 def load(
     config_path: Path,
     overrides: list[str] | None,
@@ -84,4 +112,9 @@ def default_config() -> Path:
 
 
 def main() -> None:
+    warnings.formatwarning = _format_warning
     app()
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"

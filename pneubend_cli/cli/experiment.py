@@ -6,7 +6,6 @@ from typing import Annotated
 import typer
 
 from pneubend_cli.cli.app import (
-    EXIT_INTERRUPTED,
     BackendOption,
     ConfigArgument,
     OptionalConfigArgument,
@@ -20,6 +19,7 @@ from pneubend_cli.cli.app import (
     default_config,
     load,
     reported_errors,
+    reported_run_end,
 )
 from pneubend_cli.config.controller import Method
 
@@ -57,11 +57,8 @@ def run(
         backend = make_backend(run_config)
         run_dir = new_run_dir(out, f"{timestamp()}_{method.value}_{reference.name}")
     try:
-        with LazyProgress("run", reference.angle_deg.size) as progress:
+        with reported_run_end(run_dir, backend), LazyProgress("run", reference.angle_deg.size) as progress:
             result = execute_run(run_config, backend, reference, run_dir, progress)
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: the log so far is kept in {run_dir}", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
     finally:
         backend.close()
     m = result.metrics
@@ -106,10 +103,8 @@ def compare(
         backend = make_backend(config)
         compare_dir = new_run_dir(out, f"{timestamp()}_compare")
     try:
-        result = run_compare(config, backend, references, methods, seed, compare_dir)
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished runs and the partial log are kept in {compare_dir}", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+        with reported_run_end(compare_dir, backend):
+            result = run_compare(config, backend, references, methods, seed, compare_dir)
     finally:
         backend.close()
     for reference in result.references:

@@ -1,4 +1,4 @@
-"""The top-level experiment config: backend, seed, controller, plant, references."""
+"""The top-level experiment config: backend, seed, controller, plant (the sim), daq (the rig), references."""
 
 from typing import Literal
 
@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from pneubend_cli.config.base import StrictModel
 from pneubend_cli.config.controller import ControllerConfig
+from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.config.references import ReferenceConfig
 
@@ -15,6 +16,7 @@ class ExperimentConfig(StrictModel):
     seed: int = Field(0, ge=0, description="Seeds the sim's sensor noise; recorded in every manifest")
     controller: ControllerConfig = ControllerConfig()
     plant: PlantConfig = PlantConfig()
+    daq: DaqConfig = DaqConfig()
     references: list[ReferenceConfig] = Field(
         min_length=1, description="`run` tracks the first unless told otherwise; `compare` tracks all"
     )

@@ -4,6 +4,10 @@ One tick: take the current reading, compute the valve voltage, log the row, hold
 voltage for one tick, read again. On the sim backend a chunk runs compiled; on any
 other backend it runs tick by tick in Python. Both do the same thing in the same order,
 and a test checks that they agree bit for bit on the sim.
+
+A backend other than the sim may be hardware running in real time, so its chunks are
+short (REALTIME_CHUNK_S): Ctrl-C, a fault and the progress bar are all seen within
+that. However the loop ends, the backend is vented before anything else happens.
 """
 
 import time
@@ -14,7 +18,12 @@ from numba import njit
 
 from pneubend_cli.backends.base import Backend, SensorReading
 from pneubend_cli.backends.sim import SimBackend
-from pneubend_cli.control.cascade import ControllerParams, controller_step, initial_controller_state
+from pneubend_cli.control.cascade import (
+    ControllerParams,
+    controller_step,
+    initial_controller_state,
+    pressure_loop_step,
+)
 from pneubend_cli.experiment.interrupts import InterruptFlag
 from pneubend_cli.experiment.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
 from pneubend_cli.plant import actuator
@@ -22,6 +31,8 @@ from pneubend_cli.plant.sensors import write_valve_v
 
 # Ticks per chunk: 5 s at 500 Hz, a few milliseconds of compiled work.
 CHUNK_TICKS = 2500
+# Longest chunk on a backend that may run in real time.
+REALTIME_CHUNK_S = 0.1
 
 # Called after each chunk with the log rows [start, stop) just filled.
 ChunkCallback = Callable[[np.ndarray, int, int], None]
@@ -30,12 +41,19 @@ ChunkRunner = Callable[[np.ndarray, int, int], None]
 
 
 def run_in_chunks(
-    ticks: int, columns: int, run_chunk: ChunkRunner, on_chunk: ChunkCallback, chunk_ticks: int
+    ticks: int,
+    columns: int,
+    run_chunk: ChunkRunner,
+    on_chunk: ChunkCallback,
+    chunk_ticks: int,
+    on_end: Callable[[], object],
 ) -> np.ndarray:
     """Fill a (ticks x columns) log chunk by chunk, handing each finished chunk to `on_chunk` once.
 
-    Ctrl-C is taken between chunks (see `interrupts`). A KeyboardInterrupt or a backend
-    fault propagates after `on_chunk` has seen every completed row, so whatever ran is kept.
+    Ctrl-C is taken between chunks (see `interrupts`). However the loop ends, `on_end`
+    (the backend's vent) runs first, with Ctrl-C still held off; then a KeyboardInterrupt
+    or a backend fault propagates after `on_chunk` has seen every completed row, so
+    whatever ran is kept.
     """
     log = np.full((ticks, columns), np.nan)
     delivered = 0
@@ -48,10 +66,12 @@ def run_in_chunks(
                 on_chunk(log, start, stop)
                 interrupt.check()
         except BaseException:
+            on_end()
             filled = int(np.count_nonzero(~np.isnan(log[delivered:, 0])))
             if filled:
                 on_chunk(log, delivered, delivered + filled)
             raise
+        on_end()
     return log
 
 
@@ -64,6 +84,9 @@ def run_closed_loop(
     chunk_ticks: int = CHUNK_TICKS,
 ) -> np.ndarray:
     """Track `reference_deg` (one value per tick); returns the log (ticks x LOG_COLUMNS + extras)."""
+    if not isinstance(backend, SimBackend):
+        warm_up_tick_path(params)
+        chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
     loop = {"reading": backend.reset(seed), "state": initial_controller_state(params, reference_deg[0])}
 
     def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
@@ -88,14 +111,19 @@ def run_closed_loop(
             )
 
     columns = len(LOG_COLUMNS) + len(backend.extra_columns)
-    return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks)
+    return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent)
+
+
+def realtime_chunk_ticks(dt_s: float) -> int:
+    return max(1, round(REALTIME_CHUNK_S / dt_s))
 
 
 def prepare_loop(backend: Backend, params: ControllerParams) -> float:
-    """Compile (or load from the cache) the sim's loop before a timed run; returns the seconds it took."""
-    if not isinstance(backend, SimBackend):
-        return 0.0
+    """Compile (or load from the cache) the loop's code before a timed run; returns the seconds it took."""
     start = time.perf_counter()
+    if not isinstance(backend, SimBackend):
+        warm_up_tick_path(params)
+        return time.perf_counter() - start
     columns = len(LOG_COLUMNS) + len(backend.extra_columns)
     with InterruptFlag() as interrupt:
         _simulate_ticks(
@@ -106,14 +134,23 @@ def prepare_loop(backend: Backend, params: ControllerParams) -> float:
     return time.perf_counter() - start
 
 
+def warm_up_tick_path(params: ControllerParams) -> None:
+    """Load (or compile) every compiled function a tick-by-tick loop calls, so its first tick is on time."""
+    with InterruptFlag() as interrupt:
+        state, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
+        record_tick(np.zeros(len(LOG_COLUMNS)), 0.0, 0.0, 0.0, 0.0, out)
+        pressure_loop_step(params, 0.0, 0.0, 0.0, 0.0)
+        interrupt.check()
+
+
 def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop):
     dt = params.dt_s
     for k in range(start, stop):
         state, out = controller_step(params, state, reference_deg[k], reading.angle_deg, reading.pressure_kpa)
         row = log[k]
-        row[EXTRA_START:] = backend.extra_values()
         record_tick(row, k * dt, reference_deg[k], reading.angle_deg, reading.pressure_kpa, out)
         reading = backend.step(out.valve_v)
+        row[EXTRA_START:] = backend.extra_values()
     return state, reading
 
 

@@ -10,7 +10,13 @@ from numba import njit
 from pneubend_cli.backends.base import Backend, SensorReading
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.control.cascade import ControllerParams, pressure_loop_step
-from pneubend_cli.experiment.closed_loop import CHUNK_TICKS, ChunkCallback, run_in_chunks
+from pneubend_cli.experiment.closed_loop import (
+    CHUNK_TICKS,
+    ChunkCallback,
+    realtime_chunk_ticks,
+    run_in_chunks,
+    warm_up_tick_path,
+)
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import write_valve_v
 
@@ -26,7 +32,14 @@ def run_pressure_loop(
     on_chunk: ChunkCallback,
     chunk_ticks: int = CHUNK_TICKS,
 ) -> np.ndarray:
-    """Follow `pressure_ref_kpa` (one value per tick); returns the log (ticks x PRESSURE_LOG_COLUMNS + extras)."""
+    """Follow `pressure_ref_kpa` (one value per tick); returns the log (ticks x PRESSURE_LOG_COLUMNS + extras).
+
+    As in the closed loop, a backend other than the sim gets short chunks, and the
+    backend is vented however the loop ends.
+    """
+    if not isinstance(backend, SimBackend):
+        warm_up_tick_path(params)
+        chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
     loop = {"reading": backend.reset(seed), "integral": 0.0, "error": 0.0}
 
     def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
@@ -54,11 +67,11 @@ def run_pressure_loop(
                 params, loop["integral"], loop["error"], pressure_ref_kpa[k], reading.pressure_kpa
             )
             log[k, :_EXTRA_START] = (k * dt, pressure_ref_kpa[k], reading.pressure_kpa, reading.angle_deg, valve_v)
-            log[k, _EXTRA_START:] = backend.extra_values()
             loop["reading"] = backend.step(valve_v)
+            log[k, _EXTRA_START:] = backend.extra_values()
 
     columns = len(PRESSURE_LOG_COLUMNS) + len(backend.extra_columns)
-    return run_in_chunks(pressure_ref_kpa.size, columns, run_chunk, on_chunk, chunk_ticks)
+    return run_in_chunks(pressure_ref_kpa.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent)
 
 
 @njit(cache=True)

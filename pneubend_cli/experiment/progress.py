@@ -1,9 +1,16 @@
-"""A progress bar on stderr that appears only once work has run longer than about a second."""
+"""A progress bar on stderr that appears only once work has run longer than about a second.
+
+The bar is redrawn from `advance` (at most REFRESH_S apart), never from a background
+thread: a real-time loop must not share the interpreter lock with a renderer that can
+hold it for milliseconds just as a tick is due.
+"""
 
 import time
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+REFRESH_S = 0.1
 
 
 class LazyProgress:
@@ -18,6 +25,7 @@ class LazyProgress:
         self._start = time.perf_counter()
         self._progress: Progress | None = None
         self._task = None
+        self._drawn_at = 0.0
 
     def advance(self, amount: int, description: str | None = None) -> None:
         self.completed += amount
@@ -33,10 +41,15 @@ class LazyProgress:
                 TimeRemainingColumn(),
                 console=Console(stderr=True),
                 transient=True,
+                auto_refresh=False,
             )
             self._progress.start()
             self._task = self._progress.add_task(self.description, total=self.total)
         self._progress.update(self._task, completed=self.completed, description=self.description)
+        now = time.perf_counter()
+        if now - self._drawn_at >= REFRESH_S:
+            self._progress.refresh()
+            self._drawn_at = now
 
     def close(self) -> None:
         if self._progress is not None:

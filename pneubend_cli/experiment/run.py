@@ -2,8 +2,10 @@
 
 The directory holds config.yaml (resolved, every default filled), manifest.json,
 log.csv, metrics.json and figures (design reference §4). The manifest is written first
-with status "running" and rewritten at the end with "completed", "interrupted" or
-"failed"; log.csv grows chunk by chunk, so whatever ran is kept.
+with status "running" and rewritten at the end with "completed", "interrupted"
+(Ctrl-C), "fault" (the rig's safety logic stopped the run) or "failed" (any other
+error), plus what the backend reports (for the rig: timing, the fault, the vent);
+log.csv grows chunk by chunk, so whatever ran is kept.
 """
 
 import time
@@ -20,6 +22,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.errors import RigFault
 from pneubend_cli.experiment.closed_loop import prepare_loop, run_closed_loop
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.logfile import CsvLog
@@ -55,8 +58,9 @@ def execute_run(
 ) -> RunResult:
     """Run `config` (already resolved: its method and seed) on `reference`, writing `run_dir`.
 
-    The caller owns the backend (opens it before, closes it after). KeyboardInterrupt
-    and backend faults propagate after the manifest records them.
+    The caller owns the backend (opens it before, closes it after); the loop vents it
+    however it ends. KeyboardInterrupt, RigFault and other errors propagate after the
+    manifest records them.
     """
     method = config.controller.method
     write_resolved_config(run_dir / "config.yaml", config)
@@ -96,6 +100,9 @@ def execute_run(
         except KeyboardInterrupt:
             status = "interrupted"
             raise
+        except RigFault as exc:
+            status, error = "fault", str(exc)
+            raise
         except Exception as exc:
             status, error = "failed", f"{type(exc).__name__}: {exc}"
             raise
@@ -118,6 +125,7 @@ def execute_run(
                 },
             )
             manifest["realtime_factor"] = manifest["timing"]["realtime_factor"]
+            manifest.update(backend.run_report())
             if status != "completed":
                 write_json(run_dir / "manifest.json", manifest)
 

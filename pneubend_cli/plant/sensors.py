@@ -55,12 +55,19 @@ def read_angle_deg(params, true_angle_deg, noise_deg):
 
 
 @njit(cache=True)
-def read_pressure_kpa(params, true_pressure_kpa, noise_kpa):
-    volts = (
+def pressure_sensor_v(params, true_pressure_kpa, noise_kpa):
+    """The pressure sensor's output voltage, zero error and noise included, before any board."""
+    return (
         params.pressure_zero_v
         + (true_pressure_kpa + params.pressure_offset_kpa + noise_kpa) / params.pressure_kpa_per_v
     )
-    volts = quantise(volts, params.adc_min_v, params.adc_max_v, params.adc_step_v)
+
+
+@njit(cache=True)
+def read_pressure_kpa(params, true_pressure_kpa, noise_kpa):
+    volts = quantise(
+        pressure_sensor_v(params, true_pressure_kpa, noise_kpa), params.adc_min_v, params.adc_max_v, params.adc_step_v
+    )
     return (volts - params.pressure_zero_v) * params.pressure_kpa_per_v
 
 

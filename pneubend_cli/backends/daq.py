@@ -1,0 +1,234 @@
+"""The `daq` backend: the paper's rig through CONTEC's CAIO boards, paced in real time, behind interlocks.
+
+    open      load libcaio, open and reset the boards, set their ranges, valve to vent
+    reset     vent until the pressure is low and the actuator at rest; start the clock (tick 0)
+    step(u)   clamp u, write it, wait for the next deadline, read both sensors, check them
+    vent      valve to exhaust; wait (bounded) until the pressure reads below the threshold
+    close     valve to vent, release the boards
+
+The valve sits at vent from `open` until the loop's first `step`, and again from any
+ending on. A fault (RigFault) stops the loop where it is raised; the experiment loop's
+ending then calls `vent`. After a fault on the pressure sensor its readings are not
+trusted to confirm venting: the valve is held at vent for the whole timeout instead.
+
+Timing per tick (lateness and compute time, in microseconds) goes to the log as this
+backend's extra columns and, summarised, to the manifest through `run_report`.
+"""
+
+import ctypes
+import math
+import time
+from typing import Any, NamedTuple
+
+from pneubend_cli.backends.base import SensorReading, VentOutcome
+from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.backends.realtime import RealtimeProcess, TickClock
+from pneubend_cli.backends.safety import SafetyMonitor, scale
+from pneubend_cli.config.daq import DaqConfig
+from pneubend_cli.errors import InputError, RigFault
+
+
+class ChannelReading(NamedTuple):
+    """What one configured input channel reads, for `check-daq`."""
+
+    sensor: str
+    channel: int
+    volts: float
+    value: float
+    unit: str
+    in_range: bool  # inside the sensor's electrical range
+
+
+class DaqBackend:
+    name = "daq"
+    extra_columns = ("lateness_us", "compute_us")
+
+    def __init__(self, config: DaqConfig, dt_s: float, valve_neutral_v: float):
+        self.config = config
+        self.dt_s = dt_s
+        self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)
+        self.clock = TickClock(dt_s, config.pacing.spin_us * 1e-6)
+        self.process = RealtimeProcess(config.pacing)
+        self._caio = _load_library(config.library_path)
+        inputs = config.input
+        self._ai_count = max(inputs.angle.channel, inputs.pressure.channel) + 1
+        self._ai_volts = (ctypes.c_float * self._ai_count)()
+        self._device_ids: dict[str, int] = {}
+        self._running = False
+        self._tick = 0
+        self._fault: dict[str, str] | None = None
+        self._vent_outcome: VentOutcome | None = None
+        try:
+            self._open_boards()
+        except CaioError as exc:
+            self.close()
+            raise InputError(f"daq: setting up the boards through {config.library_path} failed: {exc}") from None
+        except InputError:
+            self.close()
+            raise
+
+    # ---- the Backend protocol -----------------------------------------------------------
+
+    def reset(self, seed: int) -> SensorReading:
+        """Vent until at rest, then take tick 0's reading. `seed` is unused: the rig's noise is its own."""
+        self.process.leave()
+        self.safety.restart()
+        self._fault, self._vent_outcome, self._tick = None, None, 0
+        try:
+            self._write_valve(self.config.output.vent_v)
+            outcome = self._wait_vented(settle_s=self.config.vent.settle_s)
+            if not outcome.reached:
+                raise RigFault("not_at_rest", f"before the run: {outcome.note}")
+            self.process.enter()
+            self.clock.start()
+            reading = self._read_checked(self.config.output.vent_v)
+        except RigFault as fault:
+            raise self._record(fault) from None
+        self._running = True
+        return reading
+
+    def step(self, valve_v: float) -> SensorReading:
+        if not self._running:
+            raise RuntimeError("step() before reset(): the daq backend starts each loop with reset()")
+        try:
+            command = self.safety.command_v(valve_v)
+            self._write_valve(command)
+            if self.clock.end_tick() and self.clock.missed_deadlines > self.config.pacing.max_overruns:
+                raise RigFault(
+                    "overruns",
+                    f"{self.clock.missed_deadlines} ticks missed their deadline (more than "
+                    f"pacing.max_overruns = {self.config.pacing.max_overruns}) by t = {self._tick * self.dt_s:.3f} s",
+                )
+            self.clock.wait_next()
+            self._tick += 1
+            return self._read_checked(command)
+        except RigFault as fault:
+            self._running = False
+            raise self._record(fault) from None
+
+    def extra_values(self) -> tuple[float, ...]:
+        """(lateness_us, compute_us) of the tick just stepped."""
+        return self.clock.last_us()
+
+    def vent(self) -> VentOutcome:
+        """Valve to exhaust, then wait until the pressure reads below `vent.below_kpa` (at most `vent.timeout_s`)."""
+        self._running = False
+        try:
+            self._write_valve(self.config.output.vent_v)
+            outcome = self._wait_vented(settle_s=0.0)
+        except CaioError as exc:
+            outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}")
+        finally:
+            self.process.leave()
+        self._vent_outcome = outcome
+        return outcome
+
+    def run_report(self) -> dict[str, Any]:
+        return {
+            "realtime": {**self.clock.summary(), "process": self.process.report},
+            "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
+            "vent": self._vent_outcome.as_dict() if self._vent_outcome else None,
+        }
+
+    def close(self) -> None:
+        """Valve to vent (best effort) and release every board; harmless twice."""
+        self._running = False
+        self.process.leave()
+        output_id = self._device_ids.get(self.config.output.device)
+        if output_id is not None:
+            try:
+                self._caio.single_ao(output_id, self.config.output.valve_channel, self.config.output.vent_v)
+            except CaioError:
+                pass  # the rig is gone; nothing more can be commanded
+        for device_id in self._device_ids.values():
+            try:
+                self._caio.exit(device_id)
+            except CaioError:
+                pass
+        self._device_ids.clear()
+
+    # ---- pre-flight ---------------------------------------------------------------------
+
+    def read_channels(self) -> list[ChannelReading]:
+        """Every configured input channel once (AioSingleAiEx), in volts and scaled; the valve stays at vent."""
+        inputs = self.config.input
+        device_id = self._device_ids[inputs.device]
+        angle_v = self._caio.single_ai(device_id, inputs.angle.channel)
+        pressure_v = self._caio.single_ai(device_id, inputs.pressure.channel)
+        reading = scale(self.config, angle_v, pressure_v)
+        return [
+            ChannelReading("angle", inputs.angle.channel, angle_v, reading.angle_deg, "deg",
+                           inputs.angle.min_v <= angle_v <= inputs.angle.max_v),
+            ChannelReading("pressure", inputs.pressure.channel, pressure_v, reading.pressure_kpa, "kPa",
+                           inputs.pressure.min_v <= pressure_v <= inputs.pressure.max_v),
+        ]  # fmt: skip
+
+    # ---- helpers ------------------------------------------------------------------------
+
+    def _open_boards(self) -> None:
+        inputs, output = self.config.input, self.config.output
+        for key, device in (("input", inputs.device), ("output", output.device)):
+            if device in self._device_ids:
+                continue  # one board for both
+            try:
+                self._device_ids[device] = self._caio.init(device)
+            except CaioError as exc:
+                raise InputError(f"daq.{key}.device {device!r}: cannot open it: {exc}") from None
+            self._caio.reset_device(self._device_ids[device])
+        self._caio.set_ao_range_all(self._device_ids[output.device], output.range)
+        self._write_valve(output.vent_v)
+        self._caio.set_ai_range_all(self._device_ids[inputs.device], inputs.range)
+
+    def _write_valve(self, volts: float) -> None:
+        output = self.config.output
+        self._caio.single_ao(self._device_ids[output.device], output.valve_channel, volts)
+
+    def _read_volts(self) -> tuple[float, float]:
+        inputs = self.config.input
+        self._caio.multi_ai(self._device_ids[inputs.device], self._ai_count, self._ai_volts)
+        return self._ai_volts[inputs.angle.channel], self._ai_volts[inputs.pressure.channel]
+
+    def _read_checked(self, valve_v: float) -> SensorReading:
+        return self.safety.reading(*self._read_volts(), valve_v, self._tick)
+
+    def _wait_vented(self, settle_s: float) -> VentOutcome:
+        """Poll the pressure once a tick until it has read below the threshold for `settle_s`, or time out."""
+        vent, sensor = self.config.vent, self.config.input.pressure
+        start = time.perf_counter()
+        pressure, note, below_since = math.nan, "", None
+        while time.perf_counter() - start < vent.timeout_s:
+            time.sleep(self.dt_s)
+            try:
+                angle_v, pressure_v = self._read_volts()
+            except CaioError as exc:
+                note = f"pressure unreadable ({exc})"
+                continue
+            pressure = scale(self.config, angle_v, pressure_v).pressure_kpa
+            if "pressure" in self.safety.failed_sensors or not sensor.min_v <= pressure_v <= sensor.max_v:
+                note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
+                continue
+            now = time.perf_counter()
+            below_since = (below_since or now) if pressure < vent.below_kpa else None
+            if below_since is not None and now - below_since >= settle_s:
+                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
+        if not note:
+            note = (
+                f"pressure still {pressure:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
+            )
+        return VentOutcome(False, pressure, time.perf_counter() - start, note)
+
+    def _record(self, fault: RigFault) -> RigFault:
+        self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(self._tick * self.dt_s, 6)}
+        return fault
+
+
+def _load_library(path: str) -> Caio:
+    try:
+        return Caio(path)
+    except OSError as exc:
+        raise InputError(
+            f"daq.library_path: cannot load {path!r} ({exc}); install CONTEC's CAIO driver for Linux or point "
+            "daq.library_path at libcaio.so (to rehearse without the rig, see `pneubend emulate-rig --help`)"
+        ) from None
+    except AttributeError as exc:
+        raise InputError(f"daq.library_path: {path!r} is not a CAIO library ({exc})") from None

@@ -1,0 +1,172 @@
+"""Real-time pacing for a backend on hardware: absolute deadlines, sleep then spin, per-tick timing.
+
+Tick k's deadline is start + k * period, so lateness never accumulates into drift.
+Before each deadline the loop sleeps until `spin` before it (timer slack set to 1 ns
+so the kernel does not round the wake-up late), then busy-waits to the deadline:
+a sleep alone wakes tens to hundreds of microseconds late; the spin absorbs that.
+
+Per tick the clock records lateness (when the tick's read began, minus its deadline)
+and compute time (from that moment to the valve write). A tick misses its deadline
+when its write lands after the next tick's deadline.
+
+The process settings (real-time priority, locked memory, frozen garbage collector)
+are applied for the duration of a loop and undone after; what the system refuses is
+said in a RealtimeWarning and recorded, and the loop runs without it.
+"""
+
+import ctypes
+import gc
+import math
+import os
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from pneubend_cli.config.daq import PacingConfig
+
+_PR_SET_TIMERSLACK = 29
+_PR_GET_TIMERSLACK = 30
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+class RealtimeWarning(UserWarning):
+    """A requested real-time setting the system did not allow."""
+
+
+class TickClock:
+    def __init__(self, period_s: float, spin_s: float):
+        self.period_ns = round(period_s * 1e9)
+        self.spin_ns = round(spin_s * 1e9)
+        self.lateness_ns: list[int] = []
+        self.compute_ns: list[int] = []
+        self.missed_deadlines = 0
+        self._deadline_ns = 0
+        self._tick_start_ns = 0
+
+    def start(self) -> None:
+        """Tick 0 begins now (its read is about to happen); forget earlier ticks."""
+        self.lateness_ns, self.compute_ns, self.missed_deadlines = [0], [], 0
+        self._deadline_ns = self._tick_start_ns = time.perf_counter_ns()
+
+    def end_tick(self) -> bool:
+        """The tick's valve write is done: record its compute time; True if it missed its deadline."""
+        compute = time.perf_counter_ns() - self._tick_start_ns
+        self.compute_ns.append(compute)
+        missed = self.lateness_ns[-1] + compute > self.period_ns
+        self.missed_deadlines += missed
+        return missed
+
+    def wait_next(self) -> None:
+        """Sleep, then spin, until the next tick's deadline; the next tick begins when this returns."""
+        self._deadline_ns += self.period_ns
+        deadline = self._deadline_ns
+        remaining = deadline - self.spin_ns - time.perf_counter_ns()
+        if remaining > 0:
+            time.sleep(remaining * 1e-9)
+        now = time.perf_counter_ns()
+        while now < deadline:
+            now = time.perf_counter_ns()
+        self._tick_start_ns = now
+        self.lateness_ns.append(now - deadline)
+
+    def last_us(self) -> tuple[float, float]:
+        """(lateness, compute time) of the latest completed tick, in microseconds (NaN before the first)."""
+        if not self.compute_ns:
+            return math.nan, math.nan
+        return self.lateness_ns[len(self.compute_ns) - 1] * 1e-3, self.compute_ns[-1] * 1e-3
+
+    def summary(self) -> dict[str, Any]:
+        """Lateness and compute time percentiles (us) over the completed ticks, and missed deadlines."""
+        ticks = len(self.compute_ns)
+        lateness = np.asarray(self.lateness_ns[:ticks], dtype=float) * 1e-3
+        compute = np.asarray(self.compute_ns, dtype=float) * 1e-3
+        return {
+            "ticks": ticks,
+            "period_us": self.period_ns * 1e-3,
+            "spin_us": self.spin_ns * 1e-3,
+            "lateness_us": _percentiles(lateness),
+            "compute_us": {**_percentiles(compute), "mean": float(compute.mean()) if ticks else None},
+            "missed_deadlines": self.missed_deadlines,
+        }
+
+
+def _percentiles(values_us: np.ndarray) -> dict[str, float | None]:
+    if not values_us.size:
+        return {"p50": None, "p99": None, "max": None}
+    p50, p99 = np.percentile(values_us, [50, 99])
+    return {"p50": float(p50), "p99": float(p99), "max": float(values_us.max())}
+
+
+class RealtimeProcess:
+    """The process settings of a real-time loop: `enter` before the first tick, `leave` after the last."""
+
+    def __init__(self, config: PacingConfig):
+        self.config = config
+        self.report: dict[str, Any] = {}
+        self._libc = ctypes.CDLL(None, use_errno=True)
+        self._undo: list = []
+
+    def enter(self) -> dict[str, Any]:
+        self.leave()
+        self.report = {
+            "timer_slack_ns": self._minimise_timer_slack(),
+            "realtime_priority": self._raise_priority(),
+            "memory_lock": self._lock_memory(),
+            "garbage_collector": self._freeze_gc(),
+        }
+        return self.report
+
+    def leave(self) -> None:
+        while self._undo:
+            self._undo.pop()()
+
+    def _minimise_timer_slack(self) -> int:
+        previous = self._libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
+        self._libc.prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0)
+        self._undo.append(lambda: self._libc.prctl(_PR_SET_TIMERSLACK, previous, 0, 0, 0))
+        return self._libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
+
+    def _raise_priority(self) -> str:
+        priority = self.config.realtime_priority
+        if priority is None:
+            return "not requested"
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as exc:
+            return _refused(f"real-time priority SCHED_FIFO {priority}", exc)
+        self._undo.append(lambda: os.sched_setscheduler(0, policy, param))
+        return f"SCHED_FIFO {priority}"
+
+    def _lock_memory(self) -> str:
+        if not self.config.lock_memory:
+            return "not requested"
+        if self._libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            errno = ctypes.get_errno()
+            return _refused("memory locking (mlockall)", OSError(errno, os.strerror(errno)))
+        self._undo.append(self._libc.munlockall)
+        return "locked"
+
+    def _freeze_gc(self) -> str:
+        if not self.config.freeze_gc:
+            return "running (not requested)"
+        was_enabled = gc.isenabled()
+        gc.freeze()
+        gc.disable()
+
+        def thaw() -> None:
+            gc.unfreeze()
+            if was_enabled:
+                gc.enable()
+
+        self._undo.append(thaw)
+        return "frozen and disabled"
+
+
+def _refused(what: str, exc: OSError) -> str:
+    warnings.warn(
+        RealtimeWarning(f"{what} not allowed by the system ({exc.strerror}); running without it"), stacklevel=3
+    )
+    return f"not allowed: {exc.strerror}"

@@ -1,0 +1,118 @@
+"""Commands `check-daq` (pre-flight on the rig) and `emulate-rig` (the twin behind a CAIO library, to rehearse)."""
+
+import signal
+import threading
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pneubend_cli.cli.app import (
+    EXIT_FAULT,
+    ConfigArgument,
+    PlantOption,
+    SeedOption,
+    SetOption,
+    app,
+    console,
+    load,
+    reported_errors,
+)
+from pneubend_cli.errors import RigFault
+from pneubend_cli.hil.emulator import FaultKind, SensorName
+
+
+@app.command("check-daq")
+def check_daq(config_path: ConfigArgument, overrides: SetOption = None) -> None:
+    """Pre-flight: open the boards, read every configured channel, print volts and scaled values.
+
+    The valve is driven nowhere but vent. Exits 3 if a sensor reads outside its electrical range.
+    """
+    from pneubend_cli.backends.daq import DaqBackend
+
+    with reported_errors():
+        config = load(config_path, overrides)
+        daq = config.daq
+        backend = DaqBackend(daq, config.controller.dt_s, config.controller.inner.valve_neutral_v)
+    try:
+        channels = backend.read_channels()
+    except RigFault as exc:
+        typer.echo(f"fault: {exc}", err=True)
+        raise typer.Exit(EXIT_FAULT) from None
+    finally:
+        backend.close()
+    console.print(f"library  {daq.library_path}")
+    console.print(f"input    {daq.input.device} (range {daq.input.range})")
+    bad = []
+    for c in channels:
+        sensor = getattr(daq.input, c.sensor)
+        verdict = "ok" if c.in_range else "OUTSIDE its electrical range"
+        console.print(
+            f"  ch {c.channel:2d}  {c.sensor:8s} {c.volts:8.4f} V  {c.value:9.2f} {c.unit:3s}  "
+            f"{verdict} [{sensor.min_v:g}, {sensor.max_v:g}] V"
+        )
+        if not c.in_range:
+            bad.append(c.sensor)
+    console.print(
+        f"output   {daq.output.device} (range {daq.output.range}): valve on ch {daq.output.valve_channel} "
+        f"held at vent, {daq.output.vent_v:g} V"
+    )
+    if bad:
+        typer.echo(f"fault: {', '.join(bad)} outside the electrical range: check wiring and channels", err=True)
+        raise typer.Exit(EXIT_FAULT)
+
+
+@app.command("emulate-rig")
+def emulate_rig(
+    config_path: ConfigArgument,
+    shm: Annotated[
+        Path | None,
+        typer.Option(
+            "--shm", help="Shared file the library reads (default: $PNEUBEND_RIG_SHM or /dev/shm/pneubend-rig)."
+        ),
+    ] = None,
+    seed: SeedOption = None,
+    fault: Annotated[FaultKind, typer.Option(help="Inject a sensor fault.")] = "none",
+    fault_sensor: Annotated[SensorName, typer.Option(help="The sensor the fault hits.")] = "pressure",
+    fault_after_s: Annotated[
+        float, typer.Option(help="Seconds after the valve first leaves vent (the loop started) that the fault begins.")
+    ] = 2.0,
+    library_dir: Annotated[
+        Path | None, typer.Option(help="Where to build the emulator's CAIO library (default: ~/.cache/pneubend).")
+    ] = None,
+    plant: PlantOption = None,
+    overrides: SetOption = None,
+) -> None:
+    """Run the twin at real time behind a CAIO-compatible library, to rehearse a daq experiment without the rig.
+
+    Builds the library with the C compiler and runs until Ctrl-C; meanwhile, the printed command drives the twin.
+    """
+    from pneubend_cli.hil.emulator import FaultPlan, RigEmulator
+    from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory, build_library, default_library_dir, shm_path
+
+    with reported_errors():
+        plan = FaultPlan(fault, fault_sensor, fault_after_s)
+        config = load(config_path, overrides, plant)
+        library = build_library(library_dir or default_library_dir())
+        path = shm or shm_path()
+        emulator = RigEmulator(config, RigSharedMemory(library), config.seed if seed is None else seed, plan)
+        emulator.open(path)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    daq = config.daq
+    typer.echo(
+        f"rig emulator running at {config.controller.sample_rate_hz:g} Hz: input board {daq.input.device}, "
+        f"output board {daq.output.device}, shared file {path}"
+        + ("" if plan.kind == "none" else f"; {plan.kind} fault on the {plan.sensor} sensor {plan.after_s:g} s in")
+    )
+    typer.echo(f"rehearse with:\n  {SHM_ENV}={path} pneubend run CONFIG --backend daq --set daq.library_path={library}")
+    typer.echo("Ctrl-C stops the emulator.")
+    try:
+        summary = emulator.run(stop.is_set)
+    finally:
+        emulator.close()
+    typer.echo(
+        f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
+        f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
+    )

@@ -1,0 +1,167 @@
+"""The `daq` backend: the real rig through CONTEC's CAIO driver, paced at the control rate, behind interlocks.
+
+Defaults describe the paper's rig (Sec. II.B): an AI-1616L-LPE input board (16-bit,
+±10 V) reading the bend sensor and an SMC PSE540 pressure sensor (1-5 V for 0-1 MPa),
+and an AO-1608L-LPE output board (16-bit, ±10 V) driving a Festo MPYE-5-M5-010B valve
+(0-10 V, 5 V neutral, 0 V full exhaust). Device names are the ones CONTEC's device
+configuration tool assigns (AIO000, AIO001, ...).
+
+The paper's bend sensor (BendLabs 1-axis) has no analog output of its own; the
+defaults assume it reaches the input board through a converter giving 1 V at 0 deg
+and 20 deg/V. Calibrate and set `input.angle` for your rig; `pneubend check-daq`
+prints what each channel reads before any experiment.
+"""
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from pneubend_cli.config.base import StrictModel
+
+# Input and output ranges, by the names of CAIO's range constants (PM10 = ±10 V, P10 = 0-10 V, ...).
+BoardRange = Literal["pm10", "pm5", "pm25", "p10", "p5"]
+RANGE_LIMITS_V: dict[str, tuple[float, float]] = {
+    "pm10": (-10.0, 10.0),
+    "pm5": (-5.0, 5.0),
+    "pm25": (-2.5, 2.5),
+    "p10": (0.0, 10.0),
+    "p5": (0.0, 5.0),
+}
+
+
+class SensorInputConfig(StrictModel):
+    """One sensor on an input channel. Outside [min_v, max_v] the sensor is broken or miswired: a fault."""
+
+    channel: int = Field(ge=0, le=15, description="Input channel on the input board")
+    zero_v: float = Field(description="Sensor output at zero (0 deg, 0 kPa gauge): the zero offset")
+    min_v: float = Field(description="Lowest voltage a working sensor gives")
+    max_v: float = Field(description="Highest voltage a working sensor gives")
+
+    @model_validator(mode="after")
+    def _range_ordered(self) -> "SensorInputConfig":
+        if not self.min_v < self.zero_v < self.max_v:
+            raise ValueError("expected min_v < zero_v < max_v")
+        return self
+
+
+class AngleInputConfig(SensorInputConfig):
+    """Bend sensor: angle_deg = (volts - zero_v) * deg_per_v."""
+
+    channel: int = Field(0, ge=0, le=15)
+    zero_v: float = 1.0
+    deg_per_v: float = Field(20.0, gt=0, description="Scale of the bend sensor's output")
+    min_v: float = 0.8
+    max_v: float = 5.6
+
+
+class PressureInputConfig(SensorInputConfig):
+    """Pressure sensor: pressure_kpa = (volts - zero_v) * kpa_per_v (SMC PSE540: 1-5 V for 0-1 MPa)."""
+
+    channel: int = Field(1, ge=0, le=15)
+    zero_v: float = 1.0
+    kpa_per_v: float = Field(250.0, gt=0, description="Scale of the pressure sensor's output")
+    min_v: float = 0.8
+    max_v: float = 5.2
+
+
+class InputBoardConfig(StrictModel):
+    device: str = Field("AIO000", min_length=1, max_length=31, description="CAIO device name of the input board")
+    range: BoardRange = Field("pm10", description="Input range of every channel (AioSetAiRangeAll)")
+    angle: AngleInputConfig = AngleInputConfig()
+    pressure: PressureInputConfig = PressureInputConfig()
+
+    @model_validator(mode="after")
+    def _channels_fit(self) -> "InputBoardConfig":
+        if self.angle.channel == self.pressure.channel:
+            raise ValueError(f"angle and pressure are both on channel {self.angle.channel}")
+        low, high = RANGE_LIMITS_V[self.range]
+        for name, sensor in (("angle", self.angle), ("pressure", self.pressure)):
+            if not (low <= sensor.min_v and sensor.max_v <= high):
+                raise ValueError(f"{name}: [{sensor.min_v}, {sensor.max_v}] V does not fit the {self.range} range")
+        return self
+
+
+class OutputBoardConfig(StrictModel):
+    device: str = Field("AIO001", min_length=1, max_length=31, description="CAIO device name of the output board")
+    range: BoardRange = Field("pm10", description="Output range (AioSetAoRangeAll); the valve takes 0-10 V of it")
+    valve_channel: int = Field(0, ge=0, le=15)
+    vent_v: float = Field(0.0, description="Valve voltage that exhausts the chamber (MPYE-5: 0 V)")
+
+
+class LimitsConfig(StrictModel):
+    """Interlocks. A reading past a pressure or angle limit is a fault; a valve command is clamped to its limits."""
+
+    pressure_max_kpa: float = Field(300.0, gt=0, description="Above this the run stops (fault)")
+    angle_min_deg: float = Field(-3.0, description="Below this the run stops (fault)")
+    angle_max_deg: float = Field(85.0, description="Above this the run stops (fault)")
+    valve_min_v: float = Field(0.0, description="Valve commands are clamped to [valve_min_v, valve_max_v]")
+    valve_max_v: float = 10.0
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "LimitsConfig":
+        if not self.angle_min_deg < self.angle_max_deg:
+            raise ValueError("expected angle_min_deg < angle_max_deg")
+        if not self.valve_min_v < self.valve_max_v:
+            raise ValueError("expected valve_min_v < valve_max_v")
+        return self
+
+
+class SanityConfig(StrictModel):
+    """Sensor sanity: a working sensor's reading changes (noise, at least) while the valve is open."""
+
+    stuck_after_s: float | None = Field(
+        0.5, gt=0, description="A reading unchanged this long while the valve is open is a fault; null disables"
+    )
+    valve_open_band_v: float = Field(
+        0.25, gt=0, description="The valve counts as open when its command is this far from the controller's neutral"
+    )
+
+
+class VentConfig(StrictModel):
+    """Venting: at the start of a run (reset), and on every end (completed, fault, Ctrl-C, error)."""
+
+    below_kpa: float = Field(5.0, gt=0, description="Venting is done once the pressure reads below this")
+    timeout_s: float = Field(5.0, gt=0, description="Venting gives up waiting after this long (valve left at vent)")
+    settle_s: float = Field(0.5, ge=0, description="Before a run, extra time at vent so the actuator comes to rest")
+
+
+class PacingConfig(StrictModel):
+    """The real-time loop: ticks paced against absolute deadlines, sleeping until `spin_us` before each, then spinning.
+
+    A tick overruns when its valve write lands after the next tick's deadline (a missed
+    deadline); past `max_overruns` of them the run stops safely (fault).
+    """
+
+    spin_us: float = Field(300.0, ge=0, le=1900, description="Busy-wait this long before each deadline")
+    max_overruns: int = Field(10, ge=0, description="Missed deadlines tolerated in one run")
+    realtime_priority: int | None = Field(
+        None, ge=1, le=99, description="SCHED_FIFO priority for the loop, if the system allows; null: normal"
+    )
+    lock_memory: bool = Field(False, description="mlockall the process during the loop, if the system allows")
+    freeze_gc: bool = Field(True, description="Freeze and disable Python's garbage collector during the loop")
+
+
+class DaqConfig(StrictModel):
+    library_path: str = Field(
+        "libcaio.so", min_length=1, description="CONTEC's CAIO library: a path, or a name the dynamic loader finds"
+    )
+    input: InputBoardConfig = InputBoardConfig()
+    output: OutputBoardConfig = OutputBoardConfig()
+    limits: LimitsConfig = LimitsConfig()
+    sanity: SanityConfig = SanityConfig()
+    vent: VentConfig = VentConfig()
+    pacing: PacingConfig = PacingConfig()
+
+    @model_validator(mode="after")
+    def _valve_fits(self) -> "DaqConfig":
+        low, high = RANGE_LIMITS_V[self.output.range]
+        limits = self.limits
+        if not (low <= limits.valve_min_v and limits.valve_max_v <= high):
+            raise ValueError(
+                f"limits: valve [{limits.valve_min_v}, {limits.valve_max_v}] V is outside the {self.output.range} range"
+            )
+        if not self.limits.valve_min_v <= self.output.vent_v <= self.limits.valve_max_v:
+            raise ValueError("output.vent_v must lie within [limits.valve_min_v, limits.valve_max_v]")
+        if self.vent.below_kpa >= self.limits.pressure_max_kpa:
+            raise ValueError("vent.below_kpa must be below limits.pressure_max_kpa")
+        return self

@@ -1,0 +1,170 @@
+"""The rig emulator: the project's twin, at real time, behind the CAIO library's shared file.
+
+`pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick (the
+config's control period) it reads the valve voltage a client last wrote, advances the
+twin one tick with it, and publishes the sensors' output voltages, noise included, for
+the library to convert as the input board would. The twin follows the wall clock:
+after a stall it catches up tick by tick, as a real actuator does not wait.
+
+Ticks are phase-locked half a period after the client's valve writes. A client that
+reads at its deadline, writes, and sleeps to the next deadline therefore always reads
+the twin exactly one tick after its previous write -- the order in which the sim
+backend steps -- so a HIL run and a sim run of one config differ by noise and timing,
+not by an extra sample of delay.
+
+Sensor voltages: the pressure sensor is the twin's (`plant.sensors`, zero error
+included); the bend sensor, which has no voltage model in the twin, follows the rig's
+configured calibration (`daq.input.angle`).
+
+Faults can be injected for rehearsal and tests: a sensor jumping over its electrical
+range, or freezing, `after_s` seconds after the valve first leaves vent (the loop has
+started).
+"""
+
+import ctypes
+import time
+from collections.abc import Callable
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from pneubend_cli.backends.realtime import RealtimeProcess
+from pneubend_cli.config.daq import PacingConfig
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.hil.library import RigSharedMemory
+from pneubend_cli.plant import actuator
+from pneubend_cli.plant.sensors import pressure_sensor_v, read_angle_deg
+
+FaultKind = Literal["none", "over-range", "stuck"]
+SensorName = Literal["angle", "pressure"]
+
+# The paper's boards: AI-1616L-LPE (16 inputs), AO-1608L-LPE (8 outputs).
+AI_CHANNELS = 16
+AO_CHANNELS = 8
+# The library reports the rig gone when the emulator's heartbeat is older than this.
+STALE_AFTER_S = 0.5
+# An over-range sensor reads this (a short to a supply rail, say), far outside any sensor's range.
+OVER_RANGE_V = 9.5
+# The valve has left vent once its voltage differs from vent by more than this.
+LEFT_VENT_V = 0.05
+_NOISE_BLOCK = 4096
+
+
+class FaultPlan(NamedTuple):
+    kind: FaultKind = "none"
+    sensor: SensorName = "pressure"
+    after_s: float = 0.0  # after the valve first leaves vent
+
+
+class EmulatorSummary(NamedTuple):
+    ticks: int
+    catch_up_ticks: int  # ticks run late, after the emulator itself was held up
+    valve_v: float  # last valve voltage
+    pressure_kpa: float  # true chamber pressure at the end
+    fault_injected: bool
+
+
+class RigEmulator:
+    def __init__(self, config: ExperimentConfig, shared: RigSharedMemory, seed: int, fault: FaultPlan):
+        self.daq = config.daq
+        self.dt_s = config.controller.dt_s
+        self.plant = actuator.plant_params(config.plant)
+        self.state = actuator.initial_state(self.plant)
+        self.shared = shared
+        self.fault = fault
+        sensors = config.plant.sensors
+        self._noise_scale = np.array([sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa])
+        self._rng = np.random.default_rng(seed)
+        self._noise = np.empty((0, 2))
+        self._inputs = (ctypes.c_float * AI_CHANNELS)()
+        self._ai_device = self._ao_device = -1
+        self._left_vent_ns: int | None = None
+        self._frozen_v: float | None = None
+
+    def open(self, path) -> None:
+        """Create the shared file with the config's boards, publish the twin at rest, and go live."""
+        inputs, output = self.daq.input, self.daq.output
+        self.shared.create(path, STALE_AFTER_S)
+        if inputs.device == output.device:
+            self._ai_device = self._ao_device = self.shared.add_device(inputs.device, AI_CHANNELS, AO_CHANNELS)
+        else:
+            self._ai_device = self.shared.add_device(inputs.device, AI_CHANNELS, 0)
+            self._ao_device = self.shared.add_device(output.device, 0, AO_CHANNELS)
+        actuator.advance(self.plant, self.state.copy(), self.daq.output.vent_v, self.dt_s)  # compiled before going live
+        now = time.perf_counter_ns()
+        self._publish(now)
+        self.shared.start(now)
+
+    def run(self, should_stop: Callable[[], bool]) -> EmulatorSummary:
+        """Tick at real time until `should_stop()`; the shared file stays live (see `close`)."""
+        period = round(self.dt_s * 1e9)
+        half = period // 2
+        process = RealtimeProcess(PacingConfig())  # timer slack to 1 ns, garbage collector frozen
+        process.enter()
+        ticks = catch_up = 0
+        writes_seen = 0
+        valve_v = self.daq.output.vent_v
+        next_tick = time.perf_counter_ns() + period
+        try:
+            while not should_stop():
+                remaining = next_tick - time.perf_counter_ns()
+                if remaining > 0:
+                    time.sleep(remaining * 1e-9)
+                now = time.perf_counter_ns()
+                outputs, written_ns, writes = self.shared.read_ao(self._ao_device, AO_CHANNELS)
+                valve_v = outputs[self.daq.output.valve_channel]
+                if writes and self._left_vent_ns is None and abs(valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
+                    self._left_vent_ns = now
+                due = 1 + max(0, (now - next_tick) // period)
+                for _ in range(due):
+                    actuator.advance(self.plant, self.state, valve_v, self.dt_s)
+                self._publish(now)
+                ticks, catch_up = ticks + due, catch_up + due - 1
+                if writes != writes_seen:  # re-phase: tick half a period after the client's latest write
+                    writes_seen = writes
+                    base = written_ns + half
+                    next_tick = base + ((now + half - base) // period + 1) * period
+                else:
+                    next_tick += due * period
+        finally:
+            process.leave()
+        return EmulatorSummary(
+            ticks, catch_up, valve_v, float(self.state[actuator.PRESSURE_KPA]), self._frozen_v is not None
+        )
+
+    def close(self) -> None:
+        """Mark the rig stopped (clients get a timeout) and remove the shared file."""
+        self.shared.stop()
+
+    def _publish(self, now_ns: int) -> None:
+        if not len(self._noise):
+            self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_scale
+        noise, self._noise = self._noise[0], self._noise[1:]
+        angle = self.daq.input.angle
+        angle_v, pressure_v = sensor_voltages(
+            self.plant, self.state, angle.zero_v, angle.deg_per_v, float(noise[0]), float(noise[1])
+        )
+        voltages = {"angle": angle_v, "pressure": pressure_v}
+        if self._fault_active(now_ns):
+            if self._frozen_v is None:
+                self._frozen_v = voltages[self.fault.sensor]
+            voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
+        self._inputs[angle.channel] = voltages["angle"]
+        self._inputs[self.daq.input.pressure.channel] = voltages["pressure"]
+        self.shared.publish_ai(self._ai_device, self._inputs, now_ns)
+
+    def _fault_active(self, now_ns: int) -> bool:
+        return (
+            self.fault.kind != "none"
+            and self._left_vent_ns is not None
+            and now_ns - self._left_vent_ns >= self.fault.after_s * 1e9
+        )
+
+
+@njit(cache=True)
+def sensor_voltages(plant, state, angle_zero_v, angle_deg_per_v, angle_noise_deg, pressure_noise_kpa):
+    """(bend sensor V, pressure sensor V) at the connector: the bend sensor quantises before its output stage."""
+    angle_deg = read_angle_deg(plant.sensors, state[actuator.ANGLE_DEG], angle_noise_deg)
+    pressure_v = pressure_sensor_v(plant.sensors, state[actuator.PRESSURE_KPA], pressure_noise_kpa)
+    return angle_zero_v + angle_deg / angle_deg_per_v, pressure_v

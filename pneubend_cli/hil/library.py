@@ -1,0 +1,121 @@
+"""The rig emulator's CAIO library: built from the shipped C source, and its emulator side through ctypes.
+
+`build_library` compiles `caio_emulator.c` with the machine's C compiler (`$CC`, else
+`cc`) into a file named after the source's hash, so a build is reused until the source
+changes. The result stands in for CONTEC's libcaio.so: point `daq.library_path` at it.
+
+`RigSharedMemory` is the other end of that library: the emulator process creates the
+shared file and publishes connector voltages through it; a test attaches to it to see
+what the valve was last told.
+"""
+
+import ctypes
+import hashlib
+import os
+import subprocess
+from ctypes import POINTER, c_char_p, c_float, c_int, c_longlong, c_ulonglong
+from pathlib import Path
+
+from pneubend_cli.errors import InputError
+
+SOURCE = Path(__file__).with_name("caio_emulator.c")
+# Both ends find the shared file through this variable (the library's default below when unset).
+SHM_ENV = "PNEUBEND_RIG_SHM"
+DEFAULT_SHM_PATH = Path("/dev/shm/pneubend-rig")
+
+_EMULATOR_PROTOTYPES = {
+    "RigEmuCreate": ([c_char_p, c_longlong], c_int),
+    "RigEmuAddDevice": ([c_char_p, c_int, c_int], c_int),
+    "RigEmuStart": ([c_longlong], c_int),
+    "RigEmuAttach": ([c_char_p], c_int),
+    "RigEmuPublishAi": ([c_int, POINTER(c_float), c_int, c_longlong], None),
+    "RigEmuReadAi": ([c_int, POINTER(c_float), c_int], c_int),
+    "RigEmuReadAo": ([c_int, POINTER(c_float), c_int, POINTER(c_longlong), POINTER(c_ulonglong)], c_int),
+    "RigEmuStop": ([], None),
+}
+
+
+def default_library_dir() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pneubend"
+
+
+def shm_path() -> Path:
+    """The shared file both ends use: $PNEUBEND_RIG_SHM, or the default."""
+    return Path(os.environ.get(SHM_ENV) or DEFAULT_SHM_PATH)
+
+
+def build_library(out_dir: Path) -> Path:
+    """The emulator library in `out_dir`, compiled now unless this source was built there before."""
+    source = SOURCE.read_bytes()
+    target = out_dir / f"libcaio-emulator-{hashlib.sha256(source).hexdigest()[:12]}.so"
+    if target.is_file():
+        return target
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot create the library directory ({exc.strerror})") from None
+    compiler = os.environ.get("CC", "cc")
+    staging = target.with_suffix(f".{os.getpid()}.tmp")
+    command = [compiler, "-O2", "-Wall", "-shared", "-fPIC", "-o", str(staging), str(SOURCE), "-lm"]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    except OSError as exc:
+        raise InputError(f"cannot run the C compiler {compiler!r} ({exc.strerror}); install one or set CC") from None
+    if done.returncode != 0:
+        raise InputError(f"building the rig emulator library failed:\n{' '.join(command)}\n{done.stderr}")
+    os.replace(staging, target)
+    return target
+
+
+class RigSharedMemory:
+    """The emulator side of the library. Methods mirror the RigEmu* functions of caio_emulator.c."""
+
+    def __init__(self, library: Path):
+        self._lib = ctypes.CDLL(str(library), use_errno=True)
+        for name, (argtypes, restype) in _EMULATOR_PROTOTYPES.items():
+            function = getattr(self._lib, name)
+            function.argtypes, function.restype = argtypes, restype
+        self._stamp, self._writes = c_longlong(), c_ulonglong()
+        self._buffers: dict[int, ctypes.Array] = {}
+
+    def create(self, path: Path, stale_after_s: float) -> None:
+        if self._lib.RigEmuCreate(str(path).encode(), round(stale_after_s * 1e9)) != 0:
+            raise InputError(f"{path}: cannot create the rig's shared file ({os.strerror(ctypes.get_errno())})")
+
+    def add_device(self, name: str, ai_channels: int, ao_channels: int) -> int:
+        index = self._lib.RigEmuAddDevice(name.encode(), ai_channels, ao_channels)
+        if index < 0:
+            raise InputError(f"rig emulator: cannot add device {name!r}")
+        return index
+
+    def start(self, now_ns: int) -> None:
+        if self._lib.RigEmuStart(now_ns) != 0:
+            raise InputError("rig emulator: cannot publish the shared file")
+
+    def attach(self, path: Path) -> None:
+        if self._lib.RigEmuAttach(str(path).encode()) != 0:
+            raise InputError(f"{path}: not a rig emulator's shared file")
+
+    def publish_ai(self, device: int, volts: ctypes.Array, now_ns: int) -> None:
+        self._lib.RigEmuPublishAi(device, volts, len(volts), now_ns)
+
+    def read_ai(self, device: int, channels: int) -> list[float]:
+        buffer = self._buffer(channels)
+        if self._lib.RigEmuReadAi(device, buffer, channels) != 0:
+            raise RuntimeError("rig emulator: inputs mid-write forever (a writer died)")
+        return list(buffer)
+
+    def read_ao(self, device: int, channels: int) -> tuple[list[float], int, int]:
+        """(output volts, CLOCK_MONOTONIC ns of the latest write, writes so far)."""
+        buffer = self._buffer(channels)
+        if self._lib.RigEmuReadAo(device, buffer, channels, ctypes.byref(self._stamp), ctypes.byref(self._writes)):
+            raise RuntimeError("rig emulator: outputs mid-write forever (a writer died)")
+        return list(buffer), self._stamp.value, self._writes.value
+
+    def stop(self) -> None:
+        self._lib.RigEmuStop()
+
+    def _buffer(self, channels: int) -> ctypes.Array:
+        if channels not in self._buffers:
+            self._buffers[channels] = (c_float * channels)()
+        return self._buffers[channels]

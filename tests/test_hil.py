@@ -1,0 +1,255 @@
+"""Hardware in the loop without hardware: `pneubend run --backend daq` against the rig emulator.
+
+Everything is real except the rig: the CAIO library (compiled for the session), ctypes
+calls, the real-time pacing on this machine's clock, the interlocks, the vent, the
+exit codes. The emulator runs the twin in its own process at real time.
+"""
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pneubend_cli.analysis.metrics import tracking_metrics
+from pneubend_cli.backends.daq import DaqBackend
+from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.config.loading import load_config
+from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.experiment.closed_loop import run_closed_loop
+from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
+from pneubend_cli.identification.waveforms import ramps_through
+from pneubend_cli.references.resolve import build_reference
+
+from conftest import ROOT
+
+DT = 0.002
+VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
+SINE_10S = "{name: sine10, kind: sine, duration_s: 10, offset_deg: 25, amplitude_deg: 15, frequency_hz: 0.3}"
+
+
+def write_config(tmp_path, library, duration_s=10.0, daq="", name="rig.yaml"):
+    """A daq config on the paper's defaults; deadlines missed on a loaded test machine must not stop the run."""
+    path = tmp_path / name
+    reference = SINE_10S.replace("duration_s: 10", f"duration_s: {duration_s:g}")
+    path.write_text(
+        f"backend: daq\ndaq:\n  library_path: {library}\n  pacing: {{max_overruns: 1000000}}\n{daq}"
+        f"references:\n  - {reference}\n"
+    )
+    return path
+
+
+def pneubend(*args, rig, **popen):
+    command = [sys.executable, "-m", "pneubend_cli", *map(str, args)]
+    return subprocess.run(command, cwd=ROOT, env=rig.env, capture_output=True, text=True, timeout=300, **popen)
+
+
+def only_run_dir(parent):
+    (run_dir,) = [p for p in parent.iterdir() if p.is_dir()]
+    return run_dir, json.loads((run_dir / "manifest.json").read_text()), pd.read_csv(run_dir / "log.csv")
+
+
+def valve_on_the_rig(rig, library) -> float:
+    """What the output board last drove, seen from the emulator's side of the shared file."""
+    shared = RigSharedMemory(library)
+    shared.attach(rig.shm_path)
+    return shared.read_ao(1, 8)[0][0]
+
+
+def undisturbed(log: pd.DataFrame, recovery_s: float = 1.0) -> np.ndarray:
+    """Ticks not within `recovery_s` after a timing disturbance: a tick later than half a period (the
+    emulator's phase margin), or a reading identical in both sensors to the one before (the emulator
+    itself was held up; live sensors always show noise)."""
+    late = log["lateness_us"].to_numpy() > 0.5 * DT * 1e6
+    stale = (log["angle_deg"].diff() == 0).to_numpy() & (log["pressure_kpa"].diff() == 0).to_numpy()
+    mask = np.ones(len(log), dtype=bool)
+    for k in np.flatnonzero(late | stale):
+        mask[k : k + round(recovery_s / DT)] = False
+    return mask
+
+
+@pytest.fixture(scope="module")
+def sim_runs(tmp_path_factory, emulator_library):
+    """The HIL test's config on the sim backend, seeds 0-9: seed 0 to compare with, all for the noise spread."""
+    config = load_config(write_config(tmp_path_factory.mktemp("sim"), emulator_library))
+    reference = build_reference(config.references[0], DT, config.controller.tuner.theta_max_deg, ROOT).angle_deg
+    params = controller_params(config.controller)
+    logs = [
+        run_closed_loop(SimBackend(config.plant, DT), params, reference, seed, lambda *_: None) for seed in range(10)
+    ]
+    return [pd.DataFrame(log, columns=LOG_COLUMNS + SimBackend.extra_columns) for log in logs]
+
+
+def test_hil_run_tracks_as_the_sim_does(tmp_path, start_rig, emulator_library, sim_runs):
+    """A 10 s real-time run of the paper's config (2DoF) against the emulator, then the same config and seed on sim.
+
+    Tolerance: with the emulator phase-locked to the loop, HIL and sim step the same plant
+    in the same order; they differ by the noise realisation (the emulator's stream is not
+    the sim's seed-0 stream) and by sub-millivolt board quantisation. So on undisturbed
+    stretches the RMSE must agree within 5 standard deviations of the sim's seed-to-seed
+    spread plus 0.02 deg for the boards. A stall of this machine (a tick later than half a
+    period) kicks the loop, so ticks within 1 s after one are left out of that comparison
+    on both sides; if stalls leave under half the run, only the coarse check stands.
+    """
+    rig = start_rig()
+    done = pneubend("run", write_config(tmp_path, emulator_library), "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 0, done.stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "completed" and manifest["backend"] == "daq"
+    assert manifest["safety"]["fault"] is None and manifest["vent"]["reached"]
+    realtime = manifest["realtime"]
+    assert realtime["ticks"] == len(log) == 5001 and realtime["lateness_us"]["p50"] < 1000
+    assert {"p50", "p99", "max", "mean"} <= realtime["compute_us"].keys()
+    assert list(log.columns[len(LOG_COLUMNS) :]) == ["lateness_us", "compute_us"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+    sim = sim_runs[0]
+    np.testing.assert_allclose(log["ref_deg"], sim["ref_deg"], atol=1e-4)
+    hil_rmse = tracking_metrics(log["ref_deg"].to_numpy(), log["angle_deg"].to_numpy()).rmse_deg
+    sim_rmse = tracking_metrics(sim["ref_deg"].to_numpy(), sim["angle_deg"].to_numpy()).rmse_deg
+    assert 0.8 * sim_rmse < hil_rmse < 2.5 * sim_rmse  # it tracks, however loaded the machine
+    mask = undisturbed(log)
+    if mask.mean() < 0.5:
+        pytest.skip(f"machine too loaded for the fine comparison: {mask.mean():.0%} of the run undisturbed")
+
+    def rmse(run):
+        return float(np.sqrt(np.mean((run["ref_deg"] - run["angle_deg"]).to_numpy()[mask] ** 2)))
+
+    spread = np.std([rmse(run) for run in sim_runs])
+    assert abs(rmse(log) - rmse(sim)) <= 5 * spread + 0.02, (rmse(log), rmse(sim), spread)
+
+
+@pytest.mark.parametrize(
+    "case, emulator_options, daq, kind",
+    [
+        (
+            "pressure sensor over range",
+            ["--fault", "over-range", "--fault-sensor", "pressure"],
+            "",
+            "sensor_out_of_range",
+        ),
+        ("bend sensor stuck", ["--fault", "stuck", "--fault-sensor", "angle"], "", "sensor_stuck"),
+        ("pressure over the limit", [], "  limits: {pressure_max_kpa: 60}\n", "pressure_over_limit"),
+    ],
+)
+def test_a_fault_vents_keeps_the_log_and_exits_3(tmp_path, start_rig, emulator_library, case, emulator_options, daq,
+                                                 kind):  # fmt: skip
+    rig = start_rig(ROOT / "configs" / "paper.yaml", *emulator_options, "--fault-after-s", "1.5")
+    config = write_config(tmp_path, emulator_library, duration_s=20, daq=daq)
+    done = pneubend("run", config, "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 3, (case, done.stderr)
+    assert f"fault ({kind})" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == kind
+    vent = manifest["vent"]
+    if kind == "sensor_out_of_range":  # a pressure sensor that failed cannot confirm venting: held at vent
+        assert not vent["reached"] and "not trusted" in vent["note"] and vent["waited_s"] >= 5.0
+        assert "valve left at vent, but pressure sensor not trusted" in done.stderr
+    else:
+        assert vent["reached"] and vent["pressure_kpa"] < 5.0 and "valve vented" in done.stderr
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+    assert 0 < len(log) == manifest["ticks_logged"] < manifest["ticks_planned"]
+    assert not log[list(LOG_COLUMNS)].isna().any().any()
+    summary = rig.stop()[0]
+    assert "valve at 0.000 V" in summary
+
+
+def test_the_emulator_dying_mid_run_is_a_fault(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=20)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
+        cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    wait_for_log(tmp_path / "out", rows=1000)
+    os.kill(rig.process.pid, signal.SIGKILL)
+    _, stderr = run.communicate(timeout=60)
+    assert run.returncode == 3, stderr
+    assert "fault (driver_error)" in stderr and "error 28004" in stderr and "Traceback" not in stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "driver_error"
+    assert not manifest["vent"]["reached"]  # nothing left to vent through, and the manifest says so
+    assert 1000 <= len(log) == manifest["ticks_logged"]
+
+
+def test_ctrl_c_vents_and_exits_130(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=60)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
+        cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    log_path = wait_for_log(tmp_path / "out", rows=1000)
+    rows_before = logged_rows(log_path)
+    run.send_signal(signal.SIGINT)
+    _, stderr = run.communicate(timeout=60)
+    assert run.returncode == 130 and "interrupted; valve vented" in stderr, stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "interrupted" and manifest["vent"]["reached"]
+    assert len(log) == manifest["ticks_logged"] and not log.isna().any().any()
+    # Ctrl-C is taken between chunks of 50 ticks (0.1 s); the file lags the loop by at most the chunk in hand.
+    assert len(log) - rows_before <= 2 * 50
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def wait_for_log(parent, rows, timeout_s=60):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        logs = list(parent.glob("*/log.csv"))
+        if logs and logged_rows(logs[0]) > rows:
+            return logs[0]
+        time.sleep(0.05)
+    raise AssertionError("the run never logged")
+
+
+def logged_rows(log_path) -> int:
+    return log_path.read_text().count("\n") - 1
+
+
+def test_check_daq_reads_every_channel_and_flags_a_wrong_one(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library)
+    done = pneubend("check-daq", config, rig=rig)
+    assert done.returncode == 0, done.stderr
+    assert "ch  0  angle" in done.stdout and "ch  1  pressure" in done.stdout and "held at vent, 0 V" in done.stdout
+    wrong = pneubend("check-daq", config, "--set", "daq.input.pressure.channel=5", rig=rig)
+    assert wrong.returncode == 3 and "pressure outside the electrical range" in wrong.stderr
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def test_no_emulator_running_is_bad_input(tmp_path, emulator_library):
+    class NoRig:
+        env = {**os.environ, SHM_ENV: str(tmp_path / "nothing.shm")}
+
+    done = pneubend("run", write_config(tmp_path, emulator_library), "--out", tmp_path / "out", rig=NoRig)
+    assert done.returncode == 2 and "error 10003" in done.stderr and "emulator is not running" in done.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_pressure_loop_runs_on_the_rig(tmp_path, start_rig, emulator_library, monkeypatch):
+    """The loop `identify` drives (the inner pressure loop alone), in real time against the emulator."""
+    rig = start_rig()
+    monkeypatch.setenv(SHM_ENV, str(rig.shm_path))
+    config = load_config(write_config(tmp_path, emulator_library))
+    backend = DaqBackend(config.daq, DT, config.controller.inner.valve_neutral_v)
+    waveform = ramps_through([80.0, 0.0], rate_kpa_s=40.0, dt_s=DT)
+    chunks = []
+    try:
+        log = run_pressure_loop(backend, controller_params(config.controller), waveform, 0, lambda *c: chunks.append(c))
+    finally:
+        backend.close()
+    frame = pd.DataFrame(log, columns=PRESSURE_LOG_COLUMNS + DaqBackend.extra_columns)
+    assert len(frame) == waveform.size and not frame.isna().any().any()
+    assert max(stop - start for _, start, stop in chunks) <= 50  # 0.1 s chunks on a real-time backend
+    error = (frame["pressure_ref_kpa"] - frame["pressure_kpa"]).to_numpy()
+    assert np.median(np.abs(error)) < 5.0 and frame["pressure_kpa"].max() == pytest.approx(80.0, abs=15.0)
+    assert backend.run_report()["vent"]["reached"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
