@@ -1,6 +1,7 @@
 # The paper's setup: Tables I and II (units in the key names), the simulated twin of
-# its rig as backend, and the two shipped references. Every value here is also the
-# built-in default; edit a copy to make your own experiment.
+# its rig as backend, the rig itself for the daq backend, and the two shipped
+# references. Every value here is also the built-in default; edit a copy to make your
+# own experiment.
 backend: sim          # sim | daq
 seed: 0               # seeds the twin's sensor noise
 
@@ -85,6 +86,48 @@ plant:                # the sim backend: a twin of the paper's rig
     dac_min_v: 0.0
     dac_max_v: 10.0
   substeps_per_tick: 10
+
+daq:                  # the daq backend: the paper's rig through CONTEC's CAIO driver (configs/rig_example.yaml)
+  library_path: libcaio.so         # CONTEC's Linux driver, or the rig emulator's library (pneubend emulate-rig)
+  input:                           # AI-1616L-LPE: 16-bit, ±10 V
+    device: AIO000                 # the name CONTEC's device configuration tool gave the board
+    range: pm10                    # pm10 | pm5 | pm25 | p10 | p5 (CAIO's PM10, P10, ...)
+    angle:                         # bend sensor: angle_deg = (V - zero_v) * deg_per_v
+      channel: 0
+      zero_v: 1.0                  # assumed analog interface; calibrate on your rig
+      deg_per_v: 20.0
+      min_v: 0.8                   # outside [min_v, max_v] the sensor is broken or miswired: a fault
+      max_v: 5.6
+    pressure:                      # SMC PSE540: 1-5 V for 0-1 MPa
+      channel: 1
+      zero_v: 1.0
+      kpa_per_v: 250.0
+      min_v: 0.8
+      max_v: 5.2
+  output:                          # AO-1608L-LPE: 16-bit, ±10 V
+    device: AIO001
+    range: pm10
+    valve_channel: 0               # Festo MPYE-5-M5-010B: 0-10 V, 5 V neutral
+    vent_v: 0.0                    # full exhaust
+  limits:                          # interlocks: a reading past these stops the run (fault)
+    pressure_max_kpa: 300.0
+    angle_min_deg: -3.0
+    angle_max_deg: 85.0
+    valve_min_v: 0.0               # valve commands are clamped to [valve_min_v, valve_max_v]
+    valve_max_v: 10.0
+  sanity:
+    stuck_after_s: 0.5             # a reading unchanged this long with the valve open is a fault (null: off)
+    valve_open_band_v: 0.25        # open: this far from controller.inner.valve_neutral_v
+  vent:                            # at the start of every run, and at every ending
+    below_kpa: 5.0
+    timeout_s: 5.0
+    settle_s: 0.5                  # extra time at vent before a run, so the actuator is at rest
+  pacing:                          # the 500 Hz loop against absolute deadlines
+    spin_us: 300.0                 # sleep until this long before each deadline, then busy-wait
+    max_overruns: 10               # missed deadlines tolerated before the run stops (fault)
+    realtime_priority: null        # SCHED_FIFO 1-99 if the system allows; null: normal priority
+    lock_memory: false             # mlockall during the loop, if the system allows
+    freeze_gc: true                # Python's garbage collector frozen during the loop
 
 references:           # `run` tracks the first; `compare` tracks all
   - name: short_30s

@@ -3,17 +3,55 @@
 import pytest
 
 from pneubend_cli.config.controller import ControllerConfig, Method
+from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.loading import apply_override, load_config
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.errors import InputError
 
-from conftest import PAPER_CONFIG
+from conftest import PAPER_CONFIG, ROOT
 
 
 def test_paper_config_is_exactly_the_builtin_defaults(paper_config):
     assert paper_config.controller == ControllerConfig()
     assert paper_config.plant == PlantConfig()
+    assert paper_config.daq == DaqConfig()
     assert paper_config.backend == "sim"
+
+
+def test_daq_defaults_are_the_papers_rig(paper_config):
+    daq = paper_config.daq
+    assert (daq.input.device, daq.input.range, daq.output.device, daq.output.range) == (
+        "AIO000",
+        "pm10",
+        "AIO001",
+        "pm10",
+    )
+    pressure = daq.input.pressure  # SMC PSE540: 1-5 V for 0-1 MPa
+    assert (pressure.zero_v, pressure.zero_v + 1000.0 / pressure.kpa_per_v) == (1.0, 5.0)
+    assert daq.output.vent_v == 0.0 and (daq.limits.valve_min_v, daq.limits.valve_max_v) == (0.0, 10.0)
+    rig = load_config(ROOT / "configs" / "rig_example.yaml")
+    assert rig.backend == "daq" and rig.daq.limits.pressure_max_kpa == 200.0
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("daq.input.pressure.channel=0", "angle and pressure are both on channel 0"),
+        ("daq.input.range=p5", "angle: [0.8, 5.6] V does not fit the p5 range"),
+        ("daq.output.vent_v=-1", "output.vent_v must lie within [limits.valve_min_v, limits.valve_max_v]"),
+        ("daq.output.range=p5", "limits: valve [0.0, 10.0] V is outside the p5 range"),
+        ("daq.input.angle.zero_v=6", "expected min_v < zero_v < max_v"),
+        ("daq.pacing.realtime_priority=0", "daq.pacing.realtime_priority: Input should be greater than or equal to 1"),
+        ("daq.pacing.spin_us=2500", "daq.pacing.spin_us: Input should be less than or equal to 1900"),
+        ("daq.sanity.stuck_after_s=0", "daq.sanity.stuck_after_s: Input should be greater than 0"),
+        ("daq.vent.below_kpa=400", "vent.below_kpa must be below limits.pressure_max_kpa"),
+        ("daq.limits.pressure_max=3", "daq.limits.pressure_max: Extra inputs are not permitted"),
+    ],
+)
+def test_daq_section_is_strict(override, message):
+    with pytest.raises(InputError) as error:
+        load_config(PAPER_CONFIG, [override])
+    assert message in str(error.value)
 
 
 def test_paper_tables_i_and_ii_values(paper_config):
