@@ -253,3 +253,17 @@ def test_pressure_loop_runs_on_the_rig(tmp_path, start_rig, emulator_library, mo
     assert np.median(np.abs(error)) < 5.0 and frame["pressure_kpa"].max() == pytest.approx(80.0, abs=15.0)
     assert backend.run_report()["vent"]["reached"]
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def test_compare_on_the_rig_vents_and_rests_between_runs(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=3)
+    done = pneubend("compare", config, "-m", "pid", "-m", "ff_static", "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 0, done.stderr
+    (compare_dir,) = (tmp_path / "out").iterdir()
+    assert list(pd.read_csv(compare_dir / "summary.csv")["method"]) == ["pid", "ff_static"]
+    for method in ("pid", "ff_static"):
+        manifest = json.loads((compare_dir / f"sine10_{method}" / "manifest.json").read_text())
+        assert manifest["status"] == "completed" and manifest["realtime"]["ticks"] == 1501
+        assert manifest["vent"]["reached"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V

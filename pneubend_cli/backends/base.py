@@ -28,9 +28,6 @@ class VentOutcome(NamedTuple):
     waited_s: float
     note: str  # why not reached, or how it was confirmed
 
-    def as_dict(self) -> dict[str, Any]:
-        return self._asdict()
-
 
 @runtime_checkable
 class Backend(Protocol):

@@ -83,7 +83,9 @@ class DaqBackend:
             self.clock.start()
             reading = self._read_checked(self.config.output.vent_v)
         except RigFault as fault:
-            raise self._record(fault) from None
+            self._record(fault)
+            self.vent()  # the loop never started, so no loop will vent: do it here
+            raise fault from None
         self._running = True
         return reading
 
@@ -127,7 +129,7 @@ class DaqBackend:
         return {
             "realtime": {**self.clock.summary(), "process": self.process.report},
             "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
-            "vent": self._vent_outcome.as_dict() if self._vent_outcome else None,
+            "vent": _json_safe(self._vent_outcome._asdict()) if self._vent_outcome else None,
         }
 
     def close(self) -> None:
@@ -232,3 +234,8 @@ def _load_library(path: str) -> Caio:
         ) from None
     except AttributeError as exc:
         raise InputError(f"daq.library_path: {path!r} is not a CAIO library ({exc})") from None
+
+
+def _json_safe(values: dict[str, Any]) -> dict[str, Any]:
+    """NaN (a pressure that could not be read) as null, so the manifest stays strict JSON."""
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in values.items()}

@@ -115,4 +115,5 @@ def emulate_rig(
     typer.echo(
         f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
         f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
+        + ("; the fault was injected" if summary.fault_injected else "")
     )

@@ -502,11 +502,6 @@ void RigEmuPublishAi(int device, const float *volts, int count, long long now_ns
     __atomic_store_n(&emulator_shared->heartbeat_ns, (int64_t)now_ns, __ATOMIC_RELEASE);
 }
 
-int RigEmuReadAi(int device, float *volts, int count)
-{
-    return block_read(&emulator_shared->devices[device].ai, volts, 0, count, NULL, NULL);
-}
-
 int RigEmuReadAo(int device, float *volts, int count, long long *stamp_ns, unsigned long long *writes)
 {
     int64_t stamp;

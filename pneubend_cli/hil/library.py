@@ -29,7 +29,6 @@ _EMULATOR_PROTOTYPES = {
     "RigEmuStart": ([c_longlong], c_int),
     "RigEmuAttach": ([c_char_p], c_int),
     "RigEmuPublishAi": ([c_int, POINTER(c_float), c_int, c_longlong], None),
-    "RigEmuReadAi": ([c_int, POINTER(c_float), c_int], c_int),
     "RigEmuReadAo": ([c_int, POINTER(c_float), c_int, POINTER(c_longlong), POINTER(c_ulonglong)], c_int),
     "RigEmuStop": ([], None),
 }
@@ -98,12 +97,6 @@ class RigSharedMemory:
 
     def publish_ai(self, device: int, volts: ctypes.Array, now_ns: int) -> None:
         self._lib.RigEmuPublishAi(device, volts, len(volts), now_ns)
-
-    def read_ai(self, device: int, channels: int) -> list[float]:
-        buffer = self._buffer(channels)
-        if self._lib.RigEmuReadAi(device, buffer, channels) != 0:
-            raise RuntimeError("rig emulator: inputs mid-write forever (a writer died)")
-        return list(buffer)
 
     def read_ao(self, device: int, channels: int) -> tuple[list[float], int, int]:
         """(output volts, CLOCK_MONOTONIC ns of the latest write, writes so far)."""
