@@ -18,13 +18,16 @@ import pandas as pd
 import pytest
 
 from pneubend_cli.analysis.metrics import tracking_metrics
+from pneubend_cli.backends.caio import Caio
 from pneubend_cli.backends.daq import DaqBackend
+from pneubend_cli.backends.safety import SafetyMonitor
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.control.cascade import controller_params, controller_step, initial_controller_state
 from pneubend_cli.experiment.closed_loop import run_closed_loop
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.hil.emulator import FaultPlan, RigEmulator
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
@@ -125,6 +128,40 @@ def test_hil_run_tracks_as_the_sim_does(tmp_path, start_rig, emulator_library, s
 
     spread = np.std([rmse(run) for run in sim_runs])
     assert abs(rmse(log) - rmse(sim)) <= 5 * spread + 0.02, (rmse(log), rmse(sim), spread)
+
+
+def test_hil_signal_path_reproduces_the_sim_in_lock_step(tmp_path, emulator_library, sim_runs, monkeypatch):
+    """Timing taken out, the HIL path must be the sim: the test alternates a loop tick (CAIO read, interlocks,
+    controller, CAIO write) and an emulator tick itself. Same seed, hence the same noise stream; what remains
+    is the boards' 16-bit quantisation of the bend sensor's voltage and of the valve command (±10 V here,
+    0-10 V in the sim), well under the bend sensor's own 1/64 deg step."""
+    config = load_config(write_config(tmp_path, emulator_library))
+    monkeypatch.setenv(SHM_ENV, str(tmp_path / "lockstep.shm"))
+    emulator = RigEmulator(config, RigSharedMemory(emulator_library), seed=0, fault=FaultPlan())
+    emulator.open(tmp_path / "lockstep.shm")
+    caio = Caio(str(emulator_library))
+    ai, ao = caio.init("AIO000"), caio.init("AIO001")
+    safety = SafetyMonitor(config.daq, DT, config.controller.inner.valve_neutral_v)
+    params = controller_params(config.controller)
+    sim = sim_runs[0]
+    state = initial_controller_state(params, sim["ref_deg"][0])
+    volts, valve_v, angles = (ctypes.c_float * 2)(), config.daq.output.vent_v, []
+    try:
+        for k, ref_deg in enumerate(sim["ref_deg"]):
+            caio.multi_ai(ai, 2, volts)
+            reading = safety.reading(volts[0], volts[1], valve_v, k)
+            state, out = controller_step(params, state, ref_deg, *reading)
+            valve_v = safety.command_v(out.valve_v)
+            caio.single_ao(ao, 0, valve_v)
+            emulator.tick(time.perf_counter_ns())
+            angles.append(reading.angle_deg)
+    finally:
+        emulator.close()
+    difference = np.abs(np.array(angles) - sim["angle_deg"].to_numpy())
+    assert np.median(difference) < 0.005 and difference.max() < 0.05, (np.median(difference), difference.max())
+    lock_step = tracking_metrics(sim["ref_deg"].to_numpy(), np.array(angles)).rmse_deg
+    sim_rmse = tracking_metrics(sim["ref_deg"].to_numpy(), sim["angle_deg"].to_numpy()).rmse_deg
+    assert lock_step == pytest.approx(sim_rmse, abs=0.002)  # measured: 0.0003 deg apart
 
 
 @pytest.mark.parametrize(

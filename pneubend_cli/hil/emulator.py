@@ -79,6 +79,7 @@ class RigEmulator:
         self._noise = np.empty((0, 2))
         self._inputs = (ctypes.c_float * AI_CHANNELS)()
         self._ai_device = self._ao_device = -1
+        self.valve_v = self.daq.output.vent_v
         self._left_vent_ns: int | None = None
         self._frozen_v: float | None = None
 
@@ -102,9 +103,7 @@ class RigEmulator:
         half = period // 2
         process = RealtimeProcess(PacingConfig())  # timer slack to 1 ns, garbage collector frozen
         process.enter()
-        ticks = catch_up = 0
-        writes_seen = 0
-        valve_v = self.daq.output.vent_v
+        ticks = catch_up = writes_seen = 0
         next_tick = time.perf_counter_ns() + period
         try:
             while not should_stop():
@@ -112,14 +111,8 @@ class RigEmulator:
                 if remaining > 0:
                     time.sleep(remaining * 1e-9)
                 now = time.perf_counter_ns()
-                outputs, written_ns, writes = self.shared.read_ao(self._ao_device, AO_CHANNELS)
-                valve_v = outputs[self.daq.output.valve_channel]
-                if writes and self._left_vent_ns is None and abs(valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
-                    self._left_vent_ns = now
-                due = 1 + max(0, (now - next_tick) // period)
-                for _ in range(due):
-                    actuator.advance(self.plant, self.state, valve_v, self.dt_s)
-                self._publish(now)
+                due = 1 + max(0, (now - next_tick) // period)  # after a stall, the twin catches up with the clock
+                written_ns, writes = self.tick(now, due)
                 ticks, catch_up = ticks + due, catch_up + due - 1
                 if writes != writes_seen:  # re-phase: tick half a period after the client's latest write
                     writes_seen = writes
@@ -129,9 +122,22 @@ class RigEmulator:
                     next_tick += due * period
         finally:
             process.leave()
-        return EmulatorSummary(
-            ticks, catch_up, valve_v, float(self.state[actuator.PRESSURE_KPA]), self._frozen_v is not None
-        )
+        pressure_kpa = float(self.state[actuator.PRESSURE_KPA])
+        return EmulatorSummary(ticks, catch_up, self.valve_v, pressure_kpa, self._frozen_v is not None)
+
+    def tick(self, now_ns: int, ticks: int = 1) -> tuple[int, int]:
+        """Advance the twin `ticks` ticks with the valve voltage last written, then publish the sensors.
+
+        Returns (CLOCK_MONOTONIC ns of the client's latest write, writes so far), for `run`'s pacing.
+        """
+        outputs, written_ns, writes = self.shared.read_ao(self._ao_device, AO_CHANNELS)
+        self.valve_v = outputs[self.daq.output.valve_channel]
+        if writes and self._left_vent_ns is None and abs(self.valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
+            self._left_vent_ns = now_ns
+        for _ in range(ticks):
+            actuator.advance(self.plant, self.state, self.valve_v, self.dt_s)
+        self._publish(now_ns)
+        return written_ns, writes
 
     def close(self) -> None:
         """Mark the rig stopped (clients get a timeout) and remove the shared file."""
