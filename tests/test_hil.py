@@ -189,7 +189,7 @@ def test_a_fault_vents_keeps_the_log_and_exits_3(tmp_path, start_rig, emulator_l
     vent = manifest["vent"]
     if kind == "sensor_out_of_range":  # a pressure sensor that failed cannot confirm venting: held at vent
         assert not vent["reached"] and "not trusted" in vent["note"] and vent["waited_s"] >= 5.0
-        assert "valve left at vent, but pressure sensor not trusted" in done.stderr
+        assert vent["pressure_kpa"] is None and "venting not confirmed: pressure sensor not trusted" in done.stderr
     else:
         assert vent["reached"] and vent["pressure_kpa"] < 5.0 and "valve vented" in done.stderr
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
@@ -214,6 +214,7 @@ def test_the_emulator_dying_mid_run_is_a_fault(tmp_path, start_rig, emulator_lib
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "driver_error"
     assert not manifest["vent"]["reached"]  # nothing left to vent through, and the manifest says so
+    assert "venting not confirmed: could not command the vent" in stderr
     assert 1000 <= len(log) == manifest["ticks_logged"]
 
 

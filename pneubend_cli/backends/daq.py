@@ -205,10 +205,11 @@ class DaqBackend:
             except CaioError as exc:
                 note = f"pressure unreadable ({exc})"
                 continue
-            pressure = scale(self.config, angle_v, pressure_v).pressure_kpa
             if "pressure" in self.safety.failed_sensors or not sensor.min_v <= pressure_v <= sensor.max_v:
+                pressure = math.nan  # a number from a failed sensor would only mislead
                 note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
                 continue
+            pressure = scale(self.config, angle_v, pressure_v).pressure_kpa
             now = time.perf_counter()
             below_since = (below_since or now) if pressure < vent.below_kpa else None
             if below_since is not None and now - below_since >= settle_s:

@@ -91,7 +91,7 @@ def _vented(backend: Backend) -> str:
         return ""
     if vent["reached"]:
         return f"; valve vented, pressure {vent['pressure_kpa']:.1f} kPa after {vent['waited_s']:.2f} s"
-    return f"; valve left at vent, but {vent['note']}"
+    return f"; venting not confirmed: {vent['note']}"
 
 
 def load(
