@@ -51,8 +51,11 @@ def main() -> None:
             load_before, busy = os.getloadavg(), _CpuBusy()
             run = subprocess.run(
                 [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp / "out")],
-                cwd=ROOT, env=env, capture_output=True, text=True,
-            )  # fmt: skip
+                cwd=ROOT,
+                env=env,
+                capture_output=True,
+                text=True,
+            )
             machine_busy = busy.fraction()
             load_after = os.getloadavg()
         finally:
@@ -93,8 +96,15 @@ def _write_config(tmp: Path, library: Path, duration_s: float, priority: int | N
 
 
 def _start_emulator(tmp: Path, env: dict) -> subprocess.Popen:
-    command = [sys.executable, "-m", "pneubend_cli", "emulate-rig", str(ROOT / "configs" / "paper.yaml"),
-               "--library-dir", str(tmp / "lib")]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "pneubend_cli",
+        "emulate-rig",
+        str(ROOT / "configs" / "paper.yaml"),
+        "--library-dir",
+        str(tmp / "lib"),
+    ]
     emulator = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 60
     while not (tmp / "rig.shm").exists():
@@ -135,8 +145,10 @@ def _report(manifest: dict, load_before, load_after, machine_busy: float, emulat
         f"CPUs {machine_busy:.0%} busy during the run (all processes, this benchmark included)"
     )
     print(f"process settings: {realtime['process']}")
-    print(f"HIL run, {realtime['ticks']} ticks ({realtime['ticks'] * realtime['period_us'] * 1e-6:.0f} s) at "
-          f"{1e6 / realtime['period_us']:g} Hz, spin {realtime['spin_us']:g} us:")  # fmt: skip
+    print(
+        f"HIL run, {realtime['ticks']} ticks ({realtime['ticks'] * realtime['period_us'] * 1e-6:.0f} s) at "
+        f"{1e6 / realtime['period_us']:g} Hz, spin {realtime['spin_us']:g} us:"
+    )
     print(
         f"  lateness      p50 {lateness['p50']:8.1f} us   p99 {lateness['p99']:8.1f} us   max {lateness['max']:9.1f} us"
     )

@@ -35,8 +35,11 @@ class Rig:
         command = ["emulate-rig", config, "--shm", shm_path, "--library-dir", library_dir, *options]
         self.process = subprocess.Popen(
             [sys.executable, "-m", "pneubend_cli", *map(str, command)],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.monotonic() + 120
         while not shm_path.exists():
             if self.process.poll() is not None or time.monotonic() > deadline:

@@ -29,8 +29,16 @@ def daq_backend(request):
     rig = request.getfixturevalue("start_rig")()
     request.getfixturevalue("monkeypatch").setenv(SHM_ENV, str(rig.shm_path))
     library = request.getfixturevalue("emulator_library")
-    # A loaded test machine may miss deadlines; here they must not stop the run.
-    config = DaqConfig.model_validate({"library_path": str(library), "pacing": {"max_overruns": 10**6}})
+    # A machine that cannot keep time misses deadlines, and its stalls prolong a fill: neither may stop this test
+    # (missed deadlines and interlocks have tests of their own).
+    config = DaqConfig.model_validate(
+        {
+            "library_path": str(library),
+            "pacing": {"max_overruns": 10**6},
+            "input": {"angle": {"max_v": 9.9}},
+            "limits": {"pressure_max_kpa": 490.0, "angle_max_deg": 170.0},
+        }
+    )
     return DaqBackend(config, DT, 5.0)
 
 

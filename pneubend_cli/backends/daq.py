@@ -74,6 +74,7 @@ class DaqBackend:
         self.process.leave()
         self.safety.restart()
         self._fault, self._vent_outcome, self._tick = None, None, 0
+        outcome = None
         try:
             self._write_valve(self.config.output.vent_v)
             outcome = self._wait_vented(settle_s=self.config.vent.settle_s)
@@ -84,7 +85,10 @@ class DaqBackend:
             reading = self._read_checked(self.config.output.vent_v)
         except RigFault as fault:
             self._record(fault)
-            self.vent()  # the loop never started, so no loop will vent: do it here
+            if outcome is not None and not outcome.reached:
+                self._vent_outcome = outcome  # it has just been vented as long as venting may take
+            else:
+                self.vent()  # the loop never started, so no loop will vent: do it here
             raise fault from None
         self._running = True
         return reading
@@ -158,12 +162,14 @@ class DaqBackend:
         angle_v = self._caio.single_ai(device_id, inputs.angle.channel)
         pressure_v = self._caio.single_ai(device_id, inputs.pressure.channel)
         reading = scale(self.config, angle_v, pressure_v)
+        sensors = (
+            ("angle", inputs.angle, angle_v, reading.angle_deg, "deg"),
+            ("pressure", inputs.pressure, pressure_v, reading.pressure_kpa, "kPa"),
+        )
         return [
-            ChannelReading("angle", inputs.angle.channel, angle_v, reading.angle_deg, "deg",
-                           inputs.angle.min_v <= angle_v <= inputs.angle.max_v),
-            ChannelReading("pressure", inputs.pressure.channel, pressure_v, reading.pressure_kpa, "kPa",
-                           inputs.pressure.min_v <= pressure_v <= inputs.pressure.max_v),
-        ]  # fmt: skip
+            ChannelReading(name, sensor.channel, volts, value, unit, sensor.min_v <= volts <= sensor.max_v)
+            for name, sensor, volts, value, unit in sensors
+        ]
 
     # ---- helpers ------------------------------------------------------------------------
 

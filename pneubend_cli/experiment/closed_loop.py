@@ -137,7 +137,7 @@ def prepare_loop(backend: Backend, params: ControllerParams) -> float:
 def warm_up_tick_path(params: ControllerParams) -> None:
     """Load (or compile) every compiled function a tick-by-tick loop calls, so its first tick is on time."""
     with InterruptFlag() as interrupt:
-        state, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
+        _, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
         record_tick(np.zeros(len(LOG_COLUMNS)), 0.0, 0.0, 0.0, 0.0, out)
         pressure_loop_step(params, 0.0, 0.0, 0.0, 0.0)
         interrupt.check()

@@ -112,7 +112,7 @@ class RigEmulator:
                     time.sleep(remaining * 1e-9)
                 now = time.perf_counter_ns()
                 due = 1 + max(0, (now - next_tick) // period)  # after a stall, the twin catches up with the clock
-                written_ns, writes = self.tick(now, due)
+                written_ns, writes = self.tick(now, due, next_tick, period)
                 ticks, catch_up = ticks + due, catch_up + due - 1
                 if writes != writes_seen:  # re-phase: tick half a period after the client's latest write
                     writes_seen = writes
@@ -125,17 +125,24 @@ class RigEmulator:
         pressure_kpa = float(self.state[actuator.PRESSURE_KPA])
         return EmulatorSummary(ticks, catch_up, self.valve_v, pressure_kpa, self._frozen_v is not None)
 
-    def tick(self, now_ns: int, ticks: int = 1) -> tuple[int, int]:
-        """Advance the twin `ticks` ticks with the valve voltage last written, then publish the sensors.
+    def tick(
+        self, now_ns: int, ticks: int = 1, first_tick_ns: int | None = None, period_ns: int = 0
+    ) -> tuple[int, int]:
+        """Advance the twin `ticks` ticks, due at `first_tick_ns` + i `period_ns`, then publish the sensors.
 
-        Returns (CLOCK_MONOTONIC ns of the client's latest write, writes so far), for `run`'s pacing.
+        Each tick holds the valve voltage the board held at its time: the latest write's
+        if that came before, else the voltage of the previous tick (after a stall, the
+        real valve held the old command until the late write). Returns
+        (CLOCK_MONOTONIC ns of the client's latest write, writes so far), for `run`'s pacing.
         """
         outputs, written_ns, writes = self.shared.read_ao(self._ao_device, AO_CHANNELS)
-        self.valve_v = outputs[self.daq.output.valve_channel]
+        held_v, self.valve_v = self.valve_v, outputs[self.daq.output.valve_channel]
         if writes and self._left_vent_ns is None and abs(self.valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
             self._left_vent_ns = now_ns
-        for _ in range(ticks):
-            actuator.advance(self.plant, self.state, self.valve_v, self.dt_s)
+        first = now_ns if first_tick_ns is None else first_tick_ns
+        for i in range(ticks):
+            valve_v = self.valve_v if written_ns <= first + i * period_ns else held_v
+            actuator.advance(self.plant, self.state, valve_v, self.dt_s)
         self._publish(now_ns)
         return written_ns, writes
 
