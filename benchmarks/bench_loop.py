@@ -62,7 +62,7 @@ def main() -> None:
             emulator.send_signal(signal.SIGINT)
             emulator_out, _ = emulator.communicate(timeout=30)
         if run.returncode != 0:
-            sys.exit(f"the run failed (exit {run.returncode}):\n{run.stderr}")
+            sys.exit(f"the run failed (exit {run.returncode}):\n{run.stderr}\nemulator:\n{emulator_out}")
         (manifest_path,) = (tmp / "out").glob("*/manifest.json")
         _report(json.loads(manifest_path.read_text()), load_before, load_after, machine_busy, emulator_out, baseline)
 

@@ -8,6 +8,7 @@ sensors' scaling.
 
 import ctypes
 import math
+import mmap
 import time
 
 import pytest
@@ -141,3 +142,59 @@ def test_missing_library_or_device_is_bad_input(rig, emulator_library, tmp_path)
     config = DaqConfig.model_validate({"library_path": str(emulator_library), "output": {"device": "AIO005"}})
     with pytest.raises(InputError, match="daq.output.device 'AIO005': cannot open it: .* error 10000"):
         DaqBackend(config, 0.002, 5.0)
+
+
+class _Block(ctypes.Structure):
+    _fields_ = [
+        ("seq", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("stamp_ns", ctypes.c_int64),
+        ("count", ctypes.c_uint64),
+        ("volts_bits", ctypes.c_uint32 * 16),
+    ]
+
+
+class _Device(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char * 32),
+        ("kinds", ctypes.c_int32),
+        ("ai_channels", ctypes.c_int32),
+        ("ao_channels", ctypes.c_int32),
+        ("reserved", ctypes.c_int32),
+        ("ai", _Block),
+        ("ao", _Block),
+    ]
+
+
+class _Shared(ctypes.Structure):
+    """The shared file's layout (rig_shared in caio_emulator.c)."""
+
+    _fields_ = [
+        ("magic", ctypes.c_uint32),
+        ("version", ctypes.c_uint32),
+        ("emulator_pid", ctypes.c_int32),
+        ("running", ctypes.c_int32),
+        ("heartbeat_ns", ctypes.c_int64),
+        ("stale_after_ns", ctypes.c_int64),
+        ("device_count", ctypes.c_int32),
+        ("reserved", ctypes.c_int32),
+        ("devices", _Device * 4),
+    ]
+
+
+def test_a_writer_dying_mid_write_delays_but_does_not_wedge_the_rig(rig, caio, tmp_path):
+    ao = caio.init("AIO001")
+    caio.single_ao(ao, 0, 2.0)
+    with open(tmp_path / "rig.shm", "r+b") as file:
+        memory = mmap.mmap(file.fileno(), ctypes.sizeof(_Shared))
+    shared = _Shared.from_buffer(memory)
+    assert shared.devices[1].name == b"AIO001"
+    shared.devices[1].ao.seq += 1  # a client killed between its two sequence updates
+    started = time.perf_counter()
+    assert rig.shared.read_ao(rig.ao, 8) is None  # the emulator gives up, after a bounded wait
+    rig.publish()
+    caio.single_ao(ao, 0, 3.0)  # the next writer takes the block over
+    assert time.perf_counter() - started >= 2 * 0.5 and shared.devices[1].ao.seq % 2 == 0
+    assert rig.valve_v() == board(3.0)
+    del shared
+    memory.close()

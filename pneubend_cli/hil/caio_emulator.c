@@ -17,9 +17,11 @@
  *
  * Concurrency: each voltage block is a sequence lock. A writer makes the sequence
  * odd, writes, makes it even; a reader retries until it sees the same even
- * sequence before and after copying. Readers never block a writer, so a slow or
- * dead client never stalls the emulator, and a dead emulator is noticed by its
- * heartbeat going stale.
+ * sequence before and after copying. Readers never block a writer. Every wait is
+ * bounded in time (RIG_WAIT_LIMIT_NS), yielding the processor while it waits: a
+ * writer descheduled mid-write (a stalled machine) delays a reader, and only a
+ * writer that died mid-write makes it give up -- after which the next writer takes
+ * the block over. A dead emulator is noticed by its heartbeat going stale.
  *
  * The shared file is named by the environment variable PNEUBEND_RIG_SHM
  * (default /dev/shm/pneubend-rig).
@@ -30,6 +32,7 @@
 #define _GNU_SOURCE
 #include <fcntl.h>
 #include <math.h>
+#include <sched.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -46,7 +49,8 @@
 #define RIG_NAME_LEN 32
 #define RIG_MAX_HANDLES 16
 #define RIG_DEFAULT_PATH "/dev/shm/pneubend-rig"
-#define RIG_READ_RETRIES 100000
+#define RIG_WAIT_LIMIT_NS 500000000LL /* how long a reader or writer waits on a block held by another */
+#define RIG_SPINS_BETWEEN_YIELDS 1024
 
 /* CAIO range codes (caio.h). */
 #define PM10 0
@@ -134,12 +138,31 @@ static const char *shared_path(void)
     return (path && *path) ? path : RIG_DEFAULT_PATH;
 }
 
+/* True once a wait begun at *since_ns (0: not begun) has lasted RIG_WAIT_LIMIT_NS; yields meanwhile. */
+static int waited_too_long(unsigned attempt, int64_t *since_ns)
+{
+    if (attempt % RIG_SPINS_BETWEEN_YIELDS != RIG_SPINS_BETWEEN_YIELDS - 1)
+        return 0;
+    int64_t now = monotonic_ns();
+    if (*since_ns == 0)
+        *since_ns = now;
+    sched_yield();
+    return now - *since_ns > RIG_WAIT_LIMIT_NS;
+}
+
 static void block_write(rig_block *block, const float *volts, int first, int count, int64_t stamp_ns)
 {
     uint32_t seq;
-    do { /* Several writers (two clients, say) take turns: claim an even sequence. */
+    int64_t since_ns = 0;
+    for (unsigned attempt = 0;; attempt++) { /* several writers (two clients, say) take turns */
         seq = __atomic_load_n(&block->seq, __ATOMIC_RELAXED) & ~1u;
-    } while (!__atomic_compare_exchange_n(&block->seq, &seq, seq + 1, 0, __ATOMIC_ACQUIRE, __ATOMIC_RELAXED));
+        if (__atomic_compare_exchange_n(&block->seq, &seq, seq + 1, 0, __ATOMIC_ACQUIRE, __ATOMIC_RELAXED))
+            break;
+        if (waited_too_long(attempt, &since_ns)) {
+            seq = __atomic_load_n(&block->seq, __ATOMIC_ACQUIRE) & ~1u; /* its writer died mid-write: take over */
+            break;
+        }
+    }
     for (int i = 0; i < count; i++) {
         uint32_t bits;
         memcpy(&bits, &volts[i], sizeof bits);
@@ -150,29 +173,31 @@ static void block_write(rig_block *block, const float *volts, int first, int cou
     __atomic_store_n(&block->seq, seq + 2, __ATOMIC_RELEASE);
 }
 
-/* Copy a consistent snapshot; returns 0, or -1 if a writer died mid-write. */
+/* Copy a consistent snapshot; returns 0, or -1 if the block stayed mid-write too long (its writer died). */
 static int block_read(rig_block *block, float *volts, int first, int count, int64_t *stamp_ns, uint64_t *writes)
 {
-    for (int attempt = 0; attempt < RIG_READ_RETRIES; attempt++) {
+    int64_t since_ns = 0;
+    for (unsigned attempt = 0;; attempt++) {
         uint32_t before = __atomic_load_n(&block->seq, __ATOMIC_ACQUIRE);
-        if (before & 1u)
-            continue;
-        for (int i = 0; i < count; i++) {
-            uint32_t bits = __atomic_load_n(&block->volts_bits[first + i], __ATOMIC_RELAXED);
-            memcpy(&volts[i], &bits, sizeof bits);
+        if (!(before & 1u)) {
+            for (int i = 0; i < count; i++) {
+                uint32_t bits = __atomic_load_n(&block->volts_bits[first + i], __ATOMIC_RELAXED);
+                memcpy(&volts[i], &bits, sizeof bits);
+            }
+            int64_t stamp = __atomic_load_n(&block->stamp_ns, __ATOMIC_RELAXED);
+            uint64_t count_now = __atomic_load_n(&block->count, __ATOMIC_RELAXED);
+            __atomic_thread_fence(__ATOMIC_ACQUIRE);
+            if (__atomic_load_n(&block->seq, __ATOMIC_RELAXED) == before) {
+                if (stamp_ns)
+                    *stamp_ns = stamp;
+                if (writes)
+                    *writes = count_now;
+                return 0;
+            }
         }
-        int64_t stamp = __atomic_load_n(&block->stamp_ns, __ATOMIC_RELAXED);
-        uint64_t count_now = __atomic_load_n(&block->count, __ATOMIC_RELAXED);
-        __atomic_thread_fence(__ATOMIC_ACQUIRE);
-        if (__atomic_load_n(&block->seq, __ATOMIC_RELAXED) == before) {
-            if (stamp_ns)
-                *stamp_ns = stamp;
-            if (writes)
-                *writes = count_now;
-            return 0;
-        }
+        if (waited_too_long(attempt, &since_ns))
+            return -1;
     }
-    return -1;
 }
 
 static rig_shared *map_file(const char *path, int flags)

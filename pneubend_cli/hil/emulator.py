@@ -80,6 +80,7 @@ class RigEmulator:
         self._inputs = (ctypes.c_float * AI_CHANNELS)()
         self._ai_device = self._ao_device = -1
         self.valve_v = self.daq.output.vent_v
+        self._written_ns = self._writes = 0
         self._left_vent_ns: int | None = None
         self._frozen_v: float | None = None
 
@@ -135,16 +136,19 @@ class RigEmulator:
         real valve held the old command until the late write). Returns
         (CLOCK_MONOTONIC ns of the client's latest write, writes so far), for `run`'s pacing.
         """
-        outputs, written_ns, writes = self.shared.read_ao(self._ao_device, AO_CHANNELS)
-        held_v, self.valve_v = self.valve_v, outputs[self.daq.output.valve_channel]
-        if writes and self._left_vent_ns is None and abs(self.valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
+        held_v = self.valve_v
+        latest = self.shared.read_ao(self._ao_device, AO_CHANNELS)
+        if latest is not None:  # None: a client died mid-write, and the board holds what it held
+            outputs, self._written_ns, self._writes = latest
+            self.valve_v = outputs[self.daq.output.valve_channel]
+        if self._writes and self._left_vent_ns is None and abs(self.valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
             self._left_vent_ns = now_ns
         first = now_ns if first_tick_ns is None else first_tick_ns
         for i in range(ticks):
-            valve_v = self.valve_v if written_ns <= first + i * period_ns else held_v
+            valve_v = self.valve_v if self._written_ns <= first + i * period_ns else held_v
             actuator.advance(self.plant, self.state, valve_v, self.dt_s)
         self._publish(now_ns)
-        return written_ns, writes
+        return self._written_ns, self._writes
 
     def close(self) -> None:
         """Mark the rig stopped (clients get a timeout) and remove the shared file."""

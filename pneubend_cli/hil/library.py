@@ -98,11 +98,11 @@ class RigSharedMemory:
     def publish_ai(self, device: int, volts: ctypes.Array, now_ns: int) -> None:
         self._lib.RigEmuPublishAi(device, volts, len(volts), now_ns)
 
-    def read_ao(self, device: int, channels: int) -> tuple[list[float], int, int]:
-        """(output volts, CLOCK_MONOTONIC ns of the latest write, writes so far)."""
+    def read_ao(self, device: int, channels: int) -> tuple[list[float], int, int] | None:
+        """(output volts, CLOCK_MONOTONIC ns of the latest write, writes so far); None if a client died mid-write."""
         buffer = self._buffer(channels)
         if self._lib.RigEmuReadAo(device, buffer, channels, ctypes.byref(self._stamp), ctypes.byref(self._writes)):
-            raise RuntimeError("rig emulator: outputs mid-write forever (a writer died)")
+            return None
         return list(buffer), self._stamp.value, self._writes.value
 
     def stop(self) -> None:
