@@ -153,7 +153,10 @@ def test_identify_bad_csv_exits_2_and_writes_nothing(tmp_path, body, args, messa
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--backend", "daq"], "backend 'daq' is not available yet"),
+        (
+            ["--backend", "daq", "--set", "daq.library_path=/nonexistent/libcaio.so"],
+            "daq.library_path: cannot load '/nonexistent/libcaio.so'",
+        ),
         (["--input-col", "p"], "--input-col: only with --from-csv FILE"),
         (["--set", "identify.max_pressure_kpa=300"], "exceeds controller.outer.pressure_ref_max_kpa (250)"),
         (["--set", "identify.reversal_curves.rates_kpa_s=[]"], "identify.reversal_curves.rates_kpa_s: List should"),

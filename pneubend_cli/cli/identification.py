@@ -18,6 +18,7 @@ from pneubend_cli.cli.app import (
     default_config,
     load,
     reported_errors,
+    reported_run_end,
 )
 from pneubend_cli.errors import InputError
 
@@ -78,16 +79,17 @@ def identify(
             )
             source = CsvSource(from_csv, input_col, output_col, time_col, held_out_from)
             run_dir = new_run_dir(out, f"{timestamp()}_identify_{from_csv.stem}")
-    try:
-        if backend is None:
+    if backend is None:
+        try:
             result = identify_from_csv(config, record, source, run_dir)
-        else:
-            result = identify_on_backend(config, backend, run_dir)
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: what was recorded is kept in {run_dir}", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
-    finally:
-        if backend is not None:
+        except KeyboardInterrupt:
+            typer.echo(f"interrupted: what was recorded is kept in {run_dir}", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+    else:
+        try:
+            with reported_run_end(run_dir, backend):
+                result = identify_on_backend(config, backend, run_dir)
+        finally:
             backend.close()
     _report(result, settings.dead_zone_threshold_deg)
 

@@ -25,6 +25,7 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
+from pneubend_cli.errors import RigFault
 from pneubend_cli.experiment.interrupts import InterruptFlag
 from pneubend_cli.experiment.logfile import CsvLog
 from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
@@ -85,7 +86,7 @@ def identify_on_backend(
     write_json(run_dir / "manifest.json", manifest)
     wall_start = time.perf_counter()
     columns = PRESSURE_LOG_COLUMNS + backend.extra_columns + (SEGMENT_COLUMN,)
-    with CsvLog(run_dir / "log.csv", columns) as csv_log, _recorded(manifest, run_dir, wall_start, csv_log):
+    with CsvLog(run_dir / "log.csv", columns) as csv_log, _recorded(manifest, run_dir, wall_start, csv_log, backend):
         record, skipped, protocol = _record_on_backend(config, backend, csv_log, show_progress)
         loop_wall_s = time.perf_counter() - wall_start
         simulated_s = csv_log.rows_written * config.controller.dt_s
@@ -262,10 +263,19 @@ def _analyse(
 
 
 class _recorded:
-    """Context: on Ctrl-C or a fault, write the manifest as interrupted or failed, then let it propagate."""
+    """Context: on Ctrl-C, a rig fault or an error, write the manifest as interrupted, fault or failed
+    (with the backend's timing, safety and vent report), then let it propagate."""
 
-    def __init__(self, manifest: dict, run_dir: Path, wall_start: float, csv_log: CsvLog | None = None):
-        self.manifest, self.run_dir, self.wall_start, self.csv_log = manifest, run_dir, wall_start, csv_log
+    def __init__(
+        self,
+        manifest: dict,
+        run_dir: Path,
+        wall_start: float,
+        csv_log: CsvLog | None = None,
+        backend: Backend | None = None,
+    ):
+        self.manifest, self.run_dir, self.wall_start = manifest, run_dir, wall_start
+        self.csv_log, self.backend = csv_log, backend
 
     def __enter__(self) -> None:
         return None
@@ -273,12 +283,16 @@ class _recorded:
     def __exit__(self, kind, value, traceback) -> None:
         if self.csv_log is not None:
             self.manifest["ticks_logged"] = self.csv_log.rows_written
+        if self.backend is not None:
+            self.manifest.update(self.backend.run_report())
         if kind is None:
             return
-        status = "interrupted" if issubclass(kind, KeyboardInterrupt) else "failed"
-        self.manifest.update(status=status, wall_time_s=time.perf_counter() - self.wall_start)
-        if status == "failed":
+        if issubclass(kind, KeyboardInterrupt):
+            status = "interrupted"
+        else:
+            status = "fault" if issubclass(kind, RigFault) else "failed"
             self.manifest["error"] = f"{kind.__name__}: {value}"
+        self.manifest.update(status=status, wall_time_s=time.perf_counter() - self.wall_start)
         write_json(self.run_dir / "manifest.json", self.manifest)
 
 

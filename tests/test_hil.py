@@ -1,0 +1,363 @@
+"""Hardware in the loop without hardware: `pneubend run --backend daq` against the rig emulator.
+
+Everything is real except the rig: the CAIO library (compiled for the session), ctypes
+calls, the real-time pacing on this machine's clock, the interlocks, the vent, the
+exit codes. The emulator runs the twin in its own process at real time.
+"""
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from pneubend_cli.analysis.metrics import tracking_metrics
+from pneubend_cli.backends.caio import Caio
+from pneubend_cli.backends.daq import DaqBackend
+from pneubend_cli.backends.safety import SafetyMonitor
+from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.config.loading import load_config
+from pneubend_cli.control.cascade import controller_params, controller_step, initial_controller_state
+from pneubend_cli.experiment.closed_loop import run_closed_loop
+from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.hil.emulator import FaultPlan, RigEmulator
+from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
+from pneubend_cli.identification.waveforms import ramps_through
+from pneubend_cli.references.resolve import build_reference
+
+from conftest import ROOT
+
+DT = 0.002
+VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
+SINE_10S = {
+    "name": "sine10",
+    "kind": "sine",
+    "duration_s": 10,
+    "offset_deg": 25,
+    "amplitude_deg": 15,
+    "frequency_hz": 0.3,
+}
+
+
+def write_config(tmp_path, library, duration_s=10.0, daq=None, name="rig.yaml"):
+    """A daq config on the paper's defaults, made to survive a machine that cannot keep time.
+
+    Such a machine (a loaded or oversubscribed VM) stalls the loop for tens of ms: missed
+    deadlines must not stop the run, and the kick a stall gives the loop must not trip an
+    interlock, so the limits open to the twin's physical range (supply pressure, a fully
+    bent actuator). The interlocks have tests of their own, and `daq` overrides these.
+    """
+    section = {
+        "library_path": str(library),
+        "pacing": {"max_overruns": 10**6},
+        "input": {"angle": {"max_v": 9.9}},
+        "limits": {"pressure_max_kpa": 490.0, "angle_max_deg": 170.0},
+    }
+    for key, value in (daq or {}).items():
+        section[key] = {**section.get(key, {}), **value}
+    reference = SINE_10S | {"duration_s": duration_s}
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({"backend": "daq", "daq": section, "references": [reference]}))
+    return path
+
+
+def pneubend(*args, rig, **popen):
+    command = [sys.executable, "-m", "pneubend_cli", *map(str, args)]
+    return subprocess.run(command, cwd=ROOT, env=rig.env, capture_output=True, text=True, timeout=300, **popen)
+
+
+def only_run_dir(parent):
+    (run_dir,) = [p for p in parent.iterdir() if p.is_dir()]
+    return run_dir, json.loads((run_dir / "manifest.json").read_text()), pd.read_csv(run_dir / "log.csv")
+
+
+def valve_on_the_rig(rig, library) -> float:
+    """What the output board last drove, seen from the emulator's side of the shared file."""
+    shared = RigSharedMemory(library)
+    shared.attach(rig.shm_path)
+    return shared.read_ao(1, 8)[0][0]
+
+
+def undisturbed(log: pd.DataFrame, recovery_s: float = 1.0) -> np.ndarray:
+    """Ticks not within `recovery_s` after a timing disturbance: a tick later than half a period (the
+    emulator's phase margin), or a reading identical in both sensors to the one before (the emulator
+    itself was held up; live sensors always show noise)."""
+    late = log["lateness_us"].to_numpy() > 0.5 * DT * 1e6
+    stale = (log["angle_deg"].diff() == 0).to_numpy() & (log["pressure_kpa"].diff() == 0).to_numpy()
+    mask = np.ones(len(log), dtype=bool)
+    for k in np.flatnonzero(late | stale):
+        mask[k : k + round(recovery_s / DT)] = False
+    return mask
+
+
+@pytest.fixture(scope="module")
+def sim_runs(tmp_path_factory, emulator_library):
+    """The HIL test's config on the sim backend, seeds 0-9: seed 0 to compare with, all for the noise spread."""
+    config = load_config(write_config(tmp_path_factory.mktemp("sim"), emulator_library))
+    reference = build_reference(config.references[0], DT, config.controller.tuner.theta_max_deg, ROOT).angle_deg
+    params = controller_params(config.controller)
+    logs = [
+        run_closed_loop(SimBackend(config.plant, DT), params, reference, seed, lambda *_: None) for seed in range(10)
+    ]
+    return [pd.DataFrame(log, columns=LOG_COLUMNS + SimBackend.extra_columns) for log in logs]
+
+
+def test_hil_run_tracks_as_the_sim_does(tmp_path, start_rig, emulator_library, sim_runs):
+    """A 10 s real-time run of the paper's config (2DoF) against the emulator, then the same config and seed on sim.
+
+    Tolerance: with the emulator phase-locked to the loop, HIL and sim step the same plant
+    in the same order (the lock-step test below shows the signal path itself adds only
+    0.0003 deg); in real time they differ by the noise realisation (the emulator's stream
+    is not the sim's seed-0 stream). So the RMSE must agree within 5 standard deviations
+    of the sim's seed-to-seed spread plus 0.02 deg for the boards. A stall of the machine
+    (a tick later than half a period, or the emulator itself held up) kicks the loop in
+    a way no sim run sees, so ticks within 1 s after one are left out on both sides; if
+    stalls leave under half the run, the machine cannot keep time and the comparison is
+    skipped (the run must still complete, vent and report its timing).
+    """
+    rig = start_rig()
+    done = pneubend("run", write_config(tmp_path, emulator_library), "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 0, done.stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "completed" and manifest["backend"] == "daq"
+    assert manifest["safety"]["fault"] is None and manifest["vent"]["reached"]
+    realtime = manifest["realtime"]
+    assert realtime["ticks"] == len(log) == 5001 and realtime["lateness_us"]["p50"] < 1000
+    assert {"p50", "p99", "max", "mean"} <= realtime["compute_us"].keys()
+    assert list(log.columns[len(LOG_COLUMNS) :]) == ["lateness_us", "compute_us"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+    sim = sim_runs[0]
+    np.testing.assert_allclose(log["ref_deg"], sim["ref_deg"], atol=1e-4)
+    mask = undisturbed(log)
+    if mask.mean() < 0.5:
+        pytest.skip(
+            f"this machine cannot keep time for the comparison: {mask.mean():.0%} of the run undisturbed, "
+            f"lateness p99 {realtime['lateness_us']['p99']:.0f} us, {realtime['missed_deadlines']} missed deadlines"
+        )
+
+    def rmse(run):
+        return float(np.sqrt(np.mean((run["ref_deg"] - run["angle_deg"]).to_numpy()[mask] ** 2)))
+
+    spread = np.std([rmse(run) for run in sim_runs])
+    assert abs(rmse(log) - rmse(sim)) <= 5 * spread + 0.02, (rmse(log), rmse(sim), spread)
+
+
+def test_hil_signal_path_reproduces_the_sim_in_lock_step(tmp_path, emulator_library, sim_runs, monkeypatch):
+    """Timing taken out, the HIL path must be the sim: the test alternates a loop tick (CAIO read, interlocks,
+    controller, CAIO write) and an emulator tick itself. Same seed, hence the same noise stream; what remains
+    is the boards' 16-bit quantisation of the bend sensor's voltage and of the valve command (±10 V here,
+    0-10 V in the sim), well under the bend sensor's own 1/64 deg step."""
+    config = load_config(write_config(tmp_path, emulator_library))
+    monkeypatch.setenv(SHM_ENV, str(tmp_path / "lockstep.shm"))
+    emulator = RigEmulator(config, RigSharedMemory(emulator_library), seed=0, fault=FaultPlan())
+    emulator.open(tmp_path / "lockstep.shm")
+    caio = Caio(str(emulator_library))
+    ai, ao = caio.init("AIO000"), caio.init("AIO001")
+    safety = SafetyMonitor(config.daq, DT, config.controller.inner.valve_neutral_v)
+    params = controller_params(config.controller)
+    sim = sim_runs[0]
+    state = initial_controller_state(params, sim["ref_deg"][0])
+    volts, valve_v, angles = (ctypes.c_float * 2)(), config.daq.output.vent_v, []
+    try:
+        for k, ref_deg in enumerate(sim["ref_deg"]):
+            caio.multi_ai(ai, 2, volts)
+            reading = safety.reading(volts[0], volts[1], valve_v, k)
+            state, out = controller_step(params, state, ref_deg, *reading)
+            valve_v = safety.command_v(out.valve_v)
+            caio.single_ao(ao, 0, valve_v)
+            emulator.tick(time.perf_counter_ns())
+            angles.append(reading.angle_deg)
+    finally:
+        emulator.close()
+    difference = np.abs(np.array(angles) - sim["angle_deg"].to_numpy())
+    assert np.median(difference) < 0.005 and difference.max() < 0.05, (np.median(difference), difference.max())
+    lock_step = tracking_metrics(sim["ref_deg"].to_numpy(), np.array(angles)).rmse_deg
+    sim_rmse = tracking_metrics(sim["ref_deg"].to_numpy(), sim["angle_deg"].to_numpy()).rmse_deg
+    assert lock_step == pytest.approx(sim_rmse, abs=0.002)  # measured: 0.0003 deg apart
+
+
+@pytest.mark.parametrize(
+    "case, emulator_options, daq, kind",
+    [
+        (
+            "pressure sensor over range",
+            ["--fault", "over-range", "--fault-sensor", "pressure"],
+            None,
+            "sensor_out_of_range",
+        ),
+        ("bend sensor stuck", ["--fault", "stuck", "--fault-sensor", "angle"], None, "sensor_stuck"),
+        ("pressure over the limit", [], {"limits": {"pressure_max_kpa": 60.0}}, "pressure_over_limit"),
+    ],
+)
+def test_a_fault_vents_keeps_the_log_and_exits_3(
+    tmp_path, start_rig, emulator_library, case, emulator_options, daq, kind
+):
+    rig = start_rig(ROOT / "configs" / "paper.yaml", *emulator_options, "--fault-after-s", "1.5")
+    config = write_config(tmp_path, emulator_library, duration_s=20, daq=daq)
+    done = pneubend("run", config, "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 3, (case, done.stderr)
+    assert f"fault ({kind})" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == kind
+    vent = manifest["vent"]
+    if kind == "sensor_out_of_range":  # a pressure sensor that failed cannot confirm venting: held at vent
+        assert not vent["reached"] and "not trusted" in vent["note"] and vent["waited_s"] >= 5.0
+        assert vent["pressure_kpa"] is None and "venting not confirmed: pressure sensor not trusted" in done.stderr
+    else:
+        assert vent["reached"] and vent["pressure_kpa"] < 5.0 and "valve vented" in done.stderr
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+    assert 0 < len(log) == manifest["ticks_logged"] < manifest["ticks_planned"]
+    assert not log[list(LOG_COLUMNS)].isna().any().any()
+    summary = rig.stop()[0]
+    assert "valve at 0.000 V" in summary
+
+
+def test_the_emulator_dying_mid_run_is_a_fault(tmp_path, start_rig, emulator_library):
+    """A lost rig is noticed by whichever check fires first: the library's timeout on the emulator's heartbeat
+    (a driver error, 0.5 s) or the readings frozen while the valve is open (a stuck sensor, 0.5 s of ticks)."""
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=20)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
+        cwd=ROOT,
+        env=rig.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    wait_for_log(tmp_path / "out", rows=1000)
+    os.kill(rig.process.pid, signal.SIGKILL)
+    _, stderr = run.communicate(timeout=60)
+    assert run.returncode == 3, stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    kind = manifest["safety"]["fault"]["kind"]
+    assert manifest["status"] == "fault" and kind in ("driver_error", "sensor_stuck"), stderr
+    assert f"fault ({kind})" in stderr and "Traceback" not in stderr
+    assert kind == "sensor_stuck" or "error 28004" in stderr
+    assert not manifest["vent"]["reached"]  # nothing left to vent through, and the manifest says so
+    assert "venting not confirmed: could not command the vent" in stderr
+    assert 1000 <= len(log) == manifest["ticks_logged"]
+
+
+def test_ctrl_c_vents_and_exits_130(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=60)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
+        cwd=ROOT,
+        env=rig.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    log_path = wait_for_log(tmp_path / "out", rows=1000)
+    rows_before = logged_rows(log_path)
+    run.send_signal(signal.SIGINT)
+    _, stderr = run.communicate(timeout=60)
+    assert run.returncode == 130 and "interrupted; valve vented" in stderr, stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "interrupted" and manifest["vent"]["reached"]
+    assert len(log) == manifest["ticks_logged"] and not log.isna().any().any()
+    # Ctrl-C is taken between chunks of 50 ticks (0.1 s); the file lags the loop by at most the chunk in hand.
+    assert len(log) - rows_before <= 2 * 50
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def wait_for_log(parent, rows, timeout_s=60):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        logs = list(parent.glob("*/log.csv"))
+        if logs and logged_rows(logs[0]) > rows:
+            return logs[0]
+        time.sleep(0.05)
+    raise AssertionError("the run never logged")
+
+
+def logged_rows(log_path) -> int:
+    return log_path.read_text().count("\n") - 1
+
+
+def test_check_daq_reads_every_channel_and_flags_a_wrong_one(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library)
+    done = pneubend("check-daq", config, rig=rig)
+    assert done.returncode == 0, done.stderr
+    assert "ch  0  angle" in done.stdout and "ch  1  pressure" in done.stdout and "held at vent, 0 V" in done.stdout
+    wrong = pneubend("check-daq", config, "--set", "daq.input.pressure.channel=5", rig=rig)
+    assert wrong.returncode == 3 and "pressure outside the electrical range" in wrong.stderr
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def test_no_emulator_running_is_bad_input(tmp_path, emulator_library):
+    class NoRig:
+        env = {**os.environ, SHM_ENV: str(tmp_path / "nothing.shm")}
+
+    done = pneubend("run", write_config(tmp_path, emulator_library), "--out", tmp_path / "out", rig=NoRig)
+    assert done.returncode == 2 and "error 10003" in done.stderr and "emulator is not running" in done.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_pressure_loop_runs_on_the_rig(tmp_path, start_rig, emulator_library, monkeypatch):
+    """The loop `identify` drives (the inner pressure loop alone), in real time against the emulator."""
+    rig = start_rig()
+    monkeypatch.setenv(SHM_ENV, str(rig.shm_path))
+    config = load_config(write_config(tmp_path, emulator_library))
+    backend = DaqBackend(config.daq, DT, config.controller.inner.valve_neutral_v)
+    waveform = ramps_through([80.0, 0.0], rate_kpa_s=40.0, dt_s=DT)
+    chunks = []
+    try:
+        log = run_pressure_loop(backend, controller_params(config.controller), waveform, 0, lambda *c: chunks.append(c))
+    finally:
+        backend.close()
+    frame = pd.DataFrame(log, columns=PRESSURE_LOG_COLUMNS + DaqBackend.extra_columns)
+    assert len(frame) == waveform.size and not frame.isna().any().any()
+    assert max(stop - start for _, start, stop in chunks) <= 50  # 0.1 s chunks on a real-time backend
+    error = (frame["pressure_ref_kpa"] - frame["pressure_kpa"]).to_numpy()
+    assert np.median(np.abs(error)) < 5.0 and frame["pressure_kpa"].max() == pytest.approx(80.0, abs=15.0)
+    assert backend.run_report()["vent"]["reached"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def test_compare_on_the_rig_vents_and_rests_between_runs(tmp_path, start_rig, emulator_library):
+    rig = start_rig()
+    config = write_config(tmp_path, emulator_library, duration_s=3)
+    done = pneubend("compare", config, "-m", "pid", "-m", "ff_static", "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 0, done.stderr
+    (compare_dir,) = (tmp_path / "out").iterdir()
+    assert list(pd.read_csv(compare_dir / "summary.csv")["method"]) == ["pid", "ff_static"]
+    for method in ("pid", "ff_static"):
+        manifest = json.loads((compare_dir / f"sine10_{method}" / "manifest.json").read_text())
+        assert manifest["status"] == "completed" and manifest["realtime"]["ticks"] == 1501
+        assert manifest["vent"]["reached"]
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
+
+
+def test_identify_runs_on_the_rig(tmp_path, start_rig, emulator_library):
+    """`pneubend identify --backend daq`: the pressure loop alone at real time through the boards."""
+    config = write_config(tmp_path, emulator_library)
+    raw = yaml.safe_load(config.read_text())
+    raw["identify"] = {"max_pressure_kpa": 80.0, "rate_kpa_s": 40.0, "cycles": 2, "reversal_curves": {"angles_deg": []}}
+    config.write_text(yaml.safe_dump(raw))
+    rig = start_rig()
+    done = pneubend("identify", config, "--out", tmp_path / "out", rig=rig)
+    assert done.returncode == 0, done.stderr
+    run_dir, manifest, log = only_run_dir(tmp_path / "out")
+    assert manifest["status"] == "completed" and manifest["backend"] == "daq"
+    assert manifest["realtime"]["ticks"] == len(log) == 4001  # 2 cycles of 0 -> 80 -> 0 kPa at 40 kPa/s
+    assert manifest["vent"]["reached"]
+    # The twin behind the boards bends to about 25 deg at 80 kPa and comes back.
+    assert 15.0 < log["angle_deg"].max() < 35.0
+    zones = pd.read_csv(run_dir / "deadzones.csv")
+    assert {"up_to_down", "down_to_up"} <= set(zones["direction"])
+    top = zones[zones["direction"] == "up_to_down"]["width_kpa"]
+    assert (top > 3.0).all()  # the unloading dead zone at the top of the loop is there on the rig too
+    assert (run_dir / "plant_fit.yaml").is_file()
