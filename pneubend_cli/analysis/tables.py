@@ -80,7 +80,7 @@ def console_table(reference: str, rows: MetricRows, paper: MetricRows | None) ->
     table.add_column("Method", no_wrap=True)
     table.add_column("source", no_wrap=True)
     for f in FIELDS:
-        table.add_column(escape(METRIC_LABELS[f]), justify="right")
+        table.add_column(escape(METRIC_LABELS[f].replace(" [", "\n[")), justify="right")  # unit beneath
     shown_paper = {m: paper[m] for m in rows if m in paper} if paper else {}
     paper_cells = dict(_cells(shown_paper)) if shown_paper else {}
     for label, cells in _cells(rows):
