@@ -44,15 +44,12 @@ def run(
     from pneubend_cli.experiment.progress import LazyProgress
     from pneubend_cli.experiment.run import execute_run, resolve_run_config
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.references.resolve import build_reference, select_references
 
     with reported_errors():
         config = load(config_path, overrides, plant, backend_name)
-        base_dir = config_path.resolve().parent
-        ref_config = select_references(config.references, base_dir, [trajectory] if trajectory else None)[0]
+        ((ref_config, reference),) = tracked_references(config, config_path, [trajectory or config.references[0].name])
         method = method or config.controller.method
         seed = config.seed if seed is None else seed
-        reference = build_reference(ref_config, config.controller.dt_s, config.controller.tuner.theta_max_deg, base_dir)
         run_config = resolve_run_config(config, ref_config, method, seed)
         backend = make_backend(run_config)
         run_dir = new_run_dir(out, f"{timestamp()}_{method.value}_{reference.name}")
@@ -89,15 +86,11 @@ def compare(
     from pneubend_cli.backends.factory import make_backend
     from pneubend_cli.experiment.compare import run_compare
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.references.resolve import build_reference, select_references
 
     with reported_errors():
         config_path = config_path or default_config()
         config = load(config_path, overrides, plant, backend_name)
-        base_dir = config_path.resolve().parent
-        ref_configs = select_references(config.references, base_dir, trajectory)
-        dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
-        references = [(r, build_reference(r, dt_s, theta_max, base_dir)) for r in ref_configs]
+        references = tracked_references(config, config_path, trajectory)
         methods = list(dict.fromkeys(method or list(Method)))
         seed = config.seed if seed is None else seed
         backend = make_backend(config)
@@ -120,12 +113,21 @@ def references(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing CSV files.")] = False,
 ) -> None:
     """Write every reference of a config (generators included) as a `t_s,angle_deg` CSV at the control rate."""
-    from pneubend_cli.references.resolve import build_reference, export_references
+    from pneubend_cli.references.resolve import export_references
 
     with reported_errors():
         config = load(config_path, None)
-        base_dir = config_path.resolve().parent
-        dt_s, theta_max = config.controller.dt_s, config.controller.tuner.theta_max_deg
-        built = [build_reference(r, dt_s, theta_max, base_dir) for r in config.references]
-        for path in export_references(built, dt_s, out, force):
+        built = [reference for _, reference in tracked_references(config, config_path, None)]
+        for path in export_references(built, config.controller.dt_s, out, force):
             console.print(f"wrote {path}")
+
+
+def tracked_references(config, config_path: Path, choices: list[str] | None) -> list:
+    """(config, sampled reference) for each chosen reference (names or CSV paths; all if none), checked
+    before anything runs; paths in the configs made absolute."""
+    from pneubend_cli.references.resolve import build_reference, select_references
+
+    base_dir = config_path.resolve().parent
+    dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
+    selected = select_references(config.references, base_dir, choices)
+    return [(r, build_reference(r, dt_s, theta_max_deg, base_dir)) for r in selected]
