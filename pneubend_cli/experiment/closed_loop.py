@@ -87,9 +87,11 @@ def run_closed_loop(
     if not isinstance(backend, SimBackend):
         warm_up_tick_path(params)
         chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
-    loop = {"reading": backend.reset(seed), "state": initial_controller_state(params, reference_deg[0])}
+    loop: dict = {}
 
     def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
+        if not loop:  # first chunk: inside the loop's Ctrl-C guard, since this calls compiled code too
+            loop.update(reading=backend.reset(seed), state=initial_controller_state(params, reference_deg[0]))
         if isinstance(backend, SimBackend):
             noise = backend.draw_noise(stop - start)
             state, angle, pressure = _simulate_ticks(

@@ -124,7 +124,9 @@ def execute_run(
                     "loop_wall_time_s": loop_s,
                     "realtime_factor": simulated_s / loop_s if loop_s > 0 else None,
                     "chunk_wall_time_max_s": max(loop_time["chunk_s"], default=None),
-                    "mean_tick_compute_us": loop_s / csv_log.rows_written * 1e6 if csv_log.rows_written else None,
+                    # Wall time of the loop per tick: compute on the sim; on a paced backend, the period
+                    # (its compute time is in the backend's own report, `realtime.compute_us`).
+                    "loop_wall_time_per_tick_us": loop_s / csv_log.rows_written * 1e6 if csv_log.rows_written else None,
                 },
             )
             manifest["realtime_factor"] = manifest["timing"]["realtime_factor"]
