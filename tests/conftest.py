@@ -33,7 +33,7 @@ def only_dir(parent):
 
 @pytest.fixture(scope="session")
 def emulator_library(tmp_path_factory):
-    """The CAIO library backed by the rig emulator, compiled with the machine's C compiler for this session."""
+    """The CAIO library backed by the rig emulator, compiled with the machine's C compiler once per test run."""
     return build_library(tmp_path_factory.mktemp("caio"))
 
 

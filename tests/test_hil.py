@@ -1,6 +1,6 @@
 """Hardware in the loop without hardware: `pneubend run --backend daq` against the rig emulator.
 
-Everything is real except the rig: the CAIO library (compiled for the session), ctypes
+Everything is real except the rig: the CAIO library (compiled once per test run), ctypes
 calls, the real-time pacing on this machine's clock, the interlocks, the vent, the
 exit codes. The emulator runs the twin in its own process at real time.
 """
