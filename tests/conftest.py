@@ -84,3 +84,18 @@ def start_rig(tmp_path, emulator_library):
     yield start
     for rig in rigs:
         rig.stop()
+
+
+def wait_for_log(parent: Path, rows: int, timeout_s: float = 120) -> Path:
+    """The log.csv a running command writes under `parent`, once it holds more than `rows` rows."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        logs = list(parent.glob("*/log.csv"))
+        if logs and logged_rows(logs[0]) > rows:
+            return logs[0]
+        time.sleep(0.05)
+    raise AssertionError(f"nothing under {parent} logged {rows} rows in {timeout_s:g} s")
+
+
+def logged_rows(log_path: Path) -> int:
+    return log_path.read_text().count("\n") - 1

@@ -5,7 +5,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -14,7 +13,7 @@ import yaml
 
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 
-from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
+from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 
 SUMMARY_COLUMNS = "trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2"
 
@@ -147,15 +146,7 @@ def test_ctrl_c_keeps_a_readable_log_and_says_interrupted(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 120
-    log_path = None
-    while time.monotonic() < deadline:
-        logs = list((tmp_path / "out").glob("*/log.csv"))
-        if logs and logs[0].stat().st_size > 100_000:
-            log_path = logs[0]
-            break
-        time.sleep(0.05)
-    assert log_path is not None, "the run never started logging"
+    log_path = wait_for_log(tmp_path / "out", rows=1000)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130

@@ -4,13 +4,12 @@ import json
 import signal
 import subprocess
 import sys
-import time
 
 import pandas as pd
 import pytest
 import yaml
 
-from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
+from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 
 IDENTIFY_FILES = {
     "config.yaml", "manifest.json", "log.csv", "deadzones.csv", "fit.csv", "fit.json", "plant_fit.yaml",
@@ -174,15 +173,7 @@ def test_identify_ctrl_c_keeps_the_log_and_says_interrupted(tmp_path):
          "--out", str(tmp_path)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    deadline = time.monotonic() + 120
-    log_path = None
-    while time.monotonic() < deadline:
-        logs = list(tmp_path.glob("*/log.csv"))
-        if logs and logs[0].stat().st_size > 100_000:
-            log_path = logs[0]
-            break
-        time.sleep(0.05)
-    assert log_path is not None, "identify never started logging"
+    log_path = wait_for_log(tmp_path, rows=1000)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr

@@ -14,10 +14,10 @@ from pneubend_cli.identification.reversals import (
     UP_TO_DOWN,
     branch_signs,
     measured_reversals,
-    moving_average,
     reversal_indices,
 )
 from pneubend_cli.identification.waveforms import ramps_through
+from pneubend_cli.signals import moving_average
 
 
 def play(pressure, half_width):

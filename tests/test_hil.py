@@ -33,7 +33,7 @@ from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
 
-from conftest import ROOT
+from conftest import ROOT, logged_rows, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
@@ -270,20 +270,6 @@ def test_ctrl_c_vents_and_exits_130(tmp_path, start_rig, emulator_library):
     # Ctrl-C is taken between chunks of 50 ticks (0.1 s); the file lags the loop by at most the chunk in hand.
     assert len(log) - rows_before <= 2 * 50
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
-
-
-def wait_for_log(parent, rows, timeout_s=60):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        logs = list(parent.glob("*/log.csv"))
-        if logs and logged_rows(logs[0]) > rows:
-            return logs[0]
-        time.sleep(0.05)
-    raise AssertionError("the run never logged")
-
-
-def logged_rows(log_path) -> int:
-    return log_path.read_text().count("\n") - 1
 
 
 def test_check_daq_reads_every_channel_and_flags_a_wrong_one(tmp_path, start_rig, emulator_library):

@@ -11,7 +11,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.identification.reversals import UP_TO_DOWN, Turn, moving_average, reversal_indices
+from pneubend_cli.identification.reversals import UP_TO_DOWN, Turn, reversal_indices
+from pneubend_cli.signals import moving_average
 
 # Pressure and angle noise are averaged over this many samples before extremes are taken.
 SMOOTHING_TICKS = 11

@@ -23,9 +23,9 @@ from pneubend_cli.config.identify import HysteresisFitConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
 from pneubend_cli.identification.model import lag_substeps, simulate_angle_deg
 from pneubend_cli.identification.record import IdentificationRecord
-from pneubend_cli.identification.reversals import moving_average
 from pneubend_cli.plant.hysteresis import HysteresisParams
 from pneubend_cli.plant.mechanics import MechanicsParams
+from pneubend_cli.signals import moving_average
 
 # Bounds of the fitted natural frequency; the lag's integration step follows the upper one.
 NATURAL_FREQUENCY_BOUNDS_HZ = (0.1, 20.0)

@@ -13,7 +13,8 @@ import numpy as np
 from pneubend_cli.csv_columns import read_numeric_columns
 from pneubend_cli.errors import InputError
 from pneubend_cli.identification.deadzones import SMOOTHING_TICKS, DeadZone, dead_zones_at
-from pneubend_cli.identification.reversals import Turn, measured_reversals, moving_average, reversal_indices
+from pneubend_cli.identification.reversals import Turn, measured_reversals, reversal_indices
+from pneubend_cli.signals import moving_average
 
 
 class IdentificationRecord(NamedTuple):

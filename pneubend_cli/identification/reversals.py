@@ -61,11 +61,3 @@ def branch_signs(samples: int, turns: list[Turn]) -> np.ndarray:
     for index, direction in turns:
         signs[index + 1 :] = -1.0 if direction == UP_TO_DOWN else 1.0
     return signs
-
-
-def moving_average(values: np.ndarray, width: int) -> np.ndarray:
-    """Centred moving average, the ends padded with the end values; a ramp passes unchanged."""
-    if width < 2 or values.size < width:
-        return values
-    padded = np.pad(values, (width // 2, width - 1 - width // 2), mode="edge")
-    return np.convolve(padded, np.ones(width) / width, mode="valid")

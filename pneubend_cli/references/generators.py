@@ -8,6 +8,7 @@ from pneubend_cli.config.references import (
     TriangleReference,
     WaypointsReference,
 )
+from pneubend_cli.signals import moving_average
 
 
 def sample_times_s(duration_s: float, dt_s: float) -> np.ndarray:
@@ -43,10 +44,7 @@ def smoothed_triangle(config: TriangleReference, dt_s: float) -> np.ndarray:
     phase = (ramp_t / config.period_s) % 1.0
     triangle = 1.0 - np.abs(2.0 * phase - 1.0)  # 0 -> 1 -> 0 over one period
     angle = config.low_deg + (config.high_deg - config.low_deg) * triangle
-    if half_window == 0:
-        return angle
-    padded = np.pad(angle, (half_window, half_window), mode="edge")
-    return np.convolve(padded, np.ones(window) / window, mode="valid")
+    return moving_average(angle, window)
 
 
 def random_waypoints(config: WaypointsReference, dt_s: float) -> np.ndarray:
