@@ -49,14 +49,11 @@ def sweep(
         axes = [parse_axis(text) for text in settings]
         methods = list(dict.fromkeys(method or list(Method)))
         jobs = jobs or default_jobs()
-        # Validate every point before any directory is made.
-        _, tasks = sweep_tasks(config_path, fixed or [], plant or [], axes, methods, trajectory, seed)
+        # Every point is validated here, before any directory is made.
+        first, tasks = sweep_tasks(config_path, fixed or [], plant or [], axes, methods, trajectory, seed)
         sweep_dir = new_run_dir(out, f"{timestamp()}_sweep")
     try:
-        frame = run_sweep(
-            config_path, fixed or [], plant or [], axes, methods, trajectory, seed, jobs, sweep_dir,
-            lambda total: LazyProgress("sweep", total),
-        )  # fmt: skip
+        frame = run_sweep(first, tasks, axes, methods, jobs, sweep_dir, lambda total: LazyProgress("sweep", total))
     except KeyboardInterrupt:
         typer.echo(f"interrupted: finished runs are in {sweep_dir / 'partial_summary.csv'}", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None

@@ -229,18 +229,15 @@ def _ignore(*_args) -> None:
 
 
 def run_sweep(
-    config_path: Path,
-    base_overrides: list[str],
-    plant_fragments: list[Path],
+    first: ExperimentConfig,
+    tasks: list[SweepTask],
     axes: list[SweepAxis],
     methods: list[Method],
-    reference_choices: list[str] | None,
-    seed: int | None,
     jobs: int,
     sweep_dir: Path,
     progress_factory: Callable[[int], Any],
 ) -> pd.DataFrame:
-    """Run the sweep and write summary.csv, the RMSE figure and the manifest into `sweep_dir`.
+    """Run the tasks `sweep_tasks` built and write summary.csv, the RMSE figures and the manifest into `sweep_dir`.
 
     Interrupted, it writes what finished to partial_summary.csv (never summary.csv) and
     a manifest that says so.
@@ -249,7 +246,6 @@ def run_sweep(
     from pneubend_cli.plots.style import save_figure
     from pneubend_cli.plots.sweep import sweep_figure
 
-    first, tasks = sweep_tasks(config_path, base_overrides, plant_fragments, axes, methods, reference_choices, seed)
     write_resolved_config(sweep_dir / "first_point_config.yaml", first)
     manifest = {
         **provenance(),
@@ -258,7 +254,7 @@ def run_sweep(
         "methods": [m.value for m in methods],
         "runs": len(tasks),
         "jobs": jobs,
-        "seed": seed if seed is not None else first.seed,
+        "seed": tasks[0].seed if tasks else first.seed,
     }
     write_json(sweep_dir / "manifest.json", manifest)
     start = time.perf_counter()
