@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pneubend_cli.errors import InputError
+from pneubend_cli.number_text import number_problem
 from pneubend_cli.text_files import read_text
 
 if TYPE_CHECKING:
@@ -90,6 +91,9 @@ def read_numeric_columns(
 
 
 def _parse_number(path: Path, line_number: int, row: list[str], column: int, name: str, finite: bool) -> float:
+    problem = number_problem(row[column])
+    if problem:
+        raise InputError(f"{path}:{line_number}: {name}: {problem}")
     try:
         value = float(row[column])
     except ValueError:

@@ -5,6 +5,7 @@ from os import PathLike
 from pathlib import Path
 from typing import NamedTuple
 
+from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import config_from_mapping
@@ -26,6 +27,7 @@ class LoadedConfig(NamedTuple):
         return self.anchor.resolve().parent
 
 
+@checked
 def load_config(
     config: ConfigSource = None, *, overrides: Sequence[str] = (), plant: PlantSource = None
 ) -> ExperimentConfig:
@@ -102,11 +104,7 @@ def _paths(plant: PlantSource) -> list[Path]:
 
 
 def _strings(overrides: Sequence[str] | None) -> list[str]:
-    if overrides is None:
-        return []
-    if isinstance(overrides, str):  # one override given bare: a string is a sequence of letters
-        return [overrides]
-    return list(overrides)
+    return [] if overrides is None else list(overrides)
 
 
 def method_of(method: Method | str) -> Method:

@@ -8,6 +8,7 @@ threading state tuples by hand. It never reads a clock: call it once every `dt_s
 import math
 from collections.abc import Sequence
 
+from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, loaded_config, method_of
 from pneubend_cli.config.controller import Method
 from pneubend_cli.control.cascade import ControllerOutput, controller_params, controller_step, initial_controller_state
@@ -55,6 +56,7 @@ class Controller:
     (1.0000002, 0.1, 0.005, 0.0)
     """
 
+    @checked
     def __init__(
         self, config: ConfigSource = None, *, method: Method | str | None = None, overrides: Sequence[str] = ()
     ):

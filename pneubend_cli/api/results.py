@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS, TrackingMetrics
+from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
@@ -90,6 +91,7 @@ class RunResult:
         """The reference's name (``"array"`` for one given as an array)."""
         return self.config.references[0].name
 
+    @checked
     def save(self, directory: str | PathLike, *, figures: bool = True) -> Path:
         """Write the run directory `pneubend run` writes (config.yaml, manifest.json, log.csv, metrics.json,
         figures) into `directory`, which must not exist or be empty.
@@ -206,6 +208,7 @@ class Comparison:
         rows = [(reference, method, *run.metrics) for (reference, method), run in self.runs.items()]
         return pd.DataFrame(rows, columns=compare_dir.SUMMARY_COLUMNS)
 
+    @checked
     def save(self, directory: str | PathLike) -> Path:
         """Write the compare directory `pneubend compare` writes (one run directory per run, summary tables,
         figures, report.html) into `directory`, which must not exist or be empty.
@@ -275,6 +278,7 @@ class Comparison:
         return f"<Comparison of {len(self.runs)} runs: {', '.join(f'{r}/{m}' for r, m in self.runs)}>"
 
 
+@checked
 def load_run(directory: str | PathLike) -> RunResult | Comparison:
     """Read a saved run directory (`pneubend run`, `RunResult.save`) or compare directory back.
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pneubend_cli.analysis.metrics import RunningMetrics
+from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, PlantSource, loaded_config, method_of
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult, with_units
 from pneubend_cli.backends.base import Backend
@@ -33,6 +34,7 @@ ReferenceSource = str | PathLike | Sequence[float] | np.ndarray
 ARRAY_REFERENCE_NAME = "array"
 
 
+@checked
 def simulate(
     config: ConfigSource = None,
     *,
@@ -99,6 +101,7 @@ def simulate(
         backend.close()
 
 
+@checked
 def compare(
     config: ConfigSource = None,
     *,

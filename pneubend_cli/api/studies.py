@@ -10,11 +10,13 @@ from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
 
+from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, PlantSource, loaded_config, method_of
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.errors import InputError
 
 
+@checked
 def identify(
     config: ConfigSource = None,
     *,
@@ -67,6 +69,7 @@ def identify(
         backend.close()
 
 
+@checked
 def tune(
     config: ConfigSource = None,
     *,
@@ -136,6 +139,7 @@ def tune(
     return run_tune(request, tune_dir_for(Path(out), request.study), lambda method, trial: None)
 
 
+@checked
 def robust(
     config: str | PathLike,
     *,
@@ -214,5 +218,5 @@ def _listed(names: Sequence[str] | None) -> list[str] | None:
 
 
 def _with_seed(overrides: Sequence[str], seed: int | None) -> list[str]:
-    overrides = [overrides] if isinstance(overrides, str) else list(overrides)
+    overrides = list(overrides)
     return overrides if seed is None else [*overrides, f"seed={seed}"]

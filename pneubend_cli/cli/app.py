@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import typer
+from typer.core import TyperCommand, TyperOption
 from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
 
@@ -30,8 +31,39 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
+from pneubend_cli.number_text import holds_numbers, number_problem
 
-app = typer.Typer(
+
+class _Command(TyperCommand):
+    """Every command's parsing: an option that takes one value may be given once (click would keep the
+    last silently), and a number is read as everywhere else (number_text: no `1_0` for 10)."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        if args:
+            values, _, order = self.make_parser(ctx).parse_args(args=list(args))
+            seen = set()
+            for param in order:
+                single = isinstance(param, TyperOption) and not (param.multiple or param.count or param.is_flag)
+                if single and param.name in seen:
+                    ctx.fail(f"option {'/'.join(param.opts)} given more than once; it takes one value")
+                seen.add(param.name)
+                if holds_numbers(param.type_descriptor.annotation):
+                    given = values.get(param.name)
+                    for text in given if isinstance(given, list | tuple) else [given]:
+                        problem = number_problem(text) if isinstance(text, str) else None
+                        if problem:
+                            ctx.fail(f"{'/'.join(param.opts)} {problem}")
+        return super().parse_args(ctx, args)
+
+
+class _Typer(typer.Typer):
+    """The app, its commands parsed by `_Command`."""
+
+    def command(self, *args: Any, **kwargs: Any):
+        return super().command(*args, cls=_Command, **kwargs)
+
+
+app = _Typer(
     name="pneubend",
     help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
     no_args_is_help=True,
@@ -74,9 +106,7 @@ def output_dir(text: str | Path) -> Path:
 
 MethodsOption = Annotated[
     list[Method] | None,
-    typer.Option(
-        "--method", "-m", help="A control method; repeat the option for several (default: the paper's five)."
-    ),
+    typer.Option("--method", "-m", help="A control method; repeat the option for several (default: the paper's five)."),
 ]
 SchedulerOption = Annotated[
     str | None,

@@ -21,6 +21,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.errors import InputError
+from pneubend_cli.number_text import parse_int
 
 
 @app.command()
@@ -174,7 +175,7 @@ def _with_analysis_options(config, model, smoothing, threshold, threshold_fracti
 
 def _integer(option: str, text: str) -> int:
     try:
-        return int(text)
+        return parse_int(text)
     except ValueError:
         raise InputError(f"{option} {text!r}: expected a whole number of samples or auto") from None
 

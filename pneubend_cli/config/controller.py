@@ -9,7 +9,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 
 
 class Method(str, Enum):
@@ -91,7 +91,9 @@ class InnerLoopConfig(StrictModel):
     @model_validator(mode="after")
     def _neutral_inside_range(self) -> "InnerLoopConfig":
         if not self.valve_min_v < self.valve_neutral_v < self.valve_max_v:
-            raise ValueError("expected valve_min_v < valve_neutral_v < valve_max_v")
+            raise FieldsError(
+                "expected valve_min_v < valve_neutral_v < valve_max_v", "valve_min_v", "valve_neutral_v", "valve_max_v"
+            )
         return self
 
 

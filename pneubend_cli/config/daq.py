@@ -16,7 +16,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 
 # Input and output ranges, by the names of CAIO's range constants (PM10 = ±10 V, P10 = 0-10 V, ...).
 BoardRange = Literal["pm10", "pm5", "pm25", "p10", "p5"]
@@ -40,7 +40,7 @@ class SensorInputConfig(StrictModel):
     @model_validator(mode="after")
     def _range_ordered(self) -> "SensorInputConfig":
         if not self.min_v < self.zero_v < self.max_v:
-            raise ValueError("expected min_v < zero_v < max_v")
+            raise FieldsError("expected min_v < zero_v < max_v", "min_v", "zero_v", "max_v")
         return self
 
 
@@ -73,11 +73,18 @@ class InputBoardConfig(StrictModel):
     @model_validator(mode="after")
     def _channels_fit(self) -> "InputBoardConfig":
         if self.angle.channel == self.pressure.channel:
-            raise ValueError(f"angle and pressure are both on channel {self.angle.channel}")
+            raise FieldsError(
+                f"angle and pressure are both on channel {self.angle.channel}", "angle.channel", "pressure.channel"
+            )
         low, high = RANGE_LIMITS_V[self.range]
         for name, sensor in (("angle", self.angle), ("pressure", self.pressure)):
             if not (low <= sensor.min_v and sensor.max_v <= high):
-                raise ValueError(f"{name}: [{sensor.min_v}, {sensor.max_v}] V does not fit the {self.range} range")
+                raise FieldsError(
+                    f"{name}: [{sensor.min_v}, {sensor.max_v}] V does not fit the {self.range} range",
+                    "range",
+                    f"{name}.min_v",
+                    f"{name}.max_v",
+                )
         return self
 
 
@@ -100,9 +107,9 @@ class LimitsConfig(StrictModel):
     @model_validator(mode="after")
     def _ordered(self) -> "LimitsConfig":
         if not self.angle_min_deg < self.angle_max_deg:
-            raise ValueError("expected angle_min_deg < angle_max_deg")
+            raise FieldsError("expected angle_min_deg < angle_max_deg", "angle_min_deg", "angle_max_deg")
         if not self.valve_min_v < self.valve_max_v:
-            raise ValueError("expected valve_min_v < valve_max_v")
+            raise FieldsError("expected valve_min_v < valve_max_v", "valve_min_v", "valve_max_v")
         return self
 
 
@@ -157,11 +164,21 @@ class DaqConfig(StrictModel):
         low, high = RANGE_LIMITS_V[self.output.range]
         limits = self.limits
         if not (low <= limits.valve_min_v and limits.valve_max_v <= high):
-            raise ValueError(
-                f"limits: valve [{limits.valve_min_v}, {limits.valve_max_v}] V is outside the {self.output.range} range"
+            raise FieldsError(
+                f"limits: valve [{limits.valve_min_v}, {limits.valve_max_v}] V is outside the {self.output.range} range",
+                "output.range",
+                "limits.valve_min_v",
+                "limits.valve_max_v",
             )
         if not self.limits.valve_min_v <= self.output.vent_v <= self.limits.valve_max_v:
-            raise ValueError("output.vent_v must lie within [limits.valve_min_v, limits.valve_max_v]")
+            raise FieldsError(
+                "output.vent_v must lie within [limits.valve_min_v, limits.valve_max_v]",
+                "output.vent_v",
+                "limits.valve_min_v",
+                "limits.valve_max_v",
+            )
         if self.vent.below_kpa >= self.limits.pressure_max_kpa:
-            raise ValueError("vent.below_kpa must be below limits.pressure_max_kpa")
+            raise FieldsError(
+                "vent.below_kpa must be below limits.pressure_max_kpa", "vent.below_kpa", "limits.pressure_max_kpa"
+            )
         return self

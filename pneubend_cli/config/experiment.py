@@ -4,7 +4,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field, ValidationInfo, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.controller import ControllerConfig
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.identify import IdentifyConfig
@@ -46,7 +46,7 @@ class ExperimentConfig(StrictModel):
         names = [r.name for r in self.references]
         duplicated = sorted({n for n in names if names.count(n) > 1})
         if duplicated:
-            raise ValueError(f"reference names must be unique; repeated: {', '.join(duplicated)}")
+            raise FieldsError(f"reference names must be unique; repeated: {', '.join(duplicated)}", "references")
         return self
 
     @model_validator(mode="after")
@@ -54,8 +54,10 @@ class ExperimentConfig(StrictModel):
         # The clamp on P_d is the rig's pressure limit; identification must respect it too.
         limit = self.controller.outer.pressure_ref_max_kpa
         if self.identify.max_pressure_kpa > limit:
-            raise ValueError(
+            raise FieldsError(
                 f"identify.max_pressure_kpa ({self.identify.max_pressure_kpa:g}) exceeds "
-                f"controller.outer.pressure_ref_max_kpa ({limit:g})"
+                f"controller.outer.pressure_ref_max_kpa ({limit:g})",
+                "identify.max_pressure_kpa",
+                "controller.outer.pressure_ref_max_kpa",
             )
         return self

@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 from pydantic import ValidationError
 
+from pneubend_cli.config.base import FieldsError
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.yaml_files import parse_yaml, read_yaml
 from pneubend_cli.errors import InputError
@@ -91,7 +92,7 @@ def _layered(
             raise InputError(f"{params_path}: no settings in the --params file")
         for keys, value in _leaves(params):
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
-        layers.append(_Layer(str(params_path), params_doc.key_lines))
+        layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
     for override in overrides:
         layers.append(apply_override(raw, override))
     for option in options:
@@ -181,6 +182,16 @@ def _set_path(raw: dict, keys: ConfigPath, value: Any, label: str) -> None:
             node = node[key]
 
 
+def _dotted_key_lines(key_lines: dict[ConfigPath, int]) -> dict[ConfigPath, int]:
+    """The lines of a settings file by the config paths they set: a dotted key stands for its nested path."""
+    lines: dict[ConfigPath, int] = {}
+    for keys, line in key_lines.items():
+        path = tuple(part for key in keys for part in key.split("."))
+        for depth in range(1, len(path) + 1):
+            lines.setdefault(path[:depth], line)
+    return lines
+
+
 def _option_paths(keys: ConfigPath, value_lines: dict[ConfigPath, int]) -> dict[ConfigPath, int]:
     """Every path an option sets: its own, its parents and whatever its value holds (no lines)."""
     paths = {keys[:depth]: 0 for depth in range(1, len(keys) + 1)}
@@ -195,11 +206,14 @@ def _validated(raw: dict, path: Path, layers: list[_Layer]) -> ExperimentConfig:
         messages = []
         for error in exc.errors():
             loc = tuple(str(part) for part in error["loc"] if part not in _REFERENCE_KINDS)
-            field = ".".join(loc) or "(top level)"
+            cause = error.get("ctx", {}).get("error")
+            if isinstance(cause, FieldsError):  # a rule across fields: the layer that set one of them last
+                loc = max((loc + field for field in cause.fields), key=lambda field: _where(layers, field)[0])
             shown = error["type"] not in ("missing", "extra_forbidden") and not isinstance(error["input"], dict | list)
-            got = f" (got {error['input']!r})" if shown else ""
-            message = str(error["ctx"]["error"]) if error["type"] == "value_error" else error["msg"]
-            messages.append(f"{_where(layers, loc, path)}: {field}: {message}{got}")
+            got = f" (got {error['input']!r})" if shown and not isinstance(cause, FieldsError) else ""
+            message = str(cause) if error["type"] == "value_error" else error["msg"]
+            field = ".".join(loc) or "(top level)"
+            messages.append(f"{_where(layers, loc, path)[1]}: {field}: {message}{got}")
         raise InputError("invalid config:\n  " + "\n  ".join(messages)) from None
 
 
@@ -207,16 +221,18 @@ def _validated(raw: dict, path: Path, layers: list[_Layer]) -> ExperimentConfig:
 _REFERENCE_KINDS = ("csv", "sine", "multisine", "triangle", "waypoints")
 
 
-def _where(layers: list[_Layer], loc: ConfigPath, path: Path) -> str:
-    """`source:line` of the layer that set the deepest part of `loc` (the later layer on a tie)."""
-    best: tuple[int, _Layer, int] | None = None
-    for layer in layers:
+def _where(layers: list[_Layer], loc: ConfigPath, path: Path | None = None) -> tuple[int, str]:
+    """(order, `source:line`) of the layer that set the deepest part of `loc` (the later layer on a tie);
+    order -1 and the config's path when no layer sets any part of it."""
+    best: tuple[int, int, int] | None = None  # depth, layer index, line
+    for index, layer in enumerate(layers):
         for depth in range(len(loc), 0, -1):
             if loc[:depth] in layer.key_lines:
                 if best is None or depth >= best[0]:
-                    best = (depth, layer, layer.key_lines[loc[:depth]])
+                    best = (depth, index, layer.key_lines[loc[:depth]])
                 break
     if best is None:
-        return str(path)
-    _, layer, line = best
-    return f"{layer.source}:{line}" if line else layer.source
+        return -1, str(path)
+    _, index, line = best
+    source = layers[index].source
+    return index, f"{source}:{line}" if line else source

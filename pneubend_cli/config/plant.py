@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 
 
 class ValveConfig(StrictModel):
@@ -59,9 +59,14 @@ class ChamberConfig(StrictModel):
     @model_validator(mode="after")
     def _line_integrable(self) -> "ChamberConfig":
         if 0 < self.line_volume_cm3 < 2.0:
-            raise ValueError("line_volume_cm3 must be 0 (no line) or at least 2 (smaller is too stiff to integrate)")
+            raise FieldsError(
+                "line_volume_cm3 must be 0 (no line) or at least 2 (smaller is too stiff to integrate)",
+                "line_volume_cm3",
+            )
         if self.pressure_sensor_at == "valve" and self.line_volume_cm3 == 0:
-            raise ValueError("pressure_sensor_at: valve needs a line (line_volume_cm3 > 0)")
+            raise FieldsError(
+                "pressure_sensor_at: valve needs a line (line_volume_cm3 > 0)", "pressure_sensor_at", "line_volume_cm3"
+            )
         return self
 
 
@@ -94,13 +99,15 @@ class HysteresisConfig(StrictModel):
     @model_validator(mode="after")
     def _bank_is_consistent(self) -> "HysteresisConfig":
         if len(self.band_fractions) != len(self.weights):
-            raise ValueError(
-                f"band_fractions has {len(self.band_fractions)} entries but weights has {len(self.weights)}"
+            raise FieldsError(
+                f"band_fractions has {len(self.band_fractions)} entries but weights has {len(self.weights)}",
+                "band_fractions",
+                "weights",
             )
         if any(not 0.0 <= band < 1.0 for band in self.band_fractions):
-            raise ValueError("every band fraction must lie in [0, 1)")
+            raise FieldsError("every band fraction must lie in [0, 1)", "band_fractions")
         if any(w < 0 for w in self.weights) or sum(self.weights) <= 0:
-            raise ValueError("weights must be non-negative with a positive sum")
+            raise FieldsError("weights must be non-negative with a positive sum", "weights")
         return self
 
 
@@ -136,9 +143,9 @@ class SensorsConfig(StrictModel):
     @model_validator(mode="after")
     def _ranges_ordered(self) -> "SensorsConfig":
         if not self.adc_min_v < self.adc_max_v:
-            raise ValueError("expected adc_min_v < adc_max_v")
+            raise FieldsError("expected adc_min_v < adc_max_v", "adc_min_v", "adc_max_v")
         if not self.dac_min_v < self.dac_max_v:
-            raise ValueError("expected dac_min_v < dac_max_v")
+            raise FieldsError("expected dac_min_v < dac_max_v", "dac_min_v", "dac_max_v")
         return self
 
 

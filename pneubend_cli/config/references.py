@@ -5,7 +5,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 
 # Names become file and directory names (`<name>.csv`, `<reference>_<method>/`).
 REFERENCE_NAME_PATTERN = r"[A-Za-z0-9_.-]+"
@@ -58,7 +58,7 @@ class TriangleReference(StrictModel):
     @model_validator(mode="after")
     def _ordered(self) -> "TriangleReference":
         if not self.low_deg < self.high_deg:
-            raise ValueError("expected low_deg < high_deg")
+            raise FieldsError("expected low_deg < high_deg", "low_deg", "high_deg")
         return self
 
 
@@ -84,13 +84,15 @@ class WaypointsReference(StrictModel):
     @model_validator(mode="after")
     def _feasible(self) -> "WaypointsReference":
         if not self.low_deg + self.min_swing_deg <= self.high_deg:
-            raise ValueError("expected low_deg + min_swing_deg <= high_deg")
+            raise FieldsError("expected low_deg + min_swing_deg <= high_deg", "low_deg", "min_swing_deg", "high_deg")
         if not self.start_deg + self.min_swing_deg <= self.high_deg:
-            raise ValueError("expected start_deg + min_swing_deg <= high_deg")
+            raise FieldsError(
+                "expected start_deg + min_swing_deg <= high_deg", "start_deg", "min_swing_deg", "high_deg"
+            )
         if not self.segment_min_s <= self.segment_max_s:
-            raise ValueError("expected segment_min_s <= segment_max_s")
+            raise FieldsError("expected segment_min_s <= segment_max_s", "segment_min_s", "segment_max_s")
         if self.segment_min_s > self.duration_s:
-            raise ValueError("expected segment_min_s <= duration_s")
+            raise FieldsError("expected segment_min_s <= duration_s", "segment_min_s", "duration_s")
         return self
 
 

@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.references import ReferenceConfig, WaypointsReference
 
@@ -25,9 +25,9 @@ class SearchParameter(StrictModel):
     @model_validator(mode="after")
     def _bounds(self) -> "SearchParameter":
         if not self.low < self.high:
-            raise ValueError(f"{self.path}: expected low < high, got {self.low:g} and {self.high:g}")
+            raise FieldsError(f"{self.path}: expected low < high, got {self.low:g} and {self.high:g}", "low", "high")
         if self.log and self.low <= 0:
-            raise ValueError(f"{self.path}: a log-scale range needs low > 0, got {self.low:g}")
+            raise FieldsError(f"{self.path}: a log-scale range needs low > 0, got {self.low:g}", "low", "log")
         return self
 
 

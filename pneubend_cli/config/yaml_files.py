@@ -8,6 +8,8 @@ PyYAML's safe loader, with what it lets through closed:
   counted as often as it is used) at most `MAX_EXPANDED_NODES` nodes and `MAX_DEPTH`
   levels, so nested aliases (a "billion laughs" document) and recursive ones fail at
   once instead of exhausting time and memory;
+- a number written with `_` separators (`1_0`) or in base 60 (`1:30`), which YAML 1.1
+  reads as 10 and 90, is an error (see number_text);
 - a file is at most `MAX_YAML_BYTES` and must be a regular UTF-8 file (see text_files).
 
 Parsing also gives the line of every key, by its path, for error messages.
@@ -19,6 +21,7 @@ from typing import Any, NamedTuple
 import yaml
 
 from pneubend_cli.errors import InputError
+from pneubend_cli.number_text import number_problem
 from pneubend_cli.text_files import read_text
 
 # A config is a few KiB; this leaves room for any hand-written or generated one.
@@ -70,7 +73,10 @@ class _StrictLoader(yaml.SafeLoader):
             self._alias_uses += 1
             if self._alias_uses > MAX_ALIASES:
                 raise yaml.composer.ComposerError(
-                    None, None, f"more than {MAX_ALIASES} alias uses; write the values out", self.peek_event().start_mark
+                    None,
+                    None,
+                    f"more than {MAX_ALIASES} alias uses; write the values out",
+                    self.peek_event().start_mark,
                 )
         return super().compose_node(parent, index)
 
@@ -93,6 +99,20 @@ class _StrictLoader(yaml.SafeLoader):
         return node
 
 
+def _construct_number(loader: _StrictLoader, node: yaml.ScalarNode) -> int | float:
+    """An int or float scalar, refused if YAML 1.1 reads it only thanks to `_` separators or base 60."""
+    problem = number_problem(node.value)
+    if problem:
+        raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark)
+    if node.tag.endswith(":int"):
+        return yaml.SafeLoader.construct_yaml_int(loader, node)
+    return yaml.SafeLoader.construct_yaml_float(loader, node)
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_number)
+_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_number)
+
+
 def _key_lines(root: yaml.Node, source: str) -> dict[tuple[str, ...], int]:
     """Line of every key and list item by its path, visiting the document as expanded, boundedly."""
     lines: dict[tuple[str, ...], int] = {}
@@ -108,8 +128,7 @@ def _key_lines(root: yaml.Node, source: str) -> dict[tuple[str, ...], int]:
             )
         if len(prefix) > MAX_DEPTH:
             raise InputError(
-                f"{source}:{node.start_mark.line + 1}: nested more than {MAX_DEPTH} levels deep "
-                "(a recursive alias?)"
+                f"{source}:{node.start_mark.line + 1}: nested more than {MAX_DEPTH} levels deep (a recursive alias?)"
             )
         if isinstance(node, yaml.MappingNode):
             children = [((*prefix, str(k.value)), k, v) for k, v in node.value]

@@ -16,6 +16,8 @@ from pneubend_cli.text_files import regular_file_size
 
 # Two sample intervals agree when they differ by less than this fraction.
 RATE_TOLERANCE = 1e-6
+# Fewest ticks a reference may have: the pseudo-differentials settle and the metrics mean something.
+MIN_REFERENCE_TICKS = 10
 # Bytes per tick a generator or a resampling allocates at once (time, angle and temporaries, float64).
 GENERATOR_BYTES_PER_TICK = 4 * 8
 
@@ -27,17 +29,33 @@ class Reference(NamedTuple):
 
 
 def build_reference(config: ReferenceConfig, dt_s: float, theta_max_deg: float, base_dir: Path) -> Reference:
-    """Sample a reference at the control rate and check it stays inside [0, theta_max]."""
+    """Sample a reference at the control rate and check it stays inside [0, theta_max] and lasts at least
+    MIN_REFERENCE_TICKS ticks."""
     if isinstance(config, CsvReference):
         path = config.path if config.path.is_absolute() else base_dir / config.path
-        return Reference(config.name, load_csv_reference(path, dt_s, theta_max_deg), str(path))
+        return Reference(
+            config.name, _long_enough(load_csv_reference(path, dt_s, theta_max_deg), dt_s, path), str(path)
+        )
     ticks = planned_ticks(config.duration_s, dt_s, f"reference {config.name!r} ({config.kind})")
     check_memory(ticks * GENERATOR_BYTES_PER_TICK, f"reference {config.name!r} ({config.kind})")
     angle = generators.generate(config, dt_s)
     problem = generators.range_problem(config, angle, dt_s, theta_max_deg)
     if problem:  # validation reports this at the config's line, for all but the longest references
         raise InputError(problem)
-    return Reference(config.name, angle, f"generator {config.kind}")
+    return Reference(
+        config.name, _long_enough(angle, dt_s, f"reference {config.name!r} ({config.kind})"), f"generator {config.kind}"
+    )
+
+
+def _long_enough(angle_deg: np.ndarray, dt_s: float, what: str | Path) -> np.ndarray:
+    """`angle_deg`, refused if it is too short to track: its derivatives and metrics need several ticks."""
+    if angle_deg.size < MIN_REFERENCE_TICKS:
+        raise InputError(
+            f"{what}: spans {(angle_deg.size - 1) * dt_s:.6g} s, {angle_deg.size} control tick(s) at "
+            f"{1 / dt_s:g} Hz; a reference needs at least {MIN_REFERENCE_TICKS} ticks "
+            f"({(MIN_REFERENCE_TICKS - 1) * dt_s:.6g} s)"
+        )
+    return angle_deg
 
 
 def csv_reference_config(path: Path) -> CsvReference:
@@ -135,7 +153,9 @@ def export_references(references: list[Reference], dt_s: float, out_dir: Path, f
     except OSError as exc:
         for path in partial:
             path.unlink(missing_ok=True)
-        raise InputError(f"{exc.filename or out_dir}: cannot write the references ({exc.strerror}); none written") from None
+        raise InputError(
+            f"{exc.filename or out_dir}: cannot write the references ({exc.strerror}); none written"
+        ) from None
     for path, target in zip(partial, paths):
         path.replace(target)
     return paths

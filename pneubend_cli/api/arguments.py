@@ -1,0 +1,112 @@
+"""The API's boundary: every public function's arguments checked against its annotations, in one place.
+
+`checked` wraps a function so that an argument of the wrong kind (a string where a list
+of strings is expected, a mapping where a list of ``PATH=VALUE`` strings is, a number
+given as text) is an InputError naming the function, the parameter, what it got and
+what it takes, before anything runs; never a TypeError from deep inside. A bool is not
+taken for a number, and a string is never a sequence (of its letters).
+"""
+
+import functools
+import inspect
+import numbers
+import types
+import typing
+from collections.abc import Callable, Sequence
+from os import PathLike
+from typing import Any, TypeVar
+
+import numpy as np
+
+from pneubend_cli.errors import InputError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def checked(function: F) -> F:
+    """`function`, its arguments checked against its annotations when it is called (see the module)."""
+    signature = inspect.signature(function)
+    hints = {key: value for key, value in function.__annotations__.items() if key != "return"}
+    name = function.__qualname__.replace(".__init__", "")
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            bound = signature.bind(*args, **kwargs)
+        except TypeError as exc:
+            raise InputError(f"{name}: {exc}") from None
+        for parameter, value in bound.arguments.items():
+            expected = hints.get(parameter)
+            if expected is not None and not _matches(value, expected):
+                raise InputError(
+                    f"{name}: {parameter}={_shown(value)} is {_kind(value)}; expected {_described(expected)}"
+                )
+        return function(*args, **kwargs)
+
+    return typing.cast(F, wrapper)
+
+
+def _matches(value: Any, expected: Any) -> bool:
+    origin, args = typing.get_origin(expected), typing.get_args(expected)
+    if expected is Any:
+        return True
+    if expected is None or expected is type(None):
+        return value is None
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, arg) for arg in args)
+    if origin is typing.Literal:
+        return value in args
+    if origin is typing.Annotated:
+        return _matches(value, args[0])
+    if origin in (Sequence, list, tuple):
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence):  # an array is named as such
+            return False
+        return not args or all(_matches(item, args[0]) for item in value)
+    if expected is bool:
+        return isinstance(value, bool | np.bool_)
+    if expected is int:
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+    if expected is float:
+        return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+    return isinstance(value, origin or expected)
+
+
+def _described(expected: Any, article: bool = True) -> str:
+    """What `expected` takes, in words: "a str or a path", "a list of str"."""
+    origin, args = typing.get_origin(expected), typing.get_args(expected)
+    if expected is None or expected is type(None):
+        return "None"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(dict.fromkeys(_described(arg, article) for arg in args))
+    if origin is typing.Literal:
+        return " or ".join(repr(arg) for arg in args)
+    if origin is typing.Annotated:
+        return _described(args[0], article)
+    if origin in (Sequence, list, tuple):
+        name = f"list of {_described(args[0], article=False)}" if args else "list"
+    else:
+        name = _NAMES.get(expected, getattr(expected, "__name__", str(expected)))
+    return _with_article(name) if article and name != "True or False" else name
+
+
+_NAMES = {
+    int: "whole number",
+    float: "number",
+    bool: "True or False",
+    dict: "mapping",
+    PathLike: "path",
+    np.ndarray: "array",
+}
+
+
+def _kind(value: Any) -> str:
+    return "None" if value is None else _with_article(type(value).__name__)
+
+
+def _with_article(name: str) -> str:
+    return f"{'an' if name[0].lower() in 'aeio' else 'a'} {name}"
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
