@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import typer
-from typer.core import TyperCommand, TyperOption
 from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
+from typer.core import TyperCommand, TyperOption
 
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
@@ -208,6 +208,27 @@ def checked_option(flag: str, value: Any, constraint: Any) -> Any:
     except ValidationError as exc:
         problems = "; ".join(error["msg"] for error in exc.errors())
         raise InputError(f"{flag} {value!r}: {problems}") from None
+
+
+def only_with(needed: str, present: bool, options: dict[str, Any]) -> None:
+    """Refuse `options` (flag -> value, None when not given) that mean something only with `needed`, when
+    `needed` is absent: an InputError naming them, never an option silently ignored."""
+    given = [flag for flag, value in options.items() if value is not None]
+    if given and not present:
+        raise InputError(f"{', '.join(given)}: only with {needed}; give {needed} or drop {' and '.join(given)}")
+
+
+def new_file_path(flag: str, path: Path) -> Path:
+    """`path` for a file an option makes (or replaces): refused at once if it is a directory or another
+    non-file, or if its directory is missing or not writable."""
+    if path.exists() and not path.is_file():
+        raise InputError(f"{flag} {path}: exists and is not a regular file (a directory?); give a file path")
+    parent = path.parent
+    if not parent.is_dir():
+        raise InputError(f"{flag} {path}: its directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{flag} {path}: its directory {parent} is not writable")
+    return path
 
 
 def default_config() -> Path:

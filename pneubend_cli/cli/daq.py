@@ -17,6 +17,8 @@ from pneubend_cli.cli.app import (
     checked_option,
     console,
     load,
+    new_file_path,
+    only_with,
     output_dir,
     reported_errors,
 )
@@ -75,10 +77,16 @@ def emulate_rig(
     ] = None,
     seed: SeedOption = None,
     fault: Annotated[FaultKind, typer.Option(help="Inject a sensor fault.")] = "none",
-    fault_sensor: Annotated[SensorName, typer.Option(help="The sensor the fault hits.")] = "pressure",
+    fault_sensor: Annotated[
+        SensorName | None, typer.Option(help="With --fault: the sensor the fault hits (default: pressure).")
+    ] = None,
     fault_after_s: Annotated[
-        float, typer.Option(help="Seconds after the valve first leaves vent (the loop started) that the fault begins.")
-    ] = 2.0,
+        float | None,
+        typer.Option(
+            help="With --fault: seconds after the valve first leaves vent (the loop started) that the fault begins "
+            "(default: 2)."
+        ),
+    ] = None,
     library_dir: Annotated[
         Path | None,
         typer.Option(parser=output_dir, help="Where to build the emulator's CAIO library (default: ~/.cache/pneubend)."),
@@ -95,10 +103,12 @@ def emulate_rig(
     from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory, build_library, default_library_dir, shm_path
 
     with reported_errors():
-        plan = FaultPlan(fault, fault_sensor, checked_option("--fault-after-s", fault_after_s, FaultDelay))
+        only_with("--fault KIND", fault != "none", {"--fault-sensor": fault_sensor, "--fault-after-s": fault_after_s})
+        delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, FaultDelay)
+        plan = FaultPlan(fault, fault_sensor or "pressure", delay_s)
+        path = new_file_path("--shm", shm or shm_path())
         config = load(config_path, overrides, plant, seed=seed)
         library = build_library(library_dir or default_library_dir())
-        path = shm or shm_path()
         emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan)
         emulator.open(path)
     stop = threading.Event()

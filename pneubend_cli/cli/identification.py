@@ -17,6 +17,7 @@ from pneubend_cli.cli.app import (
     console,
     default_config,
     load,
+    only_with,
     reported_ending,
     reported_errors,
 )
@@ -95,11 +96,7 @@ def identify(
 
         settings = config.identify
         if from_csv is None:
-            given = [
-                name for name, value in _CSV_ONLY(input_col, output_col, time_col, time_unit, held_out_from) if value
-            ]
-            if given:
-                raise InputError(f"{', '.join(given)}: only with --from-csv FILE")
+            only_with("--from-csv FILE", False, _csv_only(input_col, output_col, time_col, time_unit, held_out_from))
             check_identify_size(config, out)
             backend = make_backend(config)
             run_dir = new_run_dir(out, f"{timestamp()}_identify")
@@ -135,14 +132,14 @@ def identify(
     _report(result)
 
 
-def _CSV_ONLY(input_col, output_col, time_col, time_unit, held_out_from):
-    return (
-        ("--input-col", input_col),
-        ("--output-col", output_col),
-        ("--time-col", time_col),
-        ("--time-unit", time_unit),
-        ("--held-out-from", held_out_from is not None),
-    )
+def _csv_only(input_col, output_col, time_col, time_unit, held_out_from) -> dict:
+    return {
+        "--input-col": input_col,
+        "--output-col": output_col,
+        "--time-col": time_col,
+        "--time-unit": time_unit,
+        "--held-out-from": held_out_from,
+    }
 
 
 def _with_analysis_options(config, model, smoothing, threshold, threshold_fraction):

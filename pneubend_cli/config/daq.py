@@ -165,7 +165,8 @@ class DaqConfig(StrictModel):
         limits = self.limits
         if not (low <= limits.valve_min_v and limits.valve_max_v <= high):
             raise FieldsError(
-                f"limits: valve [{limits.valve_min_v}, {limits.valve_max_v}] V is outside the {self.output.range} range",
+                f"limits: valve [{limits.valve_min_v}, {limits.valve_max_v}] V is outside the "
+                f"{self.output.range} range",
                 "output.range",
                 "limits.valve_min_v",
                 "limits.valve_max_v",

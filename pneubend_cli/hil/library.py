@@ -76,8 +76,10 @@ class RigSharedMemory:
             function.argtypes, function.restype = argtypes, restype
         self._stamp, self._writes = c_longlong(), c_ulonglong()
         self._buffers: dict[int, ctypes.Array] = {}
+        self._path: Path | None = None
 
     def create(self, path: Path, stale_after_s: float) -> None:
+        self._path = path
         if self._lib.RigEmuCreate(str(path).encode(), round(stale_after_s * 1e9)) != 0:
             raise InputError(f"{path}: cannot create the rig's shared file ({os.strerror(ctypes.get_errno())})")
 
@@ -89,7 +91,9 @@ class RigSharedMemory:
 
     def start(self, now_ns: int) -> None:
         if self._lib.RigEmuStart(now_ns) != 0:
-            raise InputError("rig emulator: cannot publish the shared file")
+            reason = os.strerror(ctypes.get_errno())
+            Path(f"{self._path}.new").unlink(missing_ok=True)  # the staging copy the library made beside it
+            raise InputError(f"{self._path}: cannot publish the rig's shared file there ({reason})")
 
     def attach(self, path: Path) -> None:
         if self._lib.RigEmuAttach(str(path).encode()) != 0:
