@@ -31,6 +31,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
+from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
 
 
@@ -241,6 +242,7 @@ def main() -> None:
     """Run the command line. An ending that escapes every command (a signal or a bug outside a run
     directory) still prints one line and exits with its code."""
     warnings.formatwarning = _format_warning
+    exit_on_late_signals()
     os.environ.setdefault("MPLBACKEND", "Agg")  # the command line writes figures to files, never a window
     try:
         app()  # exits itself, Ctrl-C outside a command's work included (130)

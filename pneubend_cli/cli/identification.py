@@ -22,7 +22,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.errors import InputError
-from pneubend_cli.number_text import parse_int
+from pneubend_cli.number_text import number_problem, parse_int
 
 
 @app.command()
@@ -174,7 +174,8 @@ def _integer(option: str, text: str) -> int:
     try:
         return parse_int(text)
     except ValueError:
-        raise InputError(f"{option} {text!r}: expected a whole number of samples or auto") from None
+        problem = number_problem(text) or f"{text!r}: expected a whole number of samples or auto"
+        raise InputError(f"{option} {problem}") from None
 
 
 def _report(result) -> None:

@@ -65,7 +65,7 @@ def run_compare(
         return compare_final(names, len(references) * len(methods), sum(r.ticks for r in runs), config, wall_start)
 
     # A compare that does not complete writes no summary: only its completed runs' own directories.
-    with recorded(manifest, compare_dir / "manifest.json", final):
+    with recorded(manifest, compare_dir / "manifest.json", final, prune_unfinished=True):
         with LazyProgress("compare", total_ticks, enabled=show_progress) as progress:
             for ref_config, reference in references:
                 for method in methods:

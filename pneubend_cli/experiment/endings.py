@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pneubend_cli.errors import Diverged, InputError, RigFault
-from pneubend_cli.experiment.stop_signals import Terminated
+from pneubend_cli.experiment.stop_signals import Terminated, ending_recorded
 
 TRACEBACK_FILE = "traceback.txt"
 EXIT_CODES = {
@@ -96,20 +96,51 @@ def save_traceback(directory: Path, exc: BaseException) -> Path:
 
 @contextmanager
 def recorded(
-    manifest: dict[str, Any], manifest_path: Path, final: Callable[[], dict[str, Any]] | None = None
+    manifest: dict[str, Any],
+    manifest_path: Path,
+    final: Callable[[], dict[str, Any]] | None = None,
+    prune_unfinished: bool = False,
 ) -> Iterator[None]:
     """Context: however the block ends, write the manifest with its ending; an exception propagates.
 
     `final()` supplies fields known only at the end (wall time, what ran); it runs
-    before the manifest is written, on every ending.
+    before the manifest is written, on every ending. With `prune_unfinished`, an ending
+    other than completed removes the outputs only completed work has (metrics, tables,
+    model files, figures: see `prune_unfinished_outputs`), so nothing partial looks complete.
+    The outermost block's ending is the command's: from then on a stop signal ends the
+    process with its exit code (`stop_signals.ending_recorded`).
     """
+    _open_blocks[0] += 1
     try:
         yield
     except BaseException as exc:
+        _open_blocks[0] -= 1
         if final is not None:
             manifest.update(final())
-        record_ending(manifest, manifest_path, exc)
+        if prune_unfinished:
+            prune_unfinished_outputs(manifest_path.parent)
+        _ended(record_ending(manifest, manifest_path, exc), manifest_path)
         raise
+    _open_blocks[0] -= 1
     if final is not None:
         manifest.update(final())
-    record_ending(manifest, manifest_path, None)
+    _ended(record_ending(manifest, manifest_path, None), manifest_path)
+
+
+# What a directory keeps when its work did not complete: what records the ending and what ran.
+UNFINISHED_KEEPS = ("*config.yaml", "manifest.json", TRACEBACK_FILE, "log.csv", "partial_*.csv")
+# Blocks of `recorded` open now (nested: a compare's runs inside the compare).
+_open_blocks = [0]
+
+
+def prune_unfinished_outputs(directory: Path) -> None:
+    """Remove the files of `directory` that only completed work has (all but UNFINISHED_KEEPS); the
+    directories inside (a compare's completed runs) are kept."""
+    for path in directory.iterdir():
+        if path.is_file() and not any(path.match(pattern) for pattern in UNFINISHED_KEEPS):
+            path.unlink(missing_ok=True)
+
+
+def _ended(ending: Ending, manifest_path: Path) -> None:
+    if _open_blocks[0] == 0:
+        ending_recorded(ending.exit_code, f"{ending.status}, in {manifest_path}")

@@ -108,7 +108,7 @@ def identify_on_backend(
             **backend.run_report(),
         }
 
-    with recorded(manifest, run_dir / "manifest.json", final):
+    with recorded(manifest, run_dir / "manifest.json", final, prune_unfinished=True):
         with csv_log:
             record, skipped, protocol = _record_on_backend(config, backend, csv_log, show_progress)
         loop_wall_s = time.perf_counter() - wall_start
@@ -160,7 +160,7 @@ def identify_from_csv(
     def final() -> dict:
         return {"wall_time_s": time.perf_counter() - wall_start}
 
-    with recorded(manifest, run_dir / "manifest.json", final):
+    with recorded(manifest, run_dir / "manifest.json", final, prune_unfinished=True):
         with CsvLog(run_dir / "log.csv", ("t_s", "pressure_kpa", "angle_deg", SEGMENT_COLUMN)) as csv_log:
             csv_log.append(np.column_stack([time_column, record.pressure_kpa, record.angle_deg, record.segment]))
         return _analyse(

@@ -200,7 +200,7 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
             samples_frame(plan, rows).to_csv(out_dir / "partial_samples.csv", index=False)
         return {"completed_runs": len(rows), "wall_time_s": time.perf_counter() - start}
 
-    with recorded(manifest, out_dir / "manifest.json", final):
+    with recorded(manifest, out_dir / "manifest.json", final, prune_unfinished=True):
         with progress_factory(plan.runs) as progress:
             for batch_rows in _run_batches(plan, runner):
                 rows.extend(batch_rows)
@@ -209,7 +209,6 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
         summary, ratios = summary_table(frame, plan.seed), ratio_table(frame, plan.seed)
         labels = {name: METHODS[name].label for name in plan.methods}
         frame.to_csv(out_dir / "samples.csv", index=False)
-        finished["samples"] = True
         summary.to_csv(out_dir / "summary.csv", index=False)
         ratios.to_csv(out_dir / "ratios.csv", index=False)
         (out_dir / "summary.md").write_text(markdown_summary(summary, labels))
@@ -219,6 +218,7 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
                 save_figure(ratio_figure(frame, labels), out_dir / "rmse_ratios.png")
         diverged = frame[frame["status"] == "diverged"].groupby("method", sort=False).size()
         manifest.update(diverged_runs={m: int(n) for m, n in diverged.items()})
+        finished["samples"] = True  # only now: stopped before, it keeps partial_samples.csv instead
     write_report(out_dir)
     return RobustResult(frame, summary, ratios)
 

@@ -8,7 +8,8 @@ what the backend reports (for the rig: timing, the fault, the vent).
 Memory stays flat whatever the run's length: log.csv is streamed chunk by chunk from
 the loop's reused buffer (whatever ran is kept), the metrics are accumulated from the
 same chunks, and the figures are drawn from the saved log (its envelope if long). A run
-that diverged, or did not complete, writes no metrics.json.
+that did not complete keeps config.yaml, manifest.json and log.csv (a header at least), never
+metrics.json or figures (`endings.prune_unfinished_outputs`).
 """
 
 import time
@@ -112,13 +113,13 @@ def execute_run(
         rows = loop_time.log.rows_written if loop_time.log else 0
         return run_final(loop_time, rows, config.controller.dt_s, reference, wall_start, backend)
 
-    with recorded(manifest, run_dir / "manifest.json", final):
-        params = run_params(config, reference)
-        loop_time.compile_s = prepare_loop(backend, params)
-        running = RunningMetrics()
-        ref_col, angle_col = LOG_COLUMNS.index("ref_deg"), LOG_COLUMNS.index("angle_deg")
-        csv_log = loop_time.log = run_log(run_dir, config, backend.extra_columns)
+    with recorded(manifest, run_dir / "manifest.json", final, prune_unfinished=True):
+        csv_log = loop_time.log = run_log(run_dir, config, backend.extra_columns)  # a header even if stopped now
         with csv_log:
+            params = run_params(config, reference)
+            loop_time.compile_s = prepare_loop(backend, params)
+            running = RunningMetrics()
+            ref_col, angle_col = LOG_COLUMNS.index("ref_deg"), LOG_COLUMNS.index("angle_deg")
             chunk_clock = [time.perf_counter()]
 
             def on_chunk(rows: np.ndarray, start: int, stop: int) -> None:

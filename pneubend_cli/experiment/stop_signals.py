@@ -7,8 +7,14 @@ a loop runs (`StopFlag`), the signals only set a flag, and the loop raises itsel
 between chunks, after the finished rows are written. Outside loops SIGTERM and SIGHUP
 raise `Terminated` at once (`raise_on_termination`), as SIGINT raises
 KeyboardInterrupt. Neither is an `Exception`, so no `except Exception` swallows them.
+
+Once a command's ending is recorded in its manifest, the ending is final (design §5: the
+status picks the exit code). In the command line (`exit_on_late_signals`), a stop signal
+that lands later (while the summary prints, during interpreter exit) ends the process at
+once with that ending's exit code and a one-line note, never a traceback nor another code.
 """
 
+import os
 import signal
 import threading
 from types import TracebackType
@@ -29,6 +35,30 @@ def raise_on_termination() -> None:
     if threading.current_thread() is threading.main_thread():
         for signum in (signal.SIGTERM, signal.SIGHUP):
             signal.signal(signum, _raise_terminated)
+
+
+_late_signals_exit = [False]
+
+
+def exit_on_late_signals() -> None:
+    """(The command line, which owns the process.) Arm `ending_recorded`: a library caller's handlers are
+    never replaced."""
+    _late_signals_exit[0] = True
+
+
+def ending_recorded(exit_code: int, ending: str) -> None:
+    """The command's ending (`ending`, with its manifest) is recorded: a stop signal from now on exits with
+    `exit_code` (if `exit_on_late_signals` armed it; main thread only)."""
+    if not _late_signals_exit[0] or threading.current_thread() is not threading.main_thread():
+        return
+
+    def exit_now(signum: int, _frame: object) -> None:
+        note = f"{signal.Signals(signum).name} after the ending was recorded ({ending}); exit {exit_code}\n"
+        os.write(2, note.encode())
+        os._exit(exit_code)
+
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, exit_now)
 
 
 def raise_for(signum: int) -> None:

@@ -282,17 +282,17 @@ def run_sweep(
         failed_runs = sum(1 for _, outcome in results if outcome.diverged)
         return {"completed_runs": len(results), "diverged_runs": failed_runs, "wall_time_s": time.perf_counter() - start}
 
-    with recorded(manifest, sweep_dir / "manifest.json", final):
+    with recorded(manifest, sweep_dir / "manifest.json", final, prune_unfinished=True):
         with progress_factory(len(tasks)) as progress:
             for result in run_tasks(tasks, jobs, progress.advance, runner):
                 results.append(result)
         frame, failed = summary_frame(axes, results), failed_frame(axes, results)
         frame.to_csv(sweep_dir / "summary.csv", index=False)
         failed.to_csv(sweep_dir / "failed.csv", index=False)
-        finished["summary"] = True
         if not frame.empty:
             for axis in axes:
                 save_figure(sweep_figure(frame, axis.column), sweep_dir / f"rmse_vs_{_file_stem(axis.path)}.png")
+        finished["summary"] = True  # only now: stopped before, the sweep keeps partial_summary.csv instead
     write_report(sweep_dir)
     return frame, failed
 
