@@ -40,3 +40,13 @@ class Diverged(Exception):
             "value": self.value if finite else repr(self.value),
             "bound": self.bound,
         }
+
+
+def a_or_an(noun: str) -> str:
+    """`noun` with its indefinite article, for messages: "an identify directory", "a --params file"."""
+    return f"{'an' if noun[:1].lower() in 'aeio' else 'a'} {noun}"
+
+
+def file_noun(what: str) -> str:
+    """What a file holds, as a noun ending in "file" once: "config file", "--params file" (not "file file")."""
+    return what if what.endswith("file") else f"{what} file"

@@ -12,7 +12,7 @@ import codecs
 import stat
 from pathlib import Path
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, a_or_an, file_noun
 
 _BOMS_OF_OTHER_ENCODINGS = {
     codecs.BOM_UTF32_LE: "UTF-32",  # before UTF-16 LE: it starts with the same two bytes
@@ -30,14 +30,14 @@ def read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
     """
     size = regular_file_size(path, what)
     if max_bytes is not None and size > max_bytes:
-        raise InputError(f"{path}: {what} is {_mib(size)}, over the limit of {_mib(max_bytes)} for a {what}")
+        raise InputError(f"{path}: {what} is {_mib(size)}, over the limit of {_mib(max_bytes)} for {a_or_an(what)}")
     try:
         with path.open("rb") as handle:
             data = handle.read() if max_bytes is None else handle.read(max_bytes + 1)
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what} ({exc.strerror})") from None
     if max_bytes is not None and len(data) > max_bytes:  # it grew since the size was checked
-        raise InputError(f"{path}: {what} is over the limit of {_mib(max_bytes)} for a {what}")
+        raise InputError(f"{path}: {what} is over the limit of {_mib(max_bytes)} for {a_or_an(what)}")
     return decode_utf8(path, what, data)
 
 
@@ -48,13 +48,13 @@ def regular_file_size(path: Path, what: str) -> int:
     try:
         info = path.stat()
     except FileNotFoundError:
-        raise InputError(f"{path}: {what} file not found") from None
+        raise InputError(f"{path}: {file_noun(what)} not found") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what} ({exc.strerror})") from None
     if stat.S_ISDIR(info.st_mode):
-        raise InputError(f"{path}: is a directory; expected a {what} file")
+        raise InputError(f"{path}: is a directory; expected {a_or_an(file_noun(what))}")
     if not stat.S_ISREG(info.st_mode):
-        raise InputError(f"{path}: not a regular file (a device, FIFO or socket); expected a {what} file")
+        raise InputError(f"{path}: not a regular file (a device, FIFO or socket); expected {a_or_an(file_noun(what))}")
     return info.st_size
 
 
@@ -89,4 +89,3 @@ def _line_and_column(data: bytes, offset: int) -> tuple[int, int]:
 
 def _mib(size_bytes: int) -> str:
     return f"{size_bytes / 2**20:.1f} MiB"
-

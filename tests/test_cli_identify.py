@@ -265,7 +265,8 @@ def test_identify_options_are_checked_before_anything_is_written(tmp_path, args,
     frame = pd.read_csv(csv)
     frame["falling"] = -stroke
     frame.to_csv(csv, index=False)
-    base = ["--from-csv", csv, "--input-col", "voltage [V]", "--output-col", "stroke [mm]"]
+    output = [] if "--output-col" in args else ["--output-col", "stroke [mm]"]  # an option is given once
+    base = ["--from-csv", csv, "--input-col", "voltage [V]", *output]
     done = pneubend("identify", PAPER_CONFIG, *base, *args, "--out", tmp_path / "out")
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()

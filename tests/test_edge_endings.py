@@ -30,6 +30,8 @@ from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.number_text import number_problem
 from pneubend_cli.references.csv_io import read_reference_csv
 from pneubend_cli.references.resolve import build_reference, csv_reference_config
+from pneubend_cli.report import write_report
+from pneubend_cli.text_files import regular_file_size
 
 from conftest import PAPER_CONFIG, pneubend
 
@@ -296,7 +298,7 @@ def test_a_number_option_with_separators_exits_2_naming_it(args, option):
         (["compare", PAPER_CONFIG, "--out", "a", "-o", "b"], "--out"),
         (["identify", PAPER_CONFIG, "--backend", "sim", "--backend", "daq"], "--backend"),
         (["robust", PAPER_CONFIG, "-n", "2", "--samples", "3"], "--samples"),
-        (["emulate-rig", PAPER_CONFIG, "--fault", "stuck", "--fault", "dropout"], "--fault"),
+        (["emulate-rig", PAPER_CONFIG, "--fault", "stuck", "--fault", "over-range"], "--fault"),
     ],
 )
 def test_a_single_valued_option_given_twice_exits_2(args, option):
@@ -415,3 +417,23 @@ def test_emulate_rig_names_why_its_shared_file_path_cannot_be_used(tmp_path, kin
     }
     assert done.returncode == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
     assert not list(tmp_path.glob("*.new"))
+
+
+# --- message wording -------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("what, noun", [("--params file", "a --params file"), ("config", "a config file"),
+                                        ("identification CSV", "an identification CSV file")])  # fmt: skip
+def test_file_messages_have_one_file_and_the_right_article(tmp_path, what, noun):
+    with pytest.raises(InputError, match=re.escape(f"is a directory; expected {noun}")) as error:
+        regular_file_size(tmp_path, what)
+    assert "file file" not in str(error.value)
+    with pytest.raises(InputError, match="not found") as error:
+        regular_file_size(tmp_path / "none", what)
+    assert "file file" not in str(error.value)
+
+
+def test_a_report_of_an_identify_directory_is_refused_with_an_article(tmp_path):
+    (tmp_path / "manifest.json").write_text('{"kind": "identify", "status": "completed"}')
+    with pytest.raises(InputError, match="no report for an identify directory"):
+        write_report(tmp_path)

@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, a_or_an
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -86,7 +86,7 @@ def _described(expected: Any, article: bool = True) -> str:
         name = f"list of {_described(args[0], article=False)}" if args else "list"
     else:
         name = _NAMES.get(expected, getattr(expected, "__name__", str(expected)))
-    return _with_article(name) if article and name != "True or False" else name
+    return a_or_an(name) if article and name != "True or False" else name
 
 
 _NAMES = {
@@ -100,11 +100,7 @@ _NAMES = {
 
 
 def _kind(value: Any) -> str:
-    return "None" if value is None else _with_article(type(value).__name__)
-
-
-def _with_article(name: str) -> str:
-    return f"{'an' if name[0].lower() in 'aeio' else 'a'} {name}"
+    return "None" if value is None else a_or_an(type(value).__name__)
 
 
 def _shown(value: Any) -> str:

@@ -28,7 +28,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, a_or_an
 from pneubend_cli.report.common import read_manifest
 from pneubend_cli.report.compare import compare_report
 from pneubend_cli.report.page import Report, render
@@ -51,7 +51,7 @@ def write_report(directory: Path) -> Path:
     kind = directory_kind(manifest)
     if kind not in KINDS:
         raise InputError(
-            f"{directory}: no report for a {kind} directory; reports are made for {', '.join(KINDS)} directories"
+            f"{directory}: no report for {a_or_an(kind)} directory; reports are made for {', '.join(KINDS)} directories"
         )
     status = manifest.get("status")
     if status != "completed":
