@@ -4,7 +4,9 @@
 
 Target (issue: trustworthy endings, item 6): writing the exact log (every value
 round-trips float64) no slower than the compiled loop itself (~2000x real time).
-Both runs stream chunks from the same reused buffer, as `pneubend run` does.
+Both runs stream chunks from the same reused buffer, as `pneubend run` does. The
+writer formats on its own thread beside the loop, so "loop writing log.csv" needs a
+second free core; "writer alone" formats the rows of a real run.
 """
 
 import tempfile
@@ -49,12 +51,12 @@ def main() -> None:
             with CsvLog(Path(tmp) / "log.csv", columns, tick_decimals(dt_s)) as log:
                 writing.append(loop(lambda rows, *_: log.append(rows)))
             size_mib = (Path(tmp) / "log.csv").stat().st_size / 2**20
-        chunk = np.random.default_rng(0).normal(size=(2500, len(columns)))
-        with CsvLog(Path(tmp) / "w.csv", columns) as log:
+        rows = run_closed_loop(SimBackend(config.plant, dt_s), params, reference[:2500], 0, lambda *_: None)
+        with CsvLog(Path(tmp) / "w.csv", columns, tick_decimals(dt_s)) as log:
             start = time.perf_counter()
-            for _ in range(20):
-                log.append(chunk)
-            writer_alone = (time.perf_counter() - start) / 20
+            for _ in range(200):
+                log.append(rows)
+        writer_alone = (time.perf_counter() - start) / 200
     with_log = min(writing)
     print(f"{DURATION_S} s simulated on the sim, best of {REPEATS}; log.csv {size_mib:.0f} MiB")
     print(f"  loop alone:           {DURATION_S / alone:7.0f} s simulated per wall s")

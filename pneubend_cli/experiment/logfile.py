@@ -1,13 +1,13 @@
 """log.csv, written chunk by chunk and flushed, so an interrupted or failed run keeps what it logged.
 
-Values are written in the shortest form that reads back as the same float64 (Arrow's
-C++ CSV writer), so the file holds exactly what the loop computed: `err_deg` in the file
-equals `ref_deg - angle_deg` of the file's own values. Time, when it counts ticks, is
-written with fixed decimals, enough to resolve every tick at any run length (at 500 Hz
-three: 1000.002 stays 1000.002, never 1000.0020000000001 nor 1000).
+Values are written in the shortest form that reads back as the same float64
+(`csv_rows.format_rows`), so the file holds exactly what the loop computed: `err_deg` in
+the file equals `ref_deg - angle_deg` of the file's own values. Time, when it counts
+ticks, is written with fixed decimals, enough to resolve every tick at any run length
+(at 500 Hz three: 1000.002 stays 1000.002, never 1000.0020000000001 nor 1000).
 
-Formatting runs on a writer thread while the loop computes the next chunk (Arrow
-releases the interpreter lock while it formats), at most QUEUE_CHUNKS chunks behind.
+Formatting runs on a writer thread while the loop computes the next chunk (both are
+compiled code that releases the interpreter lock), at most QUEUE_CHUNKS chunks behind.
 `close` waits for every chunk to be on disk. A write that fails (a full disk) leaves
 the file at its last whole chunk, and the error is raised by the next `append` or by
 `close`.
@@ -49,7 +49,7 @@ class CsvLog:
         """Queue a copy of `rows` (the caller may reuse its buffer at once)."""
         self._raise_pending()
         if len(rows):
-            self._queue.put(np.ascontiguousarray(rows.T))  # column-major: what Arrow takes without copying
+            self._queue.put(np.array(rows, dtype=np.float64, order="C"))
 
     def close(self) -> None:
         """Wait until every queued row is on disk, then close; raises a write error not yet raised."""
@@ -77,25 +77,19 @@ class CsvLog:
             raise error
 
     def _write_queued(self) -> None:
-        while (columns := self._queue.get()) is not None:
+        text = np.empty(0, dtype=np.uint8)  # reused from chunk to chunk
+        while (rows := self._queue.get()) is not None:
             if self._error is None:
                 try:
-                    self._write(columns)
+                    from pneubend_cli.experiment.csv_rows import format_rows, row_text_bytes
+
+                    if text.size < rows.shape[0] * row_text_bytes(rows.shape[1]):
+                        text = np.empty(rows.shape[0] * row_text_bytes(rows.shape[1]), dtype=np.uint8)
+                    size = format_rows(rows, self._time_decimals, text)
+                    self._write_bytes(memoryview(text[:size]))
+                    self.rows_written += rows.shape[0]
                 except BaseException as exc:
                     self._error = exc
-
-    def _write(self, columns: np.ndarray) -> None:
-        import pyarrow as pa  # imported here: only commands that write logs pay for it
-        import pyarrow.csv as pa_csv
-
-        arrays = [pa.array(column) for column in columns]
-        if self._time_decimals is not None:
-            arrays[0] = _fixed_decimals(columns[0], self._time_decimals)
-        table = pa.Table.from_arrays(arrays, names=list(self.columns))
-        text = pa.BufferOutputStream()
-        pa_csv.write_csv(table, text, pa_csv.WriteOptions(include_header=False, quoting_style="none"))
-        self._write_bytes(memoryview(text.getvalue()))
-        self.rows_written += columns.shape[1]
 
     def _write_bytes(self, data) -> None:
         whole_rows_end = self._file.tell()
@@ -107,16 +101,3 @@ class CsvLog:
             os.ftruncate(self._file.fileno(), whole_rows_end)
             self._file.seek(whole_rows_end)
             raise
-
-
-def _fixed_decimals(values: np.ndarray, decimals: int):
-    """Non-negative `values` as text with `decimals` fixed decimals, formatted in Arrow's C++ kernels."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    scaled = np.rint(values * 10.0**decimals).astype(np.int64)
-    whole = pc.cast(pa.array(scaled // 10**decimals), pa.string())
-    if decimals == 0:
-        return whole
-    fraction = pc.utf8_lpad(pc.cast(pa.array(scaled % 10**decimals), pa.string()), width=decimals, padding="0")
-    return pc.binary_join_element_wise(whole, fraction, ".")

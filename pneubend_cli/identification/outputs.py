@@ -92,7 +92,7 @@ def write_hysteresis_model(
 
 def write_tables(run_dir: Path, dead_zones: pd.DataFrame, fits: pd.DataFrame) -> None:
     dead_zones.to_csv(run_dir / "deadzones.csv", index=False, float_format="%.6g")
-    with CsvLog(run_dir / "fit.csv", tuple(fits.columns)) as fit_csv:  # as log.csv: fast, %.6g
+    with CsvLog(run_dir / "fit.csv", tuple(fits.columns)) as fit_csv:  # as log.csv: exact, shortest text
         fit_csv.append(fits.to_numpy(dtype=float))
 
 
