@@ -78,11 +78,15 @@ class CsvLog:
 
     def _write_queued(self) -> None:
         text = np.empty(0, dtype=np.uint8)  # reused from chunk to chunk
+        try:  # load the compiled formatter now, while the loop starts, not with the first chunk
+            from pneubend_cli.experiment.csv_rows import format_rows, row_text_bytes
+
+            format_rows(np.zeros((0, len(self.columns))), self._time_decimals, text)
+        except BaseException as exc:
+            self._error = exc
         while (rows := self._queue.get()) is not None:
             if self._error is None:
                 try:
-                    from pneubend_cli.experiment.csv_rows import format_rows, row_text_bytes
-
                     if text.size < rows.shape[0] * row_text_bytes(rows.shape[1]):
                         text = np.empty(rows.shape[0] * row_text_bytes(rows.shape[1]), dtype=np.uint8)
                     size = format_rows(rows, self._time_decimals, text)
