@@ -13,8 +13,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params
