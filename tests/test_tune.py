@@ -80,7 +80,7 @@ def test_params_file_nested_or_dotted_is_applied_before_set(tmp_path):
     write_fragment(nested, {"controller.outer.kp_kpa_per_deg": 0.25, "controller.tuner.feedback.lambda": 0.4}, "x")
     dotted = tmp_path / "dotted.yaml"
     dotted.write_text("controller.inner.kp_v_per_kpa: 0.05\n")
-    config = load(PAPER_CONFIG, ["controller.outer.kp_kpa_per_deg=0.3"], params_files=[nested, dotted])
+    config = load(PAPER_CONFIG, ["controller.outer.kp_kpa_per_deg=0.3"], params_files=[nested, dotted]).config
     assert config.controller.outer.kp_kpa_per_deg == 0.3  # --set wins
     assert config.controller.tuner.feedback.lambda_ == 0.4 and config.controller.inner.kp_v_per_kpa == 0.05
     dotted.write_text("controller.outer.nonsense: 1\n")

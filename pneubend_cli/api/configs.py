@@ -1,22 +1,28 @@
 """`load_config`: a validated experiment config from a file, a mapping, a model, or the built-in defaults."""
 
 from collections.abc import Sequence
+from numbers import Integral
 from os import PathLike
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.loading import config_from_mapping
+from pneubend_cli.config.loading import OptionValue, config_from_mapping
 from pneubend_cli.config.loading import load_config as load_config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.references.shipped import SHIPPED_REFERENCES
 
-ConfigSource = str | PathLike | dict | ExperimentConfig | None
+if TYPE_CHECKING:
+    from pneubend_cli.backends.base import Backend
+    from pneubend_cli.experiment.progress import Progress
+
 PlantSource = str | PathLike | Sequence[str | PathLike] | None
 
 
 class LoadedConfig(NamedTuple):
+    """A validated config and where it came from; the command line passes its configs to the API so."""
+
     config: ExperimentConfig
     anchor: Path  # the config file, or a name in the working directory for a config not read from a file
 
@@ -26,8 +32,16 @@ class LoadedConfig(NamedTuple):
         return self.anchor.resolve().parent
 
 
+ConfigSource = str | PathLike | dict | ExperimentConfig | LoadedConfig | None
+
+
 def load_config(
-    config: ConfigSource = None, *, overrides: Sequence[str] = (), plant: PlantSource = None
+    config: ConfigSource = None,
+    *,
+    overrides: Sequence[str] = (),
+    plant: PlantSource = None,
+    params: PlantSource = None,
+    backend: str | None = None,
 ) -> ExperimentConfig:
     """The validated experiment config, every default filled in.
 
@@ -45,6 +59,12 @@ def load_config(
     plant : path or list of paths, optional
         YAML files with a top-level ``plant:`` section (such as the ``plant_fit.yaml`` that
         identification writes), merged over the config's plant, as ``--plant`` does.
+    params : path or list of paths, optional
+        YAML files of settings (nested sections, or dotted paths as keys, such as the
+        ``best_<method>.yaml`` that tuning writes), applied after the plant files and
+        before the overrides, as ``--params`` does.
+    backend : str, optional
+        ``"sim"`` (the twin) or ``"daq"`` (the rig), over the config's, as ``--backend``.
 
     Returns
     -------
@@ -69,28 +89,72 @@ def load_config(
     pneubend_cli.errors.InputError: invalid config:
       config mapping: references: List should have at least 1 item after validation, not 0
     """
-    return loaded_config(config, overrides, plant).config
+    return configured(config, overrides, plant, params, backend).config
 
 
-def loaded_config(config: ConfigSource, overrides: Sequence[str] = (), plant: PlantSource = None) -> LoadedConfig:
-    """`load_config`, with the directory that relative CSV paths in it are relative to."""
-    fragments = _paths(plant)
+def loaded_config(
+    config: ConfigSource,
+    overrides: Sequence[str] = (),
+    plant: PlantSource = None,
+    params: PlantSource = None,
+    options: Sequence[OptionValue] = (),
+) -> LoadedConfig:
+    """`load_config`, with the directory that relative CSV paths in it are relative to; `options` are the
+    command line's options that set a config field (`--seed 3`), applied last and named in errors."""
+    fragments, params_files = _paths(plant), _paths(params)
     overrides = _strings(overrides)
+    layered = bool(overrides or fragments or params_files or options)
+    if isinstance(config, LoadedConfig):  # layered further as a config model, still anchored where it was read
+        inner = loaded_config(config.config, overrides, fragments, params_files, options) if layered else config
+        return LoadedConfig(inner.config, config.anchor)
     if config is None:
         shipped = [r.model_dump(mode="json") for r in SHIPPED_REFERENCES]
         raw, source = {"references": shipped}, "built-in defaults"
     elif isinstance(config, ExperimentConfig):
-        if not overrides and not fragments:
+        if not layered:
             return LoadedConfig(config, Path.cwd() / "config model")
         raw, source = config.model_dump(mode="json", by_alias=True), "config model"
     elif isinstance(config, dict):
         raw, source = config, "config mapping"
     elif isinstance(config, str | PathLike):
         path = Path(config)
-        return LoadedConfig(load_config_file(path, overrides, fragments), path)
+        return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
     else:
         raise InputError(f"config: expected a path, a mapping or an ExperimentConfig, got {type(config).__name__}")
-    return LoadedConfig(config_from_mapping(raw, overrides, fragments, source), Path.cwd() / source)
+    return LoadedConfig(
+        config_from_mapping(raw, overrides, fragments, source, options, params_files), Path.cwd() / source
+    )
+
+
+def configured(
+    config: ConfigSource, overrides: Sequence[str], plant: PlantSource, params: PlantSource, backend: str | None
+) -> LoadedConfig:
+    """The API functions' config: `loaded_config` with their ``backend`` argument as an option."""
+    options = [] if backend is None else [OptionValue("backend", "backend", backend)]
+    return loaded_config(config, overrides, plant, params, options)
+
+
+def with_seed(config: ExperimentConfig, seed: int | None) -> ExperimentConfig:
+    """`config` with the API functions' ``seed`` argument, if given: a whole number >= 0."""
+    if seed is None:
+        return config
+    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
+        raise InputError(f"seed {seed!r}: expected a whole number >= 0")
+    return config.model_copy(update={"seed": int(seed)})
+
+
+def new_work_dir(
+    out_dir: Path | None, stem: str, progress: "Progress", backend: "Backend | None" = None
+) -> Path | None:
+    """A new directory `<timestamp>_<stem>` under `out_dir` for an API function's work, told to `progress`
+    (`Progress.started`); None (in memory) for no `out_dir`."""
+    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+
+    if out_dir is None:
+        return None
+    directory = new_run_dir(out_dir, f"{timestamp()}_{stem}")
+    progress.started(directory, backend)
+    return directory
 
 
 def _paths(plant: PlantSource) -> list[Path]:

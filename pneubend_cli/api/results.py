@@ -20,7 +20,6 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.rundir import write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
 
@@ -50,7 +49,6 @@ LOG_UNITS = {
 ARRAY_REFERENCE_FILE = "reference.csv"
 
 
-@dataclass(frozen=True, repr=False, eq=False)
 class RunResult:
     """One method tracking one reference: log, metrics, the config it ran on and its manifest.
 
@@ -58,7 +56,8 @@ class RunResult:
     ----------
     log : pandas.DataFrame
         One row per control tick, the columns of log.csv; ``log.attrs["units"]`` maps
-        each column to its unit.
+        each column to its unit. A run streamed to a directory reads it from there on
+        first use.
     metrics : TrackingMetrics
         ``e_max_deg, e_min_deg, e_abs_ave_pct, rmse_deg, var_deg2`` on
         ``e = theta_d - theta_measured`` (the paper's Tables III and IV).
@@ -66,6 +65,8 @@ class RunResult:
         The config of exactly this run (its method, seed and reference).
     manifest : dict
         What ``manifest.json`` holds: provenance, status, timing.
+    directory : pathlib.Path or None
+        The run directory it was streamed to or read from; None for a run in memory.
 
     Examples
     --------
@@ -75,10 +76,30 @@ class RunResult:
     ('pid', 'array', 1000, 'kPa (gauge)')
     """
 
-    log: pd.DataFrame
-    metrics: TrackingMetrics
-    config: ExperimentConfig
-    manifest: dict
+    def __init__(
+        self,
+        log: pd.DataFrame | None,
+        metrics: TrackingMetrics,
+        config: ExperimentConfig,
+        manifest: dict,
+        directory: Path | None = None,
+    ):
+        if log is None and directory is None:
+            raise ValueError("a RunResult needs its log or the directory holding it")
+        self._log = log
+        self.metrics, self.config, self.manifest, self.directory = metrics, config, manifest, directory
+
+    @classmethod
+    def of(cls, outcome: run_dir.RunOutcome) -> "RunResult":
+        """The result of a run the loop wrapper completed: its log from memory, or streamed to its directory."""
+        log = None if outcome.log is None else with_units(pd.DataFrame(outcome.log, columns=list(outcome.columns)))
+        return cls(log, outcome.metrics, outcome.config, outcome.manifest, outcome.run_dir)
+
+    @property
+    def log(self) -> pd.DataFrame:
+        if self._log is None:
+            self._log = _read_log(self.directory / "log.csv")
+        return self._log
 
     @property
     def method(self) -> str:
@@ -122,13 +143,11 @@ class RunResult:
         if getattr(reference, "path", None) == Path(ARRAY_REFERENCE_FILE):
             reference_csv = directory / ARRAY_REFERENCE_FILE
             write_reference_csv(reference_csv, self.log["t_s"].to_numpy(), self.log["ref_deg"], exact=True)
-        write_resolved_config(directory / "config.yaml", config)
-        write_json(directory / "manifest.json", self.manifest)
-        with run_dir.run_log(directory, config, tuple(self.log.columns[len(LOG_COLUMNS) :])) as csv_log:
-            csv_log.append(self.log.to_numpy())
-        write_json(directory / "metrics.json", run_dir.metrics_document(self.metrics))
-        if figures:
-            run_dir.write_run_figures(self._saved_as(directory))
+        sink = run_dir.DirectorySink(directory, figures)
+        sink.start(config, self.manifest)
+        with sink.log(tuple(self.log.columns)):
+            sink.append(self.log.to_numpy())
+        sink.complete(self._saved_as(directory))
         return directory
 
     def plot(self, kind: str = "tracking") -> "Figure":
@@ -159,9 +178,10 @@ class RunResult:
         m = self.metrics
         return f"<RunResult {self.method} on {self.reference}: {len(self.log)} ticks, RMSE {m.rmse_deg:.3g} deg>"
 
-    def _saved_as(self, directory: Path) -> run_dir.RunResult:
+    def _saved_as(self, directory: Path) -> run_dir.RunOutcome:
         """The run as the experiment's writers know it, once saved in `directory`."""
-        return run_dir.RunResult(directory, Method(self.method), self.reference, self.metrics, len(self.log))
+        columns = tuple(self.log.columns)
+        return run_dir.RunOutcome(self.config, self.metrics, self.manifest, len(self.log), columns, run_dir=directory)
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -177,6 +197,8 @@ class Comparison:
         The config the comparison ran on.
     manifest : dict
         What the compare directory's ``manifest.json`` holds.
+    directory : pathlib.Path or None
+        The compare directory it was streamed to or read from; None for a comparison in memory.
 
     Examples
     --------
@@ -189,6 +211,7 @@ class Comparison:
     runs: dict[tuple[str, str], RunResult]
     config: ExperimentConfig
     manifest: dict
+    directory: Path | None = None
 
     @property
     def table(self) -> pd.DataFrame:
@@ -236,7 +259,7 @@ class Comparison:
         saved = []
         for (reference, method), run in self.runs.items():
             saved.append(run._saved_as(run.save(directory / f"{reference}_{method}", figures=False)))
-        compare_dir.write_compare_outputs(compare_dir.CompareResult(directory, saved))
+        compare_dir.write_compare_outputs(compare_dir.CompareResult(directory, saved, self.manifest))
         write_json(directory / "manifest.json", self.manifest)
         write_report(directory)
         return directory
@@ -315,10 +338,10 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
         for name in manifest.get("completed_runs", []):
             run = _load_single(directory / name)
             runs[run.reference, run.method] = run
-        return Comparison(runs, config, manifest)
+        return Comparison(runs, config, manifest, directory)
     if "kind" in manifest:
         raise InputError(f"{directory}: a {manifest['kind']} directory; load_run reads run and compare directories")
-    return RunResult(_read_log(directory / "log.csv"), _read_metrics(directory), config, manifest)
+    return RunResult(_read_log(directory / "log.csv"), _read_metrics(directory), config, manifest, directory)
 
 
 def _load_single(directory: Path) -> RunResult:

@@ -1,36 +1,34 @@
-"""`simulate` and `compare`: the closed loop on the twin, in memory, through the experiment's own loop.
+"""`simulate` and `compare`: the closed loop on the config's backend, in memory or streamed to a directory.
 
-A run here is what `pneubend run` does without the files: the same resolved config, the
-same compiled loop (`experiment.closed_loop.run_closed_loop`), the same metrics and the
-same manifest fields. `RunResult.save` then writes them through the run's own writers,
-so a saved result and a `pneubend run` directory of the same run hold the same log.csv.
+A run here is exactly what `pneubend run` does, which calls `simulate`: the same
+resolved config, the one loop wrapper (`experiment.run.execute_run`), the same metrics
+and manifest. Only the sink differs: memory (the log kept) unless ``out`` names the
+parent of a new run directory, which then gets log.csv chunk by chunk (flat memory),
+the manifest with how the run ended, metrics.json and figures. `compare` (and
+`pneubend compare`) runs `experiment.compare.run_compare` the same way.
 """
 
-import time
 from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 
-from pneubend_cli.analysis.metrics import RunningMetrics
-from pneubend_cli.api.configs import ConfigSource, PlantSource, loaded_config, method_of
-from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult, with_units
-from pneubend_cli.backends.base import Backend
-from pneubend_cli.config.controller import PAPER_METHODS, Method
+from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, method_of, new_work_dir, with_seed
+from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
+from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import CsvReference, ReferenceConfig
 from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.closed_loop import prepare_loop, run_closed_loop
-from pneubend_cli.experiment.endings import ending_of
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.run import LoopTime, resolve_run_config, run_final, run_manifest, run_params
-from pneubend_cli.references.resolve import Reference, build_reference, select_references
+from pneubend_cli.experiment.progress import Progress, progress_of
+from pneubend_cli.references.resolve import Reference, tracked_references
 
 # A reference is a name in the config, a CSV file (t_s,angle_deg), or angles (deg), one per control tick.
 ReferenceSource = str | PathLike | Sequence[float] | np.ndarray
 # The name of a reference given as an array.
 ARRAY_REFERENCE_NAME = "array"
+# Columns of a run's log, at most (LOG_COLUMNS and a backend's two): what a run directory's size is checked for.
+LOG_WIDTH = 16
 
 
 def simulate(
@@ -41,16 +39,20 @@ def simulate(
     seed: int | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
+    params: PlantSource = None,
+    backend: str | None = None,
+    out: str | PathLike | None = None,
+    progress: bool | Progress = False,
 ) -> RunResult:
-    """Track one reference with one method on the config's backend (the twin by default), in memory.
+    """Track one reference with one method on the config's backend (the twin by default), as `pneubend run`.
 
     Parameters
     ----------
     config : str, path, dict, ExperimentConfig or None
         As `load_config` takes it; None: the paper's defaults and shipped references.
     method : str or Method, optional
-        ``"pid"``, ``"ff_static"``, ``"ff_adaptive"``, ``"fb_adaptive"`` or ``"two_dof"``;
-        the config's if not given.
+        ``"pid"``, ``"ff_static"``, ``"ff_adaptive"``, ``"fb_adaptive"`` or ``"two_dof"``
+        (or an inverse-model method); the config's if not given.
     reference : str, path or array, optional
         A reference name of the config, a CSV file (``t_s,angle_deg``), or the reference
         angles in deg, one per control tick (``config.controller.dt_s`` apart); the
@@ -61,18 +63,29 @@ def simulate(
         ``PATH=VALUE`` settings, as ``--set``.
     plant : path or list of paths, optional
         Plant fragments (``plant:`` YAML files), as ``--plant``.
+    params : path or list of paths, optional
+        Settings files (a ``best_<method>.yaml`` of `tune`), as ``--params``.
+    backend : str, optional
+        ``"sim"`` or ``"daq"``, over the config's, as ``--backend``.
+    out : str or path, optional
+        The parent of a new run directory to stream the run into, as ``pneubend run
+        --out``; an inverse-model method without a model file then identifies the twin
+        first (cached under it). None: in memory, nothing written.
+    progress : bool or Progress
+        True draws a progress bar on stderr for a run longer than a second.
 
     Returns
     -------
     RunResult
-        Its log, metrics, config and manifest; nothing is written until ``save``.
+        Its log, metrics, config and manifest; with ``out``, ``directory`` is the run
+        directory and ``log`` is read from its log.csv on first use.
 
     Raises
     ------
     InputError
-        A bad config, method, reference or seed, named.
+        A bad config, method, reference, seed or ``out``, named, before anything is written.
     pneubend_cli.errors.Diverged
-        The loop's state left physics (the log up to it is lost in memory: save none).
+        The loop's state left physics (in memory the log up to it is lost; a run directory keeps it).
 
     Examples
     --------
@@ -88,15 +101,26 @@ def simulate(
     >>> pid.log[["t_s", "ref_deg", "angle_deg", "pressure_kpa", "valve_v"]].iloc[500].round(2).tolist()
     [1.0, 25.0, 25.22, 85.36, 5.11]
     """
-    loaded = loaded_config(config, overrides, plant)
-    run_config = _with_seed(loaded.config, seed)
-    ref_config, built = _reference(run_config, loaded.base_dir, reference)
-    run_config = resolve_run_config(run_config, ref_config, _method(method, run_config), run_config.seed)
-    backend = _backend(run_config)
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.run import DirectorySink, MemorySink, execute_run, resolve_run_config
+
+    shown = progress_of(progress)
+    loaded = configured(config, overrides, plant, params, backend)
+    base = with_seed(loaded.config, seed)
+    ref_config, built = _reference(base, loaded.base_dir, reference)
+    chosen = _method(method, base)
+    base = _inverse_model_ready(base, [chosen], out, shown)
+    out_dir = _out_dir(out, built.angle_deg.size, f"run of {built.name!r}")
+    run_config = resolve_run_config(base, ref_config, chosen, base.seed)
+    run_backend = make_backend(run_config)
     try:
-        return run_in_memory(run_config, backend, built)
+        run_dir = new_work_dir(out_dir, f"{chosen.value}_{built.name}", shown, run_backend)
+        sink = MemorySink() if run_dir is None else DirectorySink(run_dir)
+        with shown.bar("run", built.angle_deg.size) as bar:
+            outcome = execute_run(run_config, run_backend, built, sink, bar)
     finally:
-        backend.close()
+        run_backend.close()
+    return RunResult.of(outcome)
 
 
 def compare(
@@ -107,25 +131,37 @@ def compare(
     seed: int | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
+    params: PlantSource = None,
+    backend: str | None = None,
+    model: str | PathLike | None = None,
+    out: str | PathLike | None = None,
+    progress: bool | Progress = False,
 ) -> Comparison:
-    """Each method on each reference, the same seed (the same sensor noise) for all, in memory.
+    """Each method on each reference, the same seed (the same sensor noise) for all, as `pneubend compare`.
 
     Parameters
     ----------
     config : str, path, dict, ExperimentConfig or None
         As `load_config` takes it; None: the paper's defaults and shipped references.
     methods : sequence of str or Method, optional
-        The methods to compare, in this order; all five if not given.
+        The methods to compare, in this order; the paper's five if not given, and the two
+        inverse-model methods after them when the config names a model file (or ``model``).
     references : sequence, optional
         Each as `simulate`'s ``reference`` (a name, a CSV file or an array); every
-        reference of the config if not given.
-    seed, overrides, plant
+        reference of the config if not given. A name given twice runs once.
+    seed, overrides, plant, params, backend, progress
         As `simulate`'s.
+    model : str or path, optional
+        A ``hysteresis_model.json`` for the inverse-model methods, as ``--model``.
+    out : str or path, optional
+        The parent of a new compare directory (a run directory per run, the summary tables,
+        figures, report.html), as ``pneubend compare --out``. None: in memory.
 
     Returns
     -------
     Comparison
-        ``.runs``, ``.table`` (the metric summary), ``.plot(kind)``, ``.save(dir)``.
+        ``.runs``, ``.table`` (the metric summary), ``.plot(kind)``, ``.save(dir)``;
+        ``.directory`` with ``out``.
 
     Examples
     --------
@@ -134,99 +170,90 @@ def compare(
     >>> comparison.table[["trajectory", "method"]].values.tolist()
     [['array', 'pid'], ['array', 'ff_static']]
     """
-    from pneubend_cli.experiment.compare import compare_final, compare_manifest  # loads report.html's writers
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.compare import run_compare  # loads report.html's writers
+    from pneubend_cli.experiment.inverse_model import with_model_path
 
-    loaded = loaded_config(config, overrides, plant)
-    base = _with_seed(loaded.config, seed)
-    chosen = [_method(m, base) for m in methods] if methods is not None else list(PAPER_METHODS)
-    chosen = list(dict.fromkeys(chosen))
+    shown = progress_of(progress)
+    loaded = configured(config, overrides, plant, params, backend)
+    base = with_seed(loaded.config, seed)
+    if references is not None and not len(references):
+        raise InputError("references: an empty list; give at least one reference, or None for all the config's")
+    tracked = _references(base, loaded.base_dir, references)
+    if model is not None:
+        base = with_model_path(base, Path(model))
+    if methods is None:
+        chosen = [*PAPER_METHODS, *(INVERSE_METHODS if base.controller.inverse_model.path is not None else ())]
+    else:
+        chosen = list(dict.fromkeys(_method(m, base) for m in methods))
     if not chosen:
         raise InputError("methods: an empty list; give at least one method, or None for all five")
-    sources = references if references is not None else [r.name for r in base.references]
-    tracked = [_reference(base, loaded.base_dir, source) for source in sources]
-    names = [built.name for _, built in tracked]
-    if not tracked or len(set(names)) != len(names):
-        raise InputError(f"references: expected one or more with distinct names, got {names}")
-    manifest = compare_manifest(base, chosen, names, base.seed)
-    wall_start = time.perf_counter()
-    backend = _backend(base)
-    runs: dict[tuple[str, str], RunResult] = {}
+    base = _inverse_model_ready(base, chosen, out, shown)
+    ticks = sum(built.angle_deg.size for _, built in tracked) * len(chosen)
+    out_dir = _out_dir(out, ticks, f"compare of {len(chosen)} methods on {len(tracked)} references")
+    compare_backend = make_backend(base)
     try:
-        for ref_config, built in tracked:
-            for method in chosen:
-                run_config = resolve_run_config(base, ref_config, method, base.seed)
-                runs[built.name, method.value] = run_in_memory(run_config, backend, built)
+        compare_dir = new_work_dir(out_dir, "compare", shown, compare_backend)
+        result = run_compare(base, compare_backend, tracked, chosen, compare_dir, shown)
     finally:
-        backend.close()
-    ticks = sum(len(run.log) for run in runs.values())
-    run_names = [f"{reference}_{method}" for reference, method in runs]
-    manifest.update(compare_final(run_names, len(runs), ticks, base, wall_start))
-    manifest.update(_completed())
-    return Comparison(runs, base, manifest)
+        compare_backend.close()
+    runs = {(run.reference, run.method.value): RunResult.of(run) for run in result.runs}
+    return Comparison(runs, base, result.manifest, compare_dir)
 
 
-def run_in_memory(config: ExperimentConfig, backend: Backend, reference: Reference) -> RunResult:
-    """`experiment.run.execute_run` without files: the same loop, metrics and manifest fields, the log kept.
+def _inverse_model_ready(
+    config: ExperimentConfig, methods: list[Method], out: str | PathLike | None, shown: Progress
+) -> ExperimentConfig:
+    """`config` with a checked inverse model if a method needs one: its file, or (writing under `out`) the
+    twin identified first or its cached model."""
+    from pneubend_cli.experiment.inverse_model import ready_inverse_model
 
-    `config` is resolved (its method, seed and reference); the caller owns the backend.
-    """
-    manifest = run_manifest(config, reference)
-    wall_start = time.perf_counter()
-    loop_time = LoopTime()
-    params = run_params(config, reference)
-    loop_time.compile_s = prepare_loop(backend, params)
-    running = RunningMetrics()
-    ref_col, angle_col = LOG_COLUMNS.index("ref_deg"), LOG_COLUMNS.index("angle_deg")
-    chunk_clock = [time.perf_counter()]
-
-    def on_chunk(rows: np.ndarray, start: int, stop: int) -> None:
-        loop_time.chunk_s.append(time.perf_counter() - chunk_clock[0])
-        running.add(rows[:, ref_col], rows[:, angle_col])
-        chunk_clock[0] = time.perf_counter()
-
-    log = run_closed_loop(backend, params, reference.angle_deg, config.seed, on_chunk, keep_log=True)
-    manifest.update(run_final(loop_time, len(log), config.controller.dt_s, reference, wall_start, backend))
-    manifest.update(_completed())
-    import pandas as pd
-
-    frame = with_units(pd.DataFrame(log, columns=list(LOG_COLUMNS + backend.extra_columns)))
-    return RunResult(frame, running.result(), config, manifest)
-
-
-def _completed() -> dict:
-    ending = ending_of(None)
-    return {"status": ending.status, "error": None}
-
-
-def _backend(config: ExperimentConfig) -> Backend:
-    from pneubend_cli.backends.factory import make_backend
-
-    return make_backend(config)
-
-
-def _with_seed(config: ExperimentConfig, seed: int | None) -> ExperimentConfig:
-    if seed is None:
+    if not any(m.inverse_feedforward for m in methods):
         return config
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InputError(f"seed {seed!r}: expected a whole number >= 0")
-    return config.model_copy(update={"seed": int(seed)})
+    return ready_inverse_model(config, None if out is None else Path(out), shown.note)
+
+
+def _out_dir(out: str | PathLike | None, ticks: int, what: str) -> Path | None:
+    """The parent directory to write under, its disk checked for a log of `ticks` rows; None: in memory."""
+    from pneubend_cli.experiment.sizes import check_log_fits
+
+    if out is None:
+        return None
+    out_dir = Path(out)
+    check_log_fits(ticks, LOG_WIDTH, out_dir, what)
+    return out_dir
 
 
 def _method(method: Method | str | None, config: ExperimentConfig) -> Method:
     return config.controller.method if method is None else method_of(method)
 
 
+def _references(
+    config: ExperimentConfig, base_dir: Path, sources: Sequence[ReferenceSource] | None
+) -> list[tuple[ReferenceConfig, Reference]]:
+    """Each reference's config (for the run's resolved config) and its angles at the control rate: names and
+    CSV files selected together (a name given twice runs once), arrays each as its own reference."""
+    dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
+    if sources is None or all(isinstance(source, str | PathLike) for source in sources):
+        choices = None if sources is None else [str(source) for source in sources]
+        return tracked_references(config.references, base_dir, choices, dt_s, theta_max_deg)
+    tracked = [_reference(config, base_dir, source) for source in sources]
+    names = [built.name for _, built in tracked]
+    if len(set(names)) != len(names):
+        raise InputError(f"references: expected distinct names, got {names}")
+    return tracked
+
+
 def _reference(
     config: ExperimentConfig, base_dir: Path, source: ReferenceSource | None
 ) -> tuple[ReferenceConfig, Reference]:
-    """The reference's config (for the run's resolved config) and its angles at the control rate."""
-    dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
-    if source is None:
-        source = config.references[0].name
-    if isinstance(source, str | PathLike):
-        (selected,) = select_references(config.references, base_dir, [str(source)])
-        return selected, build_reference(selected, dt_s, theta_max_deg, base_dir)
-    angles = _angles(source, theta_max_deg)
+    """One reference: a name or CSV file (the config's first reference if None), or an array of angles."""
+    if source is None or isinstance(source, str | PathLike):
+        choice = config.references[0].name if source is None else str(source)
+        dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
+        (tracked,) = tracked_references(config.references, base_dir, [choice], dt_s, theta_max_deg)
+        return tracked
+    angles = _angles(source, config.controller.tuner.theta_max_deg)
     ref_config = CsvReference(kind="csv", name=ARRAY_REFERENCE_NAME, path=Path(ARRAY_REFERENCE_FILE))
     return ref_config, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles")
 

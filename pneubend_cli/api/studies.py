@@ -7,12 +7,14 @@ told. Each returns the library's result, which names that directory.
 """
 
 from collections.abc import Sequence
+from dataclasses import replace
 from os import PathLike
 from pathlib import Path
 
-from pneubend_cli.api.configs import ConfigSource, PlantSource, loaded_config, method_of
+from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, method_of, new_work_dir, with_seed
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.progress import Progress, progress_of
 
 
 def identify(
@@ -22,11 +24,20 @@ def identify(
     seed: int | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
+    backend: str | None = None,
+    from_csv: str | PathLike | None = None,
+    input_col: str | None = None,
+    output_col: str | None = None,
+    time_col: str | None = None,
+    time_unit: str = "s",
+    held_out_from: float | None = None,
+    progress: bool | Progress = False,
 ):
-    """Identify the actuator's hysteresis on the config's backend, as `pneubend identify` does.
+    """Identify the actuator's hysteresis on the config's backend, or in a CSV, as `pneubend identify` does.
 
     The pressure loop alone drives a slow triangle and first-order reversal curves; the
-    dead zones are tabulated and every model family is fitted, the best kept on held-out data.
+    dead zones are tabulated and every model family is fitted, the best kept on held-out
+    data. With ``from_csv`` the same analysis runs on an input/output pair recorded elsewhere.
 
     Parameters
     ----------
@@ -34,8 +45,12 @@ def identify(
         As `load_config` takes it (its ``identify`` section sets the waveform and the fit).
     out : str or path
         Parent of the new identification directory.
-    seed, overrides, plant
-        As `simulate`'s.
+    seed, overrides, plant, backend, progress
+        As `simulate`'s (seed and backend drive a backend: not with ``from_csv``).
+    from_csv : str or path, optional
+        A CSV to fit instead of driving a backend, with its ``input_col`` (pressure, any
+        unit) and ``output_col`` (angle), optionally ``time_col`` in ``time_unit`` (s, ms
+        or us) and ``held_out_from`` (the time, or row, from which rows are held out).
 
     Returns
     -------
@@ -54,17 +69,45 @@ def identify(
     """
     from pneubend_cli.backends.factory import make_backend
     from pneubend_cli.experiment.identify import check_identify_size, identify_on_backend
-    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
 
-    loaded = loaded_config(config, _with_seed(overrides, seed), plant)
+    shown = progress_of(progress)
     out = Path(out)
-    check_identify_size(loaded.config, out)
-    backend = make_backend(loaded.config)
+    if from_csv is not None:
+        if backend is not None or seed is not None:
+            raise InputError("backend and seed drive a backend; from_csv fits recorded data instead")
+        return _identify_csv(
+            configured(config, overrides, plant, None, None).config, out, shown,
+            Path(from_csv), input_col, output_col, time_col, time_unit, held_out_from,
+        )  # fmt: skip
+    identify_config = with_seed(configured(config, overrides, plant, None, backend).config, seed)
+    check_identify_size(identify_config, out)
+    identify_backend = make_backend(identify_config)
     try:
-        run_dir = new_run_dir(out, f"{timestamp()}_identify")
-        return identify_on_backend(loaded.config, backend, run_dir, show_progress=False)
+        run_dir = new_work_dir(out, "identify", shown, identify_backend)
+        return identify_on_backend(identify_config, identify_backend, run_dir, show_progress=shown.bars)
     finally:
-        backend.close()
+        identify_backend.close()
+
+
+def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, output_col, time_col, time_unit,
+                  held_out_from):  # fmt: skip
+    """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
+    from pneubend_cli.experiment.identify import CsvSource, identify_from_csv
+    from pneubend_cli.identification.record import read_identification_csv, twin_misfit
+
+    if not input_col or not output_col:
+        raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
+    settings = config.identify
+    record = read_identification_csv(
+        path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
+    )
+    if settings.model == "twin":
+        fitted = ~record.held_out
+        misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])
+        if misfit:
+            raise InputError(f"--model twin: {misfit}")
+    source = CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
+    return identify_from_csv(config, record, source, new_work_dir(out, f"identify_{path.stem}", shown))
 
 
 def tune(
@@ -77,11 +120,15 @@ def tune(
     test: Sequence[str] | None = None,
     storage: str | None = None,
     study: str | None = None,
-    jobs: int = 1,
+    jobs: int | None = 1,
     seed: int | None = None,
     out: str | PathLike = "results",
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
+    params: PlantSource = None,
+    backend: str | None = None,
+    allow_rig: bool = False,
+    progress: bool | Progress = False,
 ):
     """Tune each method's gains on the twin with the same budget (Optuna), as `pneubend tune` does.
 
@@ -99,14 +146,17 @@ def tune(
     storage, study : str, optional
         An Optuna storage URL (``sqlite:///FILE``, ``journal:FILE``, ``postgresql://...``) and
         a study name (the same name resumes it).
-    jobs : int
-        Threads.
+    jobs : int or None
+        Threads; None: one per core (one on the rig).
     seed : int, optional
         Seeds the sampler and the noise.
     out : str or path
         Parent of the ``tune_<study>`` directory.
-    overrides, plant
-        As `simulate`'s.
+    overrides, plant, params, backend, progress
+        As `simulate`'s; ``progress`` is also told each finished trial (`Progress.trial`).
+    allow_rig : bool
+        With the ``daq`` backend: run the trials on the real rig (one at a time, through
+        the interlocks, vented after every run, on the ``train`` references named).
 
     Returns
     -------
@@ -122,18 +172,32 @@ def tune(
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """
-    from pneubend_cli.experiment.sweep import check_jobs
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.sweep import check_jobs, default_jobs
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
     from pneubend_cli.tuning.tune import check_request, run_tune
 
-    loaded = loaded_config(config, overrides, plant)
+    shown = progress_of(progress)
+    loaded = configured(config, overrides, plant, params, backend)
     chosen = list(dict.fromkeys(method_of(m) for m in methods)) if methods is not None else list(PAPER_METHODS)
+    untunable = [m.value for m in chosen if m.inverse_feedforward]
+    if untunable:
+        raise InputError(f"--method {untunable[0]}: tune searches the paper's five methods' gains only")
+    on_rig = loaded.config.backend == "daq"
+    threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
-        check_jobs(jobs), seed, False,
+        threads, seed, allow_rig,
     )  # fmt: skip
     check_request(request)
-    return run_tune(request, tune_dir_for(Path(out), request.study), lambda method, trial: None)
+    rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
+    try:
+        tune_dir = tune_dir_for(Path(out), request.study)
+        shown.started(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}")
+        return run_tune(request, tune_dir, shown.trial, rig)
+    finally:
+        if rig is not None:
+            rig.close()
 
 
 def robust(
@@ -149,6 +213,7 @@ def robust(
     out: str | PathLike = "results",
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
+    progress: bool | Progress = False,
 ):
     """Monte Carlo over plant variation, as `pneubend robust` does: every method on the same sampled plants.
 
@@ -170,8 +235,9 @@ def robust(
     seed : int, optional
         Seeds the plants, their noise and the confidence intervals.
     out : str or path
-        Parent of the new robust directory.
-    overrides, plant
+        Parent of the new robust directory (and of the inverse-model methods' cached
+        identification of the nominal twin, if they need one).
+    overrides, plant, progress
         As `simulate`'s.
 
     Returns
@@ -189,30 +255,34 @@ def robust(
     >>> result.summary[["trajectory", "method"]].values.tolist()
     [['s2', 'pid'], ['s2', 'two_dof']]
     """
-    from pneubend_cli.experiment.progress import LazyProgress
-    from pneubend_cli.experiment.robust import DEFAULT_METHODS, robust_plan, run_robust
+    from pneubend_cli.experiment.inverse_model import ready_inverse_model
+    from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
     from pneubend_cli.experiment.variation import default_variations, parse_variation
     from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 
+    shown = progress_of(progress)
     if not isinstance(config, str | PathLike):
         raise InputError("robust: config must be a config file (its sampled plants are rebuilt from it in workers)")
     variations = [parse_variation(text) for text in vary] if vary else default_variations()
     chosen = list(dict.fromkeys(methods or DEFAULT_METHODS))
+    local_jobs = check_local_jobs(jobs, scheduler)
     fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
-    plan = robust_plan(Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, seed)
-    runner = open_runner(scheduler, check_local_jobs(jobs, scheduler), ProcessRunner)
+    overrides = [overrides] if isinstance(overrides, str) else list(overrides)
+    plan = robust_plan(Path(config), overrides, fragments, variations, chosen, _listed(references), samples, seed)
+    if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
+        plan = replace(plan, nominal=ready_inverse_model(plan.nominal, Path(out), shown.note))
+    shown.note(
+        f"robust: {samples} plants x {len(plan.references)} references x {len(chosen)} methods = {plan.runs} runs"
+    )
+    runner = open_runner(scheduler, local_jobs, ProcessRunner)
     try:
         out_dir = new_run_dir(Path(out), f"{timestamp()}_robust")
-        return run_robust(plan, runner, out_dir, lambda total: LazyProgress("robust", total, enabled=False))
+        shown.started(out_dir, kept=f"finished runs are in {out_dir / 'partial_samples.csv'}")
+        return run_robust(plan, runner, out_dir, lambda total: shown.bar("robust", total))
     finally:
         runner.close()
 
 
 def _listed(names: Sequence[str] | None) -> list[str] | None:
     return None if names is None else [str(name) for name in names]
-
-
-def _with_seed(overrides: Sequence[str], seed: int | None) -> list[str]:
-    overrides = [overrides] if isinstance(overrides, str) else list(overrides)
-    return overrides if seed is None else [*overrides, f"seed={seed}"]

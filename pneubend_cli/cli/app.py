@@ -1,6 +1,8 @@
 """The `pneubend` Typer app, the options its commands share, and how errors reach the user.
 
-Each command (in the sibling modules) gathers options and calls one library function.
+Each command (in the sibling modules) gathers options and calls one library function:
+`run`, `compare`, `identify`, `tune` and `robust` call the Python API's function of the
+same name (`pneubend_cli.api`), with the config loaded here and a `CommandProgress`.
 
 Every ending prints one line on stderr and exits with its code (experiment/endings.py):
 bad input (config, CSV, option) `error: ...` naming the file, field or line, exit 2; a
@@ -24,12 +26,13 @@ import typer
 from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
 
+from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
-from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.loading import OptionValue, load_config
+from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
+from pneubend_cli.experiment.progress import Progress
 
 app = typer.Typer(
     name="pneubend",
@@ -74,9 +77,7 @@ def output_dir(text: str | Path) -> Path:
 
 MethodsOption = Annotated[
     list[Method] | None,
-    typer.Option(
-        "--method", "-m", help="A control method; repeat the option for several (default: the paper's five)."
-    ),
+    typer.Option("--method", "-m", help="A control method; repeat the option for several (default: the paper's five)."),
 ]
 SchedulerOption = Annotated[
     str | None,
@@ -122,22 +123,54 @@ def reported_errors() -> Iterator[None]:
         raise typer.Exit(EXIT_INPUT_ERROR) from None
 
 
+class CommandProgress(Progress):
+    """What a command shows of its work: bars and notes on stderr, trials on stdout; and where the work went,
+    for `reported_ending`."""
+
+    def __init__(self) -> None:
+        super().__init__(bars=True)
+        self.directory: Path | None = None
+        self.backend: Backend | None = None
+        self.kept: str | None = None
+
+    def started(self, directory: Path, backend: Backend | None = None, kept: str | None = None) -> None:
+        self.directory, self.backend, self.kept = directory, backend, kept
+
+    def note(self, text: str) -> None:
+        typer.echo(text, err=True)
+
+    def trial(self, method: Method, trial) -> None:
+        value = "pruned" if trial.value is None else f"{trial.value:.4g}"
+        console.print(f"  {method.label:12s} trial {trial.number:4d}: {value}", highlight=False)
+
+
 @contextmanager
-def reported_ending(kept_in: Path, backend: Backend | None = None, kept: str | None = None) -> Iterator[None]:
-    """However the work in `kept_in` ends other than completed: one line (how it ended, how venting went,
-    what is kept: `kept`, by default the log so far) and the ending's exit code."""
+def reported_ending(progress: CommandProgress) -> Iterator[None]:
+    """However the work ends other than completed once it has a directory (`progress.started`): one line
+    (how it ended, how venting went, what is kept: by default the log so far) and the ending's exit code.
+    An ending before that propagates (an input error is reported by `reported_errors`)."""
     try:
         yield
     except typer.Exit:
         raise
     except BaseException as exc:
+        if progress.directory is None:
+            raise
         ending = ending_of(exc)
-        where = kept or f"the log so far is kept in {kept_in}"
+        where = progress.kept or f"the log so far is kept in {progress.directory}"
         if ending.failed:
-            where = f"traceback saved in {save_traceback(kept_in, exc)}; {where}"
-        vented = _vented(backend) if backend is not None else ""
+            where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
+        vented = _vented(progress.backend) if progress.backend is not None else ""
         typer.echo(f"{ending.message}{vented}; {where}", err=True)
         raise typer.Exit(ending.exit_code) from None
+
+
+@contextmanager
+def reported(progress: CommandProgress) -> Iterator[None]:
+    """A command's work, whatever its ending: bad input before anything is written (`reported_errors`), or
+    any ending once it writes its directory (`reported_ending`)."""
+    with reported_errors(), reported_ending(progress):
+        yield
 
 
 def _vented(backend: Backend) -> str:
@@ -156,16 +189,18 @@ def load(
     backend: str | None = None,
     seed: int | None = None,
     params_files: list[Path] | None = None,
-) -> ExperimentConfig:
-    """The validated config with the command line's plant fragments, --params files, --set overrides,
-    --backend and --seed applied, in that order; each option is validated as the config field it sets, so
-    `--seed -3` fails as `seed: -3` would."""
+) -> LoadedConfig:
+    """The config as the API loads it (`loaded_config`) with the command line's plant fragments, --params
+    files, --set overrides, --backend and --seed applied, in that order; each option is validated as the
+    config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error."""
+    from pneubend_cli.api.configs import loaded_config
+
     options = [
         OptionValue(flag, field, value)
         for flag, field, value in (("--backend", "backend", backend), ("--seed", "seed", seed))
         if value is not None
     ]
-    return load_config(config_path, overrides or [], plant_fragments or [], options, params_files or [])
+    return loaded_config(config_path, overrides, plant_fragments, params_files, options)
 
 
 def checked_option(flag: str, value: Any, constraint: Any) -> Any:

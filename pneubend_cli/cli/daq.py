@@ -33,7 +33,7 @@ def check_daq(config_path: ConfigArgument, overrides: SetOption = None) -> None:
     from pneubend_cli.backends.daq import DaqBackend
 
     with reported_errors():
-        config = load(config_path, overrides)
+        config = load(config_path, overrides).config
         daq = config.daq
         backend = DaqBackend(daq, config.controller.dt_s, config.controller.inner.valve_neutral_v)
     try:
@@ -96,7 +96,7 @@ def emulate_rig(
 
     with reported_errors():
         plan = FaultPlan(fault, fault_sensor, checked_option("--fault-after-s", fault_after_s, FaultDelay))
-        config = load(config_path, overrides, plant, seed=seed)
+        config = load(config_path, overrides, plant, seed=seed).config
         library = build_library(library_dir or default_library_dir())
         path = shm or shm_path()
         emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan)

@@ -6,8 +6,10 @@ from typing import Annotated
 import typer
 from pydantic import ValidationError
 
+from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.cli.app import (
     BackendOption,
+    CommandProgress,
     OptionalConfigArgument,
     OutOption,
     PlantOption,
@@ -17,8 +19,7 @@ from pneubend_cli.cli.app import (
     console,
     default_config,
     load,
-    reported_ending,
-    reported_errors,
+    reported,
 )
 from pneubend_cli.errors import InputError
 
@@ -76,61 +77,31 @@ def identify(
     """Drive the pressure loop alone through a slow triangle and reversal curves, tabulate the dead zones,
     fit every hysteresis model family and keep the best on held-out data; writes a run directory with
     hysteresis_model.json and (twin family) plant_fit.yaml for `run/compare --plant`."""
-    backend = None
-    with reported_errors():
-        config_path = config_path or default_config()
-        config = load(config_path, overrides, plant, backend_name, seed)
-        config = _with_analysis_options(config, model, smoothing, threshold, threshold_fraction)
-        # numba, pandas, scipy and matplotlib load once the config is valid, so an input error answers at once.
-        from pneubend_cli.backends.factory import make_backend
-        from pneubend_cli.experiment.identify import (
-            CsvSource,
-            check_identify_size,
-            identify_from_csv,
-            identify_on_backend,
-        )
-        from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-        from pneubend_cli.identification.record import read_identification_csv, twin_misfit
-
-        settings = config.identify
+    progress = CommandProgress()
+    with reported(progress):
+        loaded = load(config_path or default_config(), overrides, plant, backend_name, seed)
+        config = _with_analysis_options(loaded.config, model, smoothing, threshold, threshold_fraction)
         if from_csv is None:
             given = [
                 name for name, value in _CSV_ONLY(input_col, output_col, time_col, time_unit, held_out_from) if value
             ]
             if given:
                 raise InputError(f"{', '.join(given)}: only with --from-csv FILE")
-            check_identify_size(config, out)
-            backend = make_backend(config)
-            run_dir = new_run_dir(out, f"{timestamp()}_identify")
         else:
             if backend_name or seed is not None:
                 raise InputError("--backend and --seed drive a backend; --from-csv fits recorded data instead")
-            if not input_col or not output_col:
-                raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
             if time_unit and not time_col:
                 raise InputError(
                     "--time-unit gives the unit of --time-col NAME; without a time column rows are samples"
                 )
-            unit = time_unit or "s"
-            record = read_identification_csv(
-                from_csv, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, unit
-            )
-            source = CsvSource(from_csv, input_col, output_col, time_col, held_out_from, unit)
-            if settings.model == "twin":
-                fitted = ~record.held_out
-                misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])
-                if misfit:
-                    raise InputError(f"--model twin: {misfit}")
-            run_dir = new_run_dir(out, f"{timestamp()}_identify_{from_csv.stem}")
-    if backend is None:
-        with reported_ending(run_dir):
-            result = identify_from_csv(config, record, source, run_dir)
-    else:
-        try:
-            with reported_ending(run_dir, backend):
-                result = identify_on_backend(config, backend, run_dir)
-        finally:
-            backend.close()
+        # numba, pandas, scipy and matplotlib load once the config is valid, so an input error answers at once.
+        from pneubend_cli.api.studies import identify as identify_hysteresis
+
+        result = identify_hysteresis(
+            LoadedConfig(config, loaded.anchor), out=out, from_csv=from_csv, input_col=input_col,
+            output_col=output_col, time_col=time_col, time_unit=time_unit or "s", held_out_from=held_out_from,
+            progress=progress,
+        )  # fmt: skip
     _report(result)
 
 

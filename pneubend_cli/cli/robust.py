@@ -1,12 +1,12 @@
 """Command `robust`."""
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from pneubend_cli.cli.app import (
+    CommandProgress,
     ConfigArgument,
     OutOption,
     PlantOption,
@@ -14,8 +14,7 @@ from pneubend_cli.cli.app import (
     SetOption,
     TrajectoryOption,
     app,
-    reported_ending,
-    reported_errors,
+    reported,
 )
 
 
@@ -47,32 +46,17 @@ def robust(
     overrides: SetOption = None,
 ) -> None:
     """Monte Carlo over plant variation: every method on the same sampled plants, medians and paired ratios with CIs."""
-    from pneubend_cli.analysis.robustness import markdown_summary
-    from pneubend_cli.cli.experiment import inverse_model_ready
-    from pneubend_cli.experiment.progress import LazyProgress
-    from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, METHODS, robust_plan, run_robust
-    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.experiment.variation import default_variations, parse_variation
-    from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
+    progress = CommandProgress()
+    with reported(progress):
+        from pneubend_cli.api.studies import robust as robust_study
 
-    with reported_errors():
-        variations = [parse_variation(text) for text in vary] if vary else default_variations()
-        methods = list(dict.fromkeys(method or DEFAULT_METHODS))
-        local_jobs = check_local_jobs(jobs, scheduler)
-        plan = robust_plan(config_path, overrides or [], plant or [], variations, methods, trajectory, samples, seed)
-        if any(name in INVERSE_METHOD_NAMES for name in methods):  # identified once, on the nominal plant
-            plan = replace(plan, nominal=inverse_model_ready(plan.nominal, out))
-        typer.echo(
-            f"robust: {samples} plants x {len(plan.references)} references x {len(methods)} methods = {plan.runs} runs",
-            err=True,
-        )
-        runner = open_runner(scheduler, local_jobs, ProcessRunner)
-    try:
-        with reported_errors():
-            out_dir = new_run_dir(out, f"{timestamp()}_robust")
-        with reported_ending(out_dir, kept=f"finished runs are in {out_dir / 'partial_samples.csv'}"):
-            result = run_robust(plan, runner, out_dir, lambda total: LazyProgress("robust", total))
-    finally:
-        runner.close()
-    typer.echo(markdown_summary(result.summary, {name: METHODS[name].label for name in methods}))
-    typer.echo(f"robust directory: {out_dir}")
+        result = robust_study(
+            config_path, samples=samples, vary=vary, methods=method, references=trajectory, jobs=jobs,
+            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
+        )  # fmt: skip
+    from pneubend_cli.analysis.robustness import markdown_summary
+    from pneubend_cli.experiment.robust import METHODS
+
+    labels = {name: METHODS[name].label for name in result.summary["method"].unique()}
+    typer.echo(markdown_summary(result.summary, labels))
+    typer.echo(f"robust directory: {progress.directory}")

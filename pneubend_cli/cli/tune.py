@@ -7,6 +7,7 @@ import typer
 
 from pneubend_cli.cli.app import (
     BackendOption,
+    CommandProgress,
     ConfigArgument,
     MethodsOption,
     OutOption,
@@ -17,11 +18,8 @@ from pneubend_cli.cli.app import (
     app,
     console,
     load,
-    reported_ending,
-    reported_errors,
+    reported,
 )
-from pneubend_cli.config.controller import PAPER_METHODS, Method
-from pneubend_cli.errors import InputError
 
 RefsOption = Annotated[list[str] | None, typer.Option(help="A reference name (config or tune.train) or a CSV file.")]
 
@@ -64,39 +62,18 @@ def tune(
     On the rig (--backend daq) only with --allow-rig: one trial at a time through the interlocks, vented
     after every run, at most 20 trials per method, on the --train references named (required).
     """
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.sweep import check_jobs, default_jobs
-    from pneubend_cli.tuning.report import SET_NAMES, UNITS
-    from pneubend_cli.tuning.request import prepare_request, tune_dir_for
-    from pneubend_cli.tuning.tune import check_request, ranked_set, run_tune
-
-    with reported_errors():
+    progress = CommandProgress()
+    with reported(progress):
         config = load(config_path, overrides, plant, backend_name, params_files=params)
-        untunable = [m.value for m in method or [] if m.inverse_feedforward]
-        if untunable:
-            raise InputError(f"--method {untunable[0]}: tune searches the paper's five methods' gains only")
-        on_rig = config.backend == "daq"
-        request = prepare_request(
-            config, config_path, list(dict.fromkeys(method or PAPER_METHODS)), trials, budget_s, train, test,
-            storage, study, check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs()), seed,
-            allow_rig,
+        from pneubend_cli.api.studies import tune as tune_methods  # Optuna and the rest: once the config is valid
+
+        result = tune_methods(
+            config, methods=method, trials=trials, budget_s=budget_s, train=train, test=test, storage=storage,
+            study=study, jobs=jobs, seed=seed, out=out, allow_rig=allow_rig, progress=progress,
         )  # fmt: skip
-        check_request(request)
-        rig = make_backend(config) if on_rig else None  # the boards opened: InputError if they cannot be
+    from pneubend_cli.tuning.report import SET_NAMES, UNITS
 
-    def on_trial(m: Method, trial) -> None:
-        value = "pruned" if trial.value is None else f"{trial.value:.4g}"
-        console.print(f"  {m.label:12s} trial {trial.number:4d}: {value}", highlight=False)
-
-    try:
-        with reported_errors():
-            tune_dir = tune_dir_for(out, request.study)
-        with reported_ending(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}"):
-            result = run_tune(request, tune_dir, on_trial, rig)
-    finally:
-        if rig is not None:
-            rig.close()
     console.print(result.table.to_string(float_format=lambda v: f"{v:.3g}"), soft_wrap=True)
     console.print(UNITS)
-    console.print(f"ranking on {SET_NAMES[ranked_set(request)]} (tuned, mean RMSE): " + " < ".join(result.ranking))
-    console.print(f"tune directory: {tune_dir}")
+    console.print(f"ranking on {SET_NAMES[result.ranked_on]} (tuned, mean RMSE): " + " < ".join(result.ranking))
+    console.print(f"tune directory: {result.tune_dir}")

@@ -55,6 +55,8 @@ def config_from_mapping(
     overrides: Sequence[str] = (),
     plant_fragments: Sequence[Path] = (),
     source: str = "config mapping",
+    options: Sequence[OptionValue] = (),
+    params_files: Sequence[Path] = (),
 ) -> ExperimentConfig:
     """Validate a config given as a mapping (as a YAML file reads), layered as `load_config` layers a file.
 
@@ -63,7 +65,7 @@ def config_from_mapping(
     if not isinstance(raw, dict):
         raise InputError(f"{source}: expected a mapping of sections at the top level, got {type(raw).__name__}")
     layers = [_Layer(source, {})]
-    return _layered(copy.deepcopy(raw), Path(source), layers, overrides, plant_fragments, (), ())
+    return _layered(copy.deepcopy(raw), Path(source), layers, overrides, plant_fragments, options, params_files)
 
 
 def _layered(

@@ -1,5 +1,6 @@
-"""Compare: every method on every reference, one run directory each, and the paper's metric tables.
+"""Compare: every method on every reference, one run directory each (or in memory), and the paper's metric tables.
 
+`run_compare` is the one implementation, for `pneubend compare` and the API's `compare`.
 The compare directory holds one run directory per (reference, method), summary.csv
 (`trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2`), the tables
 as Markdown (summary.md) and LaTeX (summary.tex), comparison figures, the resolved
@@ -21,8 +22,16 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.progress import LazyProgress
-from pneubend_cli.experiment.run import RUN_FIGURES, RunResult, execute_run, resolve_run_config
+from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.experiment.run import (
+    RUN_FIGURES,
+    DirectorySink,
+    MemorySink,
+    RunOutcome,
+    RunSink,
+    execute_run,
+    resolve_run_config,
+)
 from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.references.resolve import Reference
 from pneubend_cli.report import write_report
@@ -32,8 +41,9 @@ SUMMARY_COLUMNS = ("trajectory", "method", *TrackingMetrics._fields)
 
 @dataclass(frozen=True)
 class CompareResult:
-    compare_dir: Path
-    runs: list[RunResult]
+    compare_dir: Path | None  # None: the runs' logs are kept in memory
+    runs: list[RunOutcome]
+    manifest: dict
 
     def table(self, reference: str) -> dict[Method, TrackingMetrics]:
         return {r.method: r.metrics for r in self.runs if r.reference == reference}
@@ -48,35 +58,55 @@ def run_compare(
     backend: Backend,
     references: list[tuple[ReferenceConfig, Reference]],
     methods: list[Method],
-    seed: int,
-    compare_dir: Path,
-    show_progress: bool = True,
+    compare_dir: Path | None,
+    progress: Progress,
 ) -> CompareResult:
-    """Run each method on each reference (same seed for all: the same noise for every method)."""
-    write_resolved_config(compare_dir / "config.yaml", config)
+    """Run each method on each reference (the config's seed for all: the same noise for every method).
+
+    Each run streams into its own directory under `compare_dir`, which then gets the
+    summary tables, figures and report.html; with no `compare_dir` the runs' logs are
+    kept in memory and nothing is written. The caller owns the backend.
+    """
+    seed = config.seed
     manifest = compare_manifest(config, methods, [ref.name for _, ref in references], seed)
-    write_json(compare_dir / "manifest.json", manifest)
+    manifest_path = None if compare_dir is None else compare_dir / "manifest.json"
+    if compare_dir is not None:
+        write_resolved_config(compare_dir / "config.yaml", config)
+        write_json(manifest_path, manifest)
     wall_start = time.perf_counter()
     total_ticks = sum(ref.angle_deg.size for _, ref in references) * len(methods)
-    runs: list[RunResult] = []
+    runs: list[RunOutcome] = []
 
     def final() -> dict:
-        names = [r.run_dir.name for r in runs]
+        names = [run_name(r.reference, r.method) for r in runs]
         return compare_final(names, len(references) * len(methods), sum(r.ticks for r in runs), config, wall_start)
 
     # A compare that does not complete writes no summary: only its completed runs' own directories.
-    with recorded(manifest, compare_dir / "manifest.json", final):
-        with LazyProgress("compare", total_ticks, enabled=show_progress) as progress:
+    with recorded(manifest, manifest_path, final):
+        with progress.bar("compare", total_ticks) as bar:
             for ref_config, reference in references:
                 for method in methods:
                     run_config = resolve_run_config(config, ref_config, method, seed)
-                    run_dir = compare_dir / f"{reference.name}_{method.value}"
-                    run_dir.mkdir()
-                    runs.append(execute_run(run_config, backend, reference, run_dir, progress, figures=False))
-        result = CompareResult(compare_dir, runs)
-        write_compare_outputs(result)
-    write_report(compare_dir)
+                    runs.append(execute_run(run_config, backend, reference, _sink(compare_dir, reference, method), bar))
+        result = CompareResult(compare_dir, runs, manifest)
+        if compare_dir is not None:
+            write_compare_outputs(result)
+    if compare_dir is not None:
+        write_report(compare_dir)
     return result
+
+
+def run_name(reference: str, method: Method) -> str:
+    """A compared run's name: its directory's in the compare directory."""
+    return f"{reference}_{method.value}"
+
+
+def _sink(compare_dir: Path | None, reference: Reference, method: Method) -> RunSink:
+    if compare_dir is None:
+        return MemorySink()
+    run_dir = compare_dir / run_name(reference.name, method)
+    run_dir.mkdir()
+    return DirectorySink(run_dir, figures=False)
 
 
 def compare_manifest(config: ExperimentConfig, methods: list[Method], references: list[str], seed: int) -> dict:

@@ -71,8 +71,9 @@ def ending_of(exc: BaseException | None) -> Ending:
     return Ending("failed", 1, f"failed: {type(exc).__name__}: {exc}")
 
 
-def record_ending(manifest: dict[str, Any], manifest_path: Path, exc: BaseException | None) -> Ending:
-    """Write `manifest` with how the work ended (and, for a bug, its traceback beside it)."""
+def record_ending(manifest: dict[str, Any], manifest_path: Path | None, exc: BaseException | None) -> Ending:
+    """`manifest` with how the work ended, written to `manifest_path` (and, for a bug, its traceback beside
+    it); with no path (work kept in memory) only the mapping is updated."""
     from pneubend_cli.experiment.rundir import write_json
 
     ending = ending_of(exc)
@@ -80,6 +81,8 @@ def record_ending(manifest: dict[str, Any], manifest_path: Path, exc: BaseExcept
     manifest["error"] = ending.message or None
     if ending.details:
         manifest["ending"] = ending.details
+    if manifest_path is None:
+        return ending
     if ending.failed:
         manifest["traceback_file"] = save_traceback(manifest_path.parent, exc).name
     write_json(manifest_path, manifest)
@@ -96,9 +99,10 @@ def save_traceback(directory: Path, exc: BaseException) -> Path:
 
 @contextmanager
 def recorded(
-    manifest: dict[str, Any], manifest_path: Path, final: Callable[[], dict[str, Any]] | None = None
+    manifest: dict[str, Any], manifest_path: Path | None, final: Callable[[], dict[str, Any]] | None = None
 ) -> Iterator[None]:
-    """Context: however the block ends, write the manifest with its ending; an exception propagates.
+    """Context: however the block ends, record its ending in the manifest (`record_ending`); an exception
+    propagates.
 
     `final()` supplies fields known only at the end (wall time, what ran); it runs
     before the manifest is written, on every ending.

@@ -19,6 +19,19 @@ from pneubend_cli.config.experiment import ExperimentConfig
 CACHE_DIR = "model_cache"
 
 
+def ready_inverse_model(
+    config: ExperimentConfig, out_dir: Path | None, tell: Callable[[str], None]
+) -> ExperimentConfig:
+    """`config` with a checked inverse model: its file, or (writing under `out_dir`) the twin's cached or newly
+    identified model; a missing or unusable file is named before anything runs."""
+    from pneubend_cli.control.inverse_feedforward import configured_model
+
+    if out_dir is not None:
+        config = with_inverse_model(config, out_dir, tell)
+    configured_model(config)
+    return config
+
+
 def with_inverse_model(config: ExperimentConfig, out_dir: Path, tell: Callable[[str], None]) -> ExperimentConfig:
     """`config` with `controller.inverse_model.path` set: as given, or the cached or newly identified twin model."""
     from pneubend_cli.identification.modelfile import MODEL_FILE

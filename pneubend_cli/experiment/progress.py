@@ -6,9 +6,18 @@ hold it for milliseconds just as a tick is due.
 """
 
 import time
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+from rich.progress import Progress as Bars
+
+if TYPE_CHECKING:
+    from optuna.trial import FrozenTrial
+
+    from pneubend_cli.backends.base import Backend
+    from pneubend_cli.config.controller import Method
 
 REFRESH_S = 0.1
 
@@ -26,7 +35,7 @@ class LazyProgress:
         self.enabled = enabled
         self.completed = 0
         self._start = time.perf_counter()
-        self._progress: Progress | None = None
+        self._progress: Bars | None = None
         self._task = None
         self._drawn_at = 0.0
 
@@ -37,7 +46,7 @@ class LazyProgress:
         if self._progress is None:
             if not self.enabled or time.perf_counter() - self._start < self.delay_s:
                 return
-            self._progress = Progress(
+            self._progress = Bars(
                 TextColumn("{task.description}"),
                 BarColumn(),
                 MofNCompleteColumn(),
@@ -65,3 +74,35 @@ class LazyProgress:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class Progress:
+    """What long work tells whoever started it: a bar per stretch of work, the directory it writes, notes.
+
+    This one draws the bars on stderr (`LazyProgress`: only once a stretch takes longer
+    than about a second) if `bars`, and keeps the notes to itself; the command line's
+    (`pneubend_cli.cli.app.CommandProgress`) prints them and keeps where the work went, to
+    report how it ended.
+    """
+
+    def __init__(self, bars: bool = False):
+        self.bars = bars
+
+    def bar(self, description: str, total: int | None) -> LazyProgress:
+        """A bar for `total` units of work (None: a count without an end)."""
+        return LazyProgress(description, total, enabled=self.bars)
+
+    def started(self, directory: Path, backend: "Backend | None" = None, kept: str | None = None) -> None:
+        """The work writes `directory` from now on (driving `backend`); `kept` says what an early end keeps
+        there (None: the log so far)."""
+
+    def note(self, text: str) -> None:
+        """A line worth showing the user (an inverse model identified first, a study's size)."""
+
+    def trial(self, method: "Method", trial: "FrozenTrial") -> None:
+        """A tuning trial of `method` finished."""
+
+
+def progress_of(progress: "bool | Progress") -> Progress:
+    """The API's `progress` argument as a Progress: True draws the bars, False shows nothing."""
+    return progress if isinstance(progress, Progress) else Progress(bars=bool(progress))

@@ -1,17 +1,21 @@
-"""One run: a method tracking a reference on a backend, written to its own run directory.
+"""One run: a method tracking a reference on a backend, its log fed to a sink: its own run directory, or memory.
 
-The directory holds config.yaml (resolved, every default filled), manifest.json,
-log.csv, metrics.json and figures (design reference §4). The manifest is written first
-with status "running" and rewritten at the end with how the run ended (`endings`), plus
-what the backend reports (for the rig: timing, the fault, the vent).
+`execute_run` is the one wrapper of the loop, for `pneubend run`, `pneubend compare` and
+the API's `simulate` and `compare` alike; only the sink differs. A run directory holds
+config.yaml (resolved, every default filled), manifest.json, log.csv, metrics.json and
+figures (design reference §4). The manifest is written first with status "running" and
+rewritten at the end with how the run ended (`endings`), plus what the backend reports
+(for the rig: timing, the fault, the vent).
 
-Memory stays flat whatever the run's length: log.csv is streamed chunk by chunk from
+In a directory memory stays flat whatever the run's length: log.csv is streamed chunk by chunk from
 the loop's reused buffer (whatever ran is kept), the metrics are accumulated from the
 same chunks, and the figures are drawn from the saved log (its envelope if long). A run
 that diverged, or did not complete, writes no metrics.json.
 """
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,16 +45,28 @@ FIGURE_COLUMNS = ("t_s", "ref_deg", "angle_deg", "err_deg", "pressure_kpa", "pre
 
 
 @dataclass(frozen=True)
-class RunResult:
-    """A completed run. Its log is on disk only (`read_log`), so that holding results costs no memory."""
+class RunOutcome:
+    """A completed run: its resolved config, metrics and manifest, and its log, kept in memory (`log`, ticks x
+    `columns`) or streamed to `run_dir` (read back with `read_log`)."""
 
-    run_dir: Path
-    method: Method
-    reference: str
+    config: ExperimentConfig
     metrics: TrackingMetrics
+    manifest: dict
     ticks: int
+    columns: tuple[str, ...]
+    log: np.ndarray | None = None
+    run_dir: Path | None = None
+
+    @property
+    def method(self) -> Method:
+        return self.config.controller.method
+
+    @property
+    def reference(self) -> str:
+        return self.config.references[0].name
 
     def read_log(self, columns: tuple[str, ...] = FIGURE_COLUMNS, max_points: int = FIGURE_MAX_POINTS) -> pd.DataFrame:
+        """`columns` of the saved log.csv (its envelope if long, see `read_log`)."""
         return read_log(self.run_dir / "log.csv", columns, max_points)
 
 
@@ -92,50 +108,126 @@ def execute_run(
     config: ExperimentConfig,
     backend: Backend,
     reference: Reference,
-    run_dir: Path,
-    progress: LazyProgress,
-    figures: bool = True,
-) -> RunResult:
-    """Run `config` (already resolved: its method and seed) on `reference`, writing `run_dir`.
+    sink: "RunSink",
+    progress: LazyProgress | None = None,
+) -> RunOutcome:
+    """Run `config` (already resolved: its method and seed) on `reference`, its log fed chunk by chunk to `sink`.
 
     The caller owns the backend (opens it before, closes it after); the loop vents it
-    however it ends. Any exception propagates after the manifest records the ending.
+    however it ends. The manifest records the ending (in the sink's directory, if it has
+    one); any exception propagates after that.
     """
     method = config.controller.method
-    write_resolved_config(run_dir / "config.yaml", config)
     manifest = run_manifest(config, reference)
-    write_json(run_dir / "manifest.json", manifest)
+    columns = LOG_COLUMNS + backend.extra_columns
+    sink.start(config, manifest)
     wall_start = time.perf_counter()
     loop_time = LoopTime()
 
     def final() -> dict:
-        rows = loop_time.log.rows_written if loop_time.log else 0
-        return run_final(loop_time, rows, config.controller.dt_s, reference, wall_start, backend)
+        return run_final(loop_time, sink.rows, config.controller.dt_s, reference, wall_start, backend)
 
-    with recorded(manifest, run_dir / "manifest.json", final):
+    with recorded(manifest, sink.manifest_path, final):
         params = run_params(config, reference)
         loop_time.compile_s = prepare_loop(backend, params)
         running = RunningMetrics()
         ref_col, angle_col = LOG_COLUMNS.index("ref_deg"), LOG_COLUMNS.index("angle_deg")
-        csv_log = loop_time.log = run_log(run_dir, config, backend.extra_columns)
-        with csv_log:
+        with sink.log(columns):
             chunk_clock = [time.perf_counter()]
 
             def on_chunk(rows: np.ndarray, start: int, stop: int) -> None:
                 loop_time.chunk_s.append(time.perf_counter() - chunk_clock[0])
-                csv_log.append(rows)
+                sink.append(rows)
                 running.add(rows[:, ref_col], rows[:, angle_col])
-                progress.advance(stop - start, f"{method.label} on {reference.name}")
+                if progress is not None:
+                    progress.advance(stop - start, f"{method.label} on {reference.name}")
                 chunk_clock[0] = time.perf_counter()
 
             chunk_clock[0] = time.perf_counter()
             run_closed_loop(backend, params, reference.angle_deg, config.seed, on_chunk, keep_log=False)
-        metrics = running.result()
-        write_json(run_dir / "metrics.json", metrics_document(metrics))
-        result = RunResult(run_dir, method, reference.name, metrics, csv_log.rows_written)
-        if figures:
-            write_run_figures(result)
-    return result
+        outcome = RunOutcome(config, running.result(), manifest, sink.rows, columns, sink.kept(), sink.run_dir)
+        sink.complete(outcome)
+    return outcome
+
+
+class RunSink:
+    """Where a run's chunks go (`MemorySink`, `DirectorySink`); this base keeps nothing."""
+
+    run_dir: Path | None = None
+    manifest_path: Path | None = None  # where the manifest records the ending (None: in memory only)
+    rows = 0
+
+    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+        """The run starts: its resolved config and its manifest (status "running")."""
+
+    @contextmanager
+    def log(self, columns: tuple[str, ...]) -> Iterator[None]:
+        """Open for the loop's chunks of `columns`, closed however the loop ends."""
+        yield
+
+    def append(self, rows: np.ndarray) -> None:
+        """One chunk (a view on the loop's reused buffer: copy what is kept)."""
+        self.rows += len(rows)
+
+    def kept(self) -> np.ndarray | None:
+        """The whole log, if this sink keeps it."""
+        return None
+
+    def complete(self, outcome: RunOutcome) -> None:
+        """The run completed: write what follows from it."""
+
+
+class MemorySink(RunSink):
+    """The log kept in memory (ticks x columns); nothing written."""
+
+    def __init__(self) -> None:
+        self._chunks: list[np.ndarray] = []
+        self._width = 0
+
+    @contextmanager
+    def log(self, columns: tuple[str, ...]) -> Iterator[None]:
+        self._width = len(columns)
+        yield
+
+    def append(self, rows: np.ndarray) -> None:
+        self._chunks.append(rows.copy())
+        self.rows += len(rows)
+
+    def kept(self) -> np.ndarray:
+        return np.concatenate(self._chunks) if self._chunks else np.empty((0, self._width))
+
+
+class DirectorySink(RunSink):
+    """A run directory (design reference §4): config.yaml and manifest.json as the run starts, log.csv
+    streamed chunk by chunk (memory stays flat), metrics.json and figures once it completes."""
+
+    def __init__(self, run_dir: Path, figures: bool = True) -> None:
+        self.run_dir, self.manifest_path = run_dir, run_dir / "manifest.json"
+        self.figures = figures
+        self._csv: CsvLog | None = None
+        self._dt_s = 0.0
+
+    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+        write_resolved_config(self.run_dir / "config.yaml", config)
+        write_json(self.manifest_path, manifest)
+        self._dt_s = config.controller.dt_s
+
+    @contextmanager
+    def log(self, columns: tuple[str, ...]) -> Iterator[None]:
+        with CsvLog(self.run_dir / "log.csv", columns, tick_decimals(self._dt_s)) as self._csv:
+            yield
+
+    def append(self, rows: np.ndarray) -> None:
+        self._csv.append(rows)
+
+    @property
+    def rows(self) -> int:
+        return 0 if self._csv is None else self._csv.rows_written
+
+    def complete(self, outcome: RunOutcome) -> None:
+        write_json(self.run_dir / "metrics.json", metrics_document(outcome.metrics))
+        if self.figures:
+            write_run_figures(outcome)
 
 
 def run_params(config: ExperimentConfig, reference: Reference) -> ControllerParams:
@@ -151,7 +243,6 @@ class LoopTime:
 
     chunk_s: list[float] = field(default_factory=list)  # wall time of each chunk
     compile_s: float | None = None
-    log: CsvLog | None = None
 
 
 def run_manifest(config: ExperimentConfig, reference: Reference) -> dict:
@@ -195,11 +286,6 @@ def run_final(
     }
 
 
-def run_log(run_dir: Path, config: ExperimentConfig, extra_columns: tuple[str, ...]) -> CsvLog:
-    """The run's log.csv, open for its chunks: the standard columns, then the backend's."""
-    return CsvLog(run_dir / "log.csv", LOG_COLUMNS + extra_columns, tick_decimals(config.controller.dt_s))
-
-
 def metrics_document(metrics: TrackingMetrics) -> dict:
     """metrics.json: the figures, why any is undefined, and the definitions they follow."""
     return {
@@ -210,7 +296,7 @@ def metrics_document(metrics: TrackingMetrics) -> dict:
     }
 
 
-def write_run_figures(result: RunResult) -> None:
+def write_run_figures(result: RunOutcome) -> None:
     """A run's figures (RUN_FIGURES), drawn from its saved log."""
     from pneubend_cli import plots
 

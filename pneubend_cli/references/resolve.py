@@ -74,6 +74,15 @@ def load_csv_reference(path: Path, dt_s: float, theta_max_deg: float) -> np.ndar
     return np.interp(grid, times, angles)
 
 
+def tracked_references(
+    available: list[ReferenceConfig], base_dir: Path, choices: list[str] | None, dt_s: float, theta_max_deg: float
+) -> list[tuple[ReferenceConfig, Reference]]:
+    """(config, sampled reference) for each chosen reference (`select_references`), checked before anything
+    runs: the resolved config of a run names the first, the loop tracks the second."""
+    selected = select_references(available, base_dir, choices)
+    return [(r, build_reference(r, dt_s, theta_max_deg, base_dir)) for r in selected]
+
+
 def select_references(
     available: list[ReferenceConfig], base_dir: Path, choices: list[str] | None
 ) -> list[ReferenceConfig]:
@@ -135,7 +144,9 @@ def export_references(references: list[Reference], dt_s: float, out_dir: Path, f
     except OSError as exc:
         for path in partial:
             path.unlink(missing_ok=True)
-        raise InputError(f"{exc.filename or out_dir}: cannot write the references ({exc.strerror}); none written") from None
+        raise InputError(
+            f"{exc.filename or out_dir}: cannot write the references ({exc.strerror}); none written"
+        ) from None
     for path, target in zip(partial, paths):
         path.replace(target)
     return paths

@@ -36,6 +36,7 @@ class TuneResult:
     table: pd.DataFrame
     ranking: list[str]
     best: dict[Method, dict[str, float]]
+    ranked_on: str  # the set `ranking` is on: "test", or "train" if nothing is held out (`ranked_set`)
 
 
 def check_request(request: TuneRequest) -> None:
@@ -126,7 +127,7 @@ def run_tune(
         save_figure(report.tuned_vs_paper_figure(frame, ranked_on), tune_dir / "tuned_vs_paper.png")
         manifest.update(ranking=ranking, ranked_on=ranked_on)
     write_report(tune_dir)
-    return TuneResult(tune_dir, table, ranking, best)
+    return TuneResult(tune_dir, table, ranking, best, ranked_set(request))
 
 
 def ranked_set(request: TuneRequest) -> str:
