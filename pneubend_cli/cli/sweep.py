@@ -6,6 +6,7 @@ from typing import Annotated
 import typer
 
 from pneubend_cli.cli.app import (
+    CommandProgress,
     ConfigArgument,
     MethodsOption,
     OutOption,
@@ -48,7 +49,6 @@ def sweep(
     scheduler: SchedulerOption = None,
 ) -> None:
     """Every method on every reference at each point of a grid of config settings, in parallel."""
-    from pneubend_cli.experiment.progress import LazyProgress
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
     from pneubend_cli.experiment.sweep import (
         check_jobs,
@@ -75,10 +75,12 @@ def sweep(
         first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, trajectory, seed)
         runner = DaskRunner(scheduler) if scheduler else None
         sweep_dir = new_run_dir(out, f"{timestamp()}_sweep")
+    progress = CommandProgress()
+    progress.started(sweep_dir, kept=f"finished runs are in {sweep_dir / 'partial_summary.csv'}")
     try:
-        with reported_ending(sweep_dir, kept=f"finished runs are in {sweep_dir / 'partial_summary.csv'}"):
+        with reported_ending(progress):
             frame, failed = run_sweep(
-                first, tasks, axes, methods, fixed, jobs, sweep_dir, lambda total: LazyProgress("sweep", total), runner
+                first, tasks, axes, methods, fixed, jobs, sweep_dir, lambda total: progress.bar("sweep", total), runner
             )
     finally:
         if runner:
