@@ -203,3 +203,39 @@ def test_every_public_name_has_parameters_returns_and_examples():
         assert "Examples" in doc, name
         if callable(value) and not isinstance(value, type):
             assert "Parameters" in doc and "Returns" in doc, name
+
+
+def test_a_run_streamed_to_a_directory_is_the_run_in_memory_saved(tmp_path):
+    """`simulate(out=...)` streams chunk by chunk into a run directory (what `pneubend run` does); its files are
+    those `simulate().save()` writes of the run kept in memory, byte for byte, and its log reads back."""
+    long_wave = np.tile(WAVE_DEG, 4)  # 4000 ticks: more than one chunk of the loop
+    streamed = pb.simulate(method="two_dof", reference=long_wave, seed=3, out=tmp_path / "out")
+    kept = pb.simulate(method="two_dof", reference=long_wave, seed=3)
+    assert streamed.directory.parent == tmp_path / "out" and kept.directory is None
+    saved = kept.save(tmp_path / "saved", figures=False)
+    assert (streamed.directory / "log.csv").read_bytes() == (saved / "log.csv").read_bytes()
+    assert (streamed.directory / "metrics.json").read_text() == (saved / "metrics.json").read_text()
+    assert streamed.metrics == kept.metrics and streamed.manifest["ticks_logged"] == len(long_wave)
+    assert streamed.log.drop(columns="t_s").equals(kept.log.drop(columns="t_s"))
+    assert {"tracking.png", "pressure.png", "gains.png"} <= {p.name for p in streamed.directory.iterdir()}
+
+
+def test_pneubend_compare_writes_what_compare_computes_in_memory(tmp_path):
+    """The command's compare directory and the API's in-memory comparison: the same summary, bit for bit, and
+    each run's log.csv is the one the API's saved comparison writes."""
+    done = pneubend("compare", PAPER_CONFIG, "-t", "short_30s", "-m", "pid", "-m", "two_dof",
+                    "--out", tmp_path / "cli")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    cli_dir = only_dir(tmp_path / "cli")
+    comparison = pb.compare(PAPER_CONFIG, methods=["pid", "two_dof"], references=["short_30s"])
+    summary = pd.read_csv(cli_dir / "summary.csv")
+    assert summary[["trajectory", "method"]].values.tolist() == [["short_30s", "pid"], ["short_30s", "two_dof"]]
+    for column in ("e_max_deg", "e_min_deg", "e_abs_ave_pct", "rmse_deg", "var_deg2"):
+        assert np.array_equal(summary[column], comparison.table[column]), column
+    assert (
+        round(comparison.table.loc[0, "rmse_deg"], 2) == 1.98 and round(comparison.table.loc[1, "rmse_deg"], 2) == 1.18
+    )
+    saved = comparison.save(tmp_path / "api")
+    for name in ("short_30s_pid", "short_30s_two_dof"):
+        assert (saved / name / "log.csv").read_bytes() == (cli_dir / name / "log.csv").read_bytes()
+    assert (saved / "summary.csv").read_bytes() == (cli_dir / "summary.csv").read_bytes()

@@ -86,6 +86,10 @@ SchedulerOption = Annotated[
         help="Address of a Dask scheduler (tcp://HOST:8786) whose workers run the tasks (default: this machine).",
     ),
 ]
+ThreadsOption = Annotated[
+    int | None,
+    typer.Option("--jobs", "-j", help="Threads, 1 up to the cores (default: the cores; one on the rig)."),
+]
 SeedOption = Annotated[int | None, typer.Option("--seed", help="Noise seed (default: the config's seed).")]
 OutOption = Annotated[
     Path, typer.Option("--out", "-o", parser=output_dir, help="Parent directory of the new run directory.")

@@ -13,6 +13,7 @@ from pneubend_cli.cli.app import (
     PlantOption,
     SchedulerOption,
     SeedOption,
+    ThreadsOption,
     TrajectoryOption,
     app,
     reported_ending,
@@ -34,9 +35,7 @@ def sweep(
     ],
     method: MethodsOption = None,
     trajectory: TrajectoryOption = None,
-    jobs: Annotated[
-        int | None, typer.Option("--jobs", "-j", help="Threads, 1 up to the cores (default: the cores).")
-    ] = None,
+    jobs: ThreadsOption = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
     plant: PlantOption = None,

@@ -15,6 +15,7 @@ from pneubend_cli.cli.app import (
     PlantOption,
     SeedOption,
     SetOption,
+    ThreadsOption,
     app,
     console,
     load,
@@ -46,7 +47,7 @@ def tune(
     study: Annotated[
         str | None, typer.Option(help="Study name; the same name resumes it (default: a new one).")
     ] = None,
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Threads, 1 up to the cores.")] = None,
+    jobs: ThreadsOption = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
     backend_name: BackendOption = None,
