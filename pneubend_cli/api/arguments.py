@@ -48,7 +48,7 @@ def checked(function: F) -> F:
 
 def _matches(value: Any, expected: Any) -> bool:
     origin, args = typing.get_origin(expected), typing.get_args(expected)
-    if expected is Any:
+    if expected is Any or isinstance(expected, str | typing.ForwardRef):  # a name only type checkers resolve
         return True
     if expected is None or expected is type(None):
         return value is None

@@ -35,7 +35,7 @@ def check_daq(config_path: ConfigArgument, overrides: SetOption = None) -> None:
     from pneubend_cli.backends.daq import DaqBackend
 
     with reported_errors():
-        config = load(config_path, overrides)
+        config = load(config_path, overrides).config
         daq = config.daq
         backend = DaqBackend(daq, config.controller.dt_s, config.controller.inner.valve_neutral_v)
     try:
@@ -107,7 +107,7 @@ def emulate_rig(
         delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, FaultDelay)
         plan = FaultPlan(fault, fault_sensor or "pressure", delay_s)
         path = new_file_path("--shm", shm or shm_path())
-        config = load(config_path, overrides, plant, seed=seed)
+        config = load(config_path, overrides, plant, seed=seed).config
         library = build_library(library_dir or default_library_dir())
         emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan)
         emulator.open(path)

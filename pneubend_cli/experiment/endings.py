@@ -71,8 +71,9 @@ def ending_of(exc: BaseException | None) -> Ending:
     return Ending("failed", 1, f"failed: {type(exc).__name__}: {exc}")
 
 
-def record_ending(manifest: dict[str, Any], manifest_path: Path, exc: BaseException | None) -> Ending:
-    """Write `manifest` with how the work ended (and, for a bug, its traceback beside it)."""
+def record_ending(manifest: dict[str, Any], manifest_path: Path | None, exc: BaseException | None) -> Ending:
+    """`manifest` with how the work ended, written to `manifest_path` (and, for a bug, its traceback beside
+    it); with no path (work kept in memory) only the mapping is updated."""
     from pneubend_cli.experiment.rundir import write_json
 
     ending = ending_of(exc)
@@ -80,6 +81,8 @@ def record_ending(manifest: dict[str, Any], manifest_path: Path, exc: BaseExcept
     manifest["error"] = ending.message or None
     if ending.details:
         manifest["ending"] = ending.details
+    if manifest_path is None:
+        return ending
     if ending.failed:
         manifest["traceback_file"] = save_traceback(manifest_path.parent, exc).name
     write_json(manifest_path, manifest)
@@ -97,11 +100,12 @@ def save_traceback(directory: Path, exc: BaseException) -> Path:
 @contextmanager
 def recorded(
     manifest: dict[str, Any],
-    manifest_path: Path,
+    manifest_path: Path | None,
     final: Callable[[], dict[str, Any]] | None = None,
     prune_unfinished: bool = False,
 ) -> Iterator[None]:
-    """Context: however the block ends, write the manifest with its ending; an exception propagates.
+    """Context: however the block ends, record its ending in the manifest (`record_ending`); an exception
+    propagates. With no `manifest_path` (work kept in memory) only the mapping is updated.
 
     `final()` supplies fields known only at the end (wall time, what ran); it runs
     before the manifest is written, on every ending. With `prune_unfinished`, an ending
@@ -117,7 +121,7 @@ def recorded(
         _open_blocks[0] -= 1
         if final is not None:
             manifest.update(final())
-        if prune_unfinished:
+        if prune_unfinished and manifest_path is not None:
             prune_unfinished_outputs(manifest_path.parent)
         _ended(record_ending(manifest, manifest_path, exc), manifest_path)
         raise
@@ -141,6 +145,6 @@ def prune_unfinished_outputs(directory: Path) -> None:
             path.unlink(missing_ok=True)
 
 
-def _ended(ending: Ending, manifest_path: Path) -> None:
+def _ended(ending: Ending, manifest_path: Path | None) -> None:
     if _open_blocks[0] == 0:
-        ending_recorded(ending.exit_code, f"{ending.status}, in {manifest_path}")
+        ending_recorded(ending.exit_code, ending.status if manifest_path is None else f"{ending.status}, in {manifest_path}")

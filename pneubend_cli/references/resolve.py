@@ -92,6 +92,15 @@ def load_csv_reference(path: Path, dt_s: float, theta_max_deg: float) -> np.ndar
     return np.interp(grid, times, angles)
 
 
+def tracked_references(
+    available: list[ReferenceConfig], base_dir: Path, choices: list[str] | None, dt_s: float, theta_max_deg: float
+) -> list[tuple[ReferenceConfig, Reference]]:
+    """(config, sampled reference) for each chosen reference (`select_references`), checked before anything
+    runs: the resolved config of a run names the first, the loop tracks the second."""
+    selected = select_references(available, base_dir, choices)
+    return [(r, build_reference(r, dt_s, theta_max_deg, base_dir)) for r in selected]
+
+
 def select_references(
     available: list[ReferenceConfig], base_dir: Path, choices: list[str] | None
 ) -> list[ReferenceConfig]:
