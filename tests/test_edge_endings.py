@@ -23,8 +23,8 @@ from pneubend_cli.control.inverse_feedforward import load_inverse_model
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import prune_unfinished_outputs, recorded
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.progress import LazyProgress
-from pneubend_cli.experiment.run import execute_run
+from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.experiment.run import DirectorySink, execute_run
 from pneubend_cli.experiment.stop_signals import StopFlag, Terminated
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.number_text import number_problem
@@ -146,7 +146,7 @@ def _run(tmp_path, seconds=1.0):
     run_dir.mkdir()
     backend = make_backend(config)
     try:
-        execute_run(config, backend, reference, run_dir, LazyProgress("run", None, enabled=False))
+        execute_run(config, backend, reference, DirectorySink(run_dir))
     finally:
         backend.close()
 
@@ -183,7 +183,7 @@ def test_a_compare_stopped_while_writing_its_summary_keeps_only_its_runs(tmp_pat
     backend = make_backend(config)
     with pytest.raises(Terminated):
         compare_module.run_compare(
-            config, backend, [(config.references[0], reference)], [Method.PID], 0, tmp_path, show_progress=False
+            config, backend, [(config.references[0], reference)], [Method.PID], tmp_path, Progress()
         )
     backend.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["config.yaml", "manifest.json", "s_pid"]
