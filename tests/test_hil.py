@@ -206,7 +206,8 @@ def test_hil_signal_path_reproduces_the_sim_in_lock_step(tmp_path, emulator_libr
 def test_a_fault_vents_keeps_the_log_and_exits_3(
     tmp_path, start_rig, emulator_library, case, emulator_options, daq, kind
 ):
-    rig = start_rig(ROOT / "configs" / "paper.yaml", *emulator_options, "--fault-after-s", "1.5")
+    fault_after = ["--fault-after-s", "1.5"] if emulator_options else []  # a sensor fault's delay
+    rig = start_rig(ROOT / "configs" / "paper.yaml", *emulator_options, *fault_after)
     config = write_config(tmp_path, emulator_library, duration_s=20, daq=daq)
     done = pneubend("run", config, "--out", tmp_path / "out", rig=rig)
     assert done.returncode == 3, (case, done.stderr)
