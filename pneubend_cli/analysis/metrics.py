@@ -6,8 +6,10 @@ The paper does not print its denominator; its ratios of |e|_ave to RMSE (e.g. PI
 Var is the population variance of e (ddof = 0).
 
 The metrics are accumulated chunk by chunk (`RunningMetrics`), so a run of any length
-needs no log in memory: sums are exact per chunk (math.fsum), and the mean and
-variance are merged by Chan's pairwise update (no cancellation of large squares).
+needs no log in memory: a chunk's statistics are compiled (`chunk_sums`, the same code
+for a run's chunks and the evaluation path's whole arrays), its sums of |e| and
+|theta_d| exact, and the mean and variance are merged by Chan's pairwise update (no
+cancellation of large squares).
 A figure that is undefined (|e|_ave of a reference that is 0 throughout) is None,
 with the reason in `undefined`.
 """
@@ -53,21 +55,27 @@ class RunningMetrics:
         self._max, self._min = -math.inf, math.inf
 
     def add(self, reference_deg: np.ndarray, angle_deg: np.ndarray) -> None:
-        error = np.asarray(reference_deg, dtype=float) - np.asarray(angle_deg, dtype=float)
-        n = error.size
+        reference = np.ascontiguousarray(reference_deg, dtype=float)  # one compiled specialisation, for any column
+        angle = np.ascontiguousarray(angle_deg, dtype=float)
+        if reference.shape != angle.shape or reference.ndim != 1:
+            raise ValueError(f"reference and angle must be 1-D of one length, not {reference.shape} and {angle.shape}")
+        n = reference.size
         if n == 0:
             return
-        mean = float(np.mean(error))
-        m2 = float(np.sum((error - mean) ** 2))
+        # Imported here: the tables and reports that read metrics never load the compiler.
+        from pneubend_cli.analysis import chunk_sums
+
+        stats = chunk_sums.chunk_statistics(reference, angle)
+        mean, m2 = float(stats[chunk_sums.MEAN]), float(stats[chunk_sums.SQUARED_DEVIATIONS])
         total = self.samples + n
         delta = mean - self._mean
         self._mean += delta * n / total
         self._m2 += m2 + delta * delta * self.samples * n / total
         self.samples = total
-        # fsum is exact (so chunking never changes a result); a list feeds it 3x faster than an array does
-        self._abs_error_sums.append(math.fsum(np.abs(error).tolist()))
-        self._abs_reference_sums.append(math.fsum(np.abs(reference_deg).tolist()))
-        self._max, self._min = max(self._max, float(error.max())), min(self._min, float(error.min()))
+        self._abs_error_sums.append(float(stats[chunk_sums.ABS_ERROR_SUM]))  # exact, so chunking never changes them
+        self._abs_reference_sums.append(float(stats[chunk_sums.ABS_REFERENCE_SUM]))
+        self._max = max(self._max, float(stats[chunk_sums.ERROR_MAX]))
+        self._min = min(self._min, float(stats[chunk_sums.ERROR_MIN]))
 
     def result(self) -> TrackingMetrics:
         if self.samples == 0:

@@ -2,14 +2,17 @@
 
 A task is one closed loop on the twin: controller parameters (a method, gains), plant
 parameters, a reference sampled at the control rate, and a noise seed. `evaluate` runs
-a batch of tasks on threads (the compiled loop releases the GIL) and returns each task's
-tracking metrics, the fractions of ticks at the pressure clamp and with the valve
-saturated, and whether it diverged; nothing is written. `Evaluation` does the same in
-pieces (a tuner stops hopeless trials early on the metrics so far).
+a batch of tasks on threads and returns each task's tracking metrics, the fractions of
+ticks at the pressure clamp and with the valve saturated, and whether it diverged;
+nothing is written. `Evaluation` does the same in pieces (a tuner stops hopeless
+trials early on the metrics so far).
 
 Noise: like the sim backend, each task draws two standard normals per reading from
 `np.random.default_rng(seed)` (one pair at reset, then one per tick), so a task's
 metrics equal those of `pneubend run` with the same config, method, reference and seed.
+
+Threads: a task's piece (its noise draw, its compiled loop, its metrics) runs on one
+thread, and all three release the GIL, so the threads of a batch run side by side.
 """
 
 import os
@@ -106,6 +109,7 @@ class Evaluation:
             self._readings[i] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
         self._counters = np.zeros((n, 4), dtype=np.int64)
         self._counters[:, kernel.DIVERGED_TICK] = -1
+        self._outcomes = [self._outcome(i) for i in range(n)]
 
     def advance(self, fraction: float, threads: int | None = None, active: Sequence[bool] | None = None) -> None:
         """Run each (active) task up to `fraction` (0..1] of its reference, on `threads` threads."""
@@ -114,15 +118,19 @@ class Evaluation:
             stops = np.where(np.asarray(active, dtype=bool), stops, self._done)
         running = self._counters[:, kernel.DIVERGED_TICK] < 0
         todo = [i for i in range(len(self.tasks)) if stops[i] > self._done[i] and running[i]]
-        noises = {i: self._draw_noise(i, int(stops[i] - self._done[i])) for i in todo}
 
         def run(i: int) -> None:
-            task = self.tasks[i]
+            # All of a task's piece on one thread: its noise (NumPy draws without the GIL), its ticks
+            # and its metrics (compiled, without the GIL too), so threads share no serial work.
+            task, start, stop = self.tasks[i], int(self._done[i]), int(stops[i])
             kernel.advance_task(
-                task.controller, task.plant, task.reference_deg, noises[i], self._plant_states[i],
-                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i],
-                int(self._done[i]), int(stops[i]),
+                task.controller, task.plant, task.reference_deg, self._draw_noise(i, stop - start),
+                self._plant_states[i], self._controller_states[i], self._readings[i], self._angles[i],
+                self._counters[i], start, stop,
             )  # fmt: skip
+            diverged_tick = self._counters[i, kernel.DIVERGED_TICK]
+            self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
+            self._outcomes[i] = self._outcome(i)
 
         workers = min(threads or max_threads(), max_threads(), max(len(todo), 1))
         if workers == 1:
@@ -130,12 +138,10 @@ class Evaluation:
                 run(i)
         else:
             list(_pool(workers).map(run, todo))
-        diverged = self._counters[:, kernel.DIVERGED_TICK] >= 0
-        self._done = np.where(diverged, self._counters[:, kernel.DIVERGED_TICK] + 1, stops)
 
     def outcomes(self) -> list[Outcome]:
         """Each task's outcome over the ticks run so far."""
-        return [self._outcome(i) for i in range(len(self.tasks))]
+        return list(self._outcomes)
 
     def _outcome(self, i: int) -> Outcome:
         task, done = self.tasks[i], int(self._done[i])
