@@ -190,7 +190,8 @@ def initial_controller_state(params, first_ref_deg):
     )
 
 
-@njit(cache=True)
+# Inlined into the compiled loops that call it every tick (numba IR), as actuator.advance is.
+@njit(cache=True, inline="always")
 def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
     """One control tick: measured angle and pressure in, valve voltage out. Returns (state, output)."""
     dt = params.dt_s

@@ -28,9 +28,13 @@ CLAMP_TICKS, SATURATED_TICKS, DIVERGED_TICK, DIVERGED_QUANTITY = range(4)
 STATE_FIELDS = len(ControllerState._fields)
 
 
-@njit(cache=True, nogil=True)
+# Without the GIL, so threads run tasks side by side; without numba's reference counting (_nrt=False):
+# the loop allocates nothing, and with the controller step and the plant inlined, counting the
+# references to the parameters' and the state's arrays was ~10% of a tick (atomic updates, several
+# per tick). Anything that allocates an array here fails to compile, loudly.
+@njit(cache=True, nogil=True, _nrt=False)
 def advance_task(params, plant, reference_deg, noise, plant_state, saved_state, reading, angles, counters, start, stop):
-    """Advance one task from tick `start` to `stop`, in place; without the GIL, so threads run tasks side by side.
+    """Advance one task from tick `start` to `stop`, in place.
 
     `noise` holds the readings' noise for these ticks; a diverged task
     (counters[DIVERGED_TICK] >= 0) stops at the tick it diverged.

@@ -78,7 +78,9 @@ def initial_state(params: PlantParams) -> np.ndarray:
     return np.zeros(PLAY_STATES + params.hysteresis.band_fractions.size)
 
 
-@njit(cache=True)
+# Inlined into the compiled loops that call it every tick (numba IR), so a tick makes no call
+# and, in the evaluation kernel, no reference-count updates (see evaluation.kernel).
+@njit(cache=True, inline="always")
 def advance(params, state, valve_v, dt_s):
     """Advance the plant in place by one control tick with the valve held at `valve_v`.
 

@@ -99,7 +99,9 @@ def port_openings(params, spool_position):
     return fill + params.leakage_fraction, exhaust + params.leakage_fraction
 
 
-@njit(cache=True)
+# Inlined where it is called (numba IR): the sub-step loop then hoists its constant parts (the
+# temperature's square root, the laminar branch's constants) and makes no call per sub-step.
+@njit(cache=True, inline="always")
 def net_mass_flow_kg_s(params, spool_position, chamber_pa, exhaust_pa, temperature_k):
     """Mass flow into the chamber: in from supply minus out to exhaust."""
     fill, exhaust = port_openings(params, spool_position)
