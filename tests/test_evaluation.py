@@ -104,3 +104,20 @@ def test_a_diverging_twin_is_reported_with_its_tick_not_as_metrics(paper_config)
     assert (stopped.value.tick, stopped.value.quantity) == (diverged.diverged.tick, diverged.diverged.quantity)
     assert stopped.value.time_s == pytest.approx(diverged.diverged.time_s)
     assert diverged.ticks == diverged.diverged.tick  # the plant left physics in the tick before that row
+
+
+def test_a_pair_runs_each_task_as_alone_even_when_one_diverges(paper_config):
+    # Tasks of one length and period run in pairs, their plants interleaved: each must end as it would alone,
+    # the partner of a diverged task included (it goes on alone from the tick the pair stopped at).
+    reference = _sine(4.0)
+    diverging = load_config(PAPER_CONFIG, ["plant.mechanics.natural_frequency_hz=900"])
+    coarse = load_config(PAPER_CONFIG, ["plant.max_substep_s=0.001"])  # fewer sub-steps than its partner
+    runs = [(paper_config, Method.TWO_DOF, 3), (diverging, Method.PID, 0), (coarse, Method.FB_ADAPTIVE, 5),
+            (paper_config, Method.PID, 1)]  # fmt: skip
+    tasks = [evaluation_task(config, method, reference, seed) for config, method, seed in runs]
+    paired = evaluate(tasks, threads=1)
+    alone = [evaluate([task], threads=1)[0] for task in tasks]
+    assert paired == alone
+    assert paired[1].diverged is not None and paired[0].ticks == paired[2].ticks == reference.size
+    log = _logged(paper_config, Method.TWO_DOF, reference, 3)
+    assert paired[0].metrics == tracking_metrics(log[:, COL["ref_deg"]], log[:, COL["angle_deg"]])

@@ -118,26 +118,29 @@ class Evaluation:
             stops = np.where(np.asarray(active, dtype=bool), stops, self._done)
         running = self._counters[:, kernel.DIVERGED_TICK] < 0
         todo = [i for i in range(len(self.tasks)) if stops[i] > self._done[i] and running[i]]
+        groups = _pairs(todo, [(int(self._done[i]), int(stops[i]), self.tasks[i].controller.dt_s) for i in todo])
 
-        def run(i: int) -> None:
-            # All of a task's piece on one thread: its noise (NumPy draws without the GIL), its ticks
-            # and its metrics (compiled, without the GIL too), so threads share no serial work.
-            task, start, stop = self.tasks[i], int(self._done[i]), int(stops[i])
-            kernel.advance_task(
-                task.controller, task.plant, task.reference_deg, self._draw_noise(i, stop - start),
-                self._plant_states[i], self._controller_states[i], self._readings[i], self._angles[i],
-                self._counters[i], start, stop,
-            )  # fmt: skip
-            diverged_tick = self._counters[i, kernel.DIVERGED_TICK]
-            self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
-            self._outcomes[i] = self._outcome(i)
+        def run(group: tuple[int, ...]) -> None:
+            # All of a group's piece on one thread: the noise (NumPy draws without the GIL), the ticks
+            # and the metrics (compiled, without the GIL too), so threads share no serial work.
+            start, stop = int(self._done[group[0]]), int(stops[group[0]])
+            noises = {i: self._draw_noise(i, stop - start) for i in group}
+            ran = start
+            if len(group) == 2:
+                ran = kernel.advance_pair(*(self._lane(i, noises[i]) for i in group), start, stop)
+            for i in group:  # alone: a single task, or the one left running when its pair's other diverged
+                if ran < stop and self._counters[i, kernel.DIVERGED_TICK] < 0:
+                    kernel.advance_task(self._lane(i, noises[i][ran - start :]), ran, stop)
+                diverged_tick = self._counters[i, kernel.DIVERGED_TICK]
+                self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
+                self._outcomes[i] = self._outcome(i)
 
-        workers = min(threads or max_threads(), max_threads(), max(len(todo), 1))
+        workers = min(threads or max_threads(), max_threads(), max(len(groups), 1))
         if workers == 1:
-            for i in todo:
-                run(i)
+            for group in groups:
+                run(group)
         else:
-            list(_pool(workers).map(run, todo))
+            list(_pool(workers).map(run, groups))
 
     def outcomes(self) -> list[Outcome]:
         """Each task's outcome over the ticks run so far."""
@@ -157,9 +160,30 @@ class Evaluation:
             return Outcome(None, 0, *fractions, None)
         return Outcome(tracking_metrics(task.reference_deg[:done], self._angles[i][:done]), done, *fractions, None)
 
+    def _lane(self, i: int, noise: np.ndarray) -> tuple:
+        """Task i as the kernel takes it: its parameters, reference, noise and state arrays (updated in place)."""
+        task = self.tasks[i]
+        return (task.controller, task.plant, task.reference_deg, noise, self._plant_states[i],
+                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i])  # fmt: skip
+
     def _draw_noise(self, i: int, ticks: int) -> np.ndarray:
         # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled.
         return self._rngs[i].standard_normal((ticks, 2)) * np.array(self.tasks[i].noise_rms)
+
+
+def _pairs(tasks: list[int], keys: list[tuple]) -> list[tuple[int, ...]]:
+    """The tasks in pairs of one key (the same ticks to run, at the same control period), in order; the odd ones alone.
+
+    A pair runs in one kernel call, its two plants interleaved (`kernel.advance_pair`).
+    """
+    waiting: dict[tuple, int] = {}
+    groups: list[tuple[int, ...]] = []
+    for task, key in zip(tasks, keys):
+        if key in waiting:
+            groups.append((waiting.pop(key), task))
+        else:
+            waiting[key] = task
+    return groups + [(task,) for task in waiting.values()]
 
 
 @cache

@@ -88,47 +88,78 @@ def advance(params, state, valve_v, dt_s):
     so the integration is as fine at any control rate; the spool lag, the creep and the
     bend sensor's lag are integrated exactly over each.
     """
+    substeps, h, spool_target, spool_decay = _tick_constants(params, valve_v, dt_s)
+    plays = state[PLAY_STATES:]
+    for _ in range(substeps):
+        _substep(params, state, plays, h, spool_target, spool_decay)
+
+
+@njit(cache=True, inline="always")
+def advance_pair(params_a, state_a, valve_a_v, params_b, state_b, valve_b_v, dt_s):
+    """`advance` of two plants at once, sub-step by sub-step; each state ends bit for bit as `advance` leaves it.
+
+    A sub-step is one long chain of dependent operations (divisions, square roots, an
+    exp), so one plant alone leaves most of the processor idle; two independent chains
+    side by side in one loop are overlapped by it, for ~1.6x the sub-steps per second.
+    """
+    substeps_a, h_a, spool_target_a, spool_decay_a = _tick_constants(params_a, valve_a_v, dt_s)
+    substeps_b, h_b, spool_target_b, spool_decay_b = _tick_constants(params_b, valve_b_v, dt_s)
+    plays_a, plays_b = state_a[PLAY_STATES:], state_b[PLAY_STATES:]
+    for i in range(max(substeps_a, substeps_b)):
+        if i < substeps_a:
+            _substep(params_a, state_a, plays_a, h_a, spool_target_a, spool_decay_a)
+        if i < substeps_b:
+            _substep(params_b, state_b, plays_b, h_b, spool_target_b, spool_decay_b)
+
+
+@njit(cache=True, inline="always")
+def _tick_constants(params, valve_v, dt_s):
+    """What every sub-step of a tick shares: (sub-steps, their length, the spool's target and its decay over one)."""
     substeps = substep_count(dt_s, params.max_substep_s)
     h = dt_s / substeps
-    chamber = params.chamber
     spool_target = spool_command(params.valve, valve_v)
     spool_decay = math.exp(-h / params.valve.spool_time_constant_s)
+    return substeps, h, spool_target, spool_decay
+
+
+@njit(cache=True, inline="always")
+def _substep(params, state, plays, h, spool_target, spool_decay):
+    """One semi-implicit Euler step of length `h`, in place (`plays` is the play operators' part of `state`)."""
+    chamber = params.chamber
     atmosphere_pa = chamber.atmospheric_pressure_pa
     temperature_k = chamber.air_temperature_k
     has_line = chamber.line_volume_m3 > 0.0
-    plays = state[PLAY_STATES:]
-    for _ in range(substeps):
-        state[SPOOL] = spool_target + (state[SPOOL] - spool_target) * spool_decay
-        bladder_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
-        line_pa = atmosphere_pa + 1e3 * state[LINE_PRESSURE_KPA] if has_line else bladder_pa
-        valve_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], line_pa, atmosphere_pa, temperature_k)
-        bladder_flow = valve_flow
-        if has_line:
-            bladder_flow = iso6358_mass_flow_kg_s(
-                chamber.line_conductance_m3_s_pa,
-                params.valve.critical_pressure_ratio,
-                params.valve.laminar_pressure_ratio,
-                line_pa,
-                bladder_pa,
-                temperature_k,
-            )
-
-        bank = update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA])
-        state[CREEP_KPA], effective = creep_step(params.hysteresis, state[CREEP_KPA], bank, h)
-        state[ANGLE_DEG], state[RATE_DEG_S] = advance_mechanics(
-            params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], output_map_deg(params.hysteresis, effective),
-            state[PRESSURE_KPA], h,
-        )  # fmt: skip
-        state[SENSOR_LAG_DEG], state[SENSOR_DEG] = bend_sensor_step(
-            params.sensors, state[SENSOR_LAG_DEG], state[SENSOR_DEG], state[ANGLE_DEG], h
+    state[SPOOL] = spool_target + (state[SPOOL] - spool_target) * spool_decay
+    bladder_pa = atmosphere_pa + 1e3 * state[PRESSURE_KPA]
+    line_pa = atmosphere_pa + 1e3 * state[LINE_PRESSURE_KPA] if has_line else bladder_pa
+    valve_flow = net_mass_flow_kg_s(params.valve, state[SPOOL], line_pa, atmosphere_pa, temperature_k)
+    bladder_flow = valve_flow
+    if has_line:
+        bladder_flow = iso6358_mass_flow_kg_s(
+            chamber.line_conductance_m3_s_pa,
+            params.valve.critical_pressure_ratio,
+            params.valve.laminar_pressure_ratio,
+            line_pa,
+            bladder_pa,
+            temperature_k,
         )
 
-        rate_pa_s = pressure_rate_pa_s(chamber, bladder_pa, bladder_flow, state[ANGLE_DEG], state[RATE_DEG_S])
-        state[PRESSURE_KPA] += 1e-3 * h * rate_pa_s
-        if has_line:
-            state[LINE_PRESSURE_KPA] += 1e-3 * h * line_pressure_rate_pa_s(chamber, valve_flow - bladder_flow)
-        else:
-            state[LINE_PRESSURE_KPA] = state[PRESSURE_KPA]
+    bank = update_play_bank(params.hysteresis, plays, state[PRESSURE_KPA])
+    state[CREEP_KPA], effective = creep_step(params.hysteresis, state[CREEP_KPA], bank, h)
+    state[ANGLE_DEG], state[RATE_DEG_S] = advance_mechanics(
+        params.mechanics, state[ANGLE_DEG], state[RATE_DEG_S], output_map_deg(params.hysteresis, effective),
+        state[PRESSURE_KPA], h,
+    )  # fmt: skip
+    state[SENSOR_LAG_DEG], state[SENSOR_DEG] = bend_sensor_step(
+        params.sensors, state[SENSOR_LAG_DEG], state[SENSOR_DEG], state[ANGLE_DEG], h
+    )
+
+    rate_pa_s = pressure_rate_pa_s(chamber, bladder_pa, bladder_flow, state[ANGLE_DEG], state[RATE_DEG_S])
+    state[PRESSURE_KPA] += 1e-3 * h * rate_pa_s
+    if has_line:
+        state[LINE_PRESSURE_KPA] += 1e-3 * h * line_pressure_rate_pa_s(chamber, valve_flow - bladder_flow)
+    else:
+        state[LINE_PRESSURE_KPA] = state[PRESSURE_KPA]
 
 
 @njit(cache=True)
