@@ -33,7 +33,7 @@ GRID = ["plant.mechanics.damping_ratio=0.5,0.6,0.7,0.8,0.9", "controller.outer.k
 def sweep_evaluation() -> None:
     _, tasks = sweep_tasks(CONFIG, [], [], [parse_axis(a) for a in GRID], list(PAPER_METHODS), ["short_30s"], 0)
     simulated_s = sum(t.evaluation.reference_deg.size * t.evaluation.controller.dt_s for t in tasks)
-    list(run_tasks(tasks[:2], 1, lambda _n: None))  # load the compiled code
+    list(run_tasks(tasks[:3], 1, lambda _n: None))  # load the compiled code: a pair's kernel and a single task's
     walls = {}
     for jobs in (1, 2):
         run = lambda j=jobs: list(run_tasks(tasks, j, lambda _n: None))  # noqa: E731

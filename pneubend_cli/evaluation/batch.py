@@ -167,8 +167,11 @@ class Evaluation:
                 self._controller_states[i], self._readings[i], self._angles[i], self._counters[i])  # fmt: skip
 
     def _draw_noise(self, i: int, ticks: int) -> np.ndarray:
-        # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled.
-        return self._rngs[i].standard_normal((ticks, 2)) * np.array(self.tasks[i].noise_rms)
+        # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled (in place:
+        # the same products, without a second block to allocate).
+        noise = self._rngs[i].standard_normal((ticks, 2))
+        noise *= self.tasks[i].noise_rms
+        return noise
 
 
 def _pairs(tasks: list[int], keys: list[tuple]) -> list[tuple[int, ...]]:
