@@ -32,6 +32,9 @@ from pneubend_cli.control.inverse_feedforward import method_feedforward
 from pneubend_cli.evaluation import kernel
 from pneubend_cli.plant import actuator
 
+# The unit in which processor cores share memory: two threads writing into one line take turns.
+CACHE_LINE_BYTES = 64
+
 
 @dataclass(frozen=True)
 class EvaluationTask:
@@ -99,16 +102,18 @@ class Evaluation:
         self._ticks = np.array([t.reference_deg.size for t in self.tasks], dtype=np.int64)
         self._done = np.zeros(n, dtype=np.int64)
         self._angles = [np.full(t.reference_deg.size, np.nan) for t in self.tasks]
-        self._plant_states = [actuator.initial_state(t.plant) for t in self.tasks]
-        self._controller_states = np.array(
-            [initial_controller_state(t.controller, t.reference_deg[0]) for t in self.tasks], dtype=float
-        ).reshape(n, kernel.STATE_FIELDS)
-        self._readings = np.zeros((n, 2))
+        # A task's small state arrays, written tick by tick, each on cache lines of its own: threads running
+        # neighbouring tasks would otherwise fight over a shared line at every sub-step.
+        self._plant_states = [_own_lines(actuator.initial_state(t.plant)) for t in self.tasks]
+        self._controller_states = [
+            _own_lines(np.array(initial_controller_state(t.controller, t.reference_deg[0]), dtype=float))
+            for t in self.tasks
+        ]
+        self._readings = [_own_lines(np.zeros(2)) for _ in self.tasks]
         for i, task in enumerate(self.tasks):  # the reading at reset, as SimBackend.reset takes it
             noise = self._draw_noise(i, 1)[0]
-            self._readings[i] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
-        self._counters = np.zeros((n, 4), dtype=np.int64)
-        self._counters[:, kernel.DIVERGED_TICK] = -1
+            self._readings[i][:] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
+        self._counters = [_own_lines(np.array([0, 0, -1, 0], dtype=np.int64)) for _ in self.tasks]  # DIVERGED_TICK -1
         self._outcomes = [self._outcome(i) for i in range(n)]
 
     def advance(self, fraction: float, threads: int | None = None, active: Sequence[bool] | None = None) -> None:
@@ -116,7 +121,7 @@ class Evaluation:
         stops = np.maximum(self._done, np.round(self._ticks * min(fraction, 1.0)).astype(np.int64))
         if active is not None:
             stops = np.where(np.asarray(active, dtype=bool), stops, self._done)
-        running = self._counters[:, kernel.DIVERGED_TICK] < 0
+        running = [counters[kernel.DIVERGED_TICK] < 0 for counters in self._counters]
         todo = [i for i in range(len(self.tasks)) if stops[i] > self._done[i] and running[i]]
         groups = _pairs(todo, [(int(self._done[i]), int(stops[i]), self.tasks[i].controller.dt_s) for i in todo])
 
@@ -129,9 +134,9 @@ class Evaluation:
             if len(group) == 2:
                 ran = kernel.advance_pair(*(self._lane(i, noises[i]) for i in group), start, stop)
             for i in group:  # alone: a single task, or the one left running when its pair's other diverged
-                if ran < stop and self._counters[i, kernel.DIVERGED_TICK] < 0:
+                if ran < stop and self._counters[i][kernel.DIVERGED_TICK] < 0:
                     kernel.advance_task(self._lane(i, noises[i][ran - start :]), ran, stop)
-                diverged_tick = self._counters[i, kernel.DIVERGED_TICK]
+                diverged_tick = self._counters[i][kernel.DIVERGED_TICK]
                 self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
                 self._outcomes[i] = self._outcome(i)
 
@@ -172,6 +177,16 @@ class Evaluation:
         noise = self._rngs[i].standard_normal((ticks, 2))
         noise *= self.tasks[i].noise_rms
         return noise
+
+
+def _own_lines(values: np.ndarray) -> np.ndarray:
+    """A copy of `values` alone on its cache lines: aligned to a line, and no other array in its last line."""
+    per_line = CACHE_LINE_BYTES // values.itemsize
+    raw = np.zeros(values.size + 2 * per_line, dtype=values.dtype)
+    start = (-raw.ctypes.data % CACHE_LINE_BYTES) // values.itemsize
+    own = raw[start : start + values.size]
+    own[:] = values
+    return own
 
 
 def _pairs(tasks: list[int], keys: list[tuple]) -> list[tuple[int, ...]]:
