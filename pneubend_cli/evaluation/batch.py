@@ -11,8 +11,10 @@ Noise: like the sim backend, each task draws two standard normals per reading fr
 `np.random.default_rng(seed)` (one pair at reset, then one per tick), so a task's
 metrics equal those of `pneubend run` with the same config, method, reference and seed.
 
-Threads: a task's piece (its noise draw, its compiled loop, its metrics) runs on one
-thread, and all three release the GIL, so the threads of a batch run side by side.
+Threads: tasks that run the same ticks at one control period go in pairs, one kernel
+call each (`kernel.advance_pair`, the two plants interleaved, each bit for bit as
+alone). A pair's or a single task's piece (noise draws, compiled loop, metrics) runs on
+one thread, and all three release the GIL, so the threads of a batch run side by side.
 """
 
 import os
