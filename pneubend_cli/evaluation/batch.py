@@ -2,14 +2,19 @@
 
 A task is one closed loop on the twin: controller parameters (a method, gains), plant
 parameters, a reference sampled at the control rate, and a noise seed. `evaluate` runs
-a batch of tasks on threads (the compiled loop releases the GIL) and returns each task's
-tracking metrics, the fractions of ticks at the pressure clamp and with the valve
-saturated, and whether it diverged; nothing is written. `Evaluation` does the same in
-pieces (a tuner stops hopeless trials early on the metrics so far).
+a batch of tasks on threads and returns each task's tracking metrics, the fractions of
+ticks at the pressure clamp and with the valve saturated, and whether it diverged;
+nothing is written. `Evaluation` does the same in pieces (a tuner stops hopeless
+trials early on the metrics so far).
 
 Noise: like the sim backend, each task draws two standard normals per reading from
 `np.random.default_rng(seed)` (one pair at reset, then one per tick), so a task's
 metrics equal those of `pneubend run` with the same config, method, reference and seed.
+
+Threads: tasks that run the same ticks at one control period go in pairs, one kernel
+call each (`kernel.advance_pair`, the two plants interleaved, each bit for bit as
+alone). A pair's or a single task's piece (noise draws, compiled loop, metrics) runs on
+one thread, and all three release the GIL, so the threads of a batch run side by side.
 """
 
 import os
@@ -28,6 +33,9 @@ from pneubend_cli.control.cascade import ControllerParams, controller_params, in
 from pneubend_cli.control.inverse_feedforward import method_feedforward
 from pneubend_cli.evaluation import kernel
 from pneubend_cli.plant import actuator
+
+# The unit in which processor cores share memory: two threads writing into one line take turns.
+CACHE_LINE_BYTES = 64
 
 
 @dataclass(frozen=True)
@@ -96,46 +104,54 @@ class Evaluation:
         self._ticks = np.array([t.reference_deg.size for t in self.tasks], dtype=np.int64)
         self._done = np.zeros(n, dtype=np.int64)
         self._angles = [np.full(t.reference_deg.size, np.nan) for t in self.tasks]
-        self._plant_states = [actuator.initial_state(t.plant) for t in self.tasks]
-        self._controller_states = np.array(
-            [initial_controller_state(t.controller, t.reference_deg[0]) for t in self.tasks], dtype=float
-        ).reshape(n, kernel.STATE_FIELDS)
-        self._readings = np.zeros((n, 2))
+        # A task's small state arrays, written tick by tick, each on cache lines of its own: threads running
+        # neighbouring tasks would otherwise fight over a shared line at every sub-step.
+        self._plant_states = [_own_lines(actuator.initial_state(t.plant)) for t in self.tasks]
+        self._controller_states = [
+            _own_lines(np.array(initial_controller_state(t.controller, t.reference_deg[0]), dtype=float))
+            for t in self.tasks
+        ]
+        self._readings = [_own_lines(np.zeros(2)) for _ in self.tasks]
         for i, task in enumerate(self.tasks):  # the reading at reset, as SimBackend.reset takes it
             noise = self._draw_noise(i, 1)[0]
-            self._readings[i] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
-        self._counters = np.zeros((n, 4), dtype=np.int64)
-        self._counters[:, kernel.DIVERGED_TICK] = -1
+            self._readings[i][:] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
+        self._counters = [_own_lines(np.array([0, 0, -1, 0], dtype=np.int64)) for _ in self.tasks]  # DIVERGED_TICK -1
+        self._outcomes = [self._outcome(i) for i in range(n)]
 
     def advance(self, fraction: float, threads: int | None = None, active: Sequence[bool] | None = None) -> None:
         """Run each (active) task up to `fraction` (0..1] of its reference, on `threads` threads."""
         stops = np.maximum(self._done, np.round(self._ticks * min(fraction, 1.0)).astype(np.int64))
         if active is not None:
             stops = np.where(np.asarray(active, dtype=bool), stops, self._done)
-        running = self._counters[:, kernel.DIVERGED_TICK] < 0
+        running = [counters[kernel.DIVERGED_TICK] < 0 for counters in self._counters]
         todo = [i for i in range(len(self.tasks)) if stops[i] > self._done[i] and running[i]]
-        noises = {i: self._draw_noise(i, int(stops[i] - self._done[i])) for i in todo}
+        groups = _pairs(todo, [(int(self._done[i]), int(stops[i]), self.tasks[i].controller.dt_s) for i in todo])
 
-        def run(i: int) -> None:
-            task = self.tasks[i]
-            kernel.advance_task(
-                task.controller, task.plant, task.reference_deg, noises[i], self._plant_states[i],
-                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i],
-                int(self._done[i]), int(stops[i]),
-            )  # fmt: skip
+        def run(group: tuple[int, ...]) -> None:
+            # All of a group's piece on one thread: the noise (NumPy draws without the GIL), the ticks
+            # and the metrics (compiled, without the GIL too), so threads share no serial work.
+            start, stop = int(self._done[group[0]]), int(stops[group[0]])
+            noises = {i: self._draw_noise(i, stop - start) for i in group}
+            ran = start
+            if len(group) == 2:
+                ran = kernel.advance_pair(*(self._lane(i, noises[i]) for i in group), start, stop)
+            for i in group:  # alone: a single task, or the one left running when its pair's other diverged
+                if ran < stop and self._counters[i][kernel.DIVERGED_TICK] < 0:
+                    kernel.advance_task(self._lane(i, noises[i][ran - start :]), ran, stop)
+                diverged_tick = self._counters[i][kernel.DIVERGED_TICK]
+                self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
+                self._outcomes[i] = self._outcome(i)
 
-        workers = min(threads or max_threads(), max_threads(), max(len(todo), 1))
+        workers = min(threads or max_threads(), max_threads(), max(len(groups), 1))
         if workers == 1:
-            for i in todo:
-                run(i)
+            for group in groups:
+                run(group)
         else:
-            list(_pool(workers).map(run, todo))
-        diverged = self._counters[:, kernel.DIVERGED_TICK] >= 0
-        self._done = np.where(diverged, self._counters[:, kernel.DIVERGED_TICK] + 1, stops)
+            list(_pool(workers).map(run, groups))
 
     def outcomes(self) -> list[Outcome]:
         """Each task's outcome over the ticks run so far."""
-        return [self._outcome(i) for i in range(len(self.tasks))]
+        return list(self._outcomes)
 
     def _outcome(self, i: int) -> Outcome:
         task, done = self.tasks[i], int(self._done[i])
@@ -151,9 +167,43 @@ class Evaluation:
             return Outcome(None, 0, *fractions, None)
         return Outcome(tracking_metrics(task.reference_deg[:done], self._angles[i][:done]), done, *fractions, None)
 
+    def _lane(self, i: int, noise: np.ndarray) -> tuple:
+        """Task i as the kernel takes it: its parameters, reference, noise and state arrays (updated in place)."""
+        task = self.tasks[i]
+        return (task.controller, task.plant, task.reference_deg, noise, self._plant_states[i],
+                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i])  # fmt: skip
+
     def _draw_noise(self, i: int, ticks: int) -> np.ndarray:
-        # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled.
-        return self._rngs[i].standard_normal((ticks, 2)) * np.array(self.tasks[i].noise_rms)
+        # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled (in place:
+        # the same products, without a second block to allocate).
+        noise = self._rngs[i].standard_normal((ticks, 2))
+        noise *= self.tasks[i].noise_rms
+        return noise
+
+
+def _own_lines(values: np.ndarray) -> np.ndarray:
+    """A copy of `values` alone on its cache lines: aligned to a line, and no other array in its last line."""
+    per_line = CACHE_LINE_BYTES // values.itemsize
+    raw = np.zeros(values.size + 2 * per_line, dtype=values.dtype)
+    start = (-raw.ctypes.data % CACHE_LINE_BYTES) // values.itemsize
+    own = raw[start : start + values.size]
+    own[:] = values
+    return own
+
+
+def _pairs(tasks: list[int], keys: list[tuple]) -> list[tuple[int, ...]]:
+    """The tasks in pairs of one key (the same ticks to run, at the same control period), in order; the odd ones alone.
+
+    A pair runs in one kernel call, its two plants interleaved (`kernel.advance_pair`).
+    """
+    waiting: dict[tuple, int] = {}
+    groups: list[tuple[int, ...]] = []
+    for task, key in zip(tasks, keys):
+        if key in waiting:
+            groups.append((waiting.pop(key), task))
+        else:
+            waiting[key] = task
+    return groups + [(task,) for task in waiting.values()]
 
 
 @cache
