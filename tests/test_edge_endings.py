@@ -401,6 +401,16 @@ def test_identify_refuses_held_out_from_zero_without_from_csv():
     assert done.returncode == 2 and "--held-out-from: only with --from-csv FILE" in done.stderr
 
 
+def test_compare_refuses_a_model_no_chosen_method_uses(tmp_path):
+    model = tmp_path / "hysteresis_model.json"
+    model.write_text("{}")  # refused before the model is read
+    done = pneubend("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
+    assert done.returncode == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+    with pytest.raises(InputError, match="methods \\(-m\\) lists none"):
+        pb.compare(methods=["two_dof"], model=model)
+
+
 @pytest.mark.parametrize("kind", ["directory", "missing parent", "parent is a file"])
 def test_emulate_rig_names_why_its_shared_file_path_cannot_be_used(tmp_path, kind):
     (tmp_path / "afile").write_text("x")

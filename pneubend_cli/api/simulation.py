@@ -191,6 +191,11 @@ def compare(
         chosen = list(dict.fromkeys(_method(m, base) for m in methods))
     if not chosen:
         raise InputError("methods: an empty list; give at least one method, or None for all five")
+    if model is not None and not any(m.inverse_feedforward for m in chosen):
+        raise InputError(
+            f"model (--model) {model}: only the inverse-model methods use it, and methods (-m) lists none; "
+            f"add {' or '.join(m.value for m in INVERSE_METHODS)}, or drop the model"
+        )
     base = _inverse_model_ready(base, chosen, out, shown)
     ticks = sum(built.angle_deg.size for _, built in tracked) * len(chosen)
     out_dir = _out_dir(out, ticks, f"compare of {len(chosen)} methods on {len(tracked)} references")
