@@ -1,7 +1,8 @@
 """Numeric columns of a CSV file, chosen by header name and checked line by line.
 
 Every problem is an InputError naming the file, the line and the column: a file that
-is not UTF-8 text (see text_files), a missing column, a row with more or fewer fields
+is not UTF-8 text (see text_files), an empty first line, a column named twice in the
+header, a missing column, a row with more or fewer fields
 than the header, an empty or non-numeric or non-finite cell, a column that must
 increase and does not.
 """
@@ -31,6 +32,10 @@ def read_numeric_table(path: Path, what: str) -> "pd.DataFrame":
     import pandas as pd  # only the commands that read saved logs need it
 
     text = read_text(path, what)
+    header = next(csv.reader(io.StringIO(text, newline="")), None)
+    if header is None:
+        raise InputError(f"{path}: empty file; expected a header line")
+    header = _checked_header(path, header)
     try:
         frame = pd.read_csv(io.StringIO(text))
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
@@ -39,8 +44,7 @@ def read_numeric_table(path: Path, what: str) -> "pd.DataFrame":
         numeric = all(pd.api.types.is_numeric_dtype(dtype) and dtype is not np.dtype(bool) for dtype in frame.dtypes)
         if numeric and not frame.isna().to_numpy().any():
             return frame.astype(float)  # a column of whole numbers (direction, a zero increment) is still float64
-    header = next(csv.reader(io.StringIO(text, newline="")), None) or []
-    columns, _lines = read_numeric_columns(path, [name.strip() for name in header], what=what, finite=False)
+    columns, _lines = read_numeric_columns(path, header, what=what, finite=False)
     return pd.DataFrame(columns)
 
 
@@ -56,7 +60,7 @@ def read_numeric_columns(
     header = next(reader, None)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header '{','.join(columns)}'")
-    header = [name.strip() for name in header]
+    header = _checked_header(path, header, columns)
     missing = [c for c in columns if c not in header]
     if missing:
         raise InputError(f"{path}:1: missing column(s) {', '.join(missing)}; header is {','.join(header)}")
@@ -88,6 +92,21 @@ def read_numeric_columns(
     if len(lines) < 2:
         raise InputError(f"{path}: needs at least two data rows, found {len(lines)}")
     return {name: np.asarray(v) for name, v in values.items()}, np.asarray(lines)
+
+
+def _checked_header(path: Path, header: list[str], expected: list[str] | None = None) -> list[str]:
+    """The header's names, stripped; an InputError if the first line is empty or names a column twice."""
+    header = [name.strip() for name in header]
+    if not any(header):
+        wanted = f" '{','.join(expected)}'" if expected else ""
+        raise InputError(f"{path}:1: the first line is empty; expected the header{wanted} there")
+    repeated = sorted({name for name in header if name and header.count(name) > 1})
+    if repeated:
+        raise InputError(
+            f"{path}:1: column(s) {', '.join(repr(name) for name in repeated)} named more than once in the header "
+            f"{','.join(header)}; each column needs its own name"
+        )
+    return header
 
 
 def _parse_number(path: Path, line_number: int, row: list[str], column: int, name: str, finite: bool) -> float:

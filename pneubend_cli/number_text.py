@@ -1,10 +1,15 @@
 """Numbers written as text (CSV cells, options, YAML scalars, config strings): the one rule for all of them.
 
-Python's `float` and `int` accept `_` between digits (`"1_0"` reads as 10), and YAML 1.1
-reads `1_0` as 10 and `1:30` as 90 (base 60); a typo then passes as a different
-number. A number here is written with digits, a sign, a point and an exponent only.
+Python's `float` and `int` accept `_` between digits (`"1_0"` reads as 10) and digits of
+any script (`"١"` reads as 1); YAML 1.1 reads `1_0` as 10, `1:30` as 90 (base 60), `010`
+as 8 (octal), `0x10` as 16 and `0b10` as 2, where Python's `int` reads `010` as 10; and
+YAML reads `yes`, `no`, `on`, `off` as booleans, which pydantic would take as 1 and 0. A
+typo or a habit of another language then passes as a different number. A number here
+is written with ASCII digits, a sign, a point and an exponent only, and a whole number
+has no leading zero; a boolean is never a number (see `boolean_problem`).
 """
 
+import re
 import types
 import typing
 from typing import Any
@@ -36,12 +41,36 @@ def parse_int(text: str) -> int:
     return int(text)
 
 
+_PREFIXED = re.compile(r"[-+]?0([xXoObB])[0-9a-fA-F_]+")
+_LEADING_ZERO = re.compile(r"[-+]?0[0-9_]+")
+_BASES = {"x": "hexadecimal (0x)", "o": "octal (0o)", "b": "binary (0b)"}
+
+
 def number_problem(text: str) -> str | None:
     """Why `text`, which reads as a number in Python or YAML 1.1, must not be taken as one; None if it may."""
+    text = text.strip()
+    prefixed = _PREFIXED.fullmatch(text)
+    if prefixed:
+        return f"{text!r}: {_BASES[prefixed.group(1).lower()]} notation is not accepted; write the value in decimal"
+    if _LEADING_ZERO.fullmatch(text):
+        sign, digits = ("-" if text.startswith("-") else ""), text.replace("_", "").lstrip("+-").lstrip("0")
+        return (
+            f"{text!r}: a whole number with a leading zero is not accepted (YAML reads it as octal, Python as "
+            f"decimal); write {sign}{digits or '0'}"
+        )
+    if not text.isascii() and _reads_as_number(text):
+        return f"{text!r}: digits other than ASCII 0-9 are not accepted in a number"
     if "_" in text and _reads_as_number(text.replace(":", "")):
         return f"{text!r}: '_' is not allowed in a number (write {text.replace('_', '')!r})"
     if ":" in text and _reads_as_number(text.replace(":", "")):
         return f"{text!r}: a base-60 number (h:m:s) is not accepted; write the value in its unit"
+    return None
+
+
+def boolean_problem(value: object) -> str | None:
+    """Why `value`, given for a number, must not be taken as one (a boolean: YAML's yes/no/on/off/true/false)."""
+    if isinstance(value, bool):
+        return f"{value} is a boolean, not a number (YAML reads yes, no, on, off, true, false as booleans)"
     return None
 
 

@@ -1,9 +1,28 @@
 """Directories that outputs go to, made and checked before anything is computed or written."""
 
 import os
+from os import PathLike
 from pathlib import Path
 
 from pneubend_cli.errors import InputError
+
+
+def output_parent(text: str | PathLike, what: str | None = None) -> Path:
+    """`text`, a directory that output goes to (`--out`, an API's `out`), as a path: refused at once if it cannot
+    be a directory. An empty value (which `Path` would read as the working directory) and an existing file, or
+    a path through one, are InputErrors (naming `what`, the option or parameter, if given), before anything runs.
+    """
+    named = f"{what} " if what else ""
+    if not str(text).strip():
+        raise InputError(f"{named}{text!r}: empty path; give a directory (use . for the working directory)")
+    path = Path(text)
+    for existing in (path, *path.parents):
+        if existing.exists():
+            if not existing.is_dir():
+                where = "" if existing == path else f" ({existing} is a file)"
+                raise InputError(f"{named}{text}: not a directory{where}")
+            break
+    return path
 
 
 def output_directory(path: Path) -> Path:

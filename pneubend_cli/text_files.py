@@ -6,9 +6,16 @@ and the byte offset: a file in another encoding, a binary file, something that i
 regular file (a directory, a device such as /dev/zero, a FIFO) -- refused before it is
 opened, so reading can never block or run forever -- and, where the caller states a
 limit, a file larger than that limit.
+
+A JSON file (a manifest, metrics, a model file) is read strictly by `read_json_object`:
+an object at the top, no `NaN` or `Infinity` (the project writes strict JSON: an
+undefined figure is null), no key given twice in one object (which `json` would keep
+last-wins); every problem names the file (and the line and column where the parser tells).
 """
 
 import codecs
+import json
+import re
 import stat
 from pathlib import Path
 
@@ -39,6 +46,56 @@ def read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
     if max_bytes is not None and len(data) > max_bytes:  # it grew since the size was checked
         raise InputError(f"{path}: {what} is over the limit of {_mib(max_bytes)} for {a_or_an(what)}")
     return decode_utf8(path, what, data)
+
+
+def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dict:
+    """The JSON object in `path`, a `what` ("manifest", "model file"), read strictly (see the module).
+
+    Raises InputError as `read_text` does, and when the text is not strict JSON or not an object.
+    """
+    text = read_text(path, what, max_bytes)
+    try:
+        data = json.loads(text, parse_constant=_refuse_constant, object_pairs_hook=_unique_keys)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}:{exc.lineno}:{exc.colno}: {what} is not valid JSON ({exc.msg})") from None
+    except _ConstantError as exc:
+        line, column = _first_constant(text, str(exc))
+        raise InputError(
+            f"{path}:{line}:{column}: {what} is not strict JSON: {exc} is not a number (an undefined figure is null)"
+        ) from None
+    except _DuplicateKeyError as exc:
+        raise InputError(f"{path}: {what} is not strict JSON: key {str(exc)!r} given twice in one object") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: {what} is not a JSON object (got {type(data).__name__})")
+    return data
+
+
+class _ConstantError(ValueError):
+    """`NaN`, `Infinity` or `-Infinity` met (its name is the message)."""
+
+
+class _DuplicateKeyError(ValueError):
+    """A key met twice in one object (the key is the message)."""
+
+
+def _refuse_constant(name: str) -> float:
+    raise _ConstantError(name)
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    data: dict[str, object] = {}
+    for key, value in pairs:
+        if key in data:
+            raise _DuplicateKeyError(key)
+        data[key] = value
+    return data
+
+
+def _first_constant(text: str, name: str) -> tuple[int, int]:
+    """1-based line and column of the first `name` where a value starts (the parser stops at the first)."""
+    match = re.search(rf"[\[:,]\s*({re.escape(name)})", text)
+    offset = match.start(1) if match else 0
+    return text.count("\n", 0, offset) + 1, offset - (text.rfind("\n", 0, offset) + 1) + 1
 
 
 def regular_file_size(path: Path, what: str) -> int:

@@ -348,8 +348,8 @@ def test_an_unwritable_out_fails_before_running(tmp_path):
     "manifest, message",
     [
         (b"\xff\xfe{}", r"manifest.json:1: manifest is UTF-16"),
-        (b'{"method": "pid",\n "reference": }', r"manifest.json:2:15: not valid JSON"),
-        (b"[1, 2]", r"manifest.json: expected a JSON object, got list"),
+        (b'{"method": "pid",\n "reference": }', r"manifest.json:2:15: manifest is not valid JSON"),
+        (b"[1, 2]", r"manifest.json: manifest is not a JSON object \(got list\)"),
         (b'{"kind": "identify", "axis_labels": {"angel": "x"}}', r"axis_labels: Input should be 'pressure', 'angle'"),
         (b'{"methods": ["pid"], "runs": ["../elsewhere"]}', r"runs: String should match pattern"),
         (b'{"method": ["pid"]}', r"method: Input should be a valid string"),

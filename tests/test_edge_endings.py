@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -20,6 +21,7 @@ from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.inverse_feedforward import load_inverse_model
+from pneubend_cli.csv_columns import read_numeric_columns, read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import prune_unfinished_outputs, recorded
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
@@ -31,7 +33,7 @@ from pneubend_cli.number_text import number_problem
 from pneubend_cli.references.csv_io import read_reference_csv
 from pneubend_cli.references.resolve import build_reference, csv_reference_config
 from pneubend_cli.report import write_report
-from pneubend_cli.text_files import regular_file_size
+from pneubend_cli.text_files import read_json_object, regular_file_size
 
 from conftest import PAPER_CONFIG, pneubend
 
@@ -265,7 +267,51 @@ def test_a_number_with_separators_or_in_base_60_is_refused_everywhere(tmp_path, 
         read_reference_csv(csv)
 
 
-@pytest.mark.parametrize("text", ["10", "-2.5", "1e3", ".5", "nan", "run_1", "12:30 h"])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("010", "leading zero"),  # YAML 1.1: octal 8; Python: 10
+        ("-007", "write -7"),
+        ("00", "write 0"),
+        ("0x10", "hexadecimal"),  # YAML 1.1: 16
+        ("+0x1F", "hexadecimal"),
+        ("0b11", "binary"),  # YAML 1.1: 3
+        ("0o17", "octal"),
+        ("\u0663", "ASCII"),  # Arabic-Indic three: Python's float reads it as 3.0
+        ("\uff11\uff12", "ASCII"),  # full-width 12
+    ],
+)
+def test_a_number_in_another_notation_is_refused_everywhere(tmp_path, text, words):
+    """The YAML reader, a string for a number field, a CSV cell and a number option: one rule."""
+    assert words in number_problem(text)
+    if text.isascii():
+        with pytest.raises(InputError, match=re.escape(words)):
+            load_config(PAPER_CONFIG, [f"seed={text}"])  # YAML
+    with pytest.raises(InputError, match=re.escape(words)):
+        load_config(PAPER_CONFIG, [f"plant.mechanics.damping_ratio='{text}'"])
+    csv = tmp_path / "r.csv"
+    csv.write_text("t_s,angle_deg\n" + "".join(f"{k * 0.002},10\n" for k in range(20)) + f"0.05,{text}\n")
+    with pytest.raises(InputError, match=re.escape(f"{csv}:22: angle_deg: {text!r}")):
+        read_reference_csv(csv)
+
+
+def test_a_number_option_in_another_notation_exits_2_naming_it():
+    done = pneubend("run", PAPER_CONFIG, "--seed", "010")
+    shown = " ".join(re.sub("[│╭╮╰╯─]", " ", done.stderr).split())  # without the usage-error box
+    assert done.returncode == 2 and "--seed '010': a whole number with a leading zero" in shown, done.stderr
+
+
+@pytest.mark.parametrize("text", ["yes", "no", "on", "off", "true", "False"])
+@pytest.mark.parametrize("field", ["seed", "plant.mechanics.damping_ratio", "plant.hysteresis.band_fractions"])
+def test_a_boolean_is_never_a_number(text, field):
+    value = f"[0.2, {text}, 0.7, 0.9]" if field.endswith("fractions") else text
+    with pytest.raises(InputError, match=f"{field}: (True|False) is a boolean, not a number"):
+        load_config(PAPER_CONFIG, [f"{field}={value}"])
+
+
+@pytest.mark.parametrize(
+    "text", ["10", "-2.5", "1e3", ".5", "nan", "run_1", "12:30 h", "0", "-0", "0.5", "00.5", "0e5"]
+)
 def test_plain_numbers_and_words_are_not_refused(text):
     assert number_problem(text) is None
 
@@ -437,3 +483,138 @@ def test_a_report_of_an_identify_directory_is_refused_with_an_article(tmp_path):
     (tmp_path / "manifest.json").write_text('{"kind": "identify", "status": "completed"}')
     with pytest.raises(InputError, match="no report for an identify directory"):
         write_report(tmp_path)
+
+
+# --- JSON read strictly, by every reader ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('{"rmse_deg": NaN}', r"x.json:1:14: thing is not strict JSON: NaN is not a number"),
+        ('{"a": 1,\n "b": [0, -Infinity]}', r"x.json:2:11: thing is not strict JSON: -Infinity is not a number"),
+        ('{"a": Infinity}', r"x.json:1:7: thing is not strict JSON: Infinity"),
+        ('{"status": "completed", "status": "fault"}', r"x.json: thing is not strict JSON: key 'status' given twice"),
+        ('{"a": {"k": 1, "k": 2}}', r"key 'k' given twice in one object"),
+        ('{"a": 1,}', r"x.json:1:9: thing is not valid JSON"),
+        ("", r"x.json:1:1: thing is not valid JSON"),
+        ("NaN", r"x.json:1:1: thing is not strict JSON: NaN"),
+        ("[1]", r"x.json: thing is not a JSON object \(got list\)"),
+        ('"completed"', r"x.json: thing is not a JSON object \(got str\)"),
+    ],
+)
+def test_json_is_read_strictly(tmp_path, text, message):
+    path = tmp_path / "x.json"
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        read_json_object(path, "thing")
+
+
+def test_null_and_a_key_repeated_in_sibling_objects_are_strict_json(tmp_path):
+    path = tmp_path / "x.json"
+    path.write_text('{"a": {"k": 1}, "b": {"k": null}, "note": "NaN in a string"}')
+    assert read_json_object(path, "thing") == {"a": {"k": 1}, "b": {"k": None}, "note": "NaN in a string"}
+
+
+def _readers(directory: Path) -> dict:
+    """Every reader of a saved JSON file, each on `directory` (a saved run, its metrics and manifest)."""
+    from pneubend_cli.plots.saved import regenerate_figures
+    from pneubend_cli.report.common import read_manifest
+
+    return {
+        "plot": lambda: regenerate_figures([directory], ["all"], directory / "figs", "png"),
+        "report": lambda: read_manifest(directory),
+        "load_run": lambda: pb.load_run(directory),
+        "model": lambda: load_model(directory / "manifest.json"),
+    }
+
+
+@pytest.mark.parametrize("reader", ["plot", "report", "load_run", "model"])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda path: os.mkfifo(path), "not a regular file"),  # would block a reader forever
+        (lambda path: path.write_text('{"status": "completed", "seed": NaN}'), "NaN is not a number"),
+        (lambda path: path.write_text('{"status": "completed", "status": "fault"}'), "key 'status' given twice"),
+        (lambda path: path.write_bytes(b'{"status": "\xff"}'), "not UTF-8 text"),
+    ],
+    ids=["fifo", "nan", "duplicate-key", "not-utf8"],
+)
+def test_every_json_reader_reads_through_the_strict_reader(tmp_path, reader, make, message):
+    make(tmp_path / "manifest.json")
+    (tmp_path / "metrics.json").write_text('{"rmse_deg": 1.0}')
+    with pytest.raises(InputError, match=message):
+        _readers(tmp_path)[reader]()
+
+
+@pytest.mark.parametrize("name", ["summary.csv", "config.yaml"])
+def test_a_report_reads_its_tables_and_config_through_the_one_reader(tmp_path, name):
+    """A FIFO in place of a compare's summary or config is refused (it would block), not opened."""
+    config = tmp_path / "c.yaml"
+    config.write_text("references:\n  - {kind: sine, name: s5, duration_s: 0.2}\n")
+    done = pneubend("compare", config, "-m", "pid", "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    (directory,) = (tmp_path / "out").iterdir()
+    (directory / name).unlink()
+    os.mkfifo(directory / name)
+    with pytest.raises(InputError, match=f"{name}: not a regular file"):
+        write_report(directory)
+
+
+# --- CSV headers -----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "header, message",
+    [
+        ("t_s,t_s,angle_deg", r":1: column\(s\) 't_s' named more than once"),
+        ("t_s,angle_deg,angle_deg", r"'angle_deg' named more than once"),
+        (" t_s,t_s ,angle_deg", r"'t_s' named more than once"),
+        ("", r":1: the first line is empty"),
+    ],
+)
+def test_a_csv_header_must_name_each_column_once(tmp_path, header, message):
+    path = tmp_path / "r.csv"
+    width = len(header.split(","))
+    path.write_text(header + "\n" + "".join(",".join([f"{k * 0.002}"] * width) + "\n" for k in range(20)))
+    with pytest.raises(InputError, match=message):
+        read_numeric_columns(path, ["t_s", "angle_deg"], increasing="t_s")
+    with pytest.raises(InputError, match=message):
+        read_numeric_table(path, "log")
+
+
+def test_trailing_commas_in_a_csv_header_are_no_repeated_columns(tmp_path):
+    path = tmp_path / "r.csv"
+    path.write_text("t_s,angle_deg,,\n" + "".join(f"{k * 0.002},10,,\n" for k in range(20)))
+    columns, _ = read_numeric_columns(path, ["t_s", "angle_deg"], increasing="t_s")
+    assert columns["angle_deg"].tolist() == [10.0] * 20
+
+
+# --- the API's out, arrays, a scheduler's address ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("out", ["", "  "])
+def test_an_empty_out_is_refused_by_the_api_as_by_the_command_line(tmp_path, out, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for call in (
+        lambda: pb.identify(PAPER_CONFIG, out=out),
+        lambda: pb.tune(PAPER_CONFIG, methods=["pid"], trials=1, out=out),
+        lambda: pb.robust(PAPER_CONFIG, samples=2, methods=["pid"], out=out),
+    ):
+        with pytest.raises(InputError, match="out '.*': empty path"):
+            call()
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, object, str])
+def test_an_array_of_anything_but_real_numbers_is_refused(dtype):
+    with pytest.raises(InputError, match="expected .*an array of real numbers"):
+        pb.simulate(PAPER_CONFIG, method="pid", reference=np.ones(50).astype(dtype))
+
+
+@pytest.mark.parametrize("address", ["bogus", "tcp://node1", "tcp://node1:0", "tcp://node1:99999", "inproc://x", ""])
+def test_a_malformed_scheduler_address_is_refused_before_any_client(address):
+    from pneubend_cli.experiment.workers import DaskRunner
+
+    with pytest.raises(InputError, match="expected tcp://HOST:PORT"):
+        DaskRunner(address)

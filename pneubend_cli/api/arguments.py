@@ -4,7 +4,8 @@
 of strings is expected, a mapping where a list of ``PATH=VALUE`` strings is, a number
 given as text) is an InputError naming the function, the parameter, what it got and
 what it takes, before anything runs; never a TypeError from deep inside. A bool is not
-taken for a number, and a string is never a sequence (of its letters).
+taken for a number, an array of booleans or complex numbers not for an array of numbers,
+and a string is never a sequence (of its letters).
 """
 
 import functools
@@ -68,6 +69,8 @@ def _matches(value: Any, expected: Any) -> bool:
         return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
     if expected is float:
         return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+    if expected is np.ndarray:  # an array of numbers: not of booleans, complex numbers, text or objects
+        return isinstance(value, np.ndarray) and value.dtype.kind in "iuf"
     return isinstance(value, origin or expected)
 
 
@@ -95,7 +98,7 @@ _NAMES = {
     bool: "True or False",
     dict: "mapping",
     PathLike: "path",
-    np.ndarray: "array",
+    np.ndarray: "array of real numbers",
 }
 
 

@@ -5,7 +5,6 @@ and saves itself as the directory `pneubend run` (or `pneubend compare`) writes,
 through the same writers: `RunResult.save` then `load_run` gives the same log back.
 """
 
-import json
 import sys
 from dataclasses import dataclass
 from os import PathLike
@@ -24,6 +23,7 @@ from pneubend_cli.experiment import run as run_dir
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.rundir import write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
+from pneubend_cli.text_files import read_json_object
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -373,15 +373,11 @@ def _empty_directory(directory: str | PathLike) -> Path:
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path.parent}: no {path.name}; not a saved run or compare directory") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read it ({exc})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a JSON object")
-    return data
+    if not path.parent.is_dir():
+        raise InputError(f"{path.parent}: not a directory; expected a saved run or compare directory")
+    if not path.exists():
+        raise InputError(f"{path.parent}: no {path.name}; not a saved run or compare directory")
+    return read_json_object(path, path.stem)
 
 
 def _read_metrics(directory: Path) -> TrackingMetrics:

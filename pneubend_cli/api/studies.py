@@ -14,6 +14,7 @@ from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, PlantSource, loaded_config, method_of
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.errors import InputError
+from pneubend_cli.output_dirs import output_parent
 
 
 @checked
@@ -59,7 +60,7 @@ def identify(
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
 
     loaded = loaded_config(config, _with_seed(overrides, seed), plant)
-    out = Path(out)
+    out = output_parent(out, "out")
     check_identify_size(loaded.config, out)
     backend = make_backend(loaded.config)
     try:
@@ -136,7 +137,7 @@ def tune(
         check_jobs(jobs), seed, False,
     )  # fmt: skip
     check_request(request)
-    return run_tune(request, tune_dir_for(Path(out), request.study), lambda method, trial: None)
+    return run_tune(request, tune_dir_for(output_parent(out, "out"), request.study), lambda method, trial: None)
 
 
 @checked
@@ -205,9 +206,10 @@ def robust(
     chosen = list(dict.fromkeys(methods or DEFAULT_METHODS))
     fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
     plan = robust_plan(Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, seed)
+    parent = output_parent(out, "out")
     runner = open_runner(scheduler, check_local_jobs(jobs, scheduler), ProcessRunner)
     try:
-        out_dir = new_run_dir(Path(out), f"{timestamp()}_robust")
+        out_dir = new_run_dir(parent, f"{timestamp()}_robust")
         return run_robust(plan, runner, out_dir, lambda total: LazyProgress("robust", total, enabled=False))
     finally:
         runner.close()

@@ -33,6 +33,7 @@ from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
+from pneubend_cli.output_dirs import output_parent
 
 
 class _Command(TyperCommand):
@@ -93,16 +94,10 @@ def output_dir(text: str | Path) -> Path:
     An empty value (which would mean the working directory) and an existing file, or a
     path through one, are errors before anything runs.
     """
-    if not str(text).strip():  # Path("") would be "."
-        raise typer.BadParameter("empty path; give a directory (use . for the working directory)")
-    path = Path(text)
-    for existing in (path, *path.parents):
-        if existing.exists():
-            if not existing.is_dir():
-                where = "" if existing == path else f" ({existing} is a file)"
-                raise typer.BadParameter(f"{text}: not a directory{where}")
-            break
-    return path
+    try:
+        return output_parent(text)
+    except InputError as exc:
+        raise typer.BadParameter(str(exc)) from None
 
 
 MethodsOption = Annotated[

@@ -4,13 +4,14 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, model_validator
 
-from pneubend_cli.number_text import holds_numbers, number_problem
+from pneubend_cli.number_text import boolean_problem, holds_numbers, number_problem
 
 
 class StrictModel(BaseModel):
     """A config section. Unknown keys are errors so that a typo never silently uses a default; NaN and
     infinities are errors too (`kp_kpa_per_deg: .inf` would pass `gt=0` and reach the loop); a number
-    given as text is read as the YAML reader and the CSV readers read one (no `"1_0"` for 10)."""
+    given as text is read as the YAML reader and the CSV readers read one (no `"1_0"` for 10), and a
+    boolean (YAML's `yes`, `on`) is never taken for a number (see number_text)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -22,7 +23,7 @@ class StrictModel(BaseModel):
                 value = data.get(field.alias or name)
                 if holds_numbers(field.annotation):
                     for item in value if isinstance(value, list) else [value]:
-                        problem = number_problem(item) if isinstance(item, str) else None
+                        problem = number_problem(item) if isinstance(item, str) else boolean_problem(item)
                         if problem:
                             raise FieldsError(problem, name)
         return data

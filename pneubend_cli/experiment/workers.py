@@ -17,6 +17,7 @@ give bit for bit the same outcomes on every runner, however they are batched.
 import concurrent.futures
 import multiprocessing
 import os
+import re
 import signal
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -106,6 +107,7 @@ class DaskRunner(_ClosingRunner):
             raise InputError(
                 "--scheduler needs Dask distributed: pip install 'pneubend[cluster]' (on every worker too)"
             ) from None
+        _check_address(address)
         try:
             self._client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -137,6 +139,17 @@ class DaskRunner(_ClosingRunner):
 
     def close(self) -> None:
         self._client.close()
+
+
+_ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
+
+
+def _check_address(address: str) -> None:
+    """Refuse a scheduler address that is not [tcp:// or tls://]HOST:PORT before any client is made (a client
+    half-made from a malformed one lingers and prints a traceback when collected)."""
+    match = _ADDRESS.fullmatch(address)
+    if not match or not 1 <= int(match.group(3)) <= 65535:
+        raise InputError(f"--scheduler {address!r}: expected tcp://HOST:PORT (a port 1-65535), e.g. tcp://node1:8786")
 
 
 def open_runner(scheduler: str | None, jobs: int, local: type[ThreadRunner] | type[ProcessRunner]) -> Runner:

@@ -11,14 +11,13 @@ an undefined figure is null.
 """
 
 import hashlib
-import json
 import re
 from pathlib import Path
 
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.rundir import write_json
 from pneubend_cli.identification.models import FAMILIES, HysteresisModel
-from pneubend_cli.text_files import read_text
+from pneubend_cli.text_files import read_json_object
 
 MODEL_FILE = "hysteresis_model.json"
 # Units recognised at the end of a column name ("angle_deg", "voltage [V]", "disp (um)"), as printed.
@@ -63,12 +62,8 @@ MAX_MODEL_FILE_BYTES = 16 * 2**20
 
 def load_model(path: Path) -> tuple[HysteresisModel, dict]:
     """The model in a hysteresis_model.json, and the whole file's content; InputError if it is not one."""
-    text = read_text(path, "model file", MAX_MODEL_FILE_BYTES)
-    try:
-        content = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}:{exc.lineno}: not JSON ({exc.msg})") from None
-    if not isinstance(content, dict) or "family" not in content or "parameters" not in content:
+    content = read_json_object(path, "model file", MAX_MODEL_FILE_BYTES)
+    if "family" not in content or "parameters" not in content:
         raise InputError(f"{path}: not a hysteresis model file (expected keys 'family' and 'parameters')")
     family = FAMILIES.get(content["family"])
     if family is None:

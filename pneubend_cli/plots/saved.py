@@ -7,7 +7,6 @@ one colour per method. Each identify directory is drawn on its own. A figure is
 """
 
 import io
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Literal, NamedTuple
@@ -33,7 +32,7 @@ from pneubend_cli.plots.kinds import (
 )
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
 from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure
-from pneubend_cli.text_files import read_text
+from pneubend_cli.text_files import read_json_object, read_text
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
 
@@ -227,13 +226,7 @@ def _read_manifest(directory: Path) -> dict:
     path = directory / "manifest.json"
     if not path.exists():
         raise InputError(f"{path}: not found; expected a run, compare or identify directory")
-    try:
-        manifest = json.loads(read_text(path, "manifest"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}:{exc.lineno}:{exc.colno}: not valid JSON ({exc.msg})") from None
-    if not isinstance(manifest, dict):
-        raise InputError(f"{path}: expected a JSON object, got {type(manifest).__name__}")
-    return manifest
+    return read_json_object(path, "manifest")
 
 
 def _read_log(path: Path) -> pd.DataFrame:

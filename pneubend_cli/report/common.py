@@ -5,7 +5,7 @@ and what was expected, so `pneubend report` fails with a clear message, never a
 traceback and never a page with a hole in it.
 """
 
-import json
+import io
 from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
@@ -18,6 +18,7 @@ from pneubend_cli.analysis.tables import metric_cells
 from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Paragraph, Preformatted, Section, Table
+from pneubend_cli.text_files import read_json_object, read_text
 
 METRIC_FIELDS = TrackingMetrics._fields
 METRICS_NOTE = (
@@ -31,25 +32,20 @@ def read_manifest(directory: Path) -> dict:
     if not directory.is_dir():
         raise InputError(f"{directory}: no such directory")
     path = directory / "manifest.json"
-    try:
-        manifest = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: not found; expected a compare or sweep directory") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read ({exc})") from None
-    if not isinstance(manifest, dict):
-        raise InputError(f"{path}: expected a JSON object")
-    return manifest
+    if not path.exists():
+        raise InputError(f"{path}: not found; expected a compare, sweep, tune or robust directory")
+    return read_json_object(path, "manifest")
 
 
 def read_table(path: Path, columns: Sequence[str], text_columns: Sequence[str] = ()) -> pd.DataFrame:
     """A CSV with at least `columns` and one row; `text_columns` kept as text (a reference named 1 stays "1")."""
+    text = read_text(path, "table")
     try:
-        table = pd.read_csv(path, dtype={c: str for c in text_columns}, keep_default_na=False, na_values=[""])
-    except FileNotFoundError:
-        raise InputError(f"{path}: not found") from None
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"{path}: cannot read ({exc})") from None
+        table = pd.read_csv(
+            io.StringIO(text), dtype={c: str for c in text_columns}, keep_default_na=False, na_values=[""]
+        )
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{path}: cannot read the table ({exc})") from None
     missing = [c for c in columns if c not in table.columns]
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -106,12 +102,9 @@ def metric_table(
 
 def config_section(directory: Path, name: str, note: str) -> Section:
     path = directory / name
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{path}: not found (the resolved config the report shows)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read ({exc})") from None
+    if not path.exists():
+        raise InputError(f"{path}: not found (the resolved config the report shows)")
+    text = read_text(path, "config")
     return Section(
         "Configuration",
         [Paragraph(note), Collapsible(f"{name} (resolved, every default filled in)", [Preformatted(text)])],
