@@ -618,3 +618,41 @@ def test_a_malformed_scheduler_address_is_refused_before_any_client(address):
 
     with pytest.raises(InputError, match="expected tcp://HOST:PORT"):
         DaskRunner(address)
+
+
+# --- one CSV spelled two ways, a huge CSV time, a closed standard output -------------------------------------
+
+
+def test_one_csv_named_by_two_spellings_runs_once(tmp_path, monkeypatch):
+    from pneubend_cli.references.resolve import select_references
+
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "r.csv"
+    path.write_text("t_s,angle_deg\n" + "".join(f"{k * 0.002},10\n" for k in range(20)))
+    (tmp_path / "x").mkdir()
+    chosen = select_references([], tmp_path, ["r.csv", "./r.csv", str(path), str(tmp_path / "x" / ".." / "r.csv")])
+    assert [(r.name, r.path) for r in chosen] == [("r", path)]
+
+
+def test_a_csv_time_past_any_tick_count_is_refused_without_a_numeric_warning(tmp_path):
+    path = tmp_path / "r.csv"
+    path.write_text("t_s,angle_deg\n0,10\n1e308,10\n")
+    done = pneubend("run", PAPER_CONFIG, "-t", path, "--out", tmp_path / "out")
+    assert done.returncode == 2 and "1e+308 s at 500 Hz is inf ticks, more than the limit" in done.stderr
+    assert "warning" not in done.stderr and not (tmp_path / "out").exists()
+
+
+def test_a_closed_standard_output_does_not_change_how_a_command_ends(tmp_path):
+    """`pneubend run ... | true`: the reader leaves before the summary is printed; the run still ends completed, 0."""
+    config = tmp_path / "c.yaml"
+    config.write_text("references:\n  - {kind: sine, name: s5, duration_s: 0.2}\n")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pneubend_cli", "run", str(config), "-m", "pid", "--out", str(tmp_path / "out")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    process.stdout.close()  # before the process has printed anything
+    stderr = process.stderr.read()
+    assert process.wait(timeout=300) == 0, stderr
+    assert "standard output was closed by its reader" in stderr and "Traceback" not in stderr
+    (run_dir,) = (tmp_path / "out").iterdir()
+    assert json.loads((run_dir / "manifest.json").read_text())["status"] == "completed"

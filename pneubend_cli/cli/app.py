@@ -237,6 +237,7 @@ def main() -> None:
     """Run the command line. An ending that escapes every command (a signal or a bug outside a run
     directory) still prints one line and exits with its code."""
     warnings.formatwarning = _format_warning
+    sys.stdout = _StdoutWhoseReaderMayLeave(sys.stdout)
     exit_on_late_signals()
     os.environ.setdefault("MPLBACKEND", "Agg")  # the command line writes figures to files, never a window
     try:
@@ -252,6 +253,41 @@ def main() -> None:
         else:
             typer.echo(ending.message, err=True)
         sys.exit(ending.exit_code)
+
+
+class _StdoutWhoseReaderMayLeave:
+    """Standard output whose reader may go away (`pneubend compare | head -1`): what is printed after is
+    dropped, with one warning on stderr, and the command ends as its work did (its manifest's status and
+    exit code), never with a broken-pipe error after a recorded ending."""
+
+    def __init__(self, stream: Any):
+        self._stream = stream
+        self._reader_left = False
+
+    def write(self, text: str) -> int:
+        if not self._reader_left:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop_the_rest()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._reader_left:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop_the_rest()
+
+    def _drop_the_rest(self) -> None:
+        self._reader_left = True
+        devnull = os.open(os.devnull, os.O_WRONLY)  # what is still buffered, and the flush at exit, go there
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+        sys.stderr.write("warning: standard output was closed by its reader; the rest of the summary is not shown\n")
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 def _format_warning(message, category, filename, lineno, line=None) -> str:

@@ -18,7 +18,7 @@ from pneubend_cli.experiment.limits import (
 
 def planned_ticks(duration_s: float, dt_s: float, what: str) -> int:
     """Ticks of `duration_s` at `dt_s` (both ends included), refused past MAX_RUN_TICKS."""
-    ticks = duration_s / dt_s + 1
+    ticks = float(duration_s) / float(dt_s) + 1  # Python floats: a huge duration gives inf, never a numpy warning
     if not ticks <= MAX_RUN_TICKS:
         raise InputError(
             f"{what}: {duration_s:.6g} s at {1 / dt_s:g} Hz is {ticks:.3g} ticks, more than the limit of "

@@ -112,7 +112,7 @@ def select_references(
                 f"unknown reference {choice!r}: not a reference name in the config "
                 f"({', '.join(by_name)}) nor a CSV file"
             )
-    selected = [_absolute(r, base_dir) for r in selected]
+    selected = list(dict.fromkeys(_absolute(r, base_dir) for r in selected))  # one file spelled two ways: once
     names = [r.name for r in selected]
     for name in dict.fromkeys(n for n in names if names.count(n) > 1):
         sources = [_described(r) for r in selected if r.name == name]
