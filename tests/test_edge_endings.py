@@ -656,3 +656,48 @@ def test_a_closed_standard_output_does_not_change_how_a_command_ends(tmp_path):
     assert "standard output was closed by its reader" in stderr and "Traceback" not in stderr
     (run_dir,) = (tmp_path / "out").iterdir()
     assert json.loads((run_dir / "manifest.json").read_text())["status"] == "completed"
+
+
+# --- a plant section that is no mapping, one path set twice in one layer -----------------------------------------
+
+
+@pytest.mark.parametrize("plant", ["[1]", "3", "'valve'", "[{valve: {}}]"])
+def test_a_plant_fragment_whose_plant_is_no_mapping_is_bad_input_naming_it(tmp_path, plant):
+    fragment = tmp_path / "fit.yaml"
+    fragment.write_text(f"# fitted\nplant: {plant}\n")
+    with pytest.raises(InputError, match=re.escape(f"{fragment}:2: plant: expected a mapping of plant sections")):
+        load_config(PAPER_CONFIG, plant_fragments=[fragment])
+
+
+def test_a_config_whose_plant_is_no_mapping_is_named_when_a_fragment_merges_over_it(tmp_path):
+    config = tmp_path / "c.yaml"
+    config.write_text("seed: 0\nplant: [1, 2]\nreferences:\n  - {kind: sine, name: s5, duration_s: 0.2}\n")
+    fragment = tmp_path / "fit.yaml"
+    fragment.write_text("plant:\n  valve: {neutral_v: 5}\n")
+    with pytest.raises(
+        InputError, match=re.escape(f"{config}:2: plant: expected a mapping of plant sections, got list")
+    ):
+        load_config(config, plant_fragments=[fragment])
+
+
+@pytest.mark.parametrize(
+    "params, lines",
+    [
+        ("controller.method: pid\ncontroller:\n  method: ff_static\n", "1 and 3"),
+        ("controller:\n  outer.kp_kpa_per_deg: 0.2\ncontroller.outer:\n  kp_kpa_per_deg: 0.3\n", "2 and 4"),
+    ],
+)
+def test_a_params_file_setting_one_path_twice_names_both_lines(tmp_path, params, lines):
+    path = tmp_path / "best.yaml"
+    path.write_text(params)
+    with pytest.raises(InputError, match=re.escape(f"{path}: ") + r"controller\.\S+ is set twice \(lines " + lines):
+        load_config(PAPER_CONFIG, params_files=[path])
+
+
+def test_an_override_of_one_path_twice_is_refused_and_of_a_sub_path_is_layered():
+    with pytest.raises(InputError, match=r"seed is set 2 times by the options \(seed=1, seed=2\)"):
+        load_config(PAPER_CONFIG, ["seed=1", "seed=2"])
+    config = load_config(
+        PAPER_CONFIG, ["controller.outer={kp_kpa_per_deg: 0.2}", "controller.outer.ki_kpa_per_deg_s=0"]
+    )
+    assert (config.controller.outer.kp_kpa_per_deg, config.controller.outer.ki_kpa_per_deg_s) == (0.2, 0.0)

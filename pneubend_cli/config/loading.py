@@ -4,11 +4,13 @@ A config is built in layers: the file, then each plant fragment (`--plant`), the
 `--set` overrides, then the command line's options that stand for a config field
 (`--seed`, `--backend`). All are applied to the raw mapping before validation, so each
 is checked exactly like the file itself, and an error names the layer that gave the
-value: the file and line, the fragment and line, or the option.
+value: the file and line, the fragment and line, or the option. Within a layer a path
+is set once: a settings file's `a.b: 1` beside `a: {b: 2}`, or `--set a.b=1 --set a.b=2`,
+is an error (last-wins would hide one), as a YAML key given twice is.
 """
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -83,16 +85,28 @@ def _layered(
         unexpected = sorted(set(fragment) - {"plant"})
         if unexpected or "plant" not in fragment:
             raise InputError(f"{fragment_path}: expected a single top-level 'plant:' section, found {sorted(fragment)}")
-        raw["plant"] = _merged(raw.get("plant") or {}, fragment["plant"] or {})
+        base = _section(raw.get("plant"), f"{path}:{layers[0].key_lines.get(('plant',), '')}".rstrip(":"))
+        update = _section(fragment["plant"], f"{fragment_path}:{fragment_doc.key_lines.get(('plant',), 1)}")
+        raw["plant"] = _merged(base, update)
         layers.append(_Layer(str(fragment_path), fragment_doc.key_lines))
     for params_path in params_files:
         params_doc = read_yaml(params_path, "--params file")
         params = _top_mapping(params_path, params_doc.data)
         if not params:
             raise InputError(f"{params_path}: no settings in the --params file")
-        for keys, value in _leaves(params):
+        leaves = _leaves(params)
+        for keys in _repeated(keys for keys, _ in leaves):  # `a.b: 1` beside `a: {b: 2}`: YAML sees no duplicate
+            lines = [line for raw_keys, line in params_doc.key_lines.items() if _dotted(raw_keys) == keys]
+            raise InputError(
+                f"{params_path}: {'.'.join(keys)} is set twice (lines {' and '.join(map(str, sorted(lines)))}); "
+                "set it once"
+            )
+        for keys, value in leaves:
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
         layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
+    for path_text in _repeated(override.partition("=")[0] for override in overrides):
+        given = [override for override in overrides if override.partition("=")[0] == path_text]
+        raise InputError(f"{path_text} is set {len(given)} times by the options ({', '.join(given)}); set it once")
     for override in overrides:
         layers.append(apply_override(raw, override))
     for option in options:
@@ -141,6 +155,15 @@ def _top_mapping(path: Path, data: Any) -> dict:
     return data
 
 
+def _section(value: Any, where: str) -> dict:
+    """A `plant:` section to merge a fragment with: a mapping (None: empty); an InputError naming `where` if not."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: plant: expected a mapping of plant sections, got {type(value).__name__}")
+    return value
+
+
 def _merged(base: dict, update: dict) -> dict:
     """`update` over `base`, recursing into sections both have (lists are replaced whole)."""
     result = dict(base)
@@ -182,11 +205,22 @@ def _set_path(raw: dict, keys: ConfigPath, value: Any, label: str) -> None:
             node = node[key]
 
 
+def _repeated(items: Iterable[Any]) -> list[Any]:
+    """The items that occur more than once, in the order they first occur."""
+    items = list(items)
+    return [item for item in dict.fromkeys(items) if items.count(item) > 1]
+
+
+def _dotted(keys: ConfigPath) -> ConfigPath:
+    """A settings file's key path as the config path it sets: a dotted key stands for its nested path."""
+    return tuple(part for key in keys for part in key.split("."))
+
+
 def _dotted_key_lines(key_lines: dict[ConfigPath, int]) -> dict[ConfigPath, int]:
     """The lines of a settings file by the config paths they set: a dotted key stands for its nested path."""
     lines: dict[ConfigPath, int] = {}
     for keys, line in key_lines.items():
-        path = tuple(part for key in keys for part in key.split("."))
+        path = _dotted(keys)
         for depth in range(1, len(path) + 1):
             lines.setdefault(path[:depth], line)
     return lines
