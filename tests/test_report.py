@@ -162,7 +162,7 @@ def test_a_missing_or_broken_file_is_named(compare_dir, tmp_path):
     (moved / "report.html").unlink()
     manifest = json.loads((moved / "manifest.json").read_text())
     (moved / "manifest.json").write_text(json.dumps({**manifest, "kind": "identify"}))
-    with pytest.raises(InputError, match="no report for a identify directory; reports are made for compare, sweep"):
+    with pytest.raises(InputError, match="no report for an identify directory; reports are made for compare, sweep"):
         write_report(moved)
     (moved / "manifest.json").write_text(json.dumps(manifest))
     (moved / "summary.csv").unlink()

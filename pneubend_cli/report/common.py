@@ -39,6 +39,8 @@ def read_manifest(directory: Path) -> dict:
 
 def read_table(path: Path, columns: Sequence[str], text_columns: Sequence[str] = ()) -> pd.DataFrame:
     """A CSV with at least `columns` and one row; `text_columns` kept as text (a reference named 1 stays "1")."""
+    if not path.exists():
+        raise InputError(f"{path}: not found")
     text = read_text(path, "table")
     try:
         table = pd.read_csv(
