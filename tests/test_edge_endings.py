@@ -701,3 +701,34 @@ def test_an_override_of_one_path_twice_is_refused_and_of_a_sub_path_is_layered()
         PAPER_CONFIG, ["controller.outer={kp_kpa_per_deg: 0.2}", "controller.outer.ki_kpa_per_deg_s=0"]
     )
     assert (config.controller.outer.kp_kpa_per_deg, config.controller.outer.ki_kpa_per_deg_s) == (0.2, 0.0)
+
+
+# --- distributions whose draws overflow, an empty study name ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "dist",
+    ["lognormal(1e308,1e308)", "lognormal(700,1)", "lognormal(1,100)", "normal(1e308,1e307)", "normal(1e400,1)",
+     "uniform(-1e308,1e308)", "uniform(0,1e400)"],
+)  # fmt: skip
+def test_a_distribution_whose_draws_overflow_is_bad_input(dist):
+    from pneubend_cli.experiment.variation import parse_variation
+
+    with pytest.raises(InputError, match="reach past the largest float"):
+        parse_variation(f"plant.mechanics.damping_ratio={dist}")
+
+
+@pytest.mark.parametrize(
+    "dist", ["lognormal(-800,1)", "lognormal(600,10)", "normal(1e300,1e298)", "uniform(-1e307,1e307)"]
+)
+def test_a_wide_distribution_with_finite_draws_is_taken(dist):
+    from pneubend_cli.experiment.variation import parse_variation
+
+    distribution = parse_variation(f"plant.mechanics.damping_ratio={dist}").distribution
+    draws = [distribution.draw(np.random.default_rng(seed), 1.0) for seed in range(200)]
+    assert all(np.isfinite(draws))
+
+
+def test_an_empty_study_name_is_refused_not_taken_for_the_default():
+    with pytest.raises(InputError, match="--study '': expected 1-100 letters"):
+        pb.tune(PAPER_CONFIG, methods=["pid"], trials=1, study="")

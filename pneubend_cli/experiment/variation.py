@@ -26,6 +26,7 @@ samples and wherever it is evaluated.
 import copy
 import math
 import re
+import sys
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -179,7 +180,25 @@ def _parse_distribution(text: str, dist: str) -> Distribution:
         raise InputError(f"--vary {text!r}: uniform(lo,hi) needs lo < hi")
     if kind in ("normal", "lognormal") and not b > 0:
         raise InputError(f"--vary {text!r}: {kind}'s second parameter (the spread) must be positive")
+    if not _draws_finite(kind, a, b):
+        raise InputError(
+            f"--vary {text!r}: its values reach past the largest float (a uniform's range, or {_REACH_SPREADS:g} "
+            "spreads from a normal's or lognormal's centre); give a narrower distribution"
+        )
     return Distribution(kind, a, b, relative=False)
+
+
+_REACH_SPREADS = 10.0  # a normal draw beyond 10 sd has probability 1.5e-23
+_LOG_MAX_FLOAT = math.log(sys.float_info.max)
+
+
+def _draws_finite(kind: str, a: float, b: float) -> bool:
+    """Whether every value `kind(a, b)` draws in practice is a finite float (lognormal: exp of its normal)."""
+    if kind == "uniform":
+        return math.isfinite(b - a)
+    if kind == "lognormal":
+        return a + _REACH_SPREADS * b <= _LOG_MAX_FLOAT  # exp of a very negative number is only 0
+    return math.isfinite(abs(a) + _REACH_SPREADS * b)
 
 
 def _leaf_columns(variation: Variation, plant: dict) -> list[str]:

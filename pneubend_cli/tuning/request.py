@@ -58,7 +58,7 @@ def prepare_request(
         raise InputError(f"--seed {seed}: expected a non-negative integer")
     if storage is not None:
         open_storage(storage, Path("."))  # a wrong URL, host, user or database fails here, before any directory
-    name = study or _default_study_name()
+    name = _default_study_name() if study is None else study
     if not STUDY_NAME.match(name):
         raise InputError(f"--study {name!r}: expected 1-100 letters, digits, '_', '.' or '-'")
     base_dir = config_path.resolve().parent
