@@ -22,6 +22,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import CsvReference, ReferenceConfig
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.progress import Progress, progress_of
+from pneubend_cli.output_dirs import output_parent
 from pneubend_cli.references.resolve import Reference, tracked_references
 
 # A reference is a name in the config, a CSV file (t_s,angle_deg), or angles (deg), one per control tick.
@@ -227,7 +228,7 @@ def _out_dir(out: str | PathLike | None, ticks: int, what: str) -> Path | None:
 
     if out is None:
         return None
-    out_dir = Path(out)
+    out_dir = output_parent(out, "out")
     check_log_fits(ticks, LOG_WIDTH, out_dir, what)
     return out_dir
 

@@ -16,6 +16,7 @@ from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, meth
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.progress import Progress, progress_of
+from pneubend_cli.output_dirs import output_parent
 
 
 @checked
@@ -73,7 +74,7 @@ def identify(
     from pneubend_cli.experiment.identify import check_identify_size, identify_on_backend
 
     shown = progress_of(progress)
-    out = Path(out)
+    out = output_parent(out, "out")
     if from_csv is not None:
         if backend is not None or seed is not None:
             raise InputError("backend and seed drive a backend; from_csv fits recorded data instead")
@@ -195,7 +196,7 @@ def tune(
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
     try:
-        tune_dir = tune_dir_for(Path(out), request.study)
+        tune_dir = tune_dir_for(output_parent(out, "out"), request.study)
         shown.started(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}")
         return run_tune(request, tune_dir, shown.trial, rig)
     finally:
@@ -272,16 +273,16 @@ def robust(
     chosen = list(dict.fromkeys(methods or DEFAULT_METHODS))
     local_jobs = check_local_jobs(jobs, scheduler)
     fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
-    overrides = list(overrides)
-    plan = robust_plan(Path(config), overrides, fragments, variations, chosen, _listed(references), samples, seed)
+    plan = robust_plan(Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, seed)
+    parent = output_parent(out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
-        plan = replace(plan, nominal=ready_inverse_model(plan.nominal, Path(out), shown.note))
+        plan = replace(plan, nominal=ready_inverse_model(plan.nominal, parent, shown.note))
     shown.note(
         f"robust: {samples} plants x {len(plan.references)} references x {len(chosen)} methods = {plan.runs} runs"
     )
     runner = open_runner(scheduler, local_jobs, ProcessRunner)
     try:
-        out_dir = new_run_dir(Path(out), f"{timestamp()}_robust")
+        out_dir = new_run_dir(parent, f"{timestamp()}_robust")
         shown.started(out_dir, kept=f"finished runs are in {out_dir / 'partial_samples.csv'}")
         return run_robust(plan, runner, out_dir, lambda total: shown.bar("robust", total))
     finally:

@@ -36,6 +36,7 @@ from pneubend_cli.experiment.endings import ending_of, save_traceback
 from pneubend_cli.experiment.progress import Progress
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
+from pneubend_cli.output_dirs import output_parent
 
 
 class _Command(TyperCommand):
@@ -96,16 +97,10 @@ def output_dir(text: str | Path) -> Path:
     An empty value (which would mean the working directory) and an existing file, or a
     path through one, are errors before anything runs.
     """
-    if not str(text).strip():  # Path("") would be "."
-        raise typer.BadParameter("empty path; give a directory (use . for the working directory)")
-    path = Path(text)
-    for existing in (path, *path.parents):
-        if existing.exists():
-            if not existing.is_dir():
-                where = "" if existing == path else f" ({existing} is a file)"
-                raise typer.BadParameter(f"{text}: not a directory{where}")
-            break
-    return path
+    try:
+        return output_parent(text)
+    except InputError as exc:
+        raise typer.BadParameter(str(exc)) from None
 
 
 MethodsOption = Annotated[
@@ -283,6 +278,7 @@ def main() -> None:
     """Run the command line. An ending that escapes every command (a signal or a bug outside a run
     directory) still prints one line and exits with its code."""
     warnings.formatwarning = _format_warning
+    sys.stdout = _StdoutWhoseReaderMayLeave(sys.stdout)
     exit_on_late_signals()
     os.environ.setdefault("MPLBACKEND", "Agg")  # the command line writes figures to files, never a window
     try:
@@ -298,6 +294,41 @@ def main() -> None:
         else:
             typer.echo(ending.message, err=True)
         sys.exit(ending.exit_code)
+
+
+class _StdoutWhoseReaderMayLeave:
+    """Standard output whose reader may go away (`pneubend compare | head -1`): what is printed after is
+    dropped, with one warning on stderr, and the command ends as its work did (its manifest's status and
+    exit code), never with a broken-pipe error after a recorded ending."""
+
+    def __init__(self, stream: Any):
+        self._stream = stream
+        self._reader_left = False
+
+    def write(self, text: str) -> int:
+        if not self._reader_left:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop_the_rest()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._reader_left:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop_the_rest()
+
+    def _drop_the_rest(self) -> None:
+        self._reader_left = True
+        devnull = os.open(os.devnull, os.O_WRONLY)  # what is still buffered, and the flush at exit, go there
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+        sys.stderr.write("warning: standard output was closed by its reader; the rest of the summary is not shown\n")
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 def _format_warning(message, category, filename, lineno, line=None) -> str:
