@@ -80,7 +80,7 @@ def format_rows(rows: np.ndarray, time_decimals: int | None, out: np.ndarray) ->
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     decimals = -1 if time_decimals is None else time_decimals
-    digits = np.zeros(36, dtype=np.uint8)  # 18 digits, and room to read a fixed 18 from any of them
+    digits = np.zeros(64, dtype=np.uint8)  # 18 digits, and room to read a fixed 18 past any of them
     return _format_rows(rows, rows.view(np.uint64), decimals, out, digits, SCALE, DIGIT_PAIRS, POWERS_OF_TEN)
 
 
@@ -201,22 +201,23 @@ def _write_float(value, bits, out, at, digits, scale, pairs, powers):
     if kept == powers[count]:  # rounded up to the next power of ten
         kept = powers[count - 1]
         exponent += 1
-    # Drop trailing zeros (at most 16), halving the search; constant divisors compile to multiplies.
-    if kept % HUNDRED_MILLION == ZERO:
-        kept //= HUNDRED_MILLION
-        count -= 8
-    if kept % HUNDRED_MILLION == ZERO:
-        kept //= HUNDRED_MILLION
-        count -= 8
-    if kept % TEN_THOUSAND == ZERO:
-        kept //= TEN_THOUSAND
-        count -= 4
-    if kept % HUNDRED == ZERO:
-        kept //= HUNDRED
-        count -= 2
+    # Drop trailing zeros (at most 16): most values have none, else halve the search; constant divisors
+    # compile to multiplies.
     if kept % TEN == ZERO:
         kept //= TEN
         count -= 1
+        if kept % HUNDRED_MILLION == ZERO:
+            kept //= HUNDRED_MILLION
+            count -= 8
+        if kept % TEN_THOUSAND == ZERO:
+            kept //= TEN_THOUSAND
+            count -= 4
+        if kept % HUNDRED == ZERO:
+            kept //= HUNDRED
+            count -= 2
+        if kept % TEN == ZERO:
+            kept //= TEN
+            count -= 1
     _fill_digits(kept, digits, pairs)
     if -4 <= exponent < 16:
         return _write_positional(digits, 18 - count, count, exponent, out, at)
@@ -273,9 +274,11 @@ def _write_positional(digits, first, count, exponent, out, at):
         for d in range(18):
             out[at + lead + d] = digits[first + d]
         return at + lead + count
-    if count > exponent + 1:  # digits, with the point after the exponent + 1st
+    if count > exponent + 1:  # digits, with the point after the exponent + 1st: two fixed copies
         for d in range(18):
-            out[at + d + (1 if d > exponent else 0)] = digits[first + d]
+            out[at + d] = digits[first + d]
+        for d in range(18):
+            out[at + exponent + 2 + d] = digits[first + exponent + 1 + d]
         out[at + exponent + 1] = 46
         return at + count + 1
     for d in range(16):  # a whole number: its digits, zeros, ".0"
