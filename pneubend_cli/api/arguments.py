@@ -11,13 +11,11 @@ and a string is never a sequence (of its letters).
 import functools
 import inspect
 import numbers
+import sys
 import types
 import typing
 from collections.abc import Callable, Sequence
-from os import PathLike
 from typing import Any, TypeVar
-
-import numpy as np
 
 from pneubend_cli.errors import InputError, a_or_an
 
@@ -63,13 +61,17 @@ def _matches(value: Any, expected: Any) -> bool:
         if isinstance(value, str | bytes) or not isinstance(value, Sequence):  # an array is named as such
             return False
         return not args or all(_matches(item, args[0]) for item in value)
+    # numpy is looked up, not imported: if it is not loaded, no argument is a numpy object (and the
+    # command line, which checks its configs here, starts without it).
+    np = sys.modules.get("numpy")
+    booleans = (bool, np.bool_) if np else (bool,)
     if expected is bool:
-        return isinstance(value, bool | np.bool_)
+        return isinstance(value, booleans)
     if expected is int:
-        return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+        return isinstance(value, numbers.Integral) and not isinstance(value, booleans)
     if expected is float:
-        return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-    if expected is np.ndarray:  # an array of numbers: not of booleans, complex numbers, text or objects
+        return isinstance(value, numbers.Real) and not isinstance(value, booleans)
+    if np is not None and expected is np.ndarray:  # an array of numbers: not of booleans, complex, text, objects
         return isinstance(value, np.ndarray) and value.dtype.kind in "iuf"
     return isinstance(value, origin or expected)
 
@@ -88,17 +90,17 @@ def _described(expected: Any, article: bool = True) -> str:
     if origin in (Sequence, list, tuple):
         name = f"list of {_described(args[0], article=False)}" if args else "list"
     else:
-        name = _NAMES.get(expected, getattr(expected, "__name__", str(expected)))
+        name = _NAMES.get(getattr(expected, "__qualname__", None), getattr(expected, "__name__", str(expected)))
     return a_or_an(name) if article and name != "True or False" else name
 
 
-_NAMES = {
-    int: "whole number",
-    float: "number",
-    bool: "True or False",
-    dict: "mapping",
-    PathLike: "path",
-    np.ndarray: "array of real numbers",
+_NAMES = {  # by qualified name, so that numpy need not be imported to name its arrays
+    "int": "whole number",
+    "float": "number",
+    "bool": "True or False",
+    "dict": "mapping",
+    "PathLike": "path",
+    "ndarray": "array of real numbers",
 }
 
 
