@@ -48,7 +48,10 @@ def nested_aliases(levels: int, fan_out: int = 10) -> str:
     "data, message",
     [
         (CONFIG.encode("utf-16"), r"x.txt:1: thing is UTF-16 text \(byte-order mark at offset 0\); save it as UTF-8"),
-        (CONFIG.encode("utf-16-be"), r"x.txt:1:1: thing is not UTF-8 text: a NUL byte \(binary data\) at byte offset 0"),
+        (
+            CONFIG.encode("utf-16-be"),
+            r"x.txt:1:1: thing is not UTF-8 text: a NUL byte \(binary data\) at byte offset 0",
+        ),
         (codecs.BOM_UTF32_LE + "a".encode("utf-32-le"), r"x.txt:1: thing is UTF-32 text"),
         ("seed: 0\n# café\n".encode("latin-1"), r"x.txt:2:6: thing is not UTF-8 text: byte 0xe9, .* byte offset 13"),
         (b"a\nb\nc\x80\n", r"x.txt:3:2: thing is not UTF-8 text: byte 0x80, not valid UTF-8 at byte offset 5"),
@@ -101,7 +104,10 @@ def test_every_csv_reader_decodes_through_the_one_reader(tmp_path):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("method: pid\nmethod: ff_static\n", r"src:2:1: invalid YAML: duplicate key 'method' at line 2 \(first at line 1\)"),
+        (
+            "method: pid\nmethod: ff_static\n",
+            r"src:2:1: invalid YAML: duplicate key 'method' at line 2 \(first at line 1\)",
+        ),
         ("a:\n  b: 1\n  c: 2\n  b: 3\n", r"src:4:3: .*duplicate key 'b' at line 4 \(first at line 2\)"),
         ("a: {x: 1, x: 2}\n", r"duplicate key 'x' at line 1 \(first at line 1\)"),
         ("a: 1\n'a': 2\n", r"duplicate key 'a' at line 2 \(first at line 1\)"),
@@ -224,7 +230,11 @@ def test_an_error_names_the_layer_that_set_the_value(tmp_path):
     [
         ("  - {kind: sine, name: s, duration_s: 1, amplitude_deg: 50}\n", 4),
         ("  - kind: triangle\n    name: t\n    duration_s: 5\n    high_deg: 80\n", 4),
-        ("  - kind: multisine\n    name: m\n    duration_s: 5\n    components: [{amplitude_deg: 40, frequency_hz: 1}]\n", 4),
+        (
+            "  - kind: multisine\n    name: m\n    duration_s: 5\n"
+            "    components: [{amplitude_deg: 40, frequency_hz: 1}]\n",
+            4,
+        ),
     ],
     ids=["sine", "triangle", "multisine"],
 )
@@ -286,23 +296,50 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
     write(run_dir / "log.csv", LOG_HEADER + "0,1,1,0,5\n0.002,1,abc,0,5\n")
     return [
         (["run", write(tmp / "u16.yaml", CONFIG.encode("utf-16"))], "u16.yaml:1: config is UTF-16 text"),
-        (["run", good, "--plant", write(tmp / "p.yaml", b"plant:\n  \xff: 1\n")], "p.yaml:2:3: plant fragment is not UTF-8"),
-        (["run", good, "-t", write(tmp / "r.csv", "t_s,angle_deg\n0,1\n0.002,2\xe9\n".encode("latin-1"))], "r.csv:3:8:"),
+        (
+            ["run", good, "--plant", write(tmp / "p.yaml", b"plant:\n  \xff: 1\n")],
+            "p.yaml:2:3: plant fragment is not UTF-8",
+        ),
+        (
+            ["run", good, "-t", write(tmp / "r.csv", "t_s,angle_deg\n0,1\n0.002,2\xe9\n".encode("latin-1"))],
+            "r.csv:3:8:",
+        ),
         (["plot", run_dir], "log.csv:3: angle_deg='abc' is not a number"),
-        (["run", write(tmp / "dup.yaml", CONFIG + "controller:\n  method: pid\n  method: ff_static\n")], "dup.yaml:8:3:"),
+        (
+            ["run", write(tmp / "dup.yaml", CONFIG + "controller:\n  method: pid\n  method: ff_static\n")],
+            "dup.yaml:8:3:",
+        ),
         (["run", write(tmp / "bl.yaml", nested_aliases(9) + CONFIG)], "aliases expand the document"),
         (["run", "/dev/zero"], "/dev/zero: not a regular file"),
         (["run", fifo], "fifo.yaml: not a regular file"),
         (["run", good, "--seed", "-3"], "--seed -3: seed: Input should be greater than or equal to 0"),
         (["compare", good, "-m", "pid", "--seed", "-1"], "--seed -1: seed"),
-        (["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "-5", "--shm", tmp / "shm"], "--fault-after-s -5.0: Input should be greater"),
-        (["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "nan", "--shm", tmp / "shm"], "--fault-after-s nan: Input should be a finite"),
+        (
+            ["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "-5", "--shm", tmp / "shm"],
+            "--fault-after-s -5.0: Input should be greater",
+        ),
+        (
+            ["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "nan", "--shm", tmp / "shm"],
+            "--fault-after-s nan: Input should be a finite",
+        ),
         (["run", good, "--out", ""], "Invalid value for '--out'"),
         (["run", good, "--out", afile], "afile.txt: not a directory"),
         (["references", good, "--out", afile / "sub"], "(" + str(afile) + " is a file)"),
-        (["compare", good, "-m", "pid", "-t", "s5", "-t", write(tmp / "s5.csv", REFERENCE_CSV)], "two references named 's5'"),
-        (["run", good, "--plant", write(tmp / "bad.yaml", "plant:\n  valve:\n    bogus: 1\n")], "bad.yaml:3: plant.valve.bogus"),
-        (["run", write(tmp / "range.yaml", "references:\n  - {kind: sine, name: s, duration_s: 1, offset_deg: 70}\n")], "range.yaml:2: references.0"),
+        (
+            ["compare", good, "-m", "pid", "-t", "s5", "-t", write(tmp / "s5.csv", REFERENCE_CSV)],
+            "two references named 's5'",
+        ),
+        (
+            ["run", good, "--plant", write(tmp / "bad.yaml", "plant:\n  valve:\n    bogus: 1\n")],
+            "bad.yaml:3: plant.valve.bogus",
+        ),
+        (
+            [
+                "run",
+                write(tmp / "range.yaml", "references:\n  - {kind: sine, name: s, duration_s: 1, offset_deg: 70}\n"),
+            ],
+            "range.yaml:2: references.0",
+        ),
         (["plot", afile], "afile.txt: is a file; expected a run, compare or identify directory"),
     ]
 

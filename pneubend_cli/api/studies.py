@@ -219,6 +219,7 @@ def robust(
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     progress: bool | Progress = False,
+    yes: bool = False,
 ):
     """Monte Carlo over plant variation, as `pneubend robust` does: every method on the same sampled plants.
 
@@ -244,6 +245,9 @@ def robust(
         identification of the nominal twin, if they need one).
     overrides, plant, progress
         As `simulate`'s.
+    yes : bool
+        Run more than 2000 runs (samples x references x methods), as ``--yes``; past
+        100000 a study is refused.
 
     Returns
     -------
@@ -263,6 +267,7 @@ def robust(
     from pneubend_cli.experiment.inverse_model import ready_inverse_model
     from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.experiment.sizes import check_study_runs
     from pneubend_cli.experiment.variation import default_variations, parse_variation
     from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 
@@ -280,6 +285,7 @@ def robust(
     shown.note(
         f"robust: {samples} plants x {len(plan.references)} references x {len(chosen)} methods = {plan.runs} runs"
     )
+    check_study_runs(plan.runs, yes, "robust")
     runner = open_runner(scheduler, local_jobs, ProcessRunner)
     try:
         out_dir = new_run_dir(parent, f"{timestamp()}_robust")

@@ -33,6 +33,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
+from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
 from pneubend_cli.experiment.progress import Progress
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
@@ -119,6 +120,14 @@ ThreadsOption = Annotated[
     typer.Option("--jobs", "-j", help="Threads, 1 up to the cores (default: the cores; one on the rig)."),
 ]
 SeedOption = Annotated[int | None, typer.Option("--seed", help="Noise seed (default: the config's seed).")]
+YesOption = Annotated[
+    bool,
+    typer.Option(
+        "--yes",
+        "-y",
+        help=f"Run a study of more than {CONFIRM_STUDY_RUNS} runs (the limit is {MAX_STUDY_RUNS}).",
+    ),
+]
 OutOption = Annotated[
     Path, typer.Option("--out", "-o", parser=output_dir, help="Parent directory of the new run directory.")
 ]

@@ -89,7 +89,9 @@ def emulate_rig(
     ] = None,
     library_dir: Annotated[
         Path | None,
-        typer.Option(parser=output_dir, help="Where to build the emulator's CAIO library (default: ~/.cache/pneubend)."),
+        typer.Option(
+            parser=output_dir, help="Where to build the emulator's CAIO library (default: ~/.cache/pneubend)."
+        ),
     ] = None,
     plant: PlantOption = None,
     overrides: SetOption = None,

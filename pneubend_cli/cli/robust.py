@@ -13,6 +13,7 @@ from pneubend_cli.cli.app import (
     SchedulerOption,
     SetOption,
     TrajectoryOption,
+    YesOption,
     app,
     reported,
 )
@@ -44,6 +45,7 @@ def robust(
     out: OutOption = Path("results"),
     plant: PlantOption = None,
     overrides: SetOption = None,
+    yes: YesOption = False,
 ) -> None:
     """Monte Carlo over plant variation: every method on the same sampled plants, medians and paired ratios with CIs."""
     progress = CommandProgress()
@@ -52,7 +54,7 @@ def robust(
 
         result = robust_study(
             config_path, samples=samples, vary=vary, methods=method, references=trajectory, jobs=jobs,
-            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
+            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress, yes=yes,
         )  # fmt: skip
     from pneubend_cli.analysis.robustness import markdown_summary
     from pneubend_cli.experiment.robust import METHODS

@@ -15,6 +15,7 @@ from pneubend_cli.cli.app import (
     SeedOption,
     ThreadsOption,
     TrajectoryOption,
+    YesOption,
     app,
     reported_ending,
     reported_errors,
@@ -42,16 +43,14 @@ def sweep(
     fixed: Annotated[
         list[str] | None, typer.Option("--fix", help="A setting held for every point: PATH=VALUE.")
     ] = None,
-    yes: Annotated[
-        bool, typer.Option("--yes", "-y", help="Run a sweep of more than 2000 runs (the limit is 100000).")
-    ] = False,
+    yes: YesOption = False,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Every method on every reference at each point of a grid of config settings, in parallel."""
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.experiment.sizes import check_study_runs
     from pneubend_cli.experiment.sweep import (
         check_jobs,
-        check_size,
         default_jobs,
         parse_axis,
         run_sweep,
@@ -69,7 +68,7 @@ def sweep(
         fixed = fixed or []
         points, references, runs = sweep_size(config_path, fixed, plant or [], axes, methods, trajectory)
         typer.echo(f"sweep: {points} points x {references} references x {len(methods)} methods = {runs} runs", err=True)
-        check_size(runs, yes)
+        check_study_runs(runs, yes, "sweep")
         # Every point is validated here, before any directory is made.
         first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, trajectory, seed)
         runner = DaskRunner(scheduler) if scheduler else None

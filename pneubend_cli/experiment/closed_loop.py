@@ -183,7 +183,9 @@ def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop
     return state, reading
 
 
-@njit(cache=True, nogil=True, _nrt=False)  # no lock: the log writer runs beside it; nothing allocated, no reference counts
+# Without the interpreter lock (the log's writer thread formats beside it) and without reference counts
+# (it allocates nothing; with the step and the plant inlined, counting slowed every tick).
+@njit(cache=True, nogil=True, _nrt=False)
 def _simulate_ticks(params, state, plant, plant_state, angle, pressure, reference_deg, noise, log, start, stop):
     """Compiled twin of `_step_ticks` for the sim backend (same order, same noise stream); tick k fills
     `log[k - start]`."""

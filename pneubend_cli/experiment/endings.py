@@ -147,4 +147,6 @@ def prune_unfinished_outputs(directory: Path) -> None:
 
 def _ended(ending: Ending, manifest_path: Path | None) -> None:
     if _open_blocks[0] == 0:
-        ending_recorded(ending.exit_code, ending.status if manifest_path is None else f"{ending.status}, in {manifest_path}")
+        ending_recorded(
+            ending.exit_code, ending.status if manifest_path is None else f"{ending.status}, in {manifest_path}"
+        )

@@ -315,7 +315,9 @@ def _analyse(
         unit = "deg" if labels == plots.AxisLabels() else f"(in {labels.angle})"
         outputs.write_plant_fit(run_dir / "plant_fit.yaml", fit, f"{source}, run {run_dir.name}", unit)
     data_path = data_file or run_dir / "log.csv"
-    outputs.write_hysteresis_model(run_dir / MODEL_FILE, chosen, fitting, record, signals, data_path, threshold, smoothing)
+    outputs.write_hysteresis_model(
+        run_dir / MODEL_FILE, chosen, fitting, record, signals, data_path, threshold, smoothing
+    )
     trace = plots.Trace("identification", None, _log_frame(record))
     identification = plots.Identification(trace, zone_table, fits, labels)
     plots.write_identify_figures(identification, IDENTIFY_FIGURES, run_dir)

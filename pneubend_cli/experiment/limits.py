@@ -26,3 +26,7 @@ FIGURE_MAX_POINTS = 2_000  # one min/max pair per pixel column of a 3.5 in figur
 # left physics by orders of magnitude (the twin reaches about 100 deg and 500 kPa).
 DIVERGED_ABS_DEG = 1e4  # every column in deg: angles, reference, error
 DIVERGED_ABS_KPA = 1e5  # every column in kPa: pressures, their reference and increments
+# A study (sweep, robust) of more runs than this asks for --yes; past the hard limit it is refused
+# (about an hour of 30 s runs on two cores at the evaluation path's speed).
+CONFIRM_STUDY_RUNS = 2_000
+MAX_STUDY_RUNS = 100_000

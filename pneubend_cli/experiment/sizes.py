@@ -9,9 +9,11 @@ from pathlib import Path
 
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.limits import (
+    CONFIRM_STUDY_RUNS,
     DISK_RESERVE_BYTES,
     LOG_BYTES_PER_VALUE,
     MAX_RUN_TICKS,
+    MAX_STUDY_RUNS,
     MEMORY_RESERVE_BYTES,
 )
 
@@ -25,6 +27,15 @@ def planned_ticks(duration_s: float, dt_s: float, what: str) -> int:
             f"{MAX_RUN_TICKS:,} ticks ({MAX_RUN_TICKS * dt_s / 3600:.3g} h at this rate)"
         )
     return int(round(duration_s / dt_s)) + 1
+
+
+def check_study_runs(runs: int, yes: bool, what: str) -> None:
+    """A study of `runs` runs (a sweep's grid, robust's samples): refused past MAX_STUDY_RUNS; above
+    CONFIRM_STUDY_RUNS only with --yes (``yes``), since it would run for a long time unasked."""
+    if runs > MAX_STUDY_RUNS:
+        raise InputError(f"{what} of {runs} runs exceeds the limit of {MAX_STUDY_RUNS}; run fewer or split it")
+    if runs > CONFIRM_STUDY_RUNS and not yes:
+        raise InputError(f"{what} of {runs} runs (more than {CONFIRM_STUDY_RUNS}): pass --yes to run it")
 
 
 def check_memory(bytes_needed: float, what: str) -> None:

@@ -35,10 +35,6 @@ from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.experiment.workers import Runner, ThreadRunner
 from pneubend_cli.references.resolve import build_reference, select_references
 
-# A sweep of more runs than this asks for --yes; past the hard limit it is refused
-# (about an hour of 30 s runs on two cores at the evaluation path's speed).
-CONFIRM_RUNS = 2_000
-MAX_RUNS = 100_000
 # Runs per compiled batch and thread: large enough to amortise a call, small enough
 # that progress and Ctrl-C are seen every few tenths of a second.
 BATCH_RUNS_PER_THREAD = 8
@@ -103,14 +99,6 @@ def sweep_size(
     references = select_references(base.references, config_path.resolve().parent, reference_choices)
     points = math.prod(len(a.values) for a in axes)
     return points, len(references), points * len(references) * len(methods)
-
-
-def check_size(runs: int, yes: bool) -> None:
-    """Refuse a grid past MAX_RUNS; above CONFIRM_RUNS, only with --yes."""
-    if runs > MAX_RUNS:
-        raise InputError(f"sweep of {runs} runs exceeds the limit of {MAX_RUNS}; sweep fewer values or split it")
-    if runs > CONFIRM_RUNS and not yes:
-        raise InputError(f"sweep of {runs} runs (more than {CONFIRM_RUNS}): pass --yes to run it")
 
 
 def sweep_tasks(
@@ -280,7 +268,11 @@ def run_sweep(
         if not finished["summary"]:
             summary_frame(axes, results).to_csv(sweep_dir / "partial_summary.csv", index=False)
         failed_runs = sum(1 for _, outcome in results if outcome.diverged)
-        return {"completed_runs": len(results), "diverged_runs": failed_runs, "wall_time_s": time.perf_counter() - start}
+        return {
+            "completed_runs": len(results),
+            "diverged_runs": failed_runs,
+            "wall_time_s": time.perf_counter() - start,
+        }
 
     with recorded(manifest, sweep_dir / "manifest.json", final, prune_unfinished=True):
         with progress_factory(len(tasks)) as progress:

@@ -43,7 +43,9 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     samples = read_table(directory / "samples.csv", ["sample", "trajectory", "method", "status"],
                          text_columns=("trajectory", "method", "status"))  # fmt: skip
     labels = {name: METHODS[name].label if name in METHODS else name for name in dict.fromkeys(summary["method"])}
-    tables = [_summary_table(trajectory, rows, labels) for trajectory, rows in summary.groupby("trajectory", sort=False)]
+    tables = [
+        _summary_table(trajectory, rows, labels) for trajectory, rows in summary.groupby("trajectory", sort=False)
+    ]
     figures = []
     wide = samples["trajectory"].nunique() > 1  # a column of panels per reference
     if (samples["status"] == "completed").any():
@@ -78,12 +80,15 @@ def robust_report(directory: Path, manifest: dict) -> Report:
 
 def _summary_table(trajectory: str, rows: pd.DataFrame, labels: dict[str, str]) -> Table:
     ratio_names = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in rows]
-    header = ["Method", "failed", *(label for _, label in METRICS), *(f"RMSE / {labels.get(b, b)}" for b in ratio_names),
-              "wins"]  # fmt: skip
+    ratio_labels = [f"RMSE / {labels.get(b, b)}" for b in ratio_names]
+    header = ["Method", "failed", *(label for _, label in METRICS), *ratio_labels, "wins"]
     best = {metric: np.nanmin(rows[f"{metric}_median"].to_numpy()) for metric, _ in METRICS}
     body = []
     for row in rows.to_dict("records"):
-        cells = [Cell(labels.get(row["method"], row["method"])), Cell(f"{row['failed']}/{row['samples']}", numeric=True)]
+        cells = [
+            Cell(labels.get(row["method"], row["method"])),
+            Cell(f"{row['failed']}/{row['samples']}", numeric=True),
+        ]
         for metric, _ in METRICS:
             cells.append(Cell(_ci_text(row, metric), bold=row[f"{metric}_median"] == best[metric], numeric=True))
         cells += [Cell(_ci_text(row, f"rmse_ratio_to_{b}"), numeric=True) for b in ratio_names]

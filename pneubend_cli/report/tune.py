@@ -59,10 +59,14 @@ def tune_report(directory: Path, manifest: dict) -> Report:
             Section("Study", [facts]),
             Section(
                 "Paper gains against tuned gains",
-                [Paragraph("Means over each set's references. Best tuned value of each set in bold."),
-                 _means_table(rows, methods),
-                 Figure(f"Mean RMSE on {figures.SET_NAMES[ranked_on]}: paper gains (hatched) and tuned.",
-                        svg_figure(figures.tuned_vs_paper_figure(rows, ranked_on)))],
+                [
+                    Paragraph("Means over each set's references. Best tuned value of each set in bold."),
+                    _means_table(rows, methods),
+                    Figure(
+                        f"Mean RMSE on {figures.SET_NAMES[ranked_on]}: paper gains (hatched) and tuned.",
+                        svg_figure(figures.tuned_vs_paper_figure(rows, ranked_on)),
+                    ),
+                ],
             ),  # fmt: skip
             Section("Held-out references beside the paper", _paper_tables(rows, methods)),
             *optimisation,
@@ -70,9 +74,11 @@ def tune_report(directory: Path, manifest: dict) -> Report:
             config_section(directory, "config.yaml", "The config tuned: the paper's gains are its values."),
             provenance_section(
                 manifest,
-                [("study", str(manifest.get("study", "not recorded"))),
-                 ("noise seed", str(manifest.get("noise_seed", "not recorded"))),
-                 ("sampler seed", str(manifest.get("sampler_seed", "not recorded")))],
+                [
+                    ("study", str(manifest.get("study", "not recorded"))),
+                    ("noise seed", str(manifest.get("noise_seed", "not recorded"))),
+                    ("sampler seed", str(manifest.get("sampler_seed", "not recorded"))),
+                ],
             ),  # fmt: skip
         ],
     )
@@ -106,7 +112,9 @@ def _paper_tables(rows: pd.DataFrame, methods: list[Method]) -> list:
         body = []
         for method in methods:
             for gains in ("paper", "tuned"):
-                run = test[(test["reference"] == reference) & (test["method"] == method.value) & (test["gains"] == gains)]
+                run = test[
+                    (test["reference"] == reference) & (test["method"] == method.value) & (test["gains"] == gains)
+                ]
                 if run.empty:
                     continue
                 values = [float(run[m].iloc[0]) for m in METRICS]
@@ -114,7 +122,11 @@ def _paper_tables(rows: pd.DataFrame, methods: list[Method]) -> list:
                              *(Cell(format_value(v), numeric=True) for v in values)])  # fmt: skip
             if method in paper:
                 published = paper[method]
-                values = [published.rmse_deg, published.var_deg2, max(abs(published.e_max_deg), abs(published.e_min_deg))]
+                values = [
+                    published.rmse_deg,
+                    published.var_deg2,
+                    max(abs(published.e_max_deg), abs(published.e_min_deg)),
+                ]
                 body.append([Cell(method.label, muted=True), Cell(PAPER_LABEL, muted=True),
                              *(Cell(format_value(v), muted=True, numeric=True) for v in values)])  # fmt: skip
         tables.append(Table(f"Reference {reference}", ["Method", "source", *METRICS.values()], body))
@@ -135,4 +147,3 @@ def _every_row(rows: pd.DataFrame) -> Table:
              Cell("" if not isinstance(diverged, str) else diverged)]
         )  # fmt: skip
     return Table("Every evaluation of tune", header, body, css_class="runs")
-

@@ -70,7 +70,9 @@ def prepare_request(
         train=_sampled(config, select_references(available, base_dir, train) if train else config.tune.train, base_dir),
         test=_sampled(config, select_references(available, base_dir, test), base_dir)
         if test
-        else [] if rig else _sampled(config, select_references(config.references, base_dir, None), base_dir),
+        else []
+        if rig
+        else _sampled(config, select_references(config.references, base_dir, None), base_dir),
         budget=_rig_budget(config.tune.trials, trials, budget_s)
         if rig
         else Budget(trials=config.tune.trials if trials is None and budget_s is None else trials, seconds=budget_s),

@@ -77,7 +77,8 @@ def rig_runs(
         rows: list[np.ndarray] = []
         diverged = None
         try:
-            run_closed_loop(backend, params, reference_deg, seed, lambda chunk, *_: rows.append(chunk.copy()),
+            keep = rows.append
+            run_closed_loop(backend, params, reference_deg, seed, lambda chunk, *_, keep=keep: keep(chunk.copy()),
                             keep_log=False)  # fmt: skip
         except Diverged as exc:  # the rows before the bad tick reached `rows`
             diverged = Divergence(exc.tick, exc.time_s, exc.quantity)
