@@ -303,7 +303,7 @@ def test_diverged_samples_are_counted_and_left_out_of_the_statistics(short_confi
 
 def test_ctrl_c_stops_the_pool_and_keeps_finished_samples(short_config, tmp_path):
     study = subprocess.Popen(
-        [sys.executable, "-m", "pneubend_cli", "robust", str(short_config), "--samples", "2000", "--jobs", "2",
+        [sys.executable, "-m", "pneubend_cli", "robust", str(short_config), "--samples", "2000", "--yes", "--jobs", "2",
          "--out", str(tmp_path)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
