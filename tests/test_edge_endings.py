@@ -529,11 +529,10 @@ def test_null_and_a_key_repeated_in_sibling_objects_are_strict_json(tmp_path):
 def _readers(directory: Path) -> dict:
     """Every reader of a saved JSON file, each on `directory` (a saved run, its metrics and manifest)."""
     from pneubend_cli.plots.saved import regenerate_figures
-    from pneubend_cli.report.common import read_manifest
 
     return {
         "plot": lambda: regenerate_figures([directory], ["all"], directory / "figs", "png"),
-        "report": lambda: read_manifest(directory),
+        "report": lambda: write_report(directory),
         "load_run": lambda: pb.load_run(directory),
         "model": lambda: load_model(directory / "manifest.json"),
     }

@@ -20,7 +20,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
-from pneubend_cli.experiment.rundir import write_json, write_resolved_config
+from pneubend_cli.experiment.rundir import read_manifest, write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
 from pneubend_cli.text_files import read_json_object
 
@@ -332,7 +332,7 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     True
     """
     directory = Path(directory)
-    manifest = _read_json(directory / "manifest.json")
+    manifest = read_manifest(directory, "a saved run or compare directory")
     status = manifest.get("status")
     if status != "completed":
         raise InputError(f"{directory}: its work ended with status {status!r}, not 'completed'; nothing to load")
@@ -395,16 +395,12 @@ def _empty_directory(directory: str | PathLike) -> Path:
     return directory
 
 
-def _read_json(path: Path) -> dict:
-    if not path.parent.is_dir():
-        raise InputError(f"{path.parent}: not a directory; expected a saved run or compare directory")
-    if not path.exists():
-        raise InputError(f"{path.parent}: no {path.name}; not a saved run or compare directory")
-    return read_json_object(path, path.stem)
-
-
 def _read_metrics(directory: Path) -> TrackingMetrics:
-    data = _read_json(directory / "metrics.json")
+    """metrics.json of a run directory whose manifest was read (`read_manifest`)."""
+    path = directory / "metrics.json"
+    if not path.exists():
+        raise InputError(f"{directory}: no metrics.json; not a saved run or compare directory")
+    data = read_json_object(path, "metrics")
     try:
         return TrackingMetrics(**{name: data[name] for name in TrackingMetrics._fields})
     except KeyError as exc:

@@ -16,6 +16,7 @@ from pneubend_cli import __version__
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
 from pneubend_cli.output_dirs import output_directory
+from pneubend_cli.text_files import read_json_object
 
 _SOURCE_DIR = Path(__file__).resolve().parents[2]
 
@@ -66,6 +67,19 @@ def _git_state() -> dict[str, Any]:
         return {"git_revision": None, "git_dirty": None}
     status = git("status", "--porcelain", "--untracked-files=no")
     return {"git_revision": revision, "git_dirty": bool(status)}
+
+
+def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
+    """The manifest of a saved directory that `plot`, `report` or `load_run` reads: `expected` names what
+    the directory should be ("a run, compare or identify directory"), in the error when it is not one."""
+    if directory.is_file():
+        raise InputError(f"{directory}: is a file; expected {expected}")
+    if not directory.is_dir():
+        raise InputError(f"{directory}: no such directory")
+    path = directory / "manifest.json"
+    if not path.exists():
+        raise InputError(f"{path}: not found; expected {expected}")
+    return read_json_object(path, "manifest")
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:

@@ -17,6 +17,7 @@ from pydantic import Field, TypeAdapter, ValidationError
 from pneubend_cli.config.controller import Method
 from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.rundir import read_manifest
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.output_dirs import output_directory
 from pneubend_cli.plots.hysteresis import model_loop_figure
@@ -32,9 +33,11 @@ from pneubend_cli.plots.kinds import (
 )
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
 from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure
-from pneubend_cli.text_files import read_json_object, read_text
+from pneubend_cli.text_files import read_text
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
+# What `plot` reads, as its errors name it.
+PLOTTED_DIRECTORIES = "a run, compare or identify directory"
 
 
 class SavedRun(NamedTuple):
@@ -183,7 +186,7 @@ def _identification(saved: SavedIdentify, kinds: Sequence[str]) -> Identificatio
 
 
 def _read_directory(directory: Path) -> tuple[list[SavedRun], SavedIdentify | None]:
-    manifest = _read_manifest(directory)
+    manifest = read_manifest(directory, PLOTTED_DIRECTORIES)
     if manifest.get("kind") == "identify":
         labels = AxisLabels(**_manifest_field(directory, manifest, "axis_labels", _AxisLabelsField, {}))
         return [], SavedIdentify(directory, _read_log(directory / "log.csv"), labels)
@@ -194,7 +197,9 @@ def _read_directory(directory: Path) -> tuple[list[SavedRun], SavedIdentify | No
         names = runs or _manifest_field(directory, manifest, "completed_runs", _RunNames, None) or []
         if not names:
             raise InputError(f"{directory}: this comparison finished no run; nothing to draw")
-        return [_saved_run(directory / name, _read_manifest(directory / name)) for name in names], None
+        return [
+            _saved_run(directory / name, read_manifest(directory / name, PLOTTED_DIRECTORIES)) for name in names
+        ], None
     raise InputError(f"{directory}/manifest.json: not a run, compare or identify manifest")
 
 
@@ -216,17 +221,6 @@ def _manifest_field(directory: Path, manifest: dict, key: str, kind, default):
         return TypeAdapter(kind).validate_python(value, strict=True)
     except ValidationError as exc:
         raise InputError(f"{directory / 'manifest.json'}: {key}: {exc.errors()[0]['msg']} (got {value!r})") from None
-
-
-def _read_manifest(directory: Path) -> dict:
-    if directory.is_file():
-        raise InputError(f"{directory}: is a file; expected a run, compare or identify directory")
-    if not directory.is_dir():
-        raise InputError(f"{directory}: no such directory")
-    path = directory / "manifest.json"
-    if not path.exists():
-        raise InputError(f"{path}: not found; expected a run, compare or identify directory")
-    return read_json_object(path, "manifest")
 
 
 def _read_log(path: Path) -> pd.DataFrame:

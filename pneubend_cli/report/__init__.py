@@ -29,7 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pneubend_cli.errors import InputError, a_or_an
-from pneubend_cli.report.common import read_manifest
+from pneubend_cli.experiment.rundir import read_manifest
 from pneubend_cli.report.compare import compare_report
 from pneubend_cli.report.page import Report, render
 from pneubend_cli.report.robust import robust_report
@@ -47,7 +47,7 @@ KINDS: dict[str, Callable[[Path, dict], Report]] = {
 
 def write_report(directory: Path) -> Path:
     """Build `directory/report.html` from the directory's saved files; returns its path."""
-    manifest = read_manifest(directory)
+    manifest = read_manifest(directory, "a compare, sweep, tune or robust directory")
     kind = directory_kind(manifest)
     if kind not in KINDS:
         raise InputError(

@@ -18,7 +18,7 @@ from pneubend_cli.analysis.tables import metric_cells
 from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Paragraph, Preformatted, Section, Table
-from pneubend_cli.text_files import read_json_object, read_text
+from pneubend_cli.text_files import read_text
 
 METRIC_FIELDS = TrackingMetrics._fields
 METRICS_NOTE = (
@@ -26,15 +26,6 @@ METRICS_NOTE = (
     "Var is the variance of e. Best of each source in bold: e_max and e_min closest to 0, the rest smallest. "
     f"Rows marked {PAPER_LABEL} are the paper's published Tables III/IV, measured on its rig."
 )
-
-
-def read_manifest(directory: Path) -> dict:
-    if not directory.is_dir():
-        raise InputError(f"{directory}: no such directory")
-    path = directory / "manifest.json"
-    if not path.exists():
-        raise InputError(f"{path}: not found; expected a compare, sweep, tune or robust directory")
-    return read_json_object(path, "manifest")
 
 
 def read_table(path: Path, columns: Sequence[str], text_columns: Sequence[str] = ()) -> pd.DataFrame:
