@@ -87,8 +87,9 @@ class CsvLog:
         while (rows := self._queue.get()) is not None:
             if self._error is None:
                 try:
-                    if text.size < rows.shape[0] * row_text_bytes(rows.shape[1]):
-                        text = np.empty(rows.shape[0] * row_text_bytes(rows.shape[1]), dtype=np.uint8)
+                    needed = rows.shape[0] * row_text_bytes(rows.shape[1])
+                    if text.size < needed:
+                        text = np.empty(needed, dtype=np.uint8)
                     size = format_rows(rows, self._time_decimals, text)
                     self._write_bytes(memoryview(text[:size]))
                     self.rows_written += rows.shape[0]
