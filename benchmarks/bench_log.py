@@ -3,7 +3,8 @@
     python benchmarks/bench_log.py
 
 Target (issue: trustworthy endings, item 6): writing the exact log (every value
-round-trips float64) no slower than the compiled loop itself (~2000x real time).
+round-trips float64) no slower than the compiled loop itself (about 2800x real time
+on a quiet 2-core machine): "writer alone" at least "loop alone".
 Both runs stream chunks from the same reused buffer, as `pneubend run` does. The
 writer formats on its own thread beside the loop, so "loop writing log.csv" needs a
 second free core; "writer alone" formats the rows of a real run.
@@ -50,16 +51,21 @@ def main() -> None:
                 writing.append(loop(lambda rows, *_: log.append(rows)))
             size_mib = (Path(tmp) / "log.csv").stat().st_size / 2**20
         rows = run_closed_loop(SimBackend(config.plant, dt_s), params, reference[:2500], 0, lambda *_: None)
-        with CsvLog(Path(tmp) / "w.csv", columns, tick_decimals(dt_s)) as log:
-            start = time.perf_counter()
-            for _ in range(200):
-                log.append(rows)
-        writer_alone = (time.perf_counter() - start) / 200
+        writer_alone = min(write(Path(tmp) / "w.csv", columns, tick_decimals(dt_s), rows) for _ in range(REPEATS))
     with_log = min(writing)
     print(f"{DURATION_S} s simulated on the sim, best of {REPEATS}; log.csv {size_mib:.0f} MiB")
     print(f"  loop alone:           {DURATION_S / alone:7.0f} s simulated per wall s")
     print(f"  loop writing log.csv: {DURATION_S / with_log:7.0f} s simulated per wall s")
     print(f"  writer alone:         {2500 * dt_s / writer_alone:7.0f} s of log per wall s")
+
+
+def write(path: Path, columns: tuple[str, ...], time_decimals: int, rows) -> float:
+    """Wall seconds per chunk of writing `rows` 200 times to `path` through the log's writer, on disk at the end."""
+    with CsvLog(path, columns, time_decimals) as log:
+        start = time.perf_counter()
+        for _ in range(200):
+            log.append(rows)
+    return (time.perf_counter() - start) / 200
 
 
 if __name__ == "__main__":

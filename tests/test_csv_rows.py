@@ -90,3 +90,39 @@ def test_rows_are_comma_separated_lines_of_their_columns():
     out = np.zeros(2 * row_text_bytes(3), dtype=np.uint8)
     size = format_rows(rows, 3, out)
     assert bytes(out[:size]).decode() == "1000.002,-0.5,3.0\n1000.004,1e-07,3.141592653589793\n"
+
+
+def test_time_keeps_every_digit_at_every_length_of_run():
+    """Tick counts from one to 10^13 (each digit count of the text, 4 to 17): the text is the tick exactly."""
+    counts = np.unique(np.concatenate([10 ** np.arange(14), 10 ** np.arange(1, 14) - 1, [123_456_789_012, 7]]))
+    written = texts(counts * 0.002, time_decimals=3)
+    assert written == [f"{2 * k // 1000}.{2 * k % 1000:03d}" for k in counts]
+    assert texts([0.5, 12.25], time_decimals=1) == ["0.5", "12.2"]  # ties to even, as the value rounds
+    assert texts([3.0], time_decimals=16) == ["3.0000000000000000"]
+
+
+@pytest.mark.parametrize(
+    "rows, time_decimals, out_bytes, message",
+    [(np.zeros((3, 2)), None, 3 * row_text_bytes(2) - 1, "at least"),
+     (np.zeros((2, 2)), None, np.zeros(10**4, dtype=np.int64), "uint8"),
+     (np.zeros(4), None, 10**4, "ticks x columns"),
+     (np.array([[-0.002, 1.0]]), 3, 10**4, "fixed-decimal"),
+     (np.array([[1e14, 1.0]]), 3, 10**4, "1e14"),
+     (np.array([[math.nan, 1.0]]), 3, 10**4, "fixed-decimal"),
+     (np.array([[1.0, 1.0]]), 17, 10**4, "16 decimals")],
+)  # fmt: skip
+def test_what_would_write_past_the_buffer_is_refused(rows, time_decimals, out_bytes, message):
+    """The formatter stores whole words without bounds checks, so its inputs are checked before it runs."""
+    out = out_bytes if isinstance(out_bytes, np.ndarray) else np.zeros(out_bytes, dtype=np.uint8)
+    with pytest.raises(ValueError, match=message):
+        format_rows(rows, time_decimals, out)
+
+
+def test_nothing_is_written_past_the_bytes_a_row_may_use():
+    """Every kind of text, the longest included, ends the buffer; the guard bytes past it stay untouched."""
+    values = np.array([[-1.2345678901234567e-308, -123456789012345.67, -0.00012345678901234567, 1e300, 7.0]])
+    for row in (values, values[:, ::-1].copy(), -values):
+        out = np.full(row_text_bytes(5) + 64, 0xAB, dtype=np.uint8)
+        size = format_rows(row, None, out[: row_text_bytes(5)])
+        assert bytes(out[:size]).decode().strip().split(",") == [repr(float(v)) for v in row[0]]
+        assert np.all(out[row_text_bytes(5) :] == 0xAB)
