@@ -239,3 +239,14 @@ def test_pneubend_compare_writes_what_compare_computes_in_memory(tmp_path):
     for name in ("short_30s_pid", "short_30s_two_dof"):
         assert (saved / name / "log.csv").read_bytes() == (cli_dir / name / "log.csv").read_bytes()
     assert (saved / "summary.csv").read_bytes() == (cli_dir / "summary.csv").read_bytes()
+
+
+def test_load_run_names_the_line_and_column_of_a_bad_log_cell(tmp_path):
+    """load_run reads log.csv through the same line-checked reader as plot."""
+    saved = pb.simulate(method="pid", reference=np.full(500, 20.0)).save(tmp_path / "run", figures=False)
+    lines = (saved / "log.csv").read_text().splitlines()
+    cells = lines[3].split(",")
+    cells[4] = "abc"
+    (saved / "log.csv").write_text("\n".join([*lines[:3], ",".join(cells), *lines[4:]]) + "\n")
+    with pytest.raises(InputError, match=r"log.csv:4: angle_deg='abc' is not a number"):
+        pb.load_run(saved)

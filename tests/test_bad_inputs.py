@@ -121,6 +121,29 @@ def test_duplicate_keys_name_both_lines(text, message):
         parse_yaml(text, "src")
 
 
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("null: 3\n", r"src:1:1: invalid YAML: key 'null' at line 1 is read as null, not as a name"),
+        ("a:\n  ~: 1\n", r"src:2:3: .*key '~' at line 2 is read as null"),
+        ("a: 1\ntrue: 1\n", r"src:2:1: .*key 'true' at line 2 is read as bool"),
+        ("- {1: x}\n", r"key '1' at line 1 is read as int"),
+        ("a:\n  b:\n    1.5: x\n", r"src:3:5: .*key '1.5' at line 3 is read as float"),
+        ("? [a, b]\n: 1\n", r"src:1:3: .*the key at line 1 is a list, not a name"),
+        ("? {a: 1}\n: 1\n", r"the key at line 1 is a mapping, not a name"),
+    ],
+    ids=["null", "tilde-nested", "bool", "int-in-list", "float-deep", "list", "mapping"],
+)
+def test_a_key_yaml_reads_as_anything_but_text_is_refused_at_its_line(text, message):
+    """Every key the project reads is a name; `null:` would otherwise reach validation as None, at no line."""
+    with pytest.raises(InputError, match=message):
+        parse_yaml(text, "src")
+
+
+def test_quoted_keys_that_look_like_other_types_are_names():
+    assert parse_yaml("'null': 1\n\"true\": 2\n'1': 3\n", "src").data == {"null": 1, "true": 2, "1": 3}
+
+
 def test_a_key_in_different_mappings_and_merge_keys_are_no_duplicates():
     document = parse_yaml("base: &b {x: 1, y: 2}\nuse:\n  <<: *b\n  x: 3\nother: {x: 1}\n", "src")
     assert document.data["use"] == {"x": 3, "y": 2}
@@ -305,6 +328,10 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
             "r.csv:3:8:",
         ),
         (["plot", run_dir], "log.csv:3: angle_deg='abc' is not a number"),
+        (
+            ["run", good, "--plant", write(tmp / "n.yaml", "plant:\n  null: 1\n")],
+            "n.yaml:2:3: invalid YAML: key 'null' at line 2 is read as null",
+        ),
         (
             ["run", write(tmp / "dup.yaml", CONFIG + "controller:\n  method: pid\n  method: ff_static\n")],
             "dup.yaml:8:3:",

@@ -140,7 +140,10 @@ def test_a_diverged_point_is_listed_apart_and_the_sweep_goes_on(tmp_path):
 
 
 def test_ctrl_c_leaves_no_process_behind_and_keeps_finished_runs(tmp_path):
-    sweep = _in_own_group(["--set", "plant.mechanics.damping_ratio=" + ",".join(["0.7"] * 60), "--jobs", "2"], tmp_path)
+    sweep = _in_own_group(
+        ["--set", "plant.mechanics.damping_ratio=" + ",".join(f"{0.5 + k / 200:g}" for k in range(60)), "--jobs", "2"],
+        tmp_path,
+    )
     deadline = time.monotonic() + 120
     while not any(tmp_path.glob("*/manifest.json")) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -162,8 +165,14 @@ def test_ctrl_c_leaves_no_process_behind_and_keeps_finished_runs(tmp_path):
         (["--jobs", "100000"], "--jobs 100000: expected 1.."),
         (["--fix", "plant.mechanics.damping_ratio=0.5"], "is also swept by --set"),
         (["--set", "seed=" + ",".join(map(str, range(300)))], "6000 runs (more than 2000): pass --yes"),
-        (["--set", "seed=" + ",".join(map(str, range(300))), "--set", "plant.valve.overlap_v=" + ",".join(["0.1"] * 40),
-          "--yes"], "240000 runs exceeds the limit of 100000"),
+        (["--set", "seed=" + ",".join(map(str, range(300))), "--set",
+          "plant.valve.overlap_v=" + ",".join(str(0.1 + k / 1000) for k in range(40)), "--yes"],
+         "240000 runs exceeds the limit of 100000"),
+        (["--fix", "seed"], "override 'seed': expected PATH=VALUE"),
+        (["--set", "seed=1,2,1"], "sweep point plant.mechanics.damping_ratio=0.6, seed=1: the same config as point "
+         "plant.mechanics.damping_ratio=0.6, seed=1; give each value once"),
+        (["--set", "plant.valve.overlap_v=0.1,1e-1"], "overlap_v='1e-1': the same config as point"),
+        (["--set", "seed=3,3.0"], "the same config as point"),
         (["--seed", "-3"], "--seed -3: seed"),
         (["--set", "plant.hysteresis.weights={a: 1, a: 2}"], "duplicate key"),
     ],

@@ -5,7 +5,6 @@ and saves itself as the directory `pneubend run` (or `pneubend compare`) writes,
 through the same writers: `RunResult.save` then `load_run` gives the same log back.
 """
 
-import sys
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -18,6 +17,7 @@ from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
+from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
 from pneubend_cli.experiment.rundir import read_manifest, write_json, write_resolved_config
@@ -408,10 +408,7 @@ def _read_metrics(directory: Path) -> TrackingMetrics:
 
 
 def _read_log(path: Path) -> pd.DataFrame:
-    try:
-        with path.open() as handle:
-            columns = tuple(handle.readline().strip().split(","))
-        log = run_dir.read_log(path, columns, max_points=sys.maxsize)  # every row, each value exact
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: cannot read the log ({exc})") from None
-    return with_units(log)
+    """Every row and column of a saved log.csv, checked line by line as `plot` reads it."""
+    if not path.is_file():
+        raise InputError(f"{path}: not found; not a saved run directory")
+    return with_units(read_numeric_table(path, "log"))

@@ -106,8 +106,9 @@ def _layered(
         for keys, value in leaves:
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
         layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
-    for path_text in _repeated(override.partition("=")[0] for override in overrides):
-        given = [override for override in overrides if override.partition("=")[0] == path_text]
+    paths = [override_path(override) for override in overrides]
+    for path_text in _repeated(paths):
+        given = [override for override, path_of in zip(overrides, paths) if path_of == path_text]
         raise InputError(f"{path_text} is set {len(given)} times by the options ({', '.join(given)}); set it once")
     for override in overrides:
         layers.append(apply_override(raw, override))
@@ -129,16 +130,22 @@ def _with_absolute_paths(config: ExperimentConfig, base_dir: Path) -> Experiment
     return config.model_copy(update={"controller": controller})
 
 
+def override_path(override: str) -> str:
+    """The dotted PATH of a `PATH=VALUE` override; an InputError if it has no `=` or no path."""
+    path, sep, _ = override.partition("=")
+    if not sep or not path:
+        raise InputError(f"override {override!r}: expected PATH=VALUE, e.g. controller.method=pid")
+    return path
+
+
 def apply_override(raw: dict, override: str) -> "_Layer":
     """Set one dotted path (`a.b.0.c=value`) in the raw mapping; the value is read as YAML.
 
     Returns the layer the override forms, for error messages.
     """
-    path, sep, value_text = override.partition("=")
+    path = override_path(override)
     label = f"--set {override}"
-    if not sep or not path:
-        raise InputError(f"override {override!r}: expected PATH=VALUE, e.g. controller.method=pid")
-    value = parse_yaml(value_text, label)
+    value = parse_yaml(override[len(path) + 1 :], label)
     keys = tuple(path.split("."))
     _set_path(raw, keys, value.data, f"override {override!r}")
     return _Layer(label, _option_paths(keys, value.key_lines))

@@ -4,6 +4,9 @@ PyYAML's safe loader, with what it lets through closed:
 
 - a key given twice in one mapping is an error naming both lines (YAML forbids it;
   PyYAML keeps the last silently);
+- a key that YAML reads as something other than text (`null:`, `true:`, `1:`, a list)
+  is an error at its line: every key the project reads is a name, and such a key
+  would otherwise reach validation as `None` or `True`, matched to no line;
 - aliases are bounded: at most `MAX_ALIASES` uses, and the document expanded (each alias
   counted as often as it is used) at most `MAX_EXPANDED_NODES` nodes and `MAX_DEPTH`
   levels, so nested aliases (a "billion laughs" document) and recursive ones fail at
@@ -31,6 +34,7 @@ MAX_EXPANDED_NODES = 200_000
 MAX_DEPTH = 64  # nesting levels; a config has fewer than ten
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_TEXT_TAG = "tag:yaml.org,2002:str"
 
 
 class YamlDocument(NamedTuple):
@@ -84,10 +88,18 @@ class _StrictLoader(yaml.SafeLoader):
         node = super().compose_mapping_node(anchor)
         first_line: dict[tuple[str, str], int] = {}
         for key_node, _ in node.value:
-            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == _MERGE_TAG:
+            if key_node.tag == _MERGE_TAG:
                 continue
-            key = (key_node.tag, key_node.value)
             line = key_node.start_mark.line + 1
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != _TEXT_TAG:
+                if isinstance(key_node, yaml.ScalarNode):
+                    kind = key_node.tag.rpartition(":")[2]
+                    problem = f"key {key_node.value!r} at line {line} is read as {kind}, not as a name; quote it"
+                else:
+                    kind = "list" if isinstance(key_node, yaml.SequenceNode) else "mapping"
+                    problem = f"the key at line {line} is a {kind}, not a name"
+                raise yaml.composer.ComposerError(None, None, problem, key_node.start_mark)
+            key = (key_node.tag, key_node.value)
             if key in first_line:
                 raise yaml.composer.ComposerError(
                     None,

@@ -26,7 +26,7 @@ from pydantic import TypeAdapter
 from pneubend_cli.analysis.metrics import TrackingMetrics
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.loading import OptionValue, load_config
+from pneubend_cli.config.loading import OptionValue, load_config, override_path
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.config.yaml_files import parse_yaml
 from pneubend_cli.errors import InputError
@@ -92,7 +92,7 @@ def sweep_size(
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
     for setting in fixed:
-        path = setting.partition("=")[0]
+        path = override_path(setting)
         if path in paths:
             raise InputError(f"--fix {setting!r}: {path} is also swept by --set; give it once")
     base = load_config(config_path, fixed, plant_fragments)
@@ -112,6 +112,8 @@ def sweep_tasks(
 ) -> tuple[ExperimentConfig, list[SweepTask]]:
     """Validate every point (so a bad value fails before anything runs) and list the runs.
 
+    Two points whose configs are the same once validated (`seed=1,1`, or `0.1` and `1e-1`,
+    which YAML reads as text and validation as 0.1) are refused: each would run twice.
     Returns the first point's config (the others differ only in the swept settings) and the runs.
     """
     paths = [a.path for a in axes]
@@ -120,6 +122,7 @@ def sweep_tasks(
     base_dir = config_path.resolve().parent
     tasks = []
     first: ExperimentConfig | None = None
+    settings_of: dict[str, str] = {}  # a point's validated config: its settings as given
     for point in itertools.product(*(a.values for a in axes)):
         overrides = [*base_overrides, *(f"{a.path}={_yaml_scalar(v)}" for a, v in zip(axes, point))]
         setting = ", ".join(f"{a.path}={v!r}" for a, v in zip(axes, point))
@@ -129,6 +132,10 @@ def sweep_tasks(
             config = load_config(config_path, overrides, plant_fragments, options)
             if config.backend != "sim":
                 raise InputError("sweep runs on the sim backend only; set backend: sim")
+            validated = config.model_dump_json()
+            if validated in settings_of:
+                raise InputError(f"the same config as point {settings_of[validated]}; give each value once")
+            settings_of[validated] = setting
             point_seed = config.seed
             for reference in select_references(config.references, base_dir, reference_choices):
                 angle_deg = _built_reference(
