@@ -61,6 +61,12 @@ def test_the_text_is_pythons_shortest_below_2_to_the_53():
     assert texts([1e23]) == ["9.999999999999999e+22"]
 
 
+def test_values_a_hair_from_the_boundary_of_exactness_are_still_written_as_repr():
+    """Their shortest decimal lies 2e-10 of the half gap inside it (a wider safety margin made them longer)."""
+    values = [0.12500922725244, 0.03125692043933, 1.00001278286327, 1.34819278354298]
+    assert texts(values) == [repr(v) for v in values]
+
+
 def test_short_decimals_as_a_config_gives_them_are_written_as_given():
     values = [0.1, 0.3, 0.005, 25.0, 60.0, 0.0012, 1e-05, 1.5e16, 1e100, 123.456, 0.08, 2.5e-07, 1e16, 1e15]
     assert texts(values) == [repr(v) for v in values]
@@ -109,11 +115,19 @@ def test_time_keeps_every_digit_at_every_length_of_run():
      (np.array([[-0.002, 1.0]]), 3, 10**4, "fixed-decimal"),
      (np.array([[1e14, 1.0]]), 3, 10**4, "1e14"),
      (np.array([[math.nan, 1.0]]), 3, 10**4, "fixed-decimal"),
-     (np.array([[1.0, 1.0]]), 17, 10**4, "16 decimals")],
+     (np.array([[1.0, 1.0]]), 17, 10**4, "0 to 16, not 17"),
+     (np.zeros((0, 2)), 17, 10**4, "0 to 16, not 17"),
+     (np.array([[1.0, 1.0]]), -1, 10**4, "0 to 16, not -1"),
+     (np.array([[1.0, 1.0]]), 2.5, 10**4, "a whole number, not 2.5"),
+     (np.array([[1.0, 1.0]]), True, 10**4, "a whole number, not True"),
+     (np.array([[1.0, 1.0]]), "3", 10**4, "a whole number, not '3'"),
+     (np.zeros((3, 0)), None, 10**4, "at least one column"),
+     (np.zeros((1, 2)), None, bytearray(10**4), "numpy array, not bytearray"),
+     (np.zeros((1, 2)), None, np.frombuffer(bytes(10**4), dtype=np.uint8), "writable")],
 )  # fmt: skip
 def test_what_would_write_past_the_buffer_is_refused(rows, time_decimals, out_bytes, message):
     """The formatter stores whole words without bounds checks, so its inputs are checked before it runs."""
-    out = out_bytes if isinstance(out_bytes, np.ndarray) else np.zeros(out_bytes, dtype=np.uint8)
+    out = np.zeros(out_bytes, dtype=np.uint8) if isinstance(out_bytes, int) else out_bytes
     with pytest.raises(ValueError, match=message):
         format_rows(rows, time_decimals, out)
 

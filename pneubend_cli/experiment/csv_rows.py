@@ -13,10 +13,13 @@ exponents -4 to 15 (``25.0``, ``0.0012``), else ``1.5e-07``; ``nan``, ``inf``, `
 The candidates are the value rounded to 15 and to 16 digits (trailing zeros dropped, so
 ``0.3`` stays ``0.3``) and the correctly rounded 17, which always read back (Goldberg
 1991, Theorem 15). So the text is Python's ``repr`` of the value, except where a
-candidate lies within 1e-9 of the boundary of exactness or on it (a tie, which only
-values beyond 2^53 = 9.0e15 can meet, 1e23 for one): there a longer exact text is written. Subnormal
-values (below 2.2e-308), whose precision is lower, get 15 to 17 digits where fewer would
-do. Never fewer than exactness needs.
+candidate lies within MARGIN (1e-12 of the half gap) of the boundary of exactness, or on
+it: there a longer exact text is written. The first is about one value in 10^12; the
+second, a tie, which only values beyond 2^53 = 9.0e15 can meet (1e23 for one), is
+common from 2^53 to 2^57 (one value in ten there) and rare above. Subnormal values
+(below 2.2e-308), whose precision is lower, get 15 to 17 digits where fewer would do.
+Never fewer than exactness needs: the arithmetic's error, at most about 1e-14 of the half
+gap, is well inside MARGIN.
 
 How: the value is scaled by the power of ten that brings it to 17 integer digits in
 double-double arithmetic (an exact product by fused multiply-add, 10^k from an exact
@@ -46,6 +49,8 @@ SHIFT = 200
 # which may reach up to SLACK_BYTES past its text (what follows overwrites them).
 MAX_VALUE_CHARS = 24
 SLACK_BYTES = 40
+# A candidate closer than this (relative to the half gap) to the boundary of exactness counts as inexact.
+MARGIN = 1e-12
 # Fixed-decimal time: at most this many decimals, and below 10^17 once scaled by them.
 MAX_TIME_DECIMALS = 16
 
@@ -98,10 +103,13 @@ def format_rows(rows: np.ndarray, time_decimals: int | None, out: np.ndarray) ->
     rows : numpy.ndarray
         Ticks x columns, float64.
     time_decimals : int or None
-        With a number, the first column (a time >= 0, below 10^(17 - time_decimals)) is written with
-        that many fixed decimals, at most 16.
+        With a whole number d from 0 to 16, the first column (a time >= 0, below 10^(17 - d)) is
+        written with d fixed decimals: the whole number nearest to time * 10^d as float64 computes
+        it (for a tick's time, the tick exactly), a point before its last d digits.
     out : numpy.ndarray
-        uint8, 1-d, at least ``len(rows) * row_text_bytes(columns)`` bytes.
+        Writable, uint8, 1-d and contiguous, at least ``len(rows) * row_text_bytes(columns)``
+        bytes (the formatter stores whole words there without bounds checks, so this is checked
+        first).
 
     Returns
     -------
@@ -109,16 +117,23 @@ def format_rows(rows: np.ndarray, time_decimals: int | None, out: np.ndarray) ->
         The bytes of `out` that hold the lines; what lies past them is scratch.
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
-    if rows.ndim != 2:
-        raise ValueError(f"rows must be ticks x columns, not of shape {rows.shape}")
+    if rows.ndim != 2 or rows.shape[1] == 0:
+        raise ValueError(f"rows must be ticks x columns, at least one column, not of shape {rows.shape}")
     needed = rows.shape[0] * row_text_bytes(rows.shape[1])
-    if out.dtype != np.uint8 or out.ndim != 1 or not out.flags.c_contiguous or out.size < needed:
-        raise ValueError(f"out must be a contiguous uint8 vector of at least {needed} bytes")
-    decimals = -1 if time_decimals is None else time_decimals
-    if decimals >= 0 and rows.size:
+    if not (isinstance(out, np.ndarray) and out.dtype == np.uint8 and out.ndim == 1 and out.flags.c_contiguous):
+        raise ValueError(f"out must be a contiguous 1-d uint8 numpy array, not {type(out).__name__}")
+    if not out.flags.writeable or out.size < needed:
+        raise ValueError(f"out must be writable and of at least {needed} bytes (it has {out.size})")
+    decimals = -1
+    if time_decimals is not None:
+        if not isinstance(time_decimals, int | np.integer) or isinstance(time_decimals, bool):
+            raise ValueError(f"time_decimals must be None or a whole number, not {time_decimals!r}")
+        if not 0 <= time_decimals <= MAX_TIME_DECIMALS:
+            raise ValueError(f"time_decimals must be 0 to {MAX_TIME_DECIMALS}, not {time_decimals}")
+        decimals = int(time_decimals)
         times = rows[:, 0]
-        if decimals > MAX_TIME_DECIMALS or not (np.all(times >= 0.0) and times.max() < 10.0 ** (17 - decimals)):
-            raise ValueError(f"fixed-decimal times must be in [0, 1e{17 - decimals}) with at most 16 decimals")
+        if rows.size and not (np.all(times >= 0.0) and times.max() < 10.0 ** (17 - decimals)):
+            raise ValueError(f"fixed-decimal times must be in [0, 1e{17 - decimals}) with {decimals} decimals")
     staging = np.zeros(48, dtype=np.uint8)  # a time's 17 digits, read back at any offset
     return int(_format_rows(rows, rows.view(np.uint64), decimals, out, staging, SCALE, POWERS_OF_TEN))
 
@@ -199,9 +214,9 @@ def _write_float(value, bits, out, at, scale, powers):
     # A candidate is exact if its distance from the value, in units of the 17th digit, is below half the
     # gap to the neighbouring float64 on its side: (whole + fraction) / significand is one gap, and for a
     # power of two the float64 below is half as far. Compared times the significand (no division), with
-    # the 1e-9 margin.
+    # the margin.
     significand_f = float(np.int64(significand))
-    half_gap_above = 0.5 * (float(np.int64(whole)) + fraction) * (1.0 - 1e-9)
+    half_gap_above = 0.5 * (float(np.int64(whole)) + fraction) * (1.0 - MARGIN)
     half_gap_below = 0.5 * half_gap_above if lower_gap_halved else half_gap_above
     tens = whole // TEN
     hundreds = tens // TEN
