@@ -108,6 +108,8 @@ def regular_file_size(path: Path, what: str) -> int:
         raise InputError(f"{path}: {file_noun(what)} not found") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what} ({exc.strerror})") from None
+    except ValueError:  # a NUL character in the name
+        raise InputError(f"{str(path)!r}: a file name cannot hold a NUL character") from None
     if stat.S_ISDIR(info.st_mode):
         raise InputError(f"{path}: is a directory; expected {a_or_an(file_noun(what))}")
     if not stat.S_ISREG(info.st_mode):

@@ -174,6 +174,48 @@ def test_yaml_file_size_is_bounded(tmp_path):
         load_config(path)
 
 
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("seed: 0\nname: a\x7fb\n", r"src:2:8: invalid YAML: the character U\+007F is not allowed"),
+        ("\x1b[31mseed: 1\n", r"src:1:1: .*U\+001B"),
+        ("a: 1\n# \x07 in a comment\n", r"src:2:3: .*U\+0007"),
+        ("a: \ufffe\n", r"src:1:4: .*U\+FFFE"),
+    ],
+    ids=["del", "escape", "bell-in-comment", "non-character"],
+)
+def test_a_character_yaml_does_not_allow_is_named_at_its_line_and_column(text, message):
+    with pytest.raises(InputError, match=message):
+        parse_yaml(text, "src")
+
+
+def test_a_whole_number_too_long_for_python_is_an_error_at_its_line():
+    with pytest.raises(InputError, match=r"src:2:7: invalid YAML: a number of 5000 characters is too long"):
+        parse_yaml("a: 1\nseed: " + "9" * 5000 + "\n", "src")
+
+
+@pytest.mark.parametrize(
+    "section, field",
+    [("references:\n  - {kind: csv, name: r, path: \"a\\0b.csv\"}\n", "references.0.path"),
+     ("controller:\n  inverse_model: {path: \"m\\0.json\"}\n", "controller.inverse_model.path"),
+     ("daq:\n  library_path: \"libcaio\\0.so\"\n", "daq.library_path")],
+)  # fmt: skip
+def test_a_file_name_holding_a_nul_character_is_refused_at_its_line(tmp_path, section, field):
+    path = write(tmp_path / "c.yaml", "seed: 0\n" + section)
+    with pytest.raises(InputError, match=rf"c.yaml:\d: {field}: a file name cannot hold a NUL character"):
+        load_config(path)
+    with pytest.raises(InputError, match="a file name cannot hold a NUL character"):
+        read_text(tmp_path / "a\0b.csv", "reference CSV")
+
+
+@pytest.mark.parametrize("index", ["\u00b2", "\uff10", "\u0660", "-0", "+0", " 0"])
+def test_a_list_index_in_an_option_is_written_in_ascii_digits(tmp_path, index):
+    """`references.²` would crash int(), `references.０` (full-width) would be taken for 0."""
+    path = write(tmp_path / "c.yaml", CONFIG)
+    with pytest.raises(InputError, match=f"references.{re.escape(index)} is not an index of the list"):
+        load_config(path, [f"references.{index}.duration_s=2"])
+
+
 # --- 3. Options go through the config's validation ---------------------------------------------------
 
 

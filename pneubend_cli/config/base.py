@@ -1,8 +1,9 @@
 """Shared base for every config model: strict, immutable, unknown keys rejected, every float finite."""
 
-from typing import Any
+from pathlib import Path
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, model_validator
 
 from pneubend_cli.number_text import boolean_problem, holds_numbers, number_problem
 
@@ -39,3 +40,15 @@ class FieldsError(ValueError):
     def __init__(self, message: str, *fields: str):
         super().__init__(message)
         self.fields = tuple(tuple(field.split(".")) for field in fields)
+
+
+def _without_nul(name: Any) -> Any:
+    """A file name as given, refused if it holds a NUL character (no system opens such a name)."""
+    if "\x00" in str(name):
+        raise ValueError("a file name cannot hold a NUL character")
+    return name
+
+
+# A file path in a config (a reference CSV, a model file, a library).
+FilePath = Annotated[Path, AfterValidator(_without_nul)]
+FileName = Annotated[str, AfterValidator(_without_nul)]

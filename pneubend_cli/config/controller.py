@@ -4,12 +4,11 @@ Every default is the paper's value in the paper's unit; the unit is in the field
 """
 
 from enum import Enum
-from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
+from pneubend_cli.config.base import FieldsError, FilePath, StrictModel
 
 
 class Method(str, Enum):
@@ -158,7 +157,7 @@ MIN_SAMPLE_RATE_HZ = 100.0
 class InverseModelConfig(StrictModel):
     """The hysteresis model whose inverse gives the inverse-model methods' feedforward pressure."""
 
-    path: Path | None = Field(
+    path: FilePath | None = Field(
         None,
         description="A hysteresis_model.json from `identify` (any family with an inverse), relative to the config; "
         "unset: the twin is identified first (cached by plant and identify settings)",

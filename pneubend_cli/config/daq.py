@@ -16,7 +16,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
+from pneubend_cli.config.base import FieldsError, FileName, StrictModel
 
 # Input and output ranges, by the names of CAIO's range constants (PM10 = ±10 V, P10 = 0-10 V, ...).
 BoardRange = Literal["pm10", "pm5", "pm25", "p10", "p5"]
@@ -149,7 +149,7 @@ class PacingConfig(StrictModel):
 
 
 class DaqConfig(StrictModel):
-    library_path: str = Field(
+    library_path: FileName = Field(
         "libcaio.so", min_length=1, description="CONTEC's CAIO library: a path, or a name the dynamic loader finds"
     )
     input: InputBoardConfig = InputBoardConfig()

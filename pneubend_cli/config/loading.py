@@ -201,7 +201,7 @@ def _set_path(raw: dict, keys: ConfigPath, value: Any, label: str) -> None:
     for depth, key in enumerate(keys):
         last = depth == len(keys) - 1
         if isinstance(node, list):
-            if not key.isdigit() or int(key) >= len(node):
+            if not (key.isascii() and key.isdigit()) or int(key) >= len(node):  # as a number: ASCII digits
                 raise InputError(f"{label}: {'.'.join(keys[: depth + 1])} is not an index of the list")
             key = int(key)
         elif not isinstance(node, dict):

@@ -1,11 +1,10 @@
 """Reference trajectories: a shipped or user CSV, or a generator, chosen by `kind`."""
 
-from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
+from pneubend_cli.config.base import FieldsError, FilePath, StrictModel
 
 # Names become file and directory names (`<name>.csv`, `<reference>_<method>/`).
 REFERENCE_NAME_PATTERN = r"[A-Za-z0-9_.-]+"
@@ -17,7 +16,7 @@ class CsvReference(StrictModel):
 
     kind: Literal["csv"]
     name: ReferenceName
-    path: Path
+    path: FilePath
 
 
 class SineReference(StrictModel):

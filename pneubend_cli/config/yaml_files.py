@@ -13,7 +13,10 @@ PyYAML's safe loader, with what it lets through closed:
   once instead of exhausting time and memory;
 - a number written with `_` separators (`1_0`) or in base 60 (`1:30`), which YAML 1.1
   reads as 10 and 90, is an error (see number_text);
-- a file is at most `MAX_YAML_BYTES` and must be a regular UTF-8 file (see text_files).
+- a file is at most `MAX_YAML_BYTES` and must be a regular UTF-8 file (see text_files); a
+  character YAML does not allow (a control character such as DEL or ESC, U+FFFE) is an
+  error at its line and column;
+- a whole number too long for Python to convert (over 4300 digits) is an error, not a crash.
 
 Parsing also gives the line of every key, by its path, for error messages.
 """
@@ -49,7 +52,15 @@ def read_yaml(path: Path, what: str) -> YamlDocument:
 
 def parse_yaml(text: str, source: str) -> YamlDocument:
     """Parse one YAML document; `source` (a path, or an option) starts every error message."""
-    loader = _StrictLoader(text)
+    try:
+        loader = _StrictLoader(text)  # checks every character first
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        raise InputError(
+            f"{source}:{line}:{column}: invalid YAML: the character U+{exc.character:04X} is not allowed in YAML "
+            "(a control character or a non-character); remove it"
+        ) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -116,9 +127,13 @@ def _construct_number(loader: _StrictLoader, node: yaml.ScalarNode) -> int | flo
     problem = number_problem(node.value)
     if problem:
         raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark)
-    if node.tag.endswith(":int"):
-        return yaml.SafeLoader.construct_yaml_int(loader, node)
-    return yaml.SafeLoader.construct_yaml_float(loader, node)
+    try:
+        if node.tag.endswith(":int"):
+            return yaml.SafeLoader.construct_yaml_int(loader, node)
+        return yaml.SafeLoader.construct_yaml_float(loader, node)
+    except ValueError:  # Python refuses to convert a whole number of more than 4300 digits
+        problem = f"a number of {len(node.value)} characters is too long to be read"
+        raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark) from None
 
 
 _StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_number)
