@@ -32,7 +32,7 @@ def read_numeric_table(path: Path, what: str) -> "pd.DataFrame":
     import pandas as pd  # only the commands that read saved logs need it
 
     text = read_text(path, what)
-    header = next(csv.reader(io.StringIO(text, newline="")), None)
+    header = _next_row(csv.reader(io.StringIO(text, newline="")), path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header line")
     header = _checked_header(path, header)
@@ -57,7 +57,7 @@ def read_numeric_columns(
     `finite=False` lets `nan` and `inf` cells through.
     """
     reader = csv.reader(io.StringIO(read_text(path, what), newline=""))
-    header = next(reader, None)
+    header = _next_row(reader, path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header '{','.join(columns)}'")
     header = _checked_header(path, header, columns)
@@ -69,7 +69,7 @@ def read_numeric_columns(
     lines = []
     while True:
         line_number = reader.line_num + 1  # where the row starts (a quoted cell may span lines)
-        row = next(reader, None)
+        row = _next_row(reader, path)
         if row is None:
             break
         if not row or all(not cell.strip() for cell in row):
@@ -92,6 +92,15 @@ def read_numeric_columns(
     if len(lines) < 2:
         raise InputError(f"{path}: needs at least two data rows, found {len(lines)}")
     return {name: np.asarray(v) for name, v in values.items()}, np.asarray(lines)
+
+
+def _next_row(reader, path: Path) -> list[str] | None:
+    """The reader's next row, None at the end; what the csv module refuses (a cell over its 128 KiB limit, a
+    quote left open at the end) is an InputError at the line it reached."""
+    try:
+        return next(reader, None)
+    except csv.Error as exc:
+        raise InputError(f"{path}:{reader.line_num}: not a CSV row the reader can take ({exc})") from None
 
 
 def _checked_header(path: Path, header: list[str], expected: list[str] | None = None) -> list[str]:

@@ -6,6 +6,9 @@ from pathlib import Path
 
 from pneubend_cli.errors import InputError
 
+# The longest file or directory name most file systems take; the outputs' own names stay well inside it.
+MAX_NAME_BYTES = 255
+
 
 def output_parent(text: str | PathLike, what: str | None = None) -> Path:
     """`text`, a directory that output goes to (`--out`, an API's `out`), as a path: refused at once if it cannot
@@ -15,13 +18,20 @@ def output_parent(text: str | PathLike, what: str | None = None) -> Path:
     named = f"{what} " if what else ""
     if not str(text).strip():
         raise InputError(f"{named}{text!r}: empty path; give a directory (use . for the working directory)")
-    path = Path(text)
-    for existing in (path, *path.parents):
-        if existing.exists():
-            if not existing.is_dir():
-                where = "" if existing == path else f" ({existing} is a file)"
-                raise InputError(f"{named}{text}: not a directory{where}")
-            break
+    path = Path(text).expanduser()  # as pandas would expand it when it writes a table there: one place for all
+    try:
+        for existing in (path, *path.parents):
+            if existing.exists():
+                if not existing.is_dir():
+                    where = "" if existing == path else f" ({existing} is a file)"
+                    raise InputError(f"{named}{text}: not a directory{where}")
+                break
+    except OSError as exc:  # a name too long, a NUL in it
+        raise InputError(f"{named}{text}: cannot be a directory ({exc.strerror})") from None
+    except ValueError:
+        raise InputError(f"{named}{text!r}: a directory name cannot hold a NUL character") from None
+    if any(len(os.fsencode(part)) > MAX_NAME_BYTES for part in path.parts):
+        raise InputError(f"{named}{text}: a name in it is longer than {MAX_NAME_BYTES} bytes")
     return path
 
 

@@ -410,6 +410,19 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
             "range.yaml:2: references.0",
         ),
         (["plot", afile], "afile.txt: is a file; expected a run, compare or identify directory"),
+        (["run", good, "--out", tmp / ("d" * 300)], "cannot be a directory (File name too long)"),
+        (["robust", good, "-m", "pid", "--samples", "2", "--seed", "-1"], "seed -1: expected a whole number from 0"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--seed", str(2**32)], "seed 4294967296: expected a whole"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:"], "expected journal:FILE"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{tmp}"], "not a directory"),
+        (
+            ["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
+            "wide.csv:3: not a CSV row the reader can take (field larger than field limit",
+        ),
+        (
+            ["run", write(tmp / "long.yaml", f"references:\n  - {{kind: sine, name: {'s' * 101}, duration_s: 1}}\n")],
+            "long.yaml:2: references.0.name: String should have at most 100 characters",
+        ),
     ]
 
 
@@ -470,3 +483,12 @@ def test_plot_checks_what_it_reads_from_a_manifest(tmp_path, manifest, message):
     with pytest.raises(InputError, match=message):
         regenerate_figures([tmp_path], ["all"], None, "png")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv", "manifest.json"]
+
+
+def test_a_home_relative_out_is_the_home_directory_for_every_writer(tmp_path, monkeypatch):
+    """`~/x` quoted past the shell: expanded once, where the output directory is chosen (pandas, which writes
+    the tables, would expand it while the log went to a directory named `~`)."""
+    from pneubend_cli.output_dirs import output_parent
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert output_parent("~/runs") == tmp_path / "runs"

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
-from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.experiment import SEED_LIMIT, ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, config_from_mapping
 from pneubend_cli.config.loading import load_config as load_config_file
 from pneubend_cli.errors import InputError
@@ -137,12 +137,19 @@ def configured(
 
 
 def with_seed(config: ExperimentConfig, seed: int | None) -> ExperimentConfig:
-    """`config` with the API functions' ``seed`` argument, if given: a whole number >= 0."""
+    """`config` with the API functions' ``seed`` argument, if given (see `checked_seed`)."""
     if seed is None:
         return config
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise InputError(f"seed {seed!r}: expected a whole number >= 0")
-    return config.model_copy(update={"seed": int(seed)})
+    return config.model_copy(update={"seed": checked_seed(seed)})
+
+
+def checked_seed(seed: int | None) -> int | None:
+    """A ``seed`` argument (`--seed`) as the config's `seed` takes it: a whole number 0 to 2^32 - 1; None is kept."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, Integral) or not 0 <= seed < SEED_LIMIT:
+        raise InputError(f"seed {seed!r}: expected a whole number from 0 to {SEED_LIMIT - 1}")
+    return int(seed)
 
 
 def new_work_dir(

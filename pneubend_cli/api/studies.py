@@ -12,7 +12,15 @@ from os import PathLike
 from pathlib import Path
 
 from pneubend_cli.api.arguments import checked
-from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, method_of, new_work_dir, with_seed
+from pneubend_cli.api.configs import (
+    ConfigSource,
+    PlantSource,
+    checked_seed,
+    configured,
+    method_of,
+    new_work_dir,
+    with_seed,
+)
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.progress import Progress, progress_of
@@ -191,7 +199,7 @@ def tune(
     threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
-        threads, seed, allow_rig,
+        threads, checked_seed(seed), allow_rig,
     )  # fmt: skip
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
@@ -278,7 +286,9 @@ def robust(
     chosen = list(dict.fromkeys(methods or DEFAULT_METHODS))
     local_jobs = check_local_jobs(jobs, scheduler)
     fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
-    plan = robust_plan(Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, seed)
+    plan = robust_plan(
+        Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, checked_seed(seed)
+    )
     parent = output_parent(out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
         plan = replace(plan, nominal=ready_inverse_model(plan.nominal, parent, shown.note))

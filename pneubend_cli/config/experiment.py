@@ -27,10 +27,17 @@ def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) 
     return reference
 
 
+# Seeds are 32-bit (numpy's legacy seeding and Optuna's samplers take no more).
+SEED_LIMIT = 2**32
+
+
 class ExperimentConfig(StrictModel):
     backend: Literal["sim", "daq"] = "sim"
     seed: int = Field(
-        0, ge=0, lt=2**32, description="Seeds the sim's sensor noise (and tune's sampler); recorded in every manifest"
+        0,
+        ge=0,
+        lt=SEED_LIMIT,
+        description="Seeds the sim's sensor noise (and tune's sampler); recorded in every manifest",
     )
     controller: ControllerConfig = ControllerConfig()
     plant: PlantConfig = PlantConfig()

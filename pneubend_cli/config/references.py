@@ -8,7 +8,7 @@ from pneubend_cli.config.base import FieldsError, FilePath, StrictModel
 
 # Names become file and directory names (`<name>.csv`, `<reference>_<method>/`).
 REFERENCE_NAME_PATTERN = r"[A-Za-z0-9_.-]+"
-ReferenceName = Annotated[str, Field(min_length=1, pattern=f"^{REFERENCE_NAME_PATTERN}$")]
+ReferenceName = Annotated[str, Field(min_length=1, max_length=100, pattern=f"^{REFERENCE_NAME_PATTERN}$")]
 
 
 class CsvReference(StrictModel):

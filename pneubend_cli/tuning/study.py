@@ -56,10 +56,16 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
     if url.startswith("journal:"):
         from optuna.storages.journal import JournalFileBackend, JournalStorage
 
-        path = Path(url.removeprefix("journal:"))
+        named = url.removeprefix("journal:")
+        path = Path(named)
+        if not named.strip() or path.is_dir():
+            raise InputError(f"--storage {url!r}: expected journal:FILE, a file (made if missing), not a directory")
         if not path.parent.is_dir():
             raise InputError(f"--storage {url}: directory {path.parent} does not exist")
-        return JournalStorage(JournalFileBackend(str(path)))
+        try:
+            return JournalStorage(JournalFileBackend(str(path)))
+        except OSError as exc:  # not writable, not a regular file, a name too long
+            raise InputError(f"--storage {url}: cannot open the journal file ({exc.strerror or exc})") from None
     if "://" not in url:
         raise InputError(f"--storage {url!r}: expected an RDB URL (postgresql://..., sqlite:///...) or journal:PATH")
     for attempt in range(SCHEMA_ATTEMPTS):
