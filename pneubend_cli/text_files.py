@@ -65,6 +65,10 @@ def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dic
         ) from None
     except _DuplicateKeyError as exc:
         raise InputError(f"{path}: {what} is not strict JSON: key {str(exc)!r} given twice in one object") from None
+    except RecursionError:
+        raise InputError(f"{path}: {what} nests its objects or lists too deep to be read") from None
+    except ValueError:  # a whole number of more than 4300 digits, which Python refuses to convert
+        raise InputError(f"{path}: {what} holds a whole number too long to be read (over 4300 digits)") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: {what} is not a JSON object (got {type(data).__name__})")
     return data

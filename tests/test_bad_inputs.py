@@ -342,6 +342,20 @@ def test_a_saved_log_names_the_bad_cell(tmp_path, row, message):
         read_numeric_table(log, "log")
 
 
+@pytest.mark.parametrize("value", ["1e308", "-1e13", "inf"])
+def test_plot_refuses_a_log_value_no_run_writes_naming_its_line(tmp_path, value):
+    """A figure's axis cannot span 1e308 (matplotlib overflows); no run logs anything near it."""
+    from pneubend_cli.plots.saved import regenerate_figures
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    write(run_dir / "manifest.json", json.dumps({"method": "pid", "reference": "s5"}))
+    write(run_dir / "log.csv", LOG_HEADER + "0,1,1,0,5\n0.002,1,1,0,5\n" + f"0.004,{value},1,0,5\n")
+    shown = r"-?(1e\+?\d+|10000000000000.0|inf)"
+    with pytest.raises(InputError, match=rf"log.csv:4: ref_deg={shown} is beyond 1e\+12 in magnitude"):
+        regenerate_figures([run_dir], ["all"], tmp_path / "figs", "png")
+
+
 def test_a_saved_log_keeps_nan_cells(tmp_path):
     frame = read_numeric_table(write(tmp_path / "log.csv", LOG_HEADER + "0,1,nan,0,5\n0.002,1,1,0,5\n"), "log")
     assert frame["angle_deg"].isna().tolist() == [True, False]

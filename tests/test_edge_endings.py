@@ -511,6 +511,8 @@ def test_a_report_of_an_identify_directory_is_refused_with_an_article(tmp_path):
         ("NaN", r"x.json:1:1: thing is not strict JSON: NaN"),
         ("[1]", r"x.json: thing is not a JSON object \(got list\)"),
         ('"completed"', r"x.json: thing is not a JSON object \(got str\)"),
+        ('{"seed": ' + "9" * 5000 + "}", r"x.json: thing holds a whole number too long to be read"),
+        ('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}", r"x.json: thing nests its objects or lists too deep"),
     ],
 )
 def test_json_is_read_strictly(tmp_path, text, message):

@@ -21,6 +21,9 @@ DISK_RESERVE_BYTES = 100 * 2**20
 # Figures of a run are drawn from its log.csv: every row up to this many rows, beyond
 # it the log's min/max envelope in this many points per line.
 FIGURE_MAX_POINTS = 2_000  # one min/max pair per pixel column of a 3.5 in figure at 300 dpi
+# A saved table drawn again (`plot`) may hold no value beyond this: far past anything a run logs
+# (a loop stops at the divergence bounds below), well inside what a figure's axis can span.
+FIGURE_MAX_ABS = 1e12
 
 # Divergence: a loop whose logged values leave these bounds (or become non-finite) has
 # left physics by orders of magnitude (the twin reaches about 100 deg and 500 kPa).

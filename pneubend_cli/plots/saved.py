@@ -11,12 +11,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Literal, NamedTuple
 
+import numpy as np
 import pandas as pd
 from pydantic import Field, TypeAdapter, ValidationError
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.limits import FIGURE_MAX_ABS
 from pneubend_cli.experiment.rundir import read_manifest
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.output_dirs import output_directory
@@ -229,7 +231,20 @@ def _read_log(path: Path) -> pd.DataFrame:
     log = read_numeric_table(path, "log")
     if log.empty:
         raise InputError(f"{path}: no rows to draw")
-    return log
+    return _drawable(log, path)
+
+
+def _drawable(table: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """`table`, refused at the first value past `FIGURE_MAX_ABS` (an edited file: no run logs one)."""
+    values = table.to_numpy(dtype=float)
+    beyond = np.abs(np.nan_to_num(values)) > FIGURE_MAX_ABS
+    if beyond.any():
+        row, column = np.argwhere(beyond)[0]
+        raise InputError(
+            f"{path}:{row + 2}: {table.columns[column]}={float(values[row, column])!r} is beyond {FIGURE_MAX_ABS:g} in "
+            "magnitude, past any value a run logs; was the file edited?"
+        )
+    return table
 
 
 def _read_table(path: Path, columns: Sequence[str], kind: str, numeric: bool) -> pd.DataFrame:
@@ -237,7 +252,7 @@ def _read_table(path: Path, columns: Sequence[str], kind: str, numeric: bool) ->
     if not path.is_file():
         raise InputError(f"{path}: not found (needed for --kind {kind}); was the identification interrupted?")
     if numeric:
-        table = read_numeric_table(path, f"{kind} table")
+        table = _drawable(read_numeric_table(path, f"{kind} table"), path)
     else:
         try:
             table = pd.read_csv(io.StringIO(read_text(path, f"{kind} table")))
