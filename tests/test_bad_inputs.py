@@ -189,6 +189,23 @@ def test_a_character_yaml_does_not_allow_is_named_at_its_line_and_column(text, m
         parse_yaml(text, "src")
 
 
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("seed: !!binary MQ==\n", r"src:1:7: invalid YAML: binary data \(!!binary\) is not a config value"),
+        ("references:\n  - name: 2024-01-01\n", r"src:2:11: .*a date \(!!timestamp\) is not a config value"),
+        ("a: !!set {x, y}\n", r"a set \(!!set\)"),
+        ("a: !!omap [{x: 1}]\n", r"an ordered map \(!!omap\)"),
+        ("a: !!pairs [{x: 1}]\n", r"a list of pairs \(!!pairs\)"),
+    ],
+    ids=["binary", "date", "set", "omap", "pairs"],
+)
+def test_yaml_types_no_config_value_is_are_refused_at_their_line(text, message):
+    with pytest.raises(InputError, match=message):
+        parse_yaml(text, "src")
+    assert parse_yaml("name: '2024-01-01'\n", "src").data == {"name": "2024-01-01"}
+
+
 def test_a_whole_number_too_long_for_python_is_an_error_at_its_line():
     with pytest.raises(InputError, match=r"src:2:7: invalid YAML: a number of 5000 characters is too long"):
         parse_yaml("a: 1\nseed: " + "9" * 5000 + "\n", "src")

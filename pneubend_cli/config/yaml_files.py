@@ -16,7 +16,9 @@ PyYAML's safe loader, with what it lets through closed:
 - a file is at most `MAX_YAML_BYTES` and must be a regular UTF-8 file (see text_files); a
   character YAML does not allow (a control character such as DEL or ESC, U+FFFE) is an
   error at its line and column;
-- a whole number too long for Python to convert (over 4300 digits) is an error, not a crash.
+- a whole number too long for Python to convert (over 4300 digits) is an error, not a crash;
+- binary data, dates (`2024-01-01` unquoted), sets and ordered maps, which the safe loader
+  makes of some values, are errors at their line: no config value is one.
 
 Parsing also gives the line of every key, by its path, for error messages.
 """
@@ -138,6 +140,23 @@ def _construct_number(loader: _StrictLoader, node: yaml.ScalarNode) -> int | flo
 
 _StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_number)
 _StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_number)
+
+# The safe loader's types beyond text, numbers, booleans, null, lists and mappings: no config value is
+# one, and validation would see bytes, a set or a date (`name: 2024-01-01`) where it expects text.
+_FOREIGN_TYPES = {"binary": "binary data", "timestamp": "a date", "set": "a set", "omap": "an ordered map",
+                  "pairs": "a list of pairs"}  # fmt: skip
+
+
+def _refuse_foreign(loader: _StrictLoader, node: yaml.Node) -> None:
+    kind = _FOREIGN_TYPES[node.tag.rpartition(":")[2]]
+    raise yaml.constructor.ConstructorError(
+        None, None, f"{kind} ({node.tag.replace('tag:yaml.org,2002:', '!!')}) is not a config value; quote it "
+        "to mean the text", node.start_mark
+    )  # fmt: skip
+
+
+for _name in _FOREIGN_TYPES:
+    _StrictLoader.add_constructor(f"tag:yaml.org,2002:{_name}", _refuse_foreign)
 
 
 def _key_lines(root: yaml.Node, source: str) -> dict[tuple[str, ...], int]:
