@@ -332,3 +332,37 @@ def test_tune_and_robust_reports_render_every_table_and_figure(chromium, tune_di
         x, y, w, h = (int(round(figure[k])) for k in ("x", "y", "w", "h"))
         region = pixels[y : y + h, x : x + w]
         assert region.std() > 20, f"figure at {x},{y} looks blank"
+
+
+def _corrupt(directory: Path, tmp_path: Path, name: str, column: str, value: str) -> Path:
+    """A copy of `directory` whose table `name` has `value` in `column` of its first row."""
+    moved = shutil.copytree(directory, tmp_path / "copy")
+    (moved / "report.html").unlink(missing_ok=True)
+    lines = (moved / name).read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[1].split(",")
+    cells[header.index(column)] = value
+    (moved / name).write_text("\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n")
+    return moved
+
+
+@pytest.mark.parametrize(
+    "kind, name, column, value, message",
+    [("compare", "summary.csv", "rmse_deg", "abc", "summary.csv:2: rmse_deg='abc' is not a number"),
+     ("compare", "summary.csv", "trajectory", "", "summary.csv:2: no trajectory (an empty cell)"),
+     ("sweep", "summary.csv", "var_deg2", "nanx", "summary.csv:2: var_deg2='nanx' is not a number"),
+     ("robust", "summary.csv", "rmse_deg_median", "1.2.3", "summary.csv:2: rmse_deg_median='1.2.3' is not a number"),
+     ("robust", "samples.csv", "rmse_deg", "x", "samples.csv:2: rmse_deg='x' is not a number"),
+     ("robust", "samples.csv", "status", "bogus", "samples.csv:2: status='bogus'; expected one of completed"),
+     ("tune", "comparison.csv", "set", "bogus", "comparison.csv:2: set='bogus'; expected one of train, test"),
+     ("tune", "comparison.csv", "gains", "mine", "comparison.csv:2: gains='mine'; expected one of paper, tuned"),
+     ("tune", "trials_pid.csv", "state", "DONE", "trials_pid.csv:2: state='DONE'; expected one of COMPLETE"),
+     ("tune", "trials_pid.csv", "value", "low", "trials_pid.csv:2: value='low' is not a number")],
+)  # fmt: skip
+def test_a_table_cell_a_report_cannot_use_is_named_at_its_line(request, tmp_path, kind, name, column, value, message):
+    """Every column a report reads is checked to be what it reads it as: numbers, non-empty text, a known value."""
+    directory = request.getfixturevalue({"compare": "compare_dir", "sweep": "sweep_dir"}.get(kind, f"{kind}_dir"))
+    moved = _corrupt(directory, tmp_path, name, column, value)
+    with pytest.raises(InputError, match=re.escape(message)):
+        write_report(moved)
+    assert not (moved / "report.html").exists()

@@ -7,15 +7,17 @@ one colour per method. Each identify directory is drawn on its own. A figure is
 """
 
 import io
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
 import pandas as pd
-from pydantic import Field, TypeAdapter, ValidationError
+from pydantic import AfterValidator, Field, TypeAdapter, ValidationError
 
 from pneubend_cli.config.controller import Method
+from pneubend_cli.config.references import REFERENCE_NAME_PATTERN
 from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.limits import FIGURE_MAX_ABS
@@ -122,7 +124,7 @@ def _plan(runs: list[SavedRun], identifies: list[SavedIdentify], kinds: Sequence
             for run in members:
                 _require(run.log, TRACE_KINDS[kind].columns, run.directory / "log.csv", kind)
         traces = _traces(members)
-        suffix = "" if single else f"_{reference}"
+        suffix = "" if single else _file_suffix(reference, members[0].directory)
 
         def draw(out, fmt, traces=traces, chosen=chosen, suffix=suffix, reference=reference):
             return write_trace_figures(traces, chosen, out, suffix, fmt, title=reference)
@@ -140,6 +142,17 @@ def _plan(runs: list[SavedRun], identifies: list[SavedIdentify], kinds: Sequence
     return plan
 
 
+def _file_suffix(reference: str, directory: Path) -> str:
+    """`_<reference>` for a figure file's name; a reference (a manifest's text) that could name a file elsewhere
+    (`../x`, `/tmp/x`) is refused: a config's reference names are letters, digits, `_`, `.` and `-`."""
+    if not re.fullmatch(REFERENCE_NAME_PATTERN, reference) or reference in (".", ".."):
+        raise InputError(
+            f"{directory / 'manifest.json'}: reference {reference!r} cannot name a figure file; "
+            "a reference name has letters, digits, _ . and - only"
+        )
+    return f"_{reference}"
+
+
 def _model_plan(runs: list[SavedRun], identifies: list[SavedIdentify], model, single: bool) -> list:
     """One loop figure per reference (tracking runs) or identify directory, the model drawn over it."""
     groups: dict[str, tuple[list[Trace], AxisLabels]] = {}
@@ -147,6 +160,7 @@ def _model_plan(runs: list[SavedRun], identifies: list[SavedIdentify], model, si
         members = [run for run in runs if run.reference == reference]
         for run in members:
             _require(run.log, LOOP_COLUMNS, run.directory / "log.csv", "loop")
+        _file_suffix(reference, members[0].directory)  # the reference names the figure: checked as a name
         groups[reference] = (_traces(members), AxisLabels())
     for saved in identifies:
         _require(saved.log, LOOP_COLUMNS, saved.directory / "log.csv", "loop")
@@ -214,7 +228,15 @@ def _saved_run(directory: Path, manifest: dict) -> SavedRun:
 
 # What plot reads from a manifest, and of what type: a run directory's name is a plain name inside the directory.
 _AxisLabelsField = dict[Literal[AxisLabels._fields], str]
-_RunNames = list[Annotated[str, Field(pattern=r"^[^/\\]+$")]] | None
+
+
+def _inside(name: str) -> str:
+    if name in (".", ".."):
+        raise ValueError(f"{name!r} is not a directory inside this one")
+    return name
+
+
+_RunNames = list[Annotated[str, Field(pattern=r"^[^/\\]+$"), AfterValidator(_inside)]] | None
 
 
 def _manifest_field(directory: Path, manifest: dict, key: str, kind, default):

@@ -6,10 +6,11 @@ traceback and never a page with a hole in it.
 """
 
 import io
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, METRIC_LABELS, TrackingMetrics
@@ -28,25 +29,53 @@ METRICS_NOTE = (
 )
 
 
-def read_table(path: Path, columns: Sequence[str], text_columns: Sequence[str] = ()) -> pd.DataFrame:
-    """A CSV with at least `columns` and one row; `text_columns` kept as text (a reference named 1 stays "1")."""
+def read_table(
+    path: Path,
+    columns: Sequence[str] = (),
+    *,
+    numbers: Sequence[str] = (),
+    texts: Sequence[str] = (),
+    choices: Mapping[str, Collection[str]] | None = None,
+    other_numbers: bool = False,
+) -> pd.DataFrame:
+    """A CSV a command wrote, with at least one row and the named columns, each checked to be what the
+    report reads it as.
+
+    `columns` may hold anything; `numbers` (and, with `other_numbers`, every column not named) are numbers,
+    an empty cell for an undefined one; `texts` stay text (a reference named 1 stays "1"), never empty;
+    `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
+    """
+    choices = dict(choices or {})
     if not path.exists():
         raise InputError(f"{path}: not found")
     text = read_text(path, "table")
+    as_text = [*texts, *choices]
     try:
-        table = pd.read_csv(
-            io.StringIO(text), dtype={c: str for c in text_columns}, keep_default_na=False, na_values=[""]
-        )
+        table = pd.read_csv(io.StringIO(text), dtype=dict.fromkeys(as_text, str), keep_default_na=False, na_values=[""])
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"{path}: cannot read the table ({exc})") from None
-    missing = [c for c in columns if c not in table.columns]
+    missing = [c for c in (*columns, *numbers, *as_text) if c not in table.columns]
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
     if table.empty:
         raise InputError(f"{path}: no rows")
-    for column in METRIC_FIELDS:
-        if column in columns and not pd.api.types.is_numeric_dtype(table[column]):
-            raise InputError(f"{path}: column {column} is not numeric")
+    named = {*columns, *as_text}
+    for column in [c for c in table.columns if c in numbers or (other_numbers and c not in named)]:
+        if not pd.api.types.is_numeric_dtype(table[column]) or pd.api.types.is_bool_dtype(table[column]):
+            numeric = pd.to_numeric(table[column], errors="coerce")
+            row = int(np.flatnonzero(numeric.isna() & table[column].notna())[0])
+            raise InputError(f"{path}:{row + 2}: {column}={table[column].iloc[row]!r} is not a number")
+    for column in as_text:
+        empty = np.flatnonzero(table[column].isna().to_numpy())
+        if empty.size:
+            raise InputError(f"{path}:{int(empty[0]) + 2}: no {column} (an empty cell)")
+    for column, allowed in choices.items():
+        wrong = np.flatnonzero(~table[column].isin(list(allowed)))
+        if wrong.size:
+            row = int(wrong[0])
+            raise InputError(
+                f"{path}:{row + 2}: {column}={table[column].iloc[row]!r}; expected one of {', '.join(allowed)}"
+            )
     return table
 
 

@@ -31,7 +31,7 @@ FIGURES = {
 
 def compare_report(directory: Path, manifest: dict) -> Report:
     summary_path = directory / "summary.csv"
-    summary = read_table(summary_path, ["trajectory", "method", *METRIC_FIELDS], text_columns=("trajectory", "method"))
+    summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("trajectory", "method"))
     tables = []
     for reference, rows in summary.groupby("trajectory", sort=False):
         metrics = {method_of(row.method, summary_path): metrics_of(row) for row in rows.itertuples()}

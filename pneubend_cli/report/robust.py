@@ -38,10 +38,11 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.experiment.robust import METHODS
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
 
-    summary = read_table(directory / "summary.csv", ["trajectory", "method", "samples", "failed", "win_rate"],
-                         text_columns=("trajectory", "method"))  # fmt: skip
-    samples = read_table(directory / "samples.csv", ["sample", "trajectory", "method", "status"],
-                         text_columns=("trajectory", "method", "status"))  # fmt: skip
+    summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate"),
+                         texts=("trajectory", "method"), other_numbers=True)  # fmt: skip
+    samples = read_table(directory / "samples.csv", ["diverged_quantity"],
+                         numbers=("sample", *(metric for metric, _ in METRICS)), texts=("trajectory", "method"),
+                         choices={"status": ("completed", "diverged")}, other_numbers=True)  # fmt: skip
     labels = {name: METHODS[name].label if name in METHODS else name for name in dict.fromkeys(summary["method"])}
     tables = [
         _summary_table(trajectory, rows, labels) for trajectory, rows in summary.groupby("trajectory", sort=False)

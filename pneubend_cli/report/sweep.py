@@ -29,9 +29,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
     if not isinstance(axes, dict) or not axes:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
     summary_path = directory / "summary.csv"
-    summary = read_table(
-        summary_path, [*axes, "trajectory", "method", *METRIC_FIELDS], text_columns=("trajectory", "method")
-    )
+    summary = read_table(summary_path, list(axes), numbers=METRIC_FIELDS, texts=("trajectory", "method"))
     references = list(dict.fromkeys(summary["trajectory"]))
     grid = Facts(
         [

@@ -17,24 +17,28 @@ from pneubend_cli.report.common import config_section, method_of, provenance_sec
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
 
 METRICS = {"rmse_deg": "RMSE [deg]", "var_deg2": "Var [deg^2]", "max_abs_e_deg": "max |e| [deg]"}
+# Optuna's trial states, as its trials table names them (not imported: a report needs no optimiser).
+TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING", "WAITING")
 
 
 def tune_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.tuning import report as figures
 
     path = directory / "comparison.csv"
-    rows = read_table(path, ["method", "gains", "set", "reference", *METRICS], text_columns=("reference",))
+    rows = read_table(path, numbers=list(METRICS), texts=("method", "reference"),
+                      choices={"gains": ("paper", "tuned"), "set": ("train", "test")})  # fmt: skip
     methods = [method_of(m, path) for m in dict.fromkeys(rows["method"])]
     ranking = manifest.get("ranking") or []
     ranked_on = manifest.get("ranked_on", "test")  # "train" on the rig without --test
     optimisation = []
     for method in methods:
-        trials = read_table(directory / f"trials_{method.value}.csv", ["number", "value", "state"])
+        trials = read_table(directory / f"trials_{method.value}.csv", numbers=("number", "value"),
+                            choices={"state": TRIAL_STATES})  # fmt: skip
         blocks = [Figure(f"{method.label}: every trial's objective and the best so far.",
                          svg_figure(figures.history_figure(trials, method.label)))]  # fmt: skip
         importance_path = directory / f"importance_{method.value}.csv"
         if importance_path.is_file():
-            importance = read_table(importance_path, ["parameter", "importance"], text_columns=("parameter",))
+            importance = read_table(importance_path, numbers=("importance",), texts=("parameter",))
             importances = dict(zip(importance["parameter"], importance["importance"]))
             blocks.append(Figure(f"{method.label}: parameter importances.",
                                  svg_figure(figures.importance_figure(importances, method.label))))  # fmt: skip
