@@ -38,7 +38,7 @@ from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.space import with_parameters
 
-from conftest import ROOT, logged_rows, wait_for_log
+from conftest import PAPER_CONFIG, ROOT, logged_rows, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
@@ -467,3 +467,17 @@ def test_tune_on_the_rig_stopped_by_sigterm_vents_and_keeps_the_finished_trials(
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
     chamber_kpa = float(re.search(r"chamber at (-?[\d.]+) kPa", rig.stop()[0]).group(1))
     assert chamber_kpa < 5.0
+
+
+def test_the_emulator_never_replaces_a_file_that_is_not_its_own(tmp_path, emulator_library):
+    """--shm names the file the emulator makes and removes at exit: any other existing file is refused, untouched."""
+    precious = tmp_path / "notes.txt"
+    precious.write_text("precious")
+
+    class AnyEnvironment:
+        env = dict(os.environ)
+
+    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", precious, "--library-dir", emulator_library.parent,
+                    rig=AnyEnvironment)  # fmt: skip
+    assert done.returncode == 2 and "exists and is not a rig emulator's shared file" in done.stderr, done.stderr
+    assert precious.read_text() == "precious"

@@ -66,6 +66,21 @@ def build_library(out_dir: Path) -> Path:
     return target
 
 
+# The shared file's first four bytes (caio_emulator.c: RIG_MAGIC, little-endian).
+RIG_FILE_MAGIC = b"NRIG"
+
+
+def is_rig_file(path: Path) -> bool:
+    """Whether `path` is a regular file that starts as a rig emulator's shared file does."""
+    if not path.is_file():  # never opened otherwise: a FIFO would block
+        return False
+    try:
+        with path.open("rb") as handle:
+            return handle.read(len(RIG_FILE_MAGIC)) == RIG_FILE_MAGIC
+    except OSError:
+        return False
+
+
 class RigSharedMemory:
     """The emulator side of the library. Methods mirror the RigEmu* functions of caio_emulator.c."""
 
@@ -79,6 +94,12 @@ class RigSharedMemory:
         self._path: Path | None = None
 
     def create(self, path: Path, stale_after_s: float) -> None:
+        """Make the shared file at `path` (it replaces one an emulator left there, never any other file)."""
+        if path.exists() and not is_rig_file(path):
+            raise InputError(
+                f"{path}: exists and is not a rig emulator's shared file; give a new path (it is replaced, "
+                "then removed at exit)"
+            )
         self._path = path
         if self._lib.RigEmuCreate(str(path).encode(), round(stale_after_s * 1e9)) != 0:
             raise InputError(f"{path}: cannot create the rig's shared file ({os.strerror(ctypes.get_errno())})")
