@@ -151,7 +151,7 @@ def test_no_config_means_the_paper_defaults_and_the_shipped_references():
         (lambda: pb.simulate(reference=np.array([10.0, 70.0])), r"reference\[1\] = 70: outside \[0, 60\] deg"),
         (lambda: pb.simulate(reference="no_such"), "unknown reference 'no_such'"),
         (lambda: pb.simulate(method="pd"), "method 'pd': expected one of pid, "),
-        (lambda: pb.simulate(seed=-1), "seed -1: expected a whole number >= 0"),
+        (lambda: pb.simulate(seed=-1), "seed -1: expected a whole number from 0 to 4294967295"),
         (lambda: pb.simulate(overrides=["controller.sample_rate_hz=abc"]), "controller.sample_rate_hz"),
         (lambda: pb.load_config("missing.yaml"), "missing.yaml"),
         (lambda: pb.Controller(method="nope"), "method 'nope'"),
@@ -250,3 +250,41 @@ def test_load_run_names_the_line_and_column_of_a_bad_log_cell(tmp_path):
     (saved / "log.csv").write_text("\n".join([*lines[:3], ",".join(cells), *lines[4:]]) + "\n")
     with pytest.raises(InputError, match=r"log.csv:4: angle_deg='abc' is not a number"):
         pb.load_run(saved)
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory):
+    run = pb.simulate(method="pid", reference=np.full(600, 20.0))
+    return run.save(tmp_path_factory.mktemp("saved") / "run", figures=False)
+
+
+def _edited(saved, tmp_path, edit):
+    import shutil
+
+    copy = shutil.copytree(saved, tmp_path / "copy")
+    edit(copy)
+    return copy
+
+
+def _rewrite_json(path, **changes):
+    path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: (d / "log.csv").write_text("\n".join((d / "log.csv").read_text().splitlines()[:301]) + "\n"),
+         r"log.csv: 300 rows, but the manifest says 600 ticks were logged"),
+        (lambda d: pd.read_csv(d / "log.csv")[["t_s", "ref_deg", "angle_deg"]].to_csv(d / "log.csv", index=False),
+         r"log.csv: missing column\(s\) thd1_deg_s"),
+        (lambda d: _rewrite_json(d / "metrics.json", rmse_deg="abc"), r"metrics.json: rmse_deg: expected a number"),
+        (lambda d: _rewrite_json(d / "metrics.json", var_deg2=True), r"var_deg2: expected a number, or null .*got True"),
+        (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=5), r"completed_runs: expected"),
+        (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=["../run"]), "got \\['../run'\\]"),
+        (lambda d: _rewrite_json(d / "manifest.json", kind="compare"), r"completed_runs: expected .* at least one"),
+    ],
+    ids=["cut-log", "missing-columns", "text-metric", "bool-metric", "runs-not-a-list", "runs-outside", "no-runs"],
+)  # fmt: skip
+def test_load_run_never_presents_a_cut_or_edited_directory_as_complete(saved_run, tmp_path, edit, message):
+    with pytest.raises(InputError, match=message):
+        pb.load_run(_edited(saved_run, tmp_path, edit))

@@ -20,6 +20,7 @@ from pneubend_cli.config.loading import load_config
 from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
+from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.rundir import read_manifest, write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
 from pneubend_cli.text_files import read_json_object
@@ -338,14 +339,34 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
         raise InputError(f"{directory}: its work ended with status {status!r}, not 'completed'; nothing to load")
     config = load_config(directory / "config.yaml")
     if manifest.get("kind") == "compare":
+        names = manifest.get("completed_runs")
+        if not isinstance(names, list) or not names or not all(_is_run_name(name) for name in names):
+            raise InputError(
+                f"{directory / 'manifest.json'}: completed_runs: expected the names of the run directories in it, "
+                f"at least one (got {names!r})"
+            )
         runs = {}
-        for name in manifest.get("completed_runs", []):
+        for name in names:
             run = _load_single(directory / name)
             runs[run.reference, run.method] = run
         return Comparison(runs, config, manifest, directory)
     if "kind" in manifest:
         raise InputError(f"{directory}: a {manifest['kind']} directory; load_run reads run and compare directories")
-    return RunResult(_read_log(directory / "log.csv"), _read_metrics(directory), config, manifest, directory)
+    log = _read_log(directory / "log.csv")
+    missing = [column for column in LOG_COLUMNS if column not in log.columns]
+    if missing:
+        raise InputError(f"{directory / 'log.csv'}: missing column(s) {', '.join(missing)} of a run's log")
+    if manifest.get("ticks_logged") != len(log):
+        raise InputError(
+            f"{directory / 'log.csv'}: {len(log)} rows, but the manifest says {manifest.get('ticks_logged')!r} ticks "
+            "were logged; the file was cut or edited"
+        )
+    return RunResult(log, _read_metrics(directory), config, manifest, directory)
+
+
+def _is_run_name(name: object) -> bool:
+    """A run directory's name inside its compare directory: one plain path component."""
+    return isinstance(name, str) and bool(name) and "/" not in name and "\\" not in name and name not in (".", "..")
 
 
 def _load_single(directory: Path) -> RunResult:
@@ -401,10 +422,13 @@ def _read_metrics(directory: Path) -> TrackingMetrics:
     if not path.exists():
         raise InputError(f"{directory}: no metrics.json; not a saved run or compare directory")
     data = read_json_object(path, "metrics")
-    try:
-        return TrackingMetrics(**{name: data[name] for name in TrackingMetrics._fields})
-    except KeyError as exc:
-        raise InputError(f"{directory / 'metrics.json'}: no {exc.args[0]}") from None
+    for name in TrackingMetrics._fields:
+        if name not in data:
+            raise InputError(f"{path}: no {name}")
+        value = data[name]
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise InputError(f"{path}: {name}: expected a number, or null for an undefined one (got {value!r})")
+    return TrackingMetrics(**{name: data[name] for name in TrackingMetrics._fields})
 
 
 def _read_log(path: Path) -> pd.DataFrame:
