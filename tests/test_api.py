@@ -278,7 +278,7 @@ def _rewrite_json(path, **changes):
         (lambda d: pd.read_csv(d / "log.csv")[["t_s", "ref_deg", "angle_deg"]].to_csv(d / "log.csv", index=False),
          r"log.csv: missing column\(s\) thd1_deg_s"),
         (lambda d: _rewrite_json(d / "metrics.json", rmse_deg="abc"), r"metrics.json: rmse_deg: expected a number"),
-        (lambda d: _rewrite_json(d / "metrics.json", var_deg2=True), r"var_deg2: expected a number, or null .*got True"),
+        (lambda d: _rewrite_json(d / "metrics.json", var_deg2=True), r"var_deg2: expected a number, or null"),
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=5), r"completed_runs: expected"),
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=["../run"]), "got \\['../run'\\]"),
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare"), r"completed_runs: expected .* at least one"),

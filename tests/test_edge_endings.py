@@ -751,3 +751,38 @@ def test_a_robust_study_past_the_confirmation_size_needs_yes_as_a_sweep_does(tmp
     assert "Traceback" not in done.stderr and not list(tmp_path.iterdir())
     with pytest.raises(InputError, match="robust of 2005 runs"):
         pb.robust(PAPER_CONFIG, samples=401, references=["short_30s"], out=tmp_path)
+
+
+def _model_with(path: Path, source: Path, **changes) -> Path:
+    """A copy of the model file `source` with `changes` applied to its parameters (a key None: removed)."""
+    content = json.loads(source.read_text())
+    for key, value in changes.items():
+        if key == "has_inverse":
+            content[key] = value
+            continue
+        where = content["parameters"]
+        *parents, leaf = key.split("__")
+        for parent in parents:
+            where = where[parent]
+        where.pop(leaf) if value is None else where.__setitem__(leaf, value)
+    path.write_text(json.dumps(content))
+    return path
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [({"damping_ratio": "x"}, r"parameters.damping_ratio: expected a finite number \(got 'x'\)"),
+     ({"pressure_offset": True}, r"parameters.pressure_offset: expected a finite number \(got True\)"),
+     ({"hysteresis__weights": [1, None]}, r"weights.1: Input should be a valid number"),
+     ({"damping_ratio": -1.0}, r"damping_ratio must be above 0 \(got -1.0\)"),
+     ({"natural_frequency_hz": 0}, r"natural_frequency_hz must be above 0"),
+     ({"hysteresis__angle_gain_deg_per_kpa": -2.0}, r"angle_gain_deg_per_kpa: Input should be greater than 0"),
+     ({"bogus": 1.0}, r"parameters: bogus unknown to the twin family"),
+     ({"pressure_offset": None}, r"parameters: no 'pressure_offset', which the twin family needs"),
+     ({"has_inverse": False}, r"has_inverse is False, but the twin family has inverse")],
+)  # fmt: skip
+def test_a_model_files_parameters_are_checked_as_the_family_needs_them(tmp_path, twin_model_file, changes, message):
+    """Types, ranges and names, each at its path: a model reaches compiled code only as numbers it can take."""
+    assert load_model(twin_model_file)[0].family == "twin"
+    with pytest.raises(InputError, match=message):
+        load_model(_model_with(tmp_path / "m.json", twin_model_file, **changes))

@@ -186,3 +186,13 @@ def test_run_and_the_evaluation_path_agree_for_the_inverse_model(tmp_path, twin_
     config = load_config(PAPER_CONFIG, [f"controller.inverse_model.path={twin_model_file}"])
     (outcome,) = evaluate([evaluation_task(config, Method.INVERSE_MODEL_FB_ADAPTIVE, _shipped("short_30s", config), 3)])
     assert metrics["rmse_deg"] == outcome.metrics.rmse_deg and metrics["e_max_deg"] == outcome.metrics.e_max_deg
+
+
+def test_compare_of_inverse_model_methods_alone_on_a_paper_reference(tmp_path, twin_model_file):
+    """The paper published no row for this project's inverse-model methods: the tables have no paper block
+    then, rather than an empty one (which used to fail the whole compare)."""
+    done = pneubend("compare", PAPER_CONFIG, "-m", "inverse_model", "--model", twin_model_file, "-t", "short_30s",
+                    "--out", tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    summary = (only_dir(tmp_path) / "summary.md").read_text()
+    assert "| Inverse-FF |" in summary and "paper" not in summary.split("reference `short_30s`")[1].lower()

@@ -24,6 +24,12 @@ def format_value(value: float | None) -> str:
     return UNDEFINED if value is None else f"{value:#.3g}".rstrip(".")
 
 
+def published(rows: MetricRows, paper: MetricRows | None) -> MetricRows:
+    """The paper's rows for the methods in `rows`; empty when it published none of them (the inverse-model
+    methods are this project's, not the paper's), so no table gets a paper block without rows."""
+    return {m: paper[m] for m in rows if m in paper} if paper else {}
+
+
 def metric_cells(rows: MetricRows) -> list[tuple[str, list[tuple[str, bool]]]]:
     """(method label, [(text, is_best) per metric]) for each row."""
     best = best_values(list(rows.values()))
@@ -43,8 +49,8 @@ def markdown_table(reference: str, rows: MetricRows, paper: MetricRows | None) -
     header = "| Method | " + " | ".join(METRIC_LABELS[f].replace("|", r"\|") for f in FIELDS) + " |"
     rule = "|---|" + "---:|" * len(FIELDS)
     blocks = [(f"twin (sim), reference `{reference}`", rows)]
-    if paper:
-        blocks.append((PAPER_LABEL, {m: paper[m] for m in rows if m in paper}))
+    if published(rows, paper):
+        blocks.append((PAPER_LABEL, published(rows, paper)))
     out = []
     for title, block in blocks:
         out += [f"**{title}**", "", header, rule]
@@ -71,8 +77,8 @@ def latex_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> s
         r"\midrule",
     ]
     blocks = [rows]
-    if paper:
-        blocks.append({m: paper[m] for m in rows if m in paper})
+    if published(rows, paper):
+        blocks.append(published(rows, paper))
     for index, block in enumerate(blocks):
         if index:
             lines += [r"\midrule", rf"\multicolumn{{6}}{{l}}{{\emph{{{PAPER_LABEL}}}}} \\"]
@@ -91,7 +97,7 @@ def console_table(reference: str, rows: MetricRows, paper: MetricRows | None) ->
     table.add_column("source", no_wrap=True)
     for f in FIELDS:
         table.add_column(escape(METRIC_LABELS[f].replace(" [", "\n[")), justify="right")  # unit beneath
-    shown_paper = {m: paper[m] for m in rows if m in paper} if paper else {}
+    shown_paper = published(rows, paper)
     paper_cells = dict(metric_cells(shown_paper)) if shown_paper else {}
     for label, cells in metric_cells(rows):
         table.add_row(label, "sim", *(f"[bold]{t}[/bold]" if b else t for t, b in cells))

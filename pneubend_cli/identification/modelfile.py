@@ -11,8 +11,11 @@ an undefined figure is null.
 """
 
 import hashlib
+import math
 import re
 from pathlib import Path
+
+from pydantic import ValidationError
 
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.rundir import write_json
@@ -68,7 +71,42 @@ def load_model(path: Path) -> tuple[HysteresisModel, dict]:
     family = FAMILIES.get(content["family"])
     if family is None:
         raise InputError(f"{path}: family {content['family']!r} unknown; expected one of {', '.join(FAMILIES)}")
+    parameters = content["parameters"]
+    if not isinstance(parameters, dict):
+        raise InputError(f"{path}: parameters: expected an object (got {type(parameters).__name__})")
+    problem = _first_non_number(parameters, "parameters")
+    if problem:
+        raise InputError(f"{path}: {problem}")
     try:
-        return family.from_parameters(content["parameters"]), content
-    except (KeyError, TypeError, ValueError) as exc:
+        model = family.from_parameters(parameters)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        where = "".join(f"{part}: " for part in (".".join(str(p) for p in error["loc"]),) if part)
+        problem = error["msg"].removeprefix("Value error, ")
+        raise InputError(f"{path}: parameters of the {content['family']} family: {where}{problem}") from None
+    except KeyError as exc:
+        raise InputError(
+            f"{path}: parameters: no {exc.args[0]!r}, which the {content['family']} family needs"
+        ) from None
+    except (TypeError, ValueError) as exc:
         raise InputError(f"{path}: parameters of the {content['family']} family are not valid ({exc})") from None
+    unknown = sorted(set(parameters) - set(model.parameters()))
+    if unknown:
+        raise InputError(f"{path}: parameters: {', '.join(unknown)} unknown to the {content['family']} family")
+    if content.get("has_inverse", model.has_inverse) != model.has_inverse:
+        raise InputError(
+            f"{path}: has_inverse is {content['has_inverse']!r}, but the {content['family']} family "
+            f"{'has' if model.has_inverse else 'has no'} inverse"
+        )
+    return model, content
+
+
+def _first_non_number(value, where: str) -> str | None:
+    """Where the first leaf of a model's parameters is not a finite number (or null), and what it is; None if none."""
+    if isinstance(value, dict):
+        return next((p for k, v in value.items() if (p := _first_non_number(v, f"{where}.{k}"))), None)
+    if isinstance(value, list):
+        return next((p for i, v in enumerate(value) if (p := _first_non_number(v, f"{where}.{i}"))), None)
+    if value is None or (isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)):
+        return None
+    return f"{where}: expected a finite number (got {value!r})"

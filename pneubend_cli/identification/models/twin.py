@@ -82,6 +82,9 @@ class TwinModel(HysteresisModel):
 
     @classmethod
     def from_parameters(cls, parameters: dict) -> "TwinModel":
+        for name in ("natural_frequency_hz", "damping_ratio"):  # the lag's second-order mechanics, if fitted
+            if parameters.get(name) is not None and not parameters[name] > 0:
+                raise ValueError(f"{name} must be above 0 (got {parameters[name]!r})")
         return cls(
             HysteresisConfig(**parameters["hysteresis"]),
             parameters["pressure_offset"],
