@@ -305,6 +305,21 @@ def test_a_run_too_large_is_refused_quickly_with_the_figure_and_the_limit(tmp_pa
     assert time.monotonic() - started < 30 and not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "section, words",
+    [({"rate_kpa_s": 1e300}, "identify.rate_kpa_s=1e+300 kPa/s ramps to max_pressure_kpa=200 in 1e-295 ticks"),
+     ({"max_pressure_kpa": 0.5}, "identify.rate_kpa_s=10 kPa/s ramps to max_pressure_kpa=0.5 in 25 ticks"),
+     ({"reversal_curves": {"rates_kpa_s": [10.0, 1e5]}}, "identify.reversal_curves.rates_kpa_s=100000 kPa/s ramps")],
+)  # fmt: skip
+def test_an_identification_too_coarse_to_fit_is_refused_before_it_runs(tmp_path, section, words):
+    """A ramp of fewer than 50 ticks leaves too few points per branch: refused, not reported as completed."""
+    config = tmp_path / "config.yaml"
+    config.write_text(yaml.safe_dump({"references": [LONG_SINE], "identify": section}))
+    done = pneubend("identify", config, "--out", tmp_path / "out")
+    assert done.returncode == 2 and words in done.stderr and "at least 50 are needed" in done.stderr, done.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_csv_reaching_1e300_s_is_refused(tmp_path):
     csv = tmp_path / "far.csv"
     csv.write_text("t_s,angle_deg\n0,10\n1e300,20\n")

@@ -25,8 +25,9 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
+from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.limits import IDENTIFY_COPIES
+from pneubend_cli.experiment.limits import IDENTIFY_COPIES, MIN_IDENTIFY_RAMP_TICKS
 from pneubend_cli.experiment.logfile import CsvLog, tick_decimals
 from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
 from pneubend_cli.experiment.progress import LazyProgress
@@ -174,6 +175,16 @@ def planned_identify_ticks(config: ExperimentConfig) -> int:
     """An upper bound of the ticks the waveform on a backend runs, from the config alone (refused past the limit):
     the major loop, then each reversal-curve rate travelling at most twice the full range per angle."""
     settings, dt_s = config.identify, config.controller.dt_s
+    rates = [("rate_kpa_s", settings.rate_kpa_s)]
+    rates += [("reversal_curves.rates_kpa_s", rate) for rate in settings.reversal_curves.rates_kpa_s]
+    for field, rate in rates:
+        ramp_ticks = settings.max_pressure_kpa / rate / dt_s
+        if ramp_ticks < MIN_IDENTIFY_RAMP_TICKS:
+            raise InputError(
+                f"identify.{field}={rate:g} kPa/s ramps to max_pressure_kpa={settings.max_pressure_kpa:g} in "
+                f"{ramp_ticks:.3g} ticks; at least {MIN_IDENTIFY_RAMP_TICKS} are needed to fit a loop (a lower rate, "
+                "or a higher max_pressure_kpa)"
+            )
     span_kpa = 2 * settings.max_pressure_kpa
     ticks = planned_ticks(span_kpa * settings.cycles / settings.rate_kpa_s, dt_s, "identify: the major loop")
     for rate in settings.reversal_curves.rates_kpa_s:

@@ -7,6 +7,9 @@ the divergence bounds are checked on every chunk of a loop's log.
 # Longest run (and longest identification waveform) in ticks: 24 h at 500 Hz. A run
 # streams its log, so this bounds the disk (about 8 GB of log.csv), not the memory.
 MAX_RUN_TICKS = 24 * 3600 * 500
+# An identification's ramp from 0 to its top pressure takes at least this many ticks: a loop
+# sampled more coarsely has too few points per branch to fit (or cross-validate) a model.
+MIN_IDENTIFY_RAMP_TICKS = 50
 # Bytes of memory per tick that grow with a run: its reference (float64). An
 # identification keeps its whole record: the log's columns, about three copies.
 RUN_BYTES_PER_TICK = 8
