@@ -291,7 +291,14 @@ def main() -> None:
     exit_on_late_signals()
     os.environ.setdefault("MPLBACKEND", "Agg")  # the command line writes figures to files, never a window
     try:
-        app()  # exits itself, Ctrl-C outside a command's work included (130)
+        code = app(standalone_mode=False)  # the exit code of typer.Exit and of Ctrl-C (130); None when done
+    except typer.TyperException as exc:  # a usage error: the one `error:` line every bad input gets, exit 2
+        if problem := _usage_problem(exc):
+            typer.echo(problem, err=True)
+        sys.exit(getattr(exc, "exit_code", EXIT_INPUT_ERROR))
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        sys.exit(1)
     except SystemExit:
         raise
     except BaseException as exc:
@@ -303,6 +310,18 @@ def main() -> None:
         else:
             typer.echo(ending.message, err=True)
         sys.exit(ending.exit_code)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _usage_problem(exc: typer.TyperException) -> str:
+    """A usage error as one line: the command, what is wrong, where the options are listed ("" for a
+    command given no arguments at all, whose help stands for the error)."""
+    if type(exc).__name__ == "NoArgsIsHelpError":  # its help is printed as the error is made
+        return ""
+    context = getattr(exc, "ctx", None)
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    command = context.command_path if context is not None else "pneubend"
+    return f"error: {command}: {message} (see {command} --help)"
 
 
 class _StdoutWhoseReaderMayLeave:
