@@ -123,7 +123,7 @@ def test_every_family_survives_its_model_file(tmp_path):
 def test_a_bad_model_file_is_named(tmp_path):
     path = tmp_path / "m.json"
     path.write_text('{"family": "pi", "parameters": {"radii": [0, 1], "weights": [1]}}')
-    with pytest.raises(InputError, match=r"m.json: parameters of the pi family are not valid"):
+    with pytest.raises(InputError, match=r"m.json: parameters: no 'offset', which the pi family needs"):
         load_model(path)
     path.write_text('{"family": "bouc-wen", "parameters": {}}')
     with pytest.raises(InputError, match=r"family 'bouc-wen' unknown; expected one of twin, pi, gpi"):

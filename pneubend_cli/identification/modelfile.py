@@ -74,7 +74,8 @@ def load_model(path: Path) -> tuple[HysteresisModel, dict]:
     parameters = content["parameters"]
     if not isinstance(parameters, dict):
         raise InputError(f"{path}: parameters: expected an object (got {type(parameters).__name__})")
-    problem = _first_non_number(parameters, "parameters")
+    values = {k: v for k, v in parameters.items() if not (k in family.descriptive_parameters and isinstance(v, str))}
+    problem = _first_non_number(values, "parameters")
     if problem:
         raise InputError(f"{path}: {problem}")
     try:

@@ -42,6 +42,8 @@ class HysteresisModel(ABC):
     family: ClassVar[str]
     description: ClassVar[str]
     has_inverse: ClassVar[bool] = False
+    # Parameters that describe rather than set (text in the model file, e.g. how relays are ordered).
+    descriptive_parameters: ClassVar[frozenset[str]] = frozenset()
 
     @classmethod
     @abstractmethod

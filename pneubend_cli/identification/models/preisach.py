@@ -46,6 +46,7 @@ class PreisachModel(HysteresisModel):
     family = "preisach"
     description = "discrete Preisach: relay grid (regularised NNLS), inverse by bisection on the monotone branch"
     has_inverse = True
+    descriptive_parameters = frozenset({"relay_order"})
 
     def __init__(
         self, input_min: float, input_max: float, levels: int, relay_weights, linear_weight: float, offset: float
