@@ -282,8 +282,13 @@ def _rewrite_json(path, **changes):
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=5), r"completed_runs: expected"),
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare", completed_runs=["../run"]), "got \\['../run'\\]"),
         (lambda d: _rewrite_json(d / "manifest.json", kind="compare"), r"completed_runs: expected .* at least one"),
+        (lambda d: (d / "log.csv").write_text((d / "log.csv").read_text().replace("\n0.004,", "\nnan,", 1)),
+         r"log.csv:4: t_s is nan, which no completed run logs"),
+        (lambda d: (d / "log.csv").write_text((d / "log.csv").read_text().replace("\n0.004,", "\n0.002,", 1)),
+         r"log.csv:4: t_s does not increase from the row before"),
     ],
-    ids=["cut-log", "missing-columns", "text-metric", "bool-metric", "runs-not-a-list", "runs-outside", "no-runs"],
+    ids=["cut-log", "missing-columns", "text-metric", "bool-metric", "runs-not-a-list", "runs-outside", "no-runs",
+         "nan-cell", "time-back"],
 )  # fmt: skip
 def test_load_run_never_presents_a_cut_or_edited_directory_as_complete(saved_run, tmp_path, edit, message):
     with pytest.raises(InputError, match=message):

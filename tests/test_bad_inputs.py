@@ -233,6 +233,39 @@ def test_a_list_index_in_an_option_is_written_in_ascii_digits(tmp_path, index):
         load_config(path, [f"references.{index}.duration_s=2"])
 
 
+@pytest.mark.parametrize(
+    "params, message",
+    [("plant.hysteresis.weights.0: 0.5\nplant.hysteresis.weights: [0.1, 0.2, 0.3, 0.4]\n",
+      r"p.yaml: plant.hysteresis.weights.0 is set twice \(plant.hysteresis.weights holds "
+      r"plant.hysteresis.weights.0\) \(lines 1 and 2\)"),
+     ("controller.outer.kp_kpa_per_deg: 0.3\ncontroller:\n  outer: {kp_kpa_per_deg: 0.2}\n",
+      r"controller.outer.kp_kpa_per_deg is set twice \(lines 1 and 3\)"),
+     ("controller: {}\n", r"p.yaml:1: controller: an empty section sets nothing"),
+     ("seed: 1\ncontroller:\n  outer: {}\n", r"p.yaml:3: controller.outer: an empty section sets nothing")],
+    ids=["list-and-element", "section-twice", "empty-section", "empty-nested"],
+)  # fmt: skip
+def test_a_params_file_sets_each_setting_once_and_never_an_empty_section(tmp_path, params, message):
+    """An empty mapping would replace a whole section by its defaults; a parent and its child both set would
+    silently lose one of them."""
+    path = write(tmp_path / "c.yaml", CONFIG)
+    with pytest.raises(InputError, match=message):
+        load_config(path, params_files=[write(tmp_path / "p.yaml", params)])
+
+
+def test_an_option_and_a_set_of_the_same_field_are_refused(tmp_path):
+    path = write(tmp_path / "c.yaml", CONFIG)
+    with pytest.raises(InputError, match=r"seed is set by both --set seed=1 and --seed 2; set it once"):
+        load_config(path, ["seed=1"], options=[OptionValue("--seed", "seed", 2)])
+    with pytest.raises(InputError, match=r"--set controller={}: an empty section sets nothing"):
+        load_config(path, ["controller={}"])
+
+
+def test_a_merge_key_given_twice_is_refused():
+    with pytest.raises(InputError, match=r"src:4:3: .*merge key '<<' given twice in one mapping \(lines 4 and 5\)"):
+        parse_yaml("a: &a {x: 1}\nb: &b {y: 1}\nc:\n  <<: *a\n  <<: *b\n", "src")
+    assert parse_yaml("a: &a {x: 1}\nb: &b {y: 1}\nc:\n  <<: [*a, *b]\n", "src").data["c"] == {"x": 1, "y": 1}
+
+
 # --- 3. Options go through the config's validation ---------------------------------------------------
 
 
@@ -446,6 +479,11 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
         (["tune", good, "-m", "pid", "--trials", "1", "--seed", str(2**32)], "seed 4294967296: expected a whole"),
         (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:"], "expected journal:FILE"),
         (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{tmp}"], "not a directory"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "sqlite:///"], "an in-memory study is lost"),
+        (["robust", good, "-n", "2", "--vary", "plant.valve.neutral_v=normal(\u0665,1)"], "is not a distribution"),
+        (["run", good, "--seed", "1", "--seed", "2"], "error: pneubend run: option --seed given more than once"),
+        (["run", good, "--bogus"], "error: pneubend run: No such option: --bogus"),
+        (["bogus"], "error: pneubend: No such command 'bogus'"),
         (
             ["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
             "wide.csv:3: not a CSV row the reader can take (field larger than field limit",

@@ -10,6 +10,7 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pandas as pd
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS, TrackingMetrics
@@ -356,6 +357,15 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     missing = [column for column in LOG_COLUMNS if column not in log.columns]
     if missing:
         raise InputError(f"{directory / 'log.csv'}: missing column(s) {', '.join(missing)} of a run's log")
+    values = log[list(LOG_COLUMNS)].to_numpy()
+    if not np.isfinite(values).all():  # a completed run never logs one: a diverged run stops before
+        row, column = np.argwhere(~np.isfinite(values))[0]
+        raise InputError(f"{directory / 'log.csv'}:{row + 2}: {LOG_COLUMNS[column]} is {values[row, column]}, "
+                         "which no completed run logs")  # fmt: skip
+    steps = np.diff(log["t_s"].to_numpy())
+    if (steps <= 0).any():
+        row = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise InputError(f"{directory / 'log.csv'}:{row + 2}: t_s does not increase from the row before")
     if manifest.get("ticks_logged") != len(log):
         raise InputError(
             f"{directory / 'log.csv'}: {len(log)} rows, but the manifest says {manifest.get('ticks_logged')!r} ticks "

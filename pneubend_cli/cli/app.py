@@ -291,7 +291,7 @@ def main() -> None:
     exit_on_late_signals()
     os.environ.setdefault("MPLBACKEND", "Agg")  # the command line writes figures to files, never a window
     try:
-        code = app(standalone_mode=False)  # the exit code of typer.Exit and of Ctrl-C (130); None when done
+        code = app(standalone_mode=False, prog_name="pneubend")  # typer.Exit's code, Ctrl-C's 130; None when done
     except typer.TyperException as exc:  # a usage error: the one `error:` line every bad input gets, exit 2
         if problem := _usage_problem(exc):
             typer.echo(problem, err=True)

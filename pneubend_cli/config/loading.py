@@ -10,6 +10,7 @@ is an error (last-wins would hide one), as a YAML key given twice is.
 """
 
 import copy
+import itertools
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -18,7 +19,7 @@ from pydantic import ValidationError
 
 from pneubend_cli.config.base import FieldsError
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.yaml_files import parse_yaml, read_yaml
+from pneubend_cli.config.yaml_files import YamlDocument, parse_yaml, read_yaml
 from pneubend_cli.errors import InputError
 
 ConfigPath = tuple[str, ...]
@@ -96,13 +97,7 @@ def _layered(
         params = _top_mapping(params_path, params_doc.data)
         if not params:
             raise InputError(f"{params_path}: no settings in the --params file")
-        leaves = _leaves(params)
-        for keys in _repeated(keys for keys, _ in leaves):  # `a.b: 1` beside `a: {b: 2}`: YAML sees no duplicate
-            lines = [line for raw_keys, line in params_doc.key_lines.items() if _dotted(raw_keys) == keys]
-            raise InputError(
-                f"{params_path}: {'.'.join(keys)} is set twice (lines {' and '.join(map(str, sorted(lines)))}); "
-                "set it once"
-            )
+        leaves = _checked_leaves(params_path, params_doc, params)
         for keys, value in leaves:
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
         layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
@@ -114,6 +109,11 @@ def _layered(
         layers.append(apply_override(raw, override))
     for option in options:
         keys = tuple(option.field.split("."))
+        for override, path_of in zip(overrides, paths):
+            if tuple(path_of.split(".")) == keys[: len(path_of.split("."))]:
+                raise InputError(
+                    f"{option.field} is set by both --set {override} and {option.flag} {option.value}; set it once"
+                )
         _set_path(raw, keys, option.value, f"{option.flag} {option.value}")
         layers.append(_Layer(f"{option.flag} {option.value}", _option_paths(keys, {})))
     return _with_absolute_paths(_validated(raw, path, layers), path.resolve().parent)
@@ -146,6 +146,8 @@ def apply_override(raw: dict, override: str) -> "_Layer":
     path = override_path(override)
     label = f"--set {override}"
     value = parse_yaml(override[len(path) + 1 :], label)
+    if value.data == {}:  # would replace the whole section by its defaults
+        raise InputError(f"{label}: an empty section sets nothing; give its settings (PATH.KEY=VALUE)")
     keys = tuple(path.split("."))
     _set_path(raw, keys, value.data, f"override {override!r}")
     return _Layer(label, _option_paths(keys, value.key_lines))
@@ -182,6 +184,31 @@ def _merged(base: dict, update: dict) -> dict:
         else:
             result[key] = value
     return result
+
+
+def _checked_leaves(path: Path, document: YamlDocument, params: dict) -> list[tuple[ConfigPath, Any]]:
+    """The settings a --params file makes, refused if one is made twice (`a.b: 1` beside `a: {b: 2}`, which
+    YAML sees as no duplicate, or beside `a: {...}`, which replaces all of `a`) or is an empty section."""
+
+    def lines_of(keys: ConfigPath) -> list[int]:
+        return sorted(line for raw_keys, line in document.key_lines.items() if _dotted(raw_keys) == keys)
+
+    leaves = _leaves(params)
+    for (keys, _), (other, _) in itertools.combinations(leaves, 2):
+        if keys[: len(other)] == other or other[: len(keys)] == keys:
+            shorter, longer = sorted((keys, other), key=len)
+            where = "twice" if keys == other else f"twice ({'.'.join(shorter)} holds {'.'.join(longer)})"
+            lines = sorted({*lines_of(keys), *lines_of(other)})
+            raise InputError(
+                f"{path}: {'.'.join(longer)} is set {where} (lines {' and '.join(map(str, lines))}); set it once"
+            )
+    for keys, value in leaves:
+        if value == {}:  # would replace the whole section by its defaults
+            raise InputError(
+                f"{path}:{(lines_of(keys) or [''])[0]}: {'.'.join(keys)}: an empty section sets nothing; "
+                "remove it, or give its settings"
+            )
+    return leaves
 
 
 def _leaves(node: dict, prefix: ConfigPath = ()) -> list[tuple[ConfigPath, Any]]:

@@ -102,6 +102,12 @@ class _StrictLoader(yaml.SafeLoader):
         first_line: dict[tuple[str, str], int] = {}
         for key_node, _ in node.value:
             if key_node.tag == _MERGE_TAG:
+                merges = [k.start_mark.line + 1 for k, _ in node.value if k.tag == _MERGE_TAG]
+                if len(merges) > 1:
+                    raise yaml.composer.ComposerError(
+                        None, None, f"merge key '<<' given twice in one mapping (lines {merges[0]} and {merges[1]}); "
+                        "merge several with <<: [*a, *b]", key_node.start_mark
+                    )  # fmt: skip
                 continue
             line = key_node.start_mark.line + 1
             if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != _TEXT_TAG:

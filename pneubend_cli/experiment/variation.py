@@ -66,8 +66,9 @@ DEFAULT_VARIATIONS = (
 )
 
 _NUMBER = r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
-_ABSOLUTE = re.compile(rf"(normal|uniform|lognormal)\({_NUMBER},{_NUMBER}\)")
-_RELATIVE = re.compile(rf"(?:\+-{_NUMBER}%)|(?:(normal|uniform|lognormal)\(\+-{_NUMBER}%\))")
+# ASCII digits only, as every number the project reads (re's \d alone would take any script's digits).
+_ABSOLUTE = re.compile(rf"(normal|uniform|lognormal)\({_NUMBER},{_NUMBER}\)", re.ASCII)
+_RELATIVE = re.compile(rf"(?:\+-{_NUMBER}%)|(?:(normal|uniform|lognormal)\(\+-{_NUMBER}%\))", re.ASCII)
 DIST_FORMS = "normal(mean,sd), uniform(lo,hi), lognormal(mu,sigma), +-P% (uniform), normal(+-P%), lognormal(+-P%)"
 
 

@@ -17,6 +17,7 @@ from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, METRIC_LABELS, Tra
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import metric_cells
 from pneubend_cli.config.controller import Method
+from pneubend_cli.config.yaml_files import parse_yaml
 from pneubend_cli.errors import InputError
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Paragraph, Preformatted, Section, Table
 from pneubend_cli.text_files import read_text
@@ -127,6 +128,7 @@ def config_section(directory: Path, name: str, note: str) -> Section:
     if not path.exists():
         raise InputError(f"{path}: not found (the resolved config the report shows)")
     text = read_text(path, "config")
+    parse_yaml(text, str(path))  # shown as written, but only if it is a config's YAML (strict: see yaml_files)
     return Section(
         "Configuration",
         [Paragraph(note), Collapsible(f"{name} (resolved, every default filled in)", [Preformatted(text)])],

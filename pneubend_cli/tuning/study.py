@@ -68,6 +68,8 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
             raise InputError(f"--storage {url}: cannot open the journal file ({exc.strerror or exc})") from None
     if "://" not in url:
         raise InputError(f"--storage {url!r}: expected an RDB URL (postgresql://..., sqlite:///...) or journal:PATH")
+    if url.rstrip("/") in ("sqlite:", "sqlite:///:memory:") or url == "sqlite:///":
+        raise InputError(f"--storage {url}: an in-memory study is lost at exit; give a file (sqlite:///study.db)")
     for attempt in range(SCHEMA_ATTEMPTS):
         try:
             return optuna.storages.RDBStorage(url)
