@@ -484,6 +484,7 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
         (["run", good, "--seed", "1", "--seed", "2"], "error: pneubend run: option --seed given more than once"),
         (["run", good, "--bogus"], "error: pneubend run: No such option: --bogus"),
         (["bogus"], "error: pneubend: No such command 'bogus'"),
+        (["run", good, "-t", ""], "reference '': empty; give a reference name from the config or a CSV file"),
         (
             ["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
             "wide.csv:3: not a CSV row the reader can take (field larger than field limit",

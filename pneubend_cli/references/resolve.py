@@ -111,6 +111,8 @@ def select_references(
     by_name = {r.name: r for r in available}
     selected = list(available) if not choices else []
     for choice in dict.fromkeys(choices or []):  # a reference named twice runs once
+        if not choice.strip():  # Path("") would be the working directory
+            raise InputError(f"reference {choice!r}: empty; give a reference name from the config or a CSV file")
         if choice in by_name:
             selected.append(by_name[choice])
         elif Path(choice).suffix.lower() == ".csv" or Path(choice).exists():
