@@ -12,7 +12,21 @@ import math
 
 
 class InputError(Exception):
-    """Bad input: a config, a CSV or an option. The message names the file, field or line."""
+    """Bad input: a config, a CSV or an option. The message names the file, field or line.
+
+    Control characters that the input itself brought (an ESC in a key, a NUL) are shown escaped
+    (`\\x1b`), so that an error can never recolour or forge the terminal's lines; its own line
+    breaks stay."""
+
+    def __init__(self, message: str):
+        super().__init__("\n".join(printable(line) for line in str(message).split("\n")))
+
+
+def printable(text: str) -> str:
+    """`text` with every character that is not printable (control characters, a line break) escaped."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 class RigFault(Exception):

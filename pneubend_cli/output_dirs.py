@@ -18,7 +18,10 @@ def output_parent(text: str | PathLike, what: str | None = None) -> Path:
     named = f"{what} " if what else ""
     if not str(text).strip():
         raise InputError(f"{named}{text!r}: empty path; give a directory (use . for the working directory)")
-    path = Path(text).expanduser()  # as pandas would expand it when it writes a table there: one place for all
+    try:
+        path = Path(text).expanduser()  # as pandas would expand it when it writes a table there: one place for all
+    except RuntimeError:  # `~user` of no such user
+        raise InputError(f"{named}{text}: no home directory for {Path(text).parts[0]!r}") from None
     try:
         for existing in (path, *path.parents):
             if existing.exists():

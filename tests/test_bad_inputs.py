@@ -26,6 +26,7 @@ from conftest import ROOT, pneubend
 CONFIG = "seed: 0\nreferences:\n  - kind: sine\n    name: s5\n    duration_s: 0.2\n"
 REFERENCE_CSV = "t_s,angle_deg\n0,1\n0.002,1.1\n0.004,1.2\n"
 LOG_HEADER = "t_s,ref_deg,angle_deg,err_deg,pressure_kpa\n"
+WAYPOINTS_SEED = "references:\n  - {kind: waypoints, name: w, duration_s: 1, seed: 4294967296}\n"
 
 
 def write(path: Path, data: str | bytes) -> Path:
@@ -485,6 +486,19 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
         (["run", good, "--bogus"], "error: pneubend run: No such option: --bogus"),
         (["bogus"], "error: pneubend: No such command 'bogus'"),
         (["run", good, "-t", ""], "reference '': empty; give a reference name from the config or a CSV file"),
+        (["run", good, "--out", "~no-such-user-here/x"], "no home directory for '~no-such-user-here'"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{good}"], "is not an Optuna journal"),
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:/dev/null"], "is not an Optuna journal"),
+        (
+            ["run", good, "--params", write(tmp / "pa.yaml", "seed: 5\n"), "--seed", "1"],
+            "seed is set by both " + str(tmp / "pa.yaml") + " and --seed 1",
+        ),
+        (
+            ["run", write(tmp / "esc.yaml", CONFIG + '"x\\nerror: fake\\e[31mRED": 1\n')],
+            "esc.yaml: x\\nerror: fake\\x1b[31mRED: Extra inputs are not permitted",
+        ),
+        (["run", write(tmp / "int.yaml", CONFIG.replace("seed: 0", "seed: !!int 0.6"))], "'0.6' is not a whole number"),
+        (["run", write(tmp / "wseed.yaml", WAYPOINTS_SEED)], "references.0.seed: Input should be less than 4294967296"),
         (
             ["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
             "wide.csv:3: not a CSV row the reader can take (field larger than field limit",

@@ -481,3 +481,9 @@ def test_the_emulator_never_replaces_a_file_that_is_not_its_own(tmp_path, emulat
                     rig=AnyEnvironment)  # fmt: skip
     assert done.returncode == 2 and "exists and is not a rig emulator's shared file" in done.stderr, done.stderr
     assert precious.read_text() == "precious"
+    dangling = tmp_path / "link"
+    dangling.symlink_to(tmp_path / "nowhere")  # removed at exit, it would be lost; a link is never replaced
+    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", dangling, "--library-dir", emulator_library.parent,
+                    rig=AnyEnvironment)  # fmt: skip
+    assert done.returncode == 2 and "exists and is not a rig emulator's shared file" in done.stderr, done.stderr
+    assert dangling.is_symlink()

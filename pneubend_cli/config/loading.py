@@ -20,7 +20,7 @@ from pydantic import ValidationError
 from pneubend_cli.config.base import FieldsError
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.yaml_files import YamlDocument, parse_yaml, read_yaml
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, printable
 
 ConfigPath = tuple[str, ...]
 
@@ -92,16 +92,26 @@ def _layered(
         update = _section(fragment["plant"], f"{fragment_path}:{fragment_doc.key_lines.get(('plant',), 1)}")
         raw["plant"] = _merged(base, update)
         layers.append(_Layer(str(fragment_path), fragment_doc.key_lines))
+    params_leaves = []
     for params_path in params_files:
         params_doc = read_yaml(params_path, "--params file")
         params = _top_mapping(params_path, params_doc.data)
         if not params:
             raise InputError(f"{params_path}: no settings in the --params file")
         leaves = _checked_leaves(params_path, params_doc, params)
+        params_leaves.append((params_path, leaves))
         for keys, value in leaves:
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
         layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
     paths = [override_path(override) for override in overrides]
+    params_set = [(str(p), keys) for p, leaves in params_leaves for keys, _ in leaves]
+    for option in options:
+        keys = tuple(option.field.split("."))
+        for source, leaf in params_set:
+            if leaf[: len(keys)] == keys or keys[: len(leaf)] == leaf:
+                raise InputError(
+                    f"{option.field} is set by both {source} and {option.flag} {option.value}; set it once"
+                )
     for path_text in _repeated(paths):
         given = [override for override, path_of in zip(overrides, paths) if path_of == path_text]
         raise InputError(f"{path_text} is set {len(given)} times by the options ({', '.join(given)}); set it once")
@@ -275,7 +285,7 @@ def _validated(raw: dict, path: Path, layers: list[_Layer]) -> ExperimentConfig:
     except ValidationError as exc:
         messages = []
         for error in exc.errors():
-            loc = tuple(str(part) for part in error["loc"] if part not in _REFERENCE_KINDS)
+            loc = tuple(printable(str(part)) for part in error["loc"] if part not in _REFERENCE_KINDS)
             cause = error.get("ctx", {}).get("error")
             if isinstance(cause, FieldsError):  # a rule across fields: the layer that set one of them last
                 loc = max((loc + field for field in cause.fields), key=lambda field: _where(layers, field)[0])

@@ -72,7 +72,7 @@ class WaypointsReference(StrictModel):
     kind: Literal["waypoints"]
     name: ReferenceName
     duration_s: float = Field(gt=0)
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, lt=2**32)  # as the config's seed (SEED_LIMIT)
     start_deg: float = 0.0
     low_deg: float = 5.0
     high_deg: float = 55.0

@@ -139,8 +139,13 @@ def _construct_number(loader: _StrictLoader, node: yaml.ScalarNode) -> int | flo
         if node.tag.endswith(":int"):
             return yaml.SafeLoader.construct_yaml_int(loader, node)
         return yaml.SafeLoader.construct_yaml_float(loader, node)
-    except ValueError:  # Python refuses to convert a whole number of more than 4300 digits
-        problem = f"a number of {len(node.value)} characters is too long to be read"
+    except ValueError:  # `!!int 0.6`, or a whole number of more than 4300 digits, which Python refuses
+        too_long = len(node.value) > 4300
+        problem = (
+            f"a number of {len(node.value)} characters is too long to be read"
+            if too_long
+            else (f"{node.value!r} is not a {'whole number' if node.tag.endswith(':int') else 'number'}")
+        )
         raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark) from None
 
 

@@ -72,7 +72,7 @@ RIG_FILE_MAGIC = b"NRIG"
 
 def is_rig_file(path: Path) -> bool:
     """Whether `path` is a regular file that starts as a rig emulator's shared file does."""
-    if not path.is_file():  # never opened otherwise: a FIFO would block
+    if path.is_symlink() or not path.is_file():  # never opened otherwise: a FIFO would block
         return False
     try:
         with path.open("rb") as handle:
@@ -95,7 +95,7 @@ class RigSharedMemory:
 
     def create(self, path: Path, stale_after_s: float) -> None:
         """Make the shared file at `path` (it replaces one an emulator left there, never any other file)."""
-        if path.exists() and not is_rig_file(path):
+        if os.path.lexists(path) and not is_rig_file(path):  # a symlink too, dangling or not
             raise InputError(
                 f"{path}: exists and is not a rig emulator's shared file; give a new path (it is replaced, "
                 "then removed at exit)"

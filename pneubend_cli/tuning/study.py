@@ -14,6 +14,7 @@ worked in its storage directly, so that every worker sees the others' trials.
 """
 
 import hashlib
+import json
 import os
 import queue
 import socket
@@ -62,6 +63,11 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
             raise InputError(f"--storage {url!r}: expected journal:FILE, a file (made if missing), not a directory")
         if not path.parent.is_dir():
             raise InputError(f"--storage {url}: directory {path.parent} does not exist")
+        if os.path.lexists(path) and not _is_journal(path):  # the journal appends: never to another file
+            raise InputError(
+                f"--storage {url}: {path} exists and is not an Optuna journal (or is not a regular file); "
+                "give a new file or an existing journal"
+            )
         try:
             return JournalStorage(JournalFileBackend(str(path)))
         except OSError as exc:  # not writable, not a regular file, a name too long
@@ -76,8 +82,24 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
         except Exception as exc:  # the driver's own error types: a wrong host, user, database or a missing driver
             # Workers started together race to create the tables; the loser finds them made on a retry.
             if attempt + 1 == SCHEMA_ATTEMPTS or "already exists" not in str(exc):
-                raise InputError(f"--storage {url}: cannot open ({type(exc).__name__}: {exc})") from None
+                problem = " ".join(str(exc).split())  # a driver's message spans lines
+                raise InputError(f"--storage {url}: cannot open ({type(exc).__name__}: {problem})") from None
             time.sleep(0.5 * (attempt + 1))
+
+
+def _is_journal(path: Path) -> bool:
+    """Whether `path` is a regular file that is empty or starts with a journal record (a JSON object with an
+    `op_code`), as Optuna's journal file backend writes them."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    with path.open("rb") as handle:
+        first = handle.readline(1 << 16)
+    if not first:
+        return True
+    try:
+        return "op_code" in json.loads(first)
+    except (ValueError, TypeError):
+        return False
 
 
 def sqlite_storage(path: Path) -> optuna.storages.RDBStorage:
