@@ -98,8 +98,7 @@ def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
 def _first_constant(text: str, name: str) -> tuple[int, int]:
     """1-based line and column of the first `name` where a value starts (the parser stops at the first)."""
     match = re.search(rf"[\[:,]\s*({re.escape(name)})", text)
-    offset = match.start(1) if match else 0
-    return text.count("\n", 0, offset) + 1, offset - (text.rfind("\n", 0, offset) + 1) + 1
+    return line_and_column(text, match.start(1) if match else 0)
 
 
 def regular_file_size(path: Path, what: str) -> int:
@@ -137,17 +136,17 @@ def decode_utf8(path: Path, what: str, data: bytes) -> str:
         if nul < 0:
             return text
         offset = nul
-    line, column = _line_and_column(data, offset)
+    line, column = line_and_column(data, offset)
     kind = "a NUL byte (binary data)" if offset == nul else f"byte 0x{data[offset]:02x}, not valid UTF-8"
     raise InputError(
         f"{path}:{line}:{column}: {what} is not UTF-8 text: {kind} at byte offset {offset}; save it as UTF-8"
     )
 
 
-def _line_and_column(data: bytes, offset: int) -> tuple[int, int]:
-    """1-based line and column (in bytes) of a byte offset."""
-    line_start = data.rfind(b"\n", 0, offset) + 1
-    return data.count(b"\n", 0, offset) + 1, offset - line_start + 1
+def line_and_column(data: str | bytes, offset: int) -> tuple[int, int]:
+    """1-based line and column of an offset into text (in characters) or data (in bytes)."""
+    newline = b"\n" if isinstance(data, bytes) else "\n"
+    return data.count(newline, 0, offset) + 1, offset - (data.rfind(newline, 0, offset) + 1) + 1
 
 
 def _mib(size_bytes: int) -> str:

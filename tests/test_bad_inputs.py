@@ -26,6 +26,7 @@ from conftest import ROOT, pneubend
 CONFIG = "seed: 0\nreferences:\n  - kind: sine\n    name: s5\n    duration_s: 0.2\n"
 REFERENCE_CSV = "t_s,angle_deg\n0,1\n0.002,1.1\n0.004,1.2\n"
 LOG_HEADER = "t_s,ref_deg,angle_deg,err_deg,pressure_kpa\n"
+JSON_TEXT = '"op_code"\n'  # JSON, but not a journal record
 WAYPOINTS_SEED = "references:\n  - {kind: waypoints, name: w, duration_s: 1, seed: 4294967296}\n"
 
 
@@ -489,6 +490,19 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
         (["run", good, "--out", "~no-such-user-here/x"], "no home directory for '~no-such-user-here'"),
         (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{good}"], "is not an Optuna journal"),
         (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:/dev/null"], "is not an Optuna journal"),
+        (
+            [
+                "tune",
+                good,
+                "-m",
+                "pid",
+                "--trials",
+                "1",
+                "--storage",
+                "journal:" + str(write(tmp / "j.txt", JSON_TEXT)),
+            ],
+            "is not an Optuna journal",
+        ),
         (
             ["run", good, "--params", write(tmp / "pa.yaml", "seed: 5\n"), "--seed", "1"],
             "seed is set by both " + str(tmp / "pa.yaml") + " and --seed 1",

@@ -366,3 +366,13 @@ def test_a_table_cell_a_report_cannot_use_is_named_at_its_line(request, tmp_path
     with pytest.raises(InputError, match=re.escape(message)):
         write_report(moved)
     assert not (moved / "report.html").exists()
+
+
+def test_a_column_of_true_and_false_is_not_a_number_column(tmp_path):
+    """pandas reads such a column as booleans; the first cell is named, as for any other non-number."""
+    from pneubend_cli.report.common import read_table
+
+    path = tmp_path / "t.csv"
+    path.write_text("method,rmse_deg\npid,True\nff_static,False\n")
+    with pytest.raises(InputError, match=r"t.csv:2: rmse_deg=.*True.* is not a number"):
+        read_table(path, numbers=["rmse_deg"], texts=["method"])

@@ -22,7 +22,7 @@ from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.rundir import read_manifest, write_json, write_resolved_config
+from pneubend_cli.experiment.rundir import is_run_name, read_manifest, write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
 from pneubend_cli.text_files import read_json_object
 
@@ -341,7 +341,7 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     config = load_config(directory / "config.yaml")
     if manifest.get("kind") == "compare":
         names = manifest.get("completed_runs")
-        if not isinstance(names, list) or not names or not all(_is_run_name(name) for name in names):
+        if not isinstance(names, list) or not names or not all(is_run_name(name) for name in names):
             raise InputError(
                 f"{directory / 'manifest.json'}: completed_runs: expected the names of the run directories in it, "
                 f"at least one (got {names!r})"
@@ -372,11 +372,6 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
             "were logged; the file was cut or edited"
         )
     return RunResult(log, _read_metrics(directory), config, manifest, directory)
-
-
-def _is_run_name(name: object) -> bool:
-    """A run directory's name inside its compare directory: one plain path component."""
-    return isinstance(name, str) and bool(name) and "/" not in name and "\\" not in name and name not in (".", "..")
 
 
 def _load_single(directory: Path) -> RunResult:

@@ -104,11 +104,12 @@ def _layered(
             _set_path(raw, keys, value, f"{params_path}: {'.'.join(keys)}")
         layers.append(_Layer(str(params_path), _dotted_key_lines(params_doc.key_lines)))
     paths = [override_path(override) for override in overrides]
-    params_set = [(str(p), keys) for p, leaves in params_leaves for keys, _ in leaves]
+    # An option's field set by a --params file or a --set too: refused, as the option would win silently.
+    set_by = [(str(p), keys) for p, leaves in params_leaves for keys, _ in leaves]
+    set_by += [(f"--set {override}", tuple(path_of.split("."))) for override, path_of in zip(overrides, paths)]
     for option in options:
-        keys = tuple(option.field.split("."))
-        for source, leaf in params_set:
-            if leaf[: len(keys)] == keys or keys[: len(leaf)] == leaf:
+        for source, keys in set_by:
+            if _overlap(keys, tuple(option.field.split("."))):
                 raise InputError(
                     f"{option.field} is set by both {source} and {option.flag} {option.value}; set it once"
                 )
@@ -119,11 +120,6 @@ def _layered(
         layers.append(apply_override(raw, override))
     for option in options:
         keys = tuple(option.field.split("."))
-        for override, path_of in zip(overrides, paths):
-            if tuple(path_of.split(".")) == keys[: len(path_of.split("."))]:
-                raise InputError(
-                    f"{option.field} is set by both --set {override} and {option.flag} {option.value}; set it once"
-                )
         _set_path(raw, keys, option.value, f"{option.flag} {option.value}")
         layers.append(_Layer(f"{option.flag} {option.value}", _option_paths(keys, {})))
     return _with_absolute_paths(_validated(raw, path, layers), path.resolve().parent)
@@ -205,7 +201,7 @@ def _checked_leaves(path: Path, document: YamlDocument, params: dict) -> list[tu
 
     leaves = _leaves(params)
     for (keys, _), (other, _) in itertools.combinations(leaves, 2):
-        if keys[: len(other)] == other or other[: len(keys)] == keys:
+        if _overlap(keys, other):
             shorter, longer = sorted((keys, other), key=len)
             where = "twice" if keys == other else f"twice ({'.'.join(shorter)} holds {'.'.join(longer)})"
             lines = sorted({*lines_of(keys), *lines_of(other)})
@@ -219,6 +215,11 @@ def _checked_leaves(path: Path, document: YamlDocument, params: dict) -> list[tu
                 "remove it, or give its settings"
             )
     return leaves
+
+
+def _overlap(keys: ConfigPath, other: ConfigPath) -> bool:
+    """Whether setting one path touches the other: the same path, or one inside the other."""
+    return keys[: len(other)] == other or other[: len(keys)] == keys
 
 
 def _leaves(node: dict, prefix: ConfigPath = ()) -> list[tuple[ConfigPath, Any]]:

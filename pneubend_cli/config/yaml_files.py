@@ -30,7 +30,7 @@ import yaml
 
 from pneubend_cli.errors import InputError
 from pneubend_cli.number_text import number_problem
-from pneubend_cli.text_files import read_text
+from pneubend_cli.text_files import line_and_column, read_text
 
 # A config is a few KiB; this leaves room for any hand-written or generated one.
 MAX_YAML_BYTES = 4 * 2**20
@@ -57,8 +57,7 @@ def parse_yaml(text: str, source: str) -> YamlDocument:
     try:
         loader = _StrictLoader(text)  # checks every character first
     except yaml.reader.ReaderError as exc:
-        line = text.count("\n", 0, exc.position) + 1
-        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        line, column = line_and_column(text, exc.position)
         raise InputError(
             f"{source}:{line}:{column}: invalid YAML: the character U+{exc.character:04X} is not allowed in YAML "
             "(a control character or a non-character); remove it"

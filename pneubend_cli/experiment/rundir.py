@@ -123,3 +123,9 @@ def write_resolved_config(path: Path, config: ExperimentConfig) -> None:
     """The config with every default filled in; `pneubend run` accepts it as is."""
     data = config.model_dump(mode="json", by_alias=True)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+def is_run_name(name: object) -> bool:
+    """Whether `name` (a compare manifest's entry) names a run directory inside its compare directory: one
+    plain path component, never `.`, `..` or a path elsewhere."""
+    return isinstance(name, str) and bool(name) and "/" not in name and "\\" not in name and name not in (".", "..")

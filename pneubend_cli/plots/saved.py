@@ -21,7 +21,7 @@ from pneubend_cli.config.references import REFERENCE_NAME_PATTERN
 from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.limits import FIGURE_MAX_ABS
-from pneubend_cli.experiment.rundir import read_manifest
+from pneubend_cli.experiment.rundir import is_run_name, read_manifest
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.output_dirs import output_directory
 from pneubend_cli.plots.hysteresis import model_loop_figure
@@ -231,7 +231,7 @@ _AxisLabelsField = dict[Literal[AxisLabels._fields], str]
 
 
 def _inside(name: str) -> str:
-    if name in (".", ".."):
+    if not is_run_name(name):
         raise ValueError(f"{name!r} is not a directory inside this one")
     return name
 

@@ -63,8 +63,10 @@ def read_table(
     named = {*columns, *as_text}
     for column in [c for c in table.columns if c in numbers or (other_numbers and c not in named)]:
         if not pd.api.types.is_numeric_dtype(table[column]) or pd.api.types.is_bool_dtype(table[column]):
-            numeric = pd.to_numeric(table[column], errors="coerce")
-            row = int(np.flatnonzero(numeric.isna() & table[column].notna())[0])
+            not_numbers = table[column].notna()  # every cell of a True/False column
+            if not pd.api.types.is_bool_dtype(table[column]):
+                not_numbers &= pd.to_numeric(table[column], errors="coerce").isna()
+            row = int(np.flatnonzero(not_numbers.to_numpy())[0])
             raise InputError(f"{path}:{row + 2}: {column}={table[column].iloc[row]!r} is not a number")
     for column in as_text:
         empty = np.flatnonzero(table[column].isna().to_numpy())

@@ -97,9 +97,10 @@ def _is_journal(path: Path) -> bool:
     if not first:
         return True
     try:
-        return "op_code" in json.loads(first)
-    except (ValueError, TypeError):
+        record = json.loads(first)
+    except ValueError:
         return False
+    return isinstance(record, dict) and "op_code" in record
 
 
 def sqlite_storage(path: Path) -> optuna.storages.RDBStorage:
