@@ -55,11 +55,20 @@ def _reversal_record():
 @pytest.mark.parametrize("family", [name for name, f in FAMILIES.items() if f.has_inverse and name != "twin"])
 def test_every_fitted_inverse_composed_with_its_model_gives_back_the_output(family):
     """Tolerance 1e-6 of the output's range: analytic inverses (pi, gpi, linear) reach rounding, preisach's
-    bisection its own tolerance. Outputs are the model's own, so every one is reachable."""
+    bisection its own tolerance. Outputs are the model's own, so every one is reachable.
+
+    The input is the record's, scaled off the grid of 0.02 kPa steps: there samples fall exactly on Preisach
+    relay thresholds (1.7 kPa), where an inverse one unit in the last place off (which the CPU's dot product
+    decides: AMD and Intel differ) flips a relay and moves the output by its weight. Away from every threshold
+    by far more than rounding, the composition holds on any CPU."""
     u, y = _reversal_record()
     fits = np.ones(u.size, dtype=bool)
     model = FAMILIES[family].fit(FitData(u, y, fits, np.zeros(1, dtype=np.int64), None)).model
-    wanted = model.simulate(u)
+    inputs = 0.0037 + 0.9871 * u
+    if hasattr(model, "alphas"):
+        thresholds = np.concatenate([model.alphas, model.betas])
+        assert np.min(np.abs(inputs[:, None] - thresholds)) > 1e-6
+    wanted = model.simulate(inputs)
     assert np.max(np.abs(model.simulate(model.inverse(wanted)) - wanted)) < 1e-6 * np.ptp(wanted)
 
 
