@@ -6,7 +6,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure, loop_figure
-from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, Trace
+from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, Trace, save_figure
 from pneubend_cli.plots.tracking import error_figure, gains_figure, pressure_figure, tracking_figure
 
 T = np.arange(0.0, 10.0, 0.002)
@@ -162,3 +162,25 @@ def test_csv_units_label_the_axes_with_the_column_names():
     ax = deadzones_figure(pd.DataFrame(columns=["direction", "angle_deg", "pressure_kpa", "width_kpa"]), None, labels)
     assert ax.axes[0].get_xlabel() == "angle at the reversal (tip_mm)"
     assert ax.axes[0].get_ylabel() == "dead-zone width (p_bar)"
+
+
+def test_a_thinned_logs_line_is_drawn_without_gaps(tmp_path):
+    """Every pixel column the error line spans holds some of its ink. Agg's path chunking (the
+    `agg.path.chunksize` setting) drops the two segments around each chunk's end, which showed as gaps in
+    figures of envelopes and thinned logs (a few hundred points a line) and not in those of full logs."""
+    from matplotlib.colors import to_rgb
+    from matplotlib.image import imread
+
+    t_s = np.arange(0.0, 30.0, 0.1)  # 30 s kept every 50th tick
+    fig = error_figure([Trace("2DoF", "2DoF", pd.DataFrame({"t_s": t_s, "err_deg": t_s - 15.0}))])
+    ax = fig.axes[0]
+    (line,) = data_lines(ax)
+    colour, scale = np.array(to_rgb(line.get_color())), STYLE["savefig.dpi"] / fig.dpi
+    fig.canvas.draw()
+    box = ax.get_window_extent()
+    pixels = imread(save_figure(fig, tmp_path / "error.png"))[:, :, :3]
+    top, bottom = pixels.shape[0] - int(box.y1 * scale), pixels.shape[0] - int(box.y0 * scale)
+    ink = np.linalg.norm(pixels[top:bottom] - colour, axis=2) < 0.25  # the line, not the legend above the axes
+    columns = np.flatnonzero(ink.any(axis=0))
+    assert columns.size > 300
+    assert np.setdiff1d(np.arange(columns[0], columns[-1]), columns).size == 0

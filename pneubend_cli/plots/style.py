@@ -29,7 +29,6 @@ STYLE = {
     "axes.grid": True,
     "grid.linewidth": 0.3,
     "savefig.dpi": 300,
-    "agg.path.chunksize": 200,  # a long, dense line rendered in pieces: bounded memory whatever the run length
 }
 # One colour per method, the same in every figure.
 METHOD_COLORS = {
