@@ -1,15 +1,16 @@
-"""numba's compiler for every kernel of the package, its on-disk cache keyed to the package's source.
+"""numba's compiler for every kernel of the package, its on-disk cache keyed to the kernels' source.
 
 Kernel modules import `njit` (and `prange`) from here, never from numba directly, so the
 cache directory is chosen (`compiled_cache.use_keyed_cache`) before the first kernel is
 decorated, and only once something actually needs numba: importing the package, or
-asking the command line for help, stays cheap and never hashes the source.
+asking the command line for help, stays cheap and never hashes the source. A compilation
+(a cache miss) is announced once on stderr (`compiled_cache.CompileNotice`).
 """
 
 from numba import njit, prange
 
-from pneubend_cli.compiled_cache import use_keyed_cache
+from pneubend_cli.compiled_cache import announce_compilation, use_keyed_cache
 
-use_keyed_cache()
+announce_compilation(use_keyed_cache())
 
 __all__ = ["njit", "prange"]

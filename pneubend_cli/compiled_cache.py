@@ -1,10 +1,18 @@
-"""Where numba keeps the compiled kernels: a directory keyed to the package's source.
+"""Where numba keeps the compiled kernels: a directory keyed to the source the kernels are built from.
 
 Every kernel is `@njit(cache=True)`. numba checks a cached function against its own
 source file only, never against the functions it calls in other modules, so after an
 edit to control/tuner.py the cached step of control/cascade.py would go on running the
-old tuner. The cache is therefore kept in a directory named by a hash of every .py file
-of the package: an edited checkout compiles afresh and never runs stale code.
+old tuner. The cache is therefore kept in a directory named by a hash of the kernel
+sources (`kernel_sources`): every module that defines kernels (it imports its `njit`
+from `pneubend_cli.compiled`), and every package module such a module imports a
+constant (an UPPER_CASE name) or a whole module from, whose values compiled code
+freezes in. An edit to any of them compiles afresh and never runs stale code; an edit
+to any other module (a command, a report, a config reader) keeps the cache. Compiled
+code can call only compiled functions, so nothing else can end up inside a kernel.
+
+The first compilation in a process (a kernel not found in the cache) says so once on
+stderr, with how long the last compilation on this machine took (`CompileNotice`).
 
 The directory is `pneubend-<key>` inside `$NUMBA_CACHE_DIR` if the user set it, else
 inside the user cache directory (`$XDG_CACHE_HOME/pneubend/numba`, by default
@@ -14,19 +22,28 @@ per process, before the first kernel is decorated (`pneubend_cli.compiled`, whic
 kernel module imports its `njit` from).
 """
 
+import atexit
 import hashlib
 import os
 import re
 import shutil
 import sys
 import tempfile
+import threading
+import time
 import warnings
 from pathlib import Path
+
+from numba.core import event
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 KEYED_NAME = re.compile(r"pneubend-[0-9a-f]{16}")
 # Keyed directories kept besides the one in use (other checkouts, recent versions).
 KEEP_OTHERS = 4
+# Beside the keyed directories: the seconds the last process that compiled spent compiling.
+COMPILE_RECORD = "last_compile_s.txt"
+# Said when no compilation was recorded yet: a cold `pneubend compare` on two cores.
+DEFAULT_COMPILE_S = "10-40"
 
 
 def use_keyed_cache() -> Path | None:
@@ -50,14 +67,58 @@ def use_keyed_cache() -> Path | None:
 
 
 def source_key() -> str:
-    """The first 16 hex digits of a SHA-256 over every .py file of the package, by relative path."""
+    """The first 16 hex digits of a SHA-256 over the kernel sources (`kernel_sources`), by relative path."""
     digest = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+    for path in kernel_sources():
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(b"\0")
         digest.update(path.read_bytes())
         digest.update(b"\0")
     return digest.hexdigest()[:16]
+
+
+def kernel_sources() -> list[Path]:
+    """The package's modules that compiled code is built from, sorted: those that define kernels, and the
+    package modules they import constants or modules from (see the module)."""
+    modules = {_module_name(path): path for path in PACKAGE_DIR.rglob("*.py")}
+    sources = set()
+    for name, path in modules.items():
+        text = path.read_text()
+        if COMPILER_MODULE in text:
+            found = _package_imports(text, modules)
+            if COMPILER_MODULE in found["modules"]:
+                sources |= {name} | found["constants"] | (found["modules"] - {COMPILER_MODULE})
+    return sorted(modules[name] for name in sources)
+
+
+# The module kernel modules take `njit` from.
+COMPILER_MODULE = "pneubend_cli.compiled"
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+# Top-level imports of package modules (an indented one is inside a function, run by Python only).
+_FROM_IMPORT = re.compile(r"^from (pneubend_cli(?:\.\w+)*) import (\([^)]*\)|[^\n]*)", re.MULTILINE)
+_IMPORT = re.compile(r"^import (pneubend_cli(?:\.\w+)*)", re.MULTILINE)
+
+
+def _package_imports(text: str, modules: dict[str, Path]) -> dict[str, set[str]]:
+    """The package modules a module's `text` imports at its top level: from which it takes UPPER_CASE names
+    ("constants"), and which it imports whole, by `import` or `from package import module` ("modules")."""
+    found: dict[str, set[str]] = {"constants": set(), "modules": set(_IMPORT.findall(text)) & set(modules)}
+    for module, names in _FROM_IMPORT.findall(text):
+        if module == COMPILER_MODULE:
+            found["modules"].add(module)
+        for name in re.sub(r"#[^\n]*", "", names).strip("()").split(","):
+            name = name.split(" as ")[0].strip()
+            if f"{module}.{name}" in modules:
+                found["modules"].add(f"{module}.{name}")
+            elif name.isupper() and module in modules:
+                found["constants"].add(module)
+    return found
 
 
 def cache_base() -> Path:
@@ -83,3 +144,56 @@ def _prune(keyed: Path) -> None:
     others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
     for old in others[KEEP_OTHERS:]:
         shutil.rmtree(old, ignore_errors=True)
+
+
+class CompileNotice(event.Listener):
+    """Says on stderr, at the first compilation in this process, that kernels are being compiled and about how
+    long it takes (the last compilation's seconds, recorded in `record`); records this process's at its exit.
+
+    numba announces a compilation ("numba:compile") only when the cache has no kernel for the call: loading
+    from the cache says nothing. Compilations nest (a kernel compiles its callees); only the outermost count.
+    """
+
+    def __init__(self, record: Path) -> None:
+        self.record = record
+        self.compiled_s = 0.0
+        self._depth = 0
+        self._started = 0.0
+        self._lock = threading.Lock()
+
+    def on_start(self, event) -> None:
+        with self._lock:
+            if self._depth == 0:
+                if self.compiled_s == 0.0:
+                    sys.stderr.write(
+                        f"compiling the control and plant kernels for this source (once; about {self._estimate()} s "
+                        "on this machine); later runs load them from the cache\n"
+                    )
+                    sys.stderr.flush()
+                    atexit.register(self._save)
+                self._started = time.perf_counter()
+            self._depth += 1
+
+    def on_end(self, event) -> None:
+        with self._lock:
+            self._depth -= 1
+            if self._depth == 0:
+                self.compiled_s += time.perf_counter() - self._started
+
+    def _estimate(self) -> str:
+        try:
+            return f"{float(self.record.read_text()):.0f}"
+        except (OSError, ValueError):
+            return DEFAULT_COMPILE_S
+
+    def _save(self) -> None:
+        try:
+            self.record.write_text(f"{self.compiled_s:.1f}\n")
+        except OSError:  # a read-only cache: the next estimate is the default
+            pass
+
+
+def announce_compilation(keyed: Path | None) -> None:
+    """Install the `CompileNotice` for this process, its record beside `keyed` (the cache directory)."""
+    base = keyed.parent if keyed is not None else Path(tempfile.gettempdir())
+    event.register("numba:compile", CompileNotice(base / COMPILE_RECORD))

@@ -1,4 +1,5 @@
-"""The compiled-kernel cache is keyed to the package's source, so an edited checkout never runs stale code."""
+"""The compiled-kernel cache is keyed to the kernels' sources, so an edited checkout never runs stale code and an
+edit elsewhere keeps the cache; a compilation says so once."""
 
 import os
 import shutil
@@ -37,7 +38,9 @@ def test_an_edit_to_a_called_module_is_compiled_not_served_stale(tmp_path):
     keyed = _copy_package(tmp_path / "keyed")
     unkeyed = _copy_package(tmp_path / "unkeyed")
     compiled = unkeyed / "pneubend_cli" / "compiled.py"
-    compiled.write_text(compiled.read_text().replace("\nuse_keyed_cache()\n", "\n"))
+    keying = "\nannounce_compilation(use_keyed_cache())\n"
+    assert keying in compiled.read_text()
+    compiled.write_text(compiled.read_text().replace(keying, "\n"))
     cache_dir = tmp_path / "user_cache"
 
     kp_before, where, keyed_dir_before = _probe(keyed, cache_dir)
@@ -58,17 +61,49 @@ def test_an_edit_to_a_called_module_is_compiled_not_served_stale(tmp_path):
     assert float(stale_after) == 0.1  # numba alone: the old tuner, from cascade's cache
 
 
-def test_the_key_follows_the_source_and_a_keyed_directory_is_not_keyed_again(tmp_path, monkeypatch):
+def test_the_key_follows_the_kernel_sources_only_and_a_keyed_directory_is_not_keyed_again(tmp_path, monkeypatch):
     copy = _copy_package(tmp_path / "copy") / "pneubend_cli"
     monkeypatch.setattr(compiled_cache, "PACKAGE_DIR", copy)
     key = compiled_cache.source_key()
     assert key == compiled_cache.source_key()
-    (copy / "plant" / "valve.py").write_text((copy / "plant" / "valve.py").read_text() + "\n# edited\n")
-    assert compiled_cache.source_key() != key
+    sources = {path.relative_to(copy).as_posix() for path in compiled_cache.kernel_sources()}
+    assert {"plant/valve.py", "control/tuner.py", "experiment/closed_loop.py"} <= sources  # they define kernels
+    assert "experiment/limits.py" in sources  # its bounds are constants frozen into the evaluation kernel
+    assert not {"report/page.py", "config/controller.py", "cli/experiment.py", "compiled.py"} & sources
+    for edited in ("report/page.py", "config/controller.py", "cli/experiment.py"):  # no kernel: the cache stays
+        _append(copy / edited, "\n# edited\n")
+        assert compiled_cache.source_key() == key, edited
+    for edited in ("plant/valve.py", "experiment/limits.py"):  # compiled in: a new cache
+        _append(copy / edited, "\n# edited\n")
+        assert compiled_cache.source_key() != key, edited
+        key = compiled_cache.source_key()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
     assert compiled_cache.cache_base() == tmp_path / "mine"
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine" / f"pneubend-{key}"))  # as a child process sees it
     assert compiled_cache.cache_base() == tmp_path / "mine"
+
+
+def _append(path: Path, text: str) -> None:
+    path.write_text(path.read_text() + text)
+
+
+def test_a_compilation_is_announced_once_and_a_cache_load_is_not(tmp_path):
+    """Two kernels compiled in one process: one notice on stderr. Loaded from the cache: none."""
+    probe = (
+        "from pneubend_cli.plant.sensors import quantise, write_valve_v\n"
+        "from pneubend_cli.config.plant import SensorsConfig\n"
+        "from pneubend_cli.plant.sensors import sensor_params\n"
+        "print(quantise(1.26, 0.0, 10.0, 0.5), write_valve_v(sensor_params(SensorsConfig()), 5.0))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=300)
+            for _ in range(2)]  # fmt: skip
+    assert [done.returncode for done in runs] == [0, 0], runs[0].stderr
+    assert runs[0].stdout == runs[1].stdout and runs[0].stdout.startswith("1.5 ")
+    assert len(runs[0].stderr.splitlines()) == 1 and "compiling" in runs[0].stderr
+    assert runs[1].stderr == ""
+    recorded = float((tmp_path / "cache" / compiled_cache.COMPILE_RECORD).read_text())
+    assert recorded > 0  # the next cold compilation's estimate
 
 
 def test_old_keyed_directories_are_pruned_when_a_new_key_is_used(tmp_path):
