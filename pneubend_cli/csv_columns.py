@@ -23,15 +23,16 @@ if TYPE_CHECKING:
     import pandas as pd
 
 
-def read_numeric_table(path: Path, what: str) -> "pd.DataFrame":
+def read_numeric_table(path: Path, what: str, text: str | None = None) -> "pd.DataFrame":
     """Every column of an all-numeric CSV (a saved log) as a frame; `nan` cells are kept, as a log may hold them.
 
     Parsed fast by pandas; if that finds anything amiss (a short or long row, a cell that
-    is not a number), the file is read again line by line to report where.
+    is not a number), the text is read again line by line to report where. `text` is the
+    file's text when the caller has it already (a decompressed log), else `path` is read.
     """
     import pandas as pd  # only the commands that read saved logs need it
 
-    text = read_text(path, what)
+    text = read_text(path, what) if text is None else text
     header = _next_row(csv.reader(io.StringIO(text, newline="")), path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header line")
@@ -44,19 +45,24 @@ def read_numeric_table(path: Path, what: str) -> "pd.DataFrame":
         numeric = all(pd.api.types.is_numeric_dtype(dtype) and dtype is not np.dtype(bool) for dtype in frame.dtypes)
         if numeric and not frame.isna().to_numpy().any():
             return frame.astype(float)  # a column of whole numbers (direction, a zero increment) is still float64
-    columns, _lines = read_numeric_columns(path, header, what=what, finite=False)
+    columns, _lines = read_numeric_columns(path, header, what=what, finite=False, text=text)
     return pd.DataFrame(columns)
 
 
 def read_numeric_columns(
-    path: Path, columns: list[str], increasing: str | None = None, what: str = "CSV", finite: bool = True
+    path: Path,
+    columns: list[str],
+    increasing: str | None = None,
+    what: str = "CSV",
+    finite: bool = True,
+    text: str | None = None,
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The named columns as float arrays, and the file line number of each row (blank lines skipped).
 
     `increasing` names a column (time) that must rise strictly from row to row;
-    `finite=False` lets `nan` and `inf` cells through.
+    `finite=False` lets `nan` and `inf` cells through; `text`, if given, is read instead of `path`.
     """
-    reader = csv.reader(io.StringIO(read_text(path, what), newline=""))
+    reader = csv.reader(io.StringIO(read_text(path, what) if text is None else text, newline=""))
     header = _next_row(reader, path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header '{','.join(columns)}'")

@@ -274,7 +274,7 @@ def _rewrite_json(path, **changes):
     "edit, message",
     [
         (lambda d: (d / "log.csv").write_text("\n".join((d / "log.csv").read_text().splitlines()[:301]) + "\n"),
-         r"log.csv: 300 rows, but the manifest says 600 ticks were logged"),
+         r"log.csv: 300 rows, but the manifest says 600 "),
         (lambda d: pd.read_csv(d / "log.csv")[["t_s", "ref_deg", "angle_deg"]].to_csv(d / "log.csv", index=False),
          r"log.csv: missing column\(s\) thd1_deg_s"),
         (lambda d: _rewrite_json(d / "metrics.json", rmse_deg="abc"), r"metrics.json: rmse_deg: expected a number"),

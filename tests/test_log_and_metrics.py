@@ -1,54 +1,113 @@
-"""log.csv holds exactly what the loop computed, at any run length; metrics accumulate exactly chunk by chunk."""
+"""A run's log holds exactly what the loop computed, in every format and thinning; metrics see every tick."""
+
+import json
 
 import numpy as np
-import pandas as pd
 import pytest
 import yaml
 
+import pneubend_cli as pb
 from pneubend_cli.analysis.metrics import RunningMetrics, tracking_metrics
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
+from pneubend_cli.config.references import SineReference
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.evaluation.batch import evaluate, evaluation_task
 from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.logfile import CsvLog, tick_decimals
+from pneubend_cli.experiment.logfile import LogWriter
+from pneubend_cli.log_formats import LOG_FILES, LOG_FORMATS
 from pneubend_cli.references.resolve import build_reference
+from pneubend_cli.saved_logs import read_log
 
 from conftest import ROOT, only_dir, pneubend
 
-LONG = {"name": "long", "kind": "sine", "duration_s": 1100, "offset_deg": 25, "amplitude_deg": 15, "frequency_hz": 0.1}
+SINE = {"name": "sine", "kind": "sine", "duration_s": 12, "offset_deg": 25, "amplitude_deg": 15, "frequency_hz": 0.3}
+# Values whose shortest exact text is hard to get right: the extremes of float64, subnormals, ties, signed zero.
+EXTREMES = [5e-324, 2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308, -0.0, 0.1, 0.3,
+            1 / 3, 2.0**53 + 2, 1e23, 9007199254740993.0, 123456789012345680.0, 1e-7, 1e16, -1.5e-300,
+            np.nextafter(1.0, 2.0), np.nextafter(1000.002, 0.0), 1000.002, np.nan, np.inf, -np.inf]  # fmt: skip
 
 
-def test_a_long_run_reads_back_exactly_what_the_loop_computed(tmp_path):
-    """Past 1000 s every 2 ms tick is resolved, and every value round-trips float64."""
+@pytest.mark.parametrize("fmt", LOG_FORMATS)
+def test_every_value_reads_back_as_the_same_float64(tmp_path, fmt):
+    rng = np.random.default_rng(7)
+    random = rng.standard_normal(20_000) * 10.0 ** rng.uniform(-300, 300, 20_000)
+    values = np.concatenate([EXTREMES, random])
+    rows = np.column_stack([np.arange(values.size) * 0.002, values, values[::-1]])
+    path = tmp_path / LOG_FILES[fmt]
+    with LogWriter(path, ("t_s", "a", "b"), fmt) as log:
+        for chunk in np.array_split(rows, 7):
+            log.append(chunk)
+    back = read_log(path).to_numpy()
+    assert back.dtype == np.float64 and back.shape == rows.shape
+    assert np.array_equal(back, rows, equal_nan=True)
+    assert np.array_equal(np.signbit(back), np.signbit(rows))  # -0.0 stays negative
+    if fmt == "csv":  # the text itself: what float() of each cell gives back
+        lines = path.read_text().splitlines()
+        assert lines[0] == "t_s,a,b"
+        cells = [line.split(",")[1] for line in lines[1:]]
+        assert all(float(text) == value for text, value in zip(cells, values) if not np.isnan(value))
+
+
+def test_a_real_run_logged_in_each_format_reads_back_as_the_loop_computed_it(tmp_path):
     config_path = tmp_path / "config.yaml"
-    config_path.write_text(yaml.safe_dump({"references": [LONG], "controller": {"method": "two_dof"}}))
-    done = pneubend("run", config_path, "--out", tmp_path / "out")
+    config_path.write_text(yaml.safe_dump({"references": [SINE], "controller": {"method": "two_dof"}}))
+    log = _logged(config_path)
+    for fmt, every in (("csv", 1), ("csv.gz", 7), ("parquet", 3)):
+        out = tmp_path / fmt
+        done = pneubend("run", config_path, "--out", out, "--set", f"log.format={fmt}", "--set", f"log.every={every}")
+        assert done.returncode == 0, done.stderr
+        run_dir = only_dir(out)
+        assert sorted(p.name for p in run_dir.glob("log*")) == [LOG_FILES[fmt]]
+        saved = read_log(run_dir / LOG_FILES[fmt])
+        assert np.array_equal(saved.to_numpy(), log[::every], equal_nan=True)  # bit for bit, the rows kept
+        assert np.array_equal(saved["err_deg"], saved["ref_deg"] - saved["angle_deg"])
+        manifest = json.loads((run_dir / "manifest.json").read_text())
+        assert manifest["log"] == {"file": LOG_FILES[fmt], "format": fmt, "every": every, "rows": len(log[::every])}
+        assert manifest["ticks_logged"] == len(log)
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+        whole = tracking_metrics(log[:, 1], log[:, 4])  # every tick, whatever the log keeps
+        np.testing.assert_allclose([metrics[name] for name in whole._fields], whole, rtol=1e-12)
+
+
+def _logged(config_path):
+    """The run of `config_path` in memory, as the loop computes it."""
+    config = load_config(config_path)
+    reference = build_reference(config.references[0], 0.002, 60.0, config_path.parent).angle_deg
+    return run_closed_loop(SimBackend(config.plant, 0.002), controller_params(config.controller), reference, 0,
+                           lambda *_: None)  # fmt: skip
+
+
+def test_a_run_without_its_log_keeps_its_metrics(tmp_path):
+    config_path = tmp_path / "config.yaml"
+    config_path.write_text(yaml.safe_dump({"references": [SINE]}))
+    done = pneubend("run", config_path, "--out", tmp_path / "out", "--no-log")
     assert done.returncode == 0, done.stderr
     run_dir = only_dir(tmp_path / "out")
-    text = (run_dir / "log.csv").read_text()
-    assert "\n1000.002," in text and "\n1099.998," in text  # fixed decimals, never 1000 nor 1000.0020000000001
-    saved = pd.read_csv(run_dir / "log.csv")
-    ticks = np.arange(len(saved))
-    assert len(saved) == 550_001 and np.array_equal(saved["t_s"].to_numpy(), np.round(ticks * 0.002, 3))
-    # The same run in memory: the file holds its values bit for bit.
-    config = load_config(config_path)
-    reference = build_reference(config.references[0], 0.002, 60.0, tmp_path).angle_deg
-    log = run_closed_loop(SimBackend(config.plant, 0.002), controller_params(config.controller), reference, 0,
-                          lambda *_: None)  # fmt: skip
-    values = saved.drop(columns="t_s").to_numpy()
-    np.testing.assert_array_equal(values, log[:, 1:])
-    assert np.array_equal(saved["err_deg"], saved["ref_deg"] - saved["angle_deg"])
+    assert sorted(p.name for p in run_dir.iterdir()) == ["config.yaml", "manifest.json", "metrics.json"]
+    assert json.loads((run_dir / "manifest.json").read_text())["log"] is None
+    log = _logged(config_path)
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    whole = tracking_metrics(log[:, 1], log[:, 4])
+    np.testing.assert_allclose([metrics[name] for name in whole._fields], whole, rtol=1e-12)
+    refused = pneubend("plot", run_dir)
+    assert refused.returncode == 2 and str(run_dir) in refused.stderr and "Traceback" not in refused.stderr
 
 
-@pytest.mark.parametrize("rate_hz, decimals", [(500.0, 3), (300.0, 3), (1000.0, 4), (10.0, 2)])
-def test_time_decimals_resolve_every_tick(tmp_path, rate_hz, decimals):
-    dt = 1.0 / rate_hz
-    assert tick_decimals(dt) == decimals
-    ticks = np.arange(10**6 - 1000, 10**6) * 1.0  # a long run's end
-    with CsvLog(tmp_path / "log.csv", ("t_s", "x"), tick_decimals(dt)) as log:
-        log.append(np.column_stack([ticks * dt, ticks]))
-    back = pd.read_csv(tmp_path / "log.csv")["t_s"].to_numpy()
-    assert np.all(np.diff(back) > 0) and np.max(np.abs(back - ticks * dt)) <= 0.5 * 10.0**-decimals + 1e-9
+def test_metrics_of_a_chunked_run_equal_the_evaluation_paths(paper_config):
+    """The contract (design reference §7): 1e-12 relative, not bit for bit (the sums group differently)."""
+    long_sine = SineReference(**{**SINE, "duration_s": 60})
+    reference = build_reference(long_sine, 0.002, 60.0, ROOT).angle_deg
+    params = controller_params(paper_config.controller)
+    running = RunningMetrics()
+    log = run_closed_loop(SimBackend(paper_config.plant, 0.002), params, reference, 0,
+                          lambda rows, *_: running.add(rows[:, 1], rows[:, 4]))  # fmt: skip
+    (outcome,) = evaluate([evaluation_task(paper_config, paper_config.controller.method, reference, 0)])
+    error = log[:, 1] - log[:, 4]
+    expected = (error.max(), error.min(), np.mean(np.abs(error)) / np.mean(reference) * 100,
+                np.sqrt(np.mean(error**2)), np.var(error))  # fmt: skip
+    np.testing.assert_allclose(running.result(), expected, rtol=1e-12)
+    np.testing.assert_allclose(outcome.metrics, running.result(), rtol=1e-12)
 
 
 def test_running_metrics_equal_the_whole_array_in_any_chunking():
@@ -89,25 +148,46 @@ def test_memory_of_a_run_does_not_hold_the_log(tmp_path):
     assert len({rows.base.ctypes.data if rows.base is not None else rows.ctypes.data for rows in seen}) == 1
 
 
-def test_a_long_log_is_read_back_as_its_envelope(tmp_path):
+@pytest.mark.parametrize("fmt", LOG_FORMATS)
+def test_a_long_log_is_read_back_as_its_envelope(tmp_path, fmt):
     """Beyond max_points rows each bin of k rows gives its min and max per column at its first time:
     every peak survives, however narrow."""
-    from pneubend_cli.experiment.run import read_log
-
     ticks = 123_457
     k = np.arange(ticks)
     spike = np.where(k == 77_777, 50.0, np.sin(k * 1e-3))  # one tick wide: a strided sample would miss it
-    with CsvLog(tmp_path / "log.csv", ("t_s", "a", "b"), 3) as log:
+    path = tmp_path / LOG_FILES[fmt]
+    with LogWriter(path, ("t_s", "a", "b"), fmt) as log:
         for start in range(0, ticks, 10_000):
             rows = slice(start, start + 10_000)
             log.append(np.column_stack([k[rows] * 0.002, spike[rows], k[rows] * 1.0]))
-    back = read_log(tmp_path / "log.csv", ("t_s", "a"), max_points=2_000)
+    back = read_log(path, ("t_s", "a"), max_points=2_000)
     step = -(-ticks // 1_000)  # 124 rows per bin
     starts = np.arange(0, ticks, step)
     assert list(back.columns) == ["t_s", "a"] and len(back) == 2 * starts.size <= 2_000
-    np.testing.assert_array_equal(back["t_s"].to_numpy()[::2], np.round(starts * 0.002, 3))
+    np.testing.assert_array_equal(back["t_s"].to_numpy()[::2], starts * 0.002)
     np.testing.assert_array_equal(back["a"].to_numpy()[0::2], np.minimum.reduceat(spike, starts))
     np.testing.assert_array_equal(back["a"].to_numpy()[1::2], np.maximum.reduceat(spike, starts))
     assert back["a"].max() == 50.0
-    short = read_log(tmp_path / "log.csv", ("t_s", "b"), max_points=200_000)
+    short = read_log(path, ("t_s", "b"), max_points=200_000)
     np.testing.assert_array_equal(short["b"], k)  # a short log: every row, as written
+
+
+@pytest.mark.parametrize("fmt", ["csv.gz", "parquet"])
+def test_plot_report_and_load_run_read_a_thinned_compare_in_each_format(tmp_path, fmt):
+    reference = np.concatenate([np.linspace(0, 40, 1500), np.linspace(40, 5, 1500)])
+    settings = [f"log.format={fmt}", "log.every=4"]
+    saved = pb.compare(methods=["pid", "two_dof"], references=[reference], overrides=settings, out=tmp_path / "out")
+    in_memory = pb.compare(methods=["pid", "two_dof"], references=[reference])
+    back = pb.load_run(saved.directory)
+    for key, run in in_memory.runs.items():
+        assert np.array_equal(back.runs[key].log.to_numpy(), run.log.to_numpy()[::4])
+        assert back.runs[key].metrics == saved.runs[key].metrics  # metrics.json holds every tick's
+        np.testing.assert_allclose(back.runs[key].metrics, run.metrics, rtol=1e-12)
+    run_dir = saved.directory / "array_two_dof"
+    assert not (run_dir / "log.csv").exists() and (run_dir / LOG_FILES[fmt]).is_file()
+    plotted = pneubend("plot", saved.directory, "--out", tmp_path / "figures")
+    assert plotted.returncode == 0, plotted.stderr
+    assert [p.name for p in (tmp_path / "figures").glob("tracking*.png")] == ["tracking_array.png"]
+    reported = pneubend("report", saved.directory)
+    assert reported.returncode == 0, reported.stderr
+    assert (saved.directory / "report.html").read_text().count("<svg") >= 3

@@ -6,10 +6,11 @@ The paper does not print its denominator; its ratios of |e|_ave to RMSE (e.g. PI
 Var is the population variance of e (ddof = 0).
 
 The metrics are accumulated chunk by chunk (`RunningMetrics`), so a run of any length
-needs no log in memory: a chunk's statistics are compiled (`chunk_sums`, the same code
-for a run's chunks and the evaluation path's whole arrays), its sums of |e| and
-|theta_d| exact, and the mean and variance are merged by Chan's pairwise update (no
-cancellation of large squares).
+needs no log in memory: each chunk's count, mean, sum of squared deviations (M2), min,
+max, sum|e| and sum|theta_d| come from NumPy, and chunks are merged by Chan, Golub and
+LeVeque's pairwise update (no cancellation of large squares). A chunked run and the
+whole array give the same figures to about 1e-15 relative, not bit for bit (the sums
+group the values differently): the contract is 1e-12 relative (design reference §7).
 A figure that is undefined (|e|_ave of a reference that is 0 throughout) is None,
 with the reason in `undefined`.
 """
@@ -44,48 +45,47 @@ METRIC_LABELS = {
 
 
 class RunningMetrics:
-    """The metrics of a run fed to `add` chunk by chunk; `result()` equals `tracking_metrics` of the whole."""
+    """The metrics of a run fed to `add` chunk by chunk; `result()` equals `tracking_metrics` of the whole
+    to 1e-12 relative."""
 
     def __init__(self) -> None:
         self.samples = 0
         self._mean = 0.0
         self._m2 = 0.0  # sum of squared deviations from the mean
-        self._abs_error_sums: list[float] = []
-        self._abs_reference_sums: list[float] = []
+        self._abs_error_sum = 0.0
+        self._abs_reference_sum = 0.0
         self._max, self._min = -math.inf, math.inf
 
     def add(self, reference_deg: np.ndarray, angle_deg: np.ndarray) -> None:
-        reference = np.ascontiguousarray(reference_deg, dtype=float)  # one compiled specialisation, for any column
-        angle = np.ascontiguousarray(angle_deg, dtype=float)
+        reference = np.asarray(reference_deg, dtype=float)
+        angle = np.asarray(angle_deg, dtype=float)
         if reference.shape != angle.shape or reference.ndim != 1:
             raise ValueError(f"reference and angle must be 1-D of one length, not {reference.shape} and {angle.shape}")
         n = reference.size
         if n == 0:
             return
-        # Imported here: the tables and reports that read metrics never load the compiler.
-        from pneubend_cli.analysis import chunk_sums
-
-        stats = chunk_sums.chunk_statistics(reference, angle)
-        mean, m2 = float(stats[chunk_sums.MEAN]), float(stats[chunk_sums.SQUARED_DEVIATIONS])
+        error = reference - angle
+        mean = float(np.mean(error))
+        m2 = float(np.sum(np.square(error - mean)))
         total = self.samples + n
         delta = mean - self._mean
         self._mean += delta * n / total
         self._m2 += m2 + delta * delta * self.samples * n / total
         self.samples = total
-        self._abs_error_sums.append(float(stats[chunk_sums.ABS_ERROR_SUM]))  # exact, so chunking never changes them
-        self._abs_reference_sums.append(float(stats[chunk_sums.ABS_REFERENCE_SUM]))
-        self._max = max(self._max, float(stats[chunk_sums.ERROR_MAX]))
-        self._min = min(self._min, float(stats[chunk_sums.ERROR_MIN]))
+        self._abs_error_sum += float(np.sum(np.abs(error)))
+        self._abs_reference_sum += float(np.sum(np.abs(reference)))
+        self._max = max(self._max, float(np.max(error)))
+        self._min = min(self._min, float(np.min(error)))
 
     def result(self) -> TrackingMetrics:
         if self.samples == 0:
             raise ValueError("no samples to compute metrics on")
         variance = self._m2 / self.samples
-        abs_reference = math.fsum(self._abs_reference_sums)
+        abs_reference = self._abs_reference_sum
         return TrackingMetrics(
             e_max_deg=self._max,
             e_min_deg=self._min,
-            e_abs_ave_pct=math.fsum(self._abs_error_sums) / abs_reference * 100.0 if abs_reference > 0 else None,
+            e_abs_ave_pct=self._abs_error_sum / abs_reference * 100.0 if abs_reference > 0 else None,
             rmse_deg=math.sqrt(self._mean**2 + variance),
             var_deg2=variance,
         )

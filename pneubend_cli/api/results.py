@@ -18,12 +18,12 @@ from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.csv_columns import read_numeric_table
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment import run as run_dir
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.rundir import is_run_name, read_manifest, write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
+from pneubend_cli.saved_logs import log_file, read_log
 from pneubend_cli.text_files import read_json_object
 
 if TYPE_CHECKING:
@@ -101,7 +101,7 @@ class RunResult:
     @property
     def log(self) -> pd.DataFrame:
         if self._log is None:
-            self._log = _read_log(self.directory / "log.csv")
+            self._log = with_units(read_log(log_file(self.directory)))
         return self._log
 
     @property
@@ -151,6 +151,7 @@ class RunResult:
         sink.start(config, self.manifest)
         with sink.log(tuple(self.log.columns)):
             sink.append(self.log.to_numpy())
+        write_json(sink.manifest_path, {**self.manifest, **sink.log_record()})
         sink.complete(self._saved_as(directory))
         return directory
 
@@ -310,14 +311,15 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     Parameters
     ----------
     directory : str or path
-        A directory holding manifest.json, config.yaml, and log.csv and metrics.json (a
-        run) or one run directory per run (a compare).
+        A directory holding manifest.json, config.yaml, metrics.json and its log (log.csv,
+        log.csv.gz or log.parquet; none for a run kept with ``--no-log``) (a run), or one
+        run directory per run (a compare).
 
     Returns
     -------
     RunResult or Comparison
-        As `simulate` or `compare` returned it. Times read back from log.csv are the
-        written ones (fixed decimals); every other value is the exact float64.
+        As `simulate` or `compare` returned it; every logged value is the exact float64
+        (the rows kept, for a thinned log).
 
     Raises
     ------
@@ -330,7 +332,7 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     >>> import numpy as np, tempfile, pneubend_cli as pb
     >>> run = pb.simulate(method="pid", reference=np.full(1000, 20.0))
     >>> back = pb.load_run(run.save(tempfile.mkdtemp() + "/run", figures=False))
-    >>> back.log.drop(columns="t_s").equals(run.log.drop(columns="t_s"))
+    >>> back.log.equals(run.log)
     True
     """
     directory = Path(directory)
@@ -353,23 +355,27 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
         return Comparison(runs, config, manifest, directory)
     if "kind" in manifest:
         raise InputError(f"{directory}: a {manifest['kind']} directory; load_run reads run and compare directories")
-    log = _read_log(directory / "log.csv")
+    record = manifest.get("log", {})
+    if record is None:  # kept for its metrics alone (--no-log): the log is refused when asked for
+        return RunResult(None, _read_metrics(directory), config, manifest, directory)
+    path = log_file(directory)
+    log = with_units(read_log(path))
     missing = [column for column in LOG_COLUMNS if column not in log.columns]
     if missing:
-        raise InputError(f"{directory / 'log.csv'}: missing column(s) {', '.join(missing)} of a run's log")
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)} of a run's log")
     values = log[list(LOG_COLUMNS)].to_numpy()
     if not np.isfinite(values).all():  # a completed run never logs one: a diverged run stops before
         row, column = np.argwhere(~np.isfinite(values))[0]
-        raise InputError(f"{directory / 'log.csv'}:{row + 2}: {LOG_COLUMNS[column]} is {values[row, column]}, "
+        raise InputError(f"{path}:{row + 2}: {LOG_COLUMNS[column]} is {values[row, column]}, "
                          "which no completed run logs")  # fmt: skip
     steps = np.diff(log["t_s"].to_numpy())
     if (steps <= 0).any():
         row = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise InputError(f"{directory / 'log.csv'}:{row + 2}: t_s does not increase from the row before")
-    if manifest.get("ticks_logged") != len(log):
+        raise InputError(f"{path}:{row + 2}: t_s does not increase from the row before")
+    rows = record.get("rows") if isinstance(record, dict) and "rows" in record else manifest.get("ticks_logged")
+    if rows != len(log):
         raise InputError(
-            f"{directory / 'log.csv'}: {len(log)} rows, but the manifest says {manifest.get('ticks_logged')!r} ticks "
-            "were logged; the file was cut or edited"
+            f"{path}: {len(log)} rows, but the manifest says {rows!r} rows were logged; the file was cut or edited"
         )
     return RunResult(log, _read_metrics(directory), config, manifest, directory)
 
@@ -434,10 +440,3 @@ def _read_metrics(directory: Path) -> TrackingMetrics:
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
             raise InputError(f"{path}: {name}: expected a number, or null for an undefined one (got {value!r})")
     return TrackingMetrics(**{name: data[name] for name in TrackingMetrics._fields})
-
-
-def _read_log(path: Path) -> pd.DataFrame:
-    """Every row and column of a saved log.csv, checked line by line as `plot` reads it."""
-    if not path.is_file():
-        raise InputError(f"{path}: not found; not a saved run directory")
-    return with_units(read_numeric_table(path, "log"))

@@ -46,6 +46,7 @@ def simulate(
     backend: str | None = None,
     out: str | PathLike | None = None,
     progress: bool | Progress = False,
+    keep_log: bool = True,
 ) -> RunResult:
     """Track one reference with one method on the config's backend (the twin by default), as `pneubend run`.
 
@@ -76,12 +77,16 @@ def simulate(
         first (cached under it). None: in memory, nothing written.
     progress : bool or Progress
         True draws a progress bar on stderr for a run longer than a second.
+    keep_log : bool
+        False: the run directory keeps no log (and no figures), only what its metrics need,
+        as ``--no-log``; the metrics use every tick either way. The config's ``log`` section
+        says how a kept log is written (``every``, ``format``).
 
     Returns
     -------
     RunResult
         Its log, metrics, config and manifest; with ``out``, ``directory`` is the run
-        directory and ``log`` is read from its log.csv on first use.
+        directory and ``log`` is read from its log file on first use.
 
     Raises
     ------
@@ -118,7 +123,7 @@ def simulate(
     run_backend = make_backend(run_config)
     try:
         run_dir = new_work_dir(out_dir, f"{chosen.value}_{built.name}", shown, run_backend)
-        sink = MemorySink() if run_dir is None else DirectorySink(run_dir)
+        sink = MemorySink() if run_dir is None else DirectorySink(run_dir, keep_log=keep_log)
         with shown.bar("run", built.angle_deg.size) as bar:
             outcome = execute_run(run_config, run_backend, built, sink, bar)
     finally:
@@ -140,6 +145,7 @@ def compare(
     model: str | PathLike | None = None,
     out: str | PathLike | None = None,
     progress: bool | Progress = False,
+    keep_log: bool = True,
 ) -> Comparison:
     """Each method on each reference, the same seed (the same sensor noise) for all, as `pneubend compare`.
 
@@ -160,6 +166,9 @@ def compare(
     out : str or path, optional
         The parent of a new compare directory (a run directory per run, the summary tables,
         figures, report.html), as ``pneubend compare --out``. None: in memory.
+    keep_log : bool
+        False: the run directories keep no log and the compare directory no figures, as
+        ``--no-log`` (the tables, metrics and report stay).
 
     Returns
     -------
@@ -203,7 +212,7 @@ def compare(
     compare_backend = make_backend(base)
     try:
         compare_dir = new_work_dir(out_dir, "compare", shown, compare_backend)
-        result = run_compare(base, compare_backend, tracked, chosen, compare_dir, shown)
+        result = run_compare(base, compare_backend, tracked, chosen, compare_dir, shown, keep_log)
     finally:
         compare_backend.close()
     runs = {(run.reference, run.method.value): RunResult.of(run) for run in result.runs}

@@ -27,6 +27,15 @@ from pneubend_cli.cli.app import (
 )
 from pneubend_cli.config.controller import Method
 
+NoLogOption = Annotated[
+    bool,
+    typer.Option(
+        "--no-log",
+        help="Keep no log (nor figures) in the run directories, only config, manifest and metrics; "
+        "the metrics still use every tick.",
+    ),
+]
+
 
 @app.command()
 def run(
@@ -43,6 +52,7 @@ def run(
     plant: PlantOption = None,
     params: ParamsOption = None,
     overrides: SetOption = None,
+    no_log: NoLogOption = False,
 ) -> None:
     """Track one reference with one method; writes a new run directory under --out."""
     progress = CommandProgress()
@@ -50,7 +60,7 @@ def run(
         config = load(config_path, overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import simulate  # numpy, pandas and the rest: once the config is valid
 
-        result = simulate(config, method=method, reference=trajectory, out=out, progress=progress)
+        result = simulate(config, method=method, reference=trajectory, out=out, progress=progress, keep_log=not no_log)
     m = result.metrics
     abs_ave = "undefined" if m.e_abs_ave_pct is None else f"{m.e_abs_ave_pct:.3g} %"
     console.print(
@@ -79,6 +89,7 @@ def compare(
     plant: PlantOption = None,
     params: ParamsOption = None,
     overrides: SetOption = None,
+    no_log: NoLogOption = False,
 ) -> None:
     """Every method on every reference, with the paper's Tables III/IV beside the twin's; with --model, the
     inverse-model methods beside the paper's five."""
@@ -87,7 +98,15 @@ def compare(
         config = load(config_path or default_config(), overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import compare as compare_methods  # likewise
 
-        result = compare_methods(config, methods=method, references=trajectory, model=model, out=out, progress=progress)
+        result = compare_methods(
+            config,
+            methods=method,
+            references=trajectory,
+            model=model,
+            out=out,
+            progress=progress,
+            keep_log=not no_log,
+        )
     from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION
     from pneubend_cli.analysis.paper_tables import PAPER_TABLES
     from pneubend_cli.analysis.tables import console_table

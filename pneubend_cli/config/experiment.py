@@ -11,6 +11,7 @@ from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.config.tune import TuneConfig
+from pneubend_cli.log_formats import LOG_FORMATS
 
 
 def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) -> ReferenceConfig:
@@ -25,6 +26,15 @@ def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) 
     if problem:
         raise ValueError(problem)
     return reference
+
+
+class LogConfig(StrictModel):
+    """What a run directory keeps of the loop's ticks. The metrics always use every tick."""
+
+    every: int = Field(1, ge=1, description="Keep every n-th tick in the log (1: every tick)")
+    format: Literal[LOG_FORMATS] = Field(
+        "csv", description="csv (log.csv), csv.gz (log.csv.gz, gzip) or parquet (log.parquet, zstd)"
+    )
 
 
 # Seeds are 32-bit (numpy's legacy seeding and Optuna's samplers take no more).
@@ -47,6 +57,7 @@ class ExperimentConfig(StrictModel):
     )
     identify: IdentifyConfig = IdentifyConfig()
     tune: TuneConfig = TuneConfig()
+    log: LogConfig = LogConfig()
 
     @model_validator(mode="after")
     def _names_unique(self) -> "ExperimentConfig":

@@ -60,15 +60,19 @@ def run_compare(
     methods: list[Method],
     compare_dir: Path | None,
     progress: Progress,
+    keep_logs: bool = True,
 ) -> CompareResult:
     """Run each method on each reference (the config's seed for all: the same noise for every method).
 
     Each run streams into its own directory under `compare_dir`, which then gets the
     summary tables, figures and report.html; with no `compare_dir` the runs' logs are
-    kept in memory and nothing is written. The caller owns the backend.
+    kept in memory and nothing is written. Without `keep_logs` the run directories keep
+    no log, and the compare directory no figures (the tables and report stay). The
+    caller owns the backend.
     """
     seed = config.seed
     manifest = compare_manifest(config, methods, [ref.name for _, ref in references], seed)
+    manifest["logs_kept"] = keep_logs
     manifest_path = None if compare_dir is None else compare_dir / "manifest.json"
     if compare_dir is not None:
         write_resolved_config(compare_dir / "config.yaml", config)
@@ -87,7 +91,8 @@ def run_compare(
             for ref_config, reference in references:
                 for method in methods:
                     run_config = resolve_run_config(config, ref_config, method, seed)
-                    runs.append(execute_run(run_config, backend, reference, _sink(compare_dir, reference, method), bar))
+                    sink = _sink(compare_dir, reference, method, keep_logs)
+                    runs.append(execute_run(run_config, backend, reference, sink, bar))
         result = CompareResult(compare_dir, runs, manifest)
         if compare_dir is not None:
             write_compare_outputs(result)
@@ -101,12 +106,12 @@ def run_name(reference: str, method: Method) -> str:
     return f"{reference}_{method.value}"
 
 
-def _sink(compare_dir: Path | None, reference: Reference, method: Method) -> RunSink:
+def _sink(compare_dir: Path | None, reference: Reference, method: Method, keep_log: bool) -> RunSink:
     if compare_dir is None:
         return MemorySink()
     run_dir = compare_dir / run_name(reference.name, method)
     run_dir.mkdir()
-    return DirectorySink(run_dir, figures=False)
+    return DirectorySink(run_dir, figures=False, keep_log=keep_log)
 
 
 def compare_manifest(config: ExperimentConfig, methods: list[Method], references: list[str], seed: int) -> dict:
@@ -136,7 +141,8 @@ def compare_final(run_names: list[str], planned: int, ticks: int, config: Experi
 def write_compare_outputs(result: CompareResult) -> None:
     """The compare directory's summary tables and figures, from its runs' saved directories."""
     _write_summary(result)
-    _write_figures(result)
+    if all(r.logged for r in result.runs):
+        _write_figures(result)
 
 
 def _write_summary(result: CompareResult) -> None:

@@ -25,6 +25,7 @@ from typing import Any
 
 from pneubend_cli.errors import Diverged, InputError, RigFault
 from pneubend_cli.experiment.stop_signals import Terminated, ending_recorded
+from pneubend_cli.log_formats import LOG_FILES
 
 TRACEBACK_FILE = "traceback.txt"
 EXIT_CODES = {
@@ -132,7 +133,7 @@ def recorded(
 
 
 # What a directory keeps when its work did not complete: what records the ending and what ran.
-UNFINISHED_KEEPS = ("*config.yaml", "manifest.json", TRACEBACK_FILE, "log.csv", "partial_*.csv")
+UNFINISHED_KEEPS = ("*config.yaml", "manifest.json", TRACEBACK_FILE, *LOG_FILES.values(), "partial_*.csv")
 # Blocks of `recorded` open now (nested: a compare's runs inside the compare).
 _open_blocks = [0]
 

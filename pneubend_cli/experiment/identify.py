@@ -28,7 +28,7 @@ from pneubend_cli.control.cascade import ControllerParams, controller_params
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import recorded
 from pneubend_cli.experiment.limits import IDENTIFY_COPIES, MIN_IDENTIFY_RAMP_TICKS
-from pneubend_cli.experiment.logfile import CsvLog, tick_decimals
+from pneubend_cli.experiment.logfile import LogWriter
 from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
 from pneubend_cli.experiment.progress import LazyProgress
 from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
@@ -100,7 +100,7 @@ def identify_on_backend(
     write_json(run_dir / "manifest.json", manifest)
     wall_start = time.perf_counter()
     columns = PRESSURE_LOG_COLUMNS + backend.extra_columns + (SEGMENT_COLUMN,)
-    csv_log = CsvLog(run_dir / "log.csv", columns, tick_decimals(config.controller.dt_s))
+    csv_log = LogWriter(run_dir / "log.csv", columns)
 
     def final() -> dict:
         return {
@@ -162,7 +162,7 @@ def identify_from_csv(
         return {"wall_time_s": time.perf_counter() - wall_start}
 
     with recorded(manifest, run_dir / "manifest.json", final, prune_unfinished=True):
-        with CsvLog(run_dir / "log.csv", ("t_s", "pressure_kpa", "angle_deg", SEGMENT_COLUMN)) as csv_log:
+        with LogWriter(run_dir / "log.csv", ("t_s", "pressure_kpa", "angle_deg", SEGMENT_COLUMN)) as csv_log:
             csv_log.append(np.column_stack([time_column, record.pressure_kpa, record.angle_deg, record.segment]))
         return _analyse(
             config, record, run_dir, manifest, wall_start,
@@ -203,7 +203,7 @@ def check_identify_size(config: ExperimentConfig, out_dir: Path) -> None:
 
 
 def _record_on_backend(
-    config: ExperimentConfig, backend: Backend, csv_log: CsvLog, show_progress: bool
+    config: ExperimentConfig, backend: Backend, csv_log: LogWriter, show_progress: bool
 ) -> tuple[IdentificationRecord, list[float], dict]:
     """The major loop, then the reversal curves at the angles it reached; one record of both."""
     settings = config.identify
@@ -263,7 +263,7 @@ def _run_segment(
     segments: np.ndarray,
     seed: int,
     start_s: float,
-    csv_log: CsvLog,
+    csv_log: LogWriter,
     progress: LazyProgress,
 ) -> np.ndarray:
     """One pressure-loop run, its time shifted to follow the previous one, a segment column appended."""

@@ -1,65 +1,101 @@
-"""log.csv, written chunk by chunk and flushed, so an interrupted or failed run keeps what it logged.
+"""A run's log, written chunk by chunk as the run goes, so an interrupted or failed run keeps what it logged.
 
-Values are written in the shortest form that reads back as the same float64
-(`csv_rows.format_rows`), so the file holds exactly what the loop computed: `err_deg` in
-the file equals `ref_deg - angle_deg` of the file's own values. Time, when it counts
-ticks, is written with fixed decimals, enough to resolve every tick at any run length
-(at 500 Hz three: 1000.002 stays 1000.002, never 1000.0020000000001 nor 1000).
+Written by pyarrow, in one of `log_formats.LOG_FORMATS`: CSV (its writer gives every
+float64 in the shortest text that reads back as the same value), CSV compressed with
+gzip (Python's, at GZIP_LEVEL), or Parquet (the binary values, zstd-compressed). Every value therefore reads back
+exactly as the loop computed it: `err_deg` in the file equals `ref_deg - angle_deg` of
+the file's own values. With `every` = n only the ticks 0, n, 2n, ... are written (a
+thinned log); what reads the rows (the metrics) sees every tick before that.
 
-Formatting runs on a writer thread while the loop computes the next chunk (both are
-compiled code that releases the interpreter lock), at most QUEUE_CHUNKS chunks behind.
-`close` waits for every chunk to be on disk. A write that fails (a full disk) leaves
-the file at its last whole chunk, and the error is raised by the next `append` or by
-`close`.
+Writing runs on a writer thread while the loop computes the next chunk (pyarrow writes
+without the interpreter lock), at most QUEUE_CHUNKS chunks behind. `close` waits for
+every chunk to be in the file. A CSV log is on disk chunk by chunk, a compressed one
+too (each chunk ends in a gzip sync flush, so `zcat` reads what was written); a Parquet
+file is readable once closed (its footer comes last), which a stop signal, a fault or an
+error still does. A write that fails (a full
+disk) is raised by the next `append` or by `close`.
 """
 
-import math
-import os
+import gzip
 import queue
 import threading
+import zlib
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+from pneubend_cli.log_formats import LOG_FILES
 
 # Chunks handed to the writer thread and not yet written, at most (bounds the memory).
 QUEUE_CHUNKS = 4
+# Rows per Parquet row group: chunks are gathered to this many before they are written (compression
+# works on whole row groups; a few MB of memory).
+ROW_GROUP_ROWS = 50_000
+# Columns of few distinct values (the quantised pressure, the tuner's direction, a segment number):
+# dictionary-encoded in Parquet; every other float column is byte-stream-split, which compresses smooth
+# float64 best (the bend sensor's 1/64 deg steps too: a default compare's logs are 25.6 MB so, 25.8 MB with them
+# dictionary-encoded).
+FEW_VALUES = ("pressure_kpa", "direction", "segment")
+CSV_OPTIONS = pa_csv.WriteOptions(quoting_style="none", quoting_header="none", batch_size=4096)
+# gzip's fastest level: a 120 s log in 4.1 s against 18 s at pyarrow's default (level 9), 6 % larger.
+GZIP_LEVEL = 1
 
 
-def tick_decimals(dt_s: float) -> int:
-    """Fewest decimals that keep ticks `dt_s` apart distinct: the rounding stays within dt_s / 2."""
-    return max(0, math.ceil(-math.log10(dt_s / 2.0)))
+class LogWriter:
+    """A log of float64 `columns` at `path`, written in `fmt` (a key of `LOG_FILES`), every `every`-th row kept.
 
+    Use as a context manager, or call `close`. `rows_written` counts the rows in the file,
+    `ticks_written` the rows handed to `append` whose chunk is written (thinned or not).
+    """
 
-class CsvLog:
-    """log.csv with `columns`; with `time_decimals`, the first column is the time in fixed decimals."""
-
-    def __init__(self, path: Path, columns: tuple[str, ...], time_decimals: int | None = None):
-        self.path = path
-        self.columns = columns
-        self.rows_written = 0  # rows on disk
-        self._time_decimals = time_decimals
-        self._file = path.open("wb", buffering=0)  # unbuffered: each chunk is on disk once written
-        self._write_bytes((",".join(columns) + "\n").encode())
+    def __init__(self, path: Path, columns: tuple[str, ...], fmt: str = "csv", every: int = 1):
+        if fmt not in LOG_FILES:
+            raise ValueError(f"log format {fmt!r}: expected one of {', '.join(LOG_FILES)}")
+        self.path, self.columns, self.format, self.every = path, columns, fmt, every
+        self.rows_written = 0
+        self.ticks_written = 0
+        self._ticks_queued = 0
+        self._schema = pa.schema([(name, pa.float64()) for name in columns])
+        if fmt == "csv.gz":
+            self._sink = path.open("wb")
+            self._stream = gzip.GzipFile(fileobj=self._sink, mode="wb", compresslevel=GZIP_LEVEL, mtime=0)
+        else:
+            self._sink = self._stream = pa.OSFile(str(path), "wb")
+        self._writer = self._open_writer()
+        self._pending: list[np.ndarray] = []  # Parquet rows gathered for the next row group
         self._error: BaseException | None = None
         self._queue: queue.Queue = queue.Queue(maxsize=QUEUE_CHUNKS)
-        self._writer = threading.Thread(target=self._write_queued, name="log.csv writer", daemon=True)
-        self._writer.start()
+        self._thread = threading.Thread(target=self._write_queued, name="log writer", daemon=True)
+        self._thread.start()
 
     def append(self, rows: np.ndarray) -> None:
-        """Queue a copy of `rows` (the caller may reuse its buffer at once)."""
+        """Queue the kept rows of `rows`, the next ticks (a copy: the caller may reuse its buffer at once)."""
         self._raise_pending()
-        if len(rows):
-            self._queue.put(np.array(rows, dtype=np.float64, order="C"))
+        first = -self._ticks_queued % self.every  # the first of these rows on the grid of kept ticks
+        self._ticks_queued += len(rows)
+        kept = np.array(rows[first :: self.every], dtype=np.float64, order="C")
+        self._queue.put((kept, len(rows)))
 
     def close(self) -> None:
-        """Wait until every queued row is on disk, then close; raises a write error not yet raised."""
-        if self._writer.is_alive():
+        """Wait until every queued row is written, then close the file; raises a write error not yet raised."""
+        if self._thread.is_alive():
             self._queue.put(None)
-            self._writer.join()
-        self._file.close()
+            self._thread.join()
+        try:
+            if self._error is None and self._pending:
+                self._write_row_group()
+            self._writer.close()
+            if self._stream is not self._sink:
+                self._stream.close()
+            self._sink.close()
+        except (OSError, pa.ArrowException) as exc:
+            self._error = self._error or exc
         self._raise_pending()
 
-    def __enter__(self) -> "CsvLog":
+    def __enter__(self) -> "LogWriter":
         return self
 
     def __exit__(self, kind, value, traceback) -> None:
@@ -71,38 +107,50 @@ class CsvLog:
         except OSError:
             pass
 
+    def _open_writer(self):
+        if self.format == "parquet":
+            split = [name for name in self.columns if name not in FEW_VALUES]
+            return pq.ParquetWriter(
+                self._sink,
+                self._schema,
+                compression="zstd",
+                use_dictionary=[name for name in self.columns if name in FEW_VALUES],
+                use_byte_stream_split=split,
+            )
+        return pa_csv.CSVWriter(self._stream, self._schema, write_options=CSV_OPTIONS)
+
     def _raise_pending(self) -> None:
         if self._error is not None:
             error, self._error = self._error, None
-            raise error
+            raise error if isinstance(error, OSError) else OSError(f"{self.path}: cannot write the log ({error})")
 
     def _write_queued(self) -> None:
-        text = np.empty(0, dtype=np.uint8)  # reused from chunk to chunk
-        try:  # load the compiled formatter now, while the loop starts, not with the first chunk
-            from pneubend_cli.experiment.csv_rows import format_rows, row_text_bytes
-
-            format_rows(np.zeros((0, len(self.columns))), self._time_decimals, text)
-        except BaseException as exc:
-            self._error = exc
-        while (rows := self._queue.get()) is not None:
+        while (item := self._queue.get()) is not None:
             if self._error is None:
+                rows, ticks = item
                 try:
-                    needed = rows.shape[0] * row_text_bytes(rows.shape[1])
-                    if text.size < needed:
-                        text = np.empty(needed, dtype=np.uint8)
-                    size = format_rows(rows, self._time_decimals, text)
-                    self._write_bytes(memoryview(text[:size]))
-                    self.rows_written += rows.shape[0]
-                except BaseException as exc:
+                    self._write(rows)
+                    self.ticks_written += ticks
+                except (OSError, pa.ArrowException) as exc:
                     self._error = exc
 
-    def _write_bytes(self, data) -> None:
-        whole_rows_end = self._file.tell()
-        written = 0
-        try:
-            while written < len(data):
-                written += self._file.write(data[written:])
-        except OSError:  # keep whole rows only, so that the file reads back as what was logged
-            os.ftruncate(self._file.fileno(), whole_rows_end)
-            self._file.seek(whole_rows_end)
-            raise
+    def _write(self, rows: np.ndarray) -> None:
+        if self.format == "parquet":
+            self._pending.append(rows)
+            if sum(len(part) for part in self._pending) >= ROW_GROUP_ROWS:
+                self._write_row_group()
+            return
+        self._writer.write_batch(_batch(rows, self._schema))
+        if isinstance(self._stream, gzip.GzipFile):
+            self._stream.flush(zlib.Z_SYNC_FLUSH)
+        self.rows_written += len(rows)
+
+    def _write_row_group(self) -> None:
+        rows = np.concatenate(self._pending)
+        self._pending = []
+        self._writer.write_batch(_batch(rows, self._schema), row_group_size=len(rows))
+        self.rows_written += len(rows)
+
+
+def _batch(rows: np.ndarray, schema: pa.Schema) -> pa.RecordBatch:
+    return pa.RecordBatch.from_arrays([pa.array(rows[:, j]) for j in range(rows.shape[1])], schema=schema)

@@ -2,16 +2,17 @@
 
 `execute_run` is the one wrapper of the loop, for `pneubend run`, `pneubend compare` and
 the API's `simulate` and `compare` alike; only the sink differs. A run directory holds
-config.yaml (resolved, every default filled), manifest.json, log.csv, metrics.json and
-figures (design reference §4). The manifest is written first with status "running" and
+config.yaml (resolved, every default filled), manifest.json, its log (log.csv, or as the
+config's `log` section says: thinned, log.csv.gz or log.parquet; none with --no-log),
+metrics.json and figures (design reference §4). The manifest is written first with status "running" and
 rewritten at the end with how the run ended (`endings`), plus what the backend reports
 (for the rig: timing, the fault, the vent).
 
-In a directory memory stays flat whatever the run's length: log.csv is streamed chunk by chunk from
+In a directory memory stays flat whatever the run's length: the log is streamed chunk by chunk from
 the loop's reused buffer (whatever ran is kept), the metrics are accumulated from the
-same chunks, and the figures are drawn from the saved log (its envelope if long). A run
-that did not complete keeps config.yaml, manifest.json and log.csv (a header at least), never
-metrics.json or figures (`endings.prune_unfinished_outputs`).
+same chunks, every tick whatever the log keeps, and the figures are drawn from the saved
+log (its envelope if long). A run that did not complete keeps config.yaml, manifest.json
+and its log, never metrics.json or figures (`endings.prune_unfinished_outputs`).
 """
 
 import time
@@ -34,10 +35,12 @@ from pneubend_cli.experiment.closed_loop import prepare_loop, run_closed_loop
 from pneubend_cli.experiment.endings import recorded
 from pneubend_cli.experiment.limits import FIGURE_MAX_POINTS
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.logfile import CsvLog, tick_decimals
+from pneubend_cli.experiment.logfile import LogWriter
 from pneubend_cli.experiment.progress import LazyProgress
 from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+from pneubend_cli.log_formats import LOG_FILES
 from pneubend_cli.references.resolve import Reference
+from pneubend_cli.saved_logs import log_file, read_log
 
 # Figures each run writes; `pneubend plot` draws these and more from the saved log.
 RUN_FIGURES = ("tracking", "pressure", "gains")
@@ -48,7 +51,8 @@ FIGURE_COLUMNS = ("t_s", "ref_deg", "angle_deg", "err_deg", "pressure_kpa", "pre
 @dataclass(frozen=True)
 class RunOutcome:
     """A completed run: its resolved config, metrics and manifest, and its log, kept in memory (`log`, ticks x
-    `columns`) or streamed to `run_dir` (read back with `read_log`)."""
+    `columns`) or streamed to `run_dir` (read back with `read_log`; `logged` is False for a run kept
+    without its log)."""
 
     config: ExperimentConfig
     metrics: TrackingMetrics
@@ -57,6 +61,7 @@ class RunOutcome:
     columns: tuple[str, ...]
     log: np.ndarray | None = None
     run_dir: Path | None = None
+    logged: bool = True
 
     @property
     def method(self) -> Method:
@@ -67,34 +72,8 @@ class RunOutcome:
         return self.config.references[0].name
 
     def read_log(self, columns: tuple[str, ...] = FIGURE_COLUMNS, max_points: int = FIGURE_MAX_POINTS) -> pd.DataFrame:
-        """`columns` of the saved log.csv (its envelope if long, see `read_log`)."""
-        return read_log(self.run_dir / "log.csv", columns, max_points)
-
-
-def read_log(path: Path, columns: tuple[str, ...], max_points: int) -> pd.DataFrame:
-    """`columns` (the first is time) of a saved log, as float64: every row of a short one, each value as the
-    loop computed it; of a long one the envelope.
-
-    A log of more than `max_points` rows is cut into bins of k rows, and each bin gives
-    two rows at its first time: the minimum and the maximum of each column over the bin.
-    A line through them covers exactly what every row drawn would (peaks included, no
-    aliasing), with at most `max_points` points. The file is read in chunks of whole
-    bins, so reading a long log takes no more memory than a chunk and the rows kept.
-    """
-    with path.open("rb") as handle:
-        rows = sum(block.count(b"\n") for block in iter(lambda: handle.read(2**24), b"")) - 1  # after the header
-    if rows <= max_points:
-        return pd.read_csv(path, usecols=list(columns), dtype=float)[list(columns)]
-    step = -(-rows // (max_points // 2))
-    parts = []
-    chunks = pd.read_csv(path, usecols=list(columns), dtype=float, chunksize=step * max(1, 20_000 // step))
-    for chunk in chunks:
-        values = chunk[list(columns)].to_numpy()
-        starts = np.arange(0, len(values), step)
-        low, high = np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
-        low[:, 0] = high[:, 0] = values[starts, 0]
-        parts.append(np.stack([low, high], axis=1).reshape(-1, len(columns)))
-    return pd.DataFrame(np.concatenate(parts), columns=list(columns))
+        """`columns` of the saved log (its envelope if long, see `saved_logs.read_log`)."""
+        return read_log(log_file(self.run_dir), columns, max_points)
 
 
 def resolve_run_config(
@@ -126,10 +105,13 @@ def execute_run(
     loop_time = LoopTime()
 
     def final() -> dict:
-        return run_final(loop_time, sink.rows, config.controller.dt_s, reference, wall_start, backend)
+        return {
+            **run_final(loop_time, sink.rows, config.controller.dt_s, reference, wall_start, backend),
+            **sink.log_record(),
+        }
 
     with recorded(manifest, sink.manifest_path, final, prune_unfinished=True):
-        with sink.log(columns):  # opened first: a log.csv header even if the run is stopped now
+        with sink.log(columns):  # opened first: a log file even if the run is stopped now
             params = run_params(config, reference)
             loop_time.compile_s = prepare_loop(backend, params)
             running = RunningMetrics()
@@ -146,7 +128,9 @@ def execute_run(
 
             chunk_clock[0] = time.perf_counter()
             run_closed_loop(backend, params, reference.angle_deg, config.seed, on_chunk, keep_log=False)
-        outcome = RunOutcome(config, running.result(), manifest, sink.rows, columns, sink.kept(), sink.run_dir)
+        outcome = RunOutcome(
+            config, running.result(), manifest, sink.rows, columns, sink.kept(), sink.run_dir, sink.keeps_log
+        )
         sink.complete(outcome)
     return outcome
 
@@ -156,7 +140,8 @@ class RunSink:
 
     run_dir: Path | None = None
     manifest_path: Path | None = None  # where the manifest records the ending (None: in memory only)
-    rows = 0
+    rows = 0  # ticks handed on (for a log file: those written)
+    keeps_log = True
 
     def start(self, config: ExperimentConfig, manifest: dict) -> None:
         """The run starts: its resolved config and its manifest (status "running")."""
@@ -173,6 +158,10 @@ class RunSink:
     def kept(self) -> np.ndarray | None:
         """The whole log, if this sink keeps it."""
         return None
+
+    def log_record(self) -> dict:
+        """What the manifest records of the log kept (none for memory)."""
+        return {}
 
     def complete(self, outcome: RunOutcome) -> None:
         """The run completed: write what follows from it."""
@@ -199,31 +188,48 @@ class MemorySink(RunSink):
 
 
 class DirectorySink(RunSink):
-    """A run directory (design reference §4): config.yaml and manifest.json as the run starts, log.csv
-    streamed chunk by chunk (memory stays flat), metrics.json and figures once it completes."""
+    """A run directory (design reference §4): config.yaml and manifest.json as the run starts, the log
+    streamed chunk by chunk (memory stays flat) in the config's `log` format and thinning, unless `keep_log`
+    is False (a run kept for its metrics alone: no log, no figures), metrics.json and figures once it completes.
+    """
 
-    def __init__(self, run_dir: Path, figures: bool = True) -> None:
+    def __init__(self, run_dir: Path, figures: bool = True, keep_log: bool = True) -> None:
         self.run_dir, self.manifest_path = run_dir, run_dir / "manifest.json"
-        self.figures = figures
-        self._csv: CsvLog | None = None
-        self._dt_s = 0.0
+        self.figures = figures and keep_log
+        self.keeps_log = keep_log
+        self._writer: LogWriter | None = None
+        self._format, self._every = "csv", 1
+        self._ticks = 0
 
     def start(self, config: ExperimentConfig, manifest: dict) -> None:
         write_resolved_config(self.run_dir / "config.yaml", config)
         write_json(self.manifest_path, manifest)
-        self._dt_s = config.controller.dt_s
+        self._format, self._every = config.log.format, config.log.every
 
     @contextmanager
     def log(self, columns: tuple[str, ...]) -> Iterator[None]:
-        with CsvLog(self.run_dir / "log.csv", columns, tick_decimals(self._dt_s)) as self._csv:
+        if not self.keeps_log:
+            yield
+            return
+        path = self.run_dir / LOG_FILES[self._format]
+        with LogWriter(path, columns, self._format, self._every) as self._writer:
             yield
 
     def append(self, rows: np.ndarray) -> None:
-        self._csv.append(rows)
+        if self._writer is None:
+            self._ticks += len(rows)
+        else:
+            self._writer.append(rows)
 
     @property
     def rows(self) -> int:
-        return 0 if self._csv is None else self._csv.rows_written
+        return self._ticks if self._writer is None else self._writer.ticks_written
+
+    def log_record(self) -> dict:
+        if self._writer is None:
+            return {"log": None}
+        kept = {"file": self._writer.path.name, "format": self._format, "every": self._every}
+        return {"log": {**kept, "rows": self._writer.rows_written}}
 
     def complete(self, outcome: RunOutcome) -> None:
         write_json(self.run_dir / "metrics.json", metrics_document(outcome.metrics))

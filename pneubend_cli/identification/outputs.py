@@ -12,7 +12,7 @@ import pandas as pd
 import yaml
 
 from pneubend_cli.config.plant import HysteresisConfig
-from pneubend_cli.experiment.logfile import CsvLog
+from pneubend_cli.experiment.logfile import LogWriter
 from pneubend_cli.experiment.rundir import write_json
 from pneubend_cli.identification.deadzones import DEAD_ZONE_COLUMNS, DeadZone
 from pneubend_cli.identification.families import FamilyFits, Signals
@@ -92,7 +92,7 @@ def write_hysteresis_model(
 
 def write_tables(run_dir: Path, dead_zones: pd.DataFrame, fits: pd.DataFrame) -> None:
     dead_zones.to_csv(run_dir / "deadzones.csv", index=False, float_format="%.6g")
-    with CsvLog(run_dir / "fit.csv", tuple(fits.columns)) as fit_csv:  # as log.csv: exact, shortest text
+    with LogWriter(run_dir / "fit.csv", tuple(fits.columns)) as fit_csv:  # as log.csv: exact, shortest text
         fit_csv.append(fits.to_numpy(dtype=float))
 
 

@@ -37,6 +37,7 @@ from pneubend_cli.plots.kinds import (
 )
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
 from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure
+from pneubend_cli.saved_logs import log_file, read_log
 from pneubend_cli.text_files import read_text
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
@@ -51,12 +52,14 @@ class SavedRun(NamedTuple):
     reference: str
     method: str | None  # the method's label
     log: pd.DataFrame
+    log_path: Path
 
 
 class SavedIdentify(NamedTuple):
     directory: Path
     log: pd.DataFrame
     labels: AxisLabels
+    log_path: Path
 
 
 def regenerate_figures(
@@ -100,7 +103,7 @@ def tracking_traces(directory: Path, kinds: Sequence[str]) -> dict[str, list[Tra
     for reference, members in _by_reference(runs).items():
         for kind in kinds:
             for run in members:
-                _require(run.log, TRACE_KINDS[kind].columns, run.directory / "log.csv", kind)
+                _require(run.log, TRACE_KINDS[kind].columns, run.log_path, kind)
         groups[reference] = _traces(members)
     return groups
 
@@ -122,7 +125,7 @@ def _plan(runs: list[SavedRun], identifies: list[SavedIdentify], kinds: Sequence
             raise InputError(f"{members[0].directory}: --kind {kind} is drawn from identify directories only")
         for kind in chosen:
             for run in members:
-                _require(run.log, TRACE_KINDS[kind].columns, run.directory / "log.csv", kind)
+                _require(run.log, TRACE_KINDS[kind].columns, run.log_path, kind)
         traces = _traces(members)
         suffix = "" if single else _file_suffix(reference, members[0].directory)
 
@@ -159,11 +162,11 @@ def _model_plan(runs: list[SavedRun], identifies: list[SavedIdentify], model, si
     for reference in dict.fromkeys(run.reference for run in runs):
         members = [run for run in runs if run.reference == reference]
         for run in members:
-            _require(run.log, LOOP_COLUMNS, run.directory / "log.csv", "loop")
+            _require(run.log, LOOP_COLUMNS, run.log_path, "loop")
         _file_suffix(reference, members[0].directory)  # the reference names the figure: checked as a name
         groups[reference] = (_traces(members), AxisLabels())
     for saved in identifies:
-        _require(saved.log, LOOP_COLUMNS, saved.directory / "log.csv", "loop")
+        _require(saved.log, LOOP_COLUMNS, saved.log_path, "loop")
         groups[saved.directory.name] = ([Trace("identification", None, saved.log)], saved.labels)
     plan = []
     for name, (traces, labels) in groups.items():
@@ -186,7 +189,7 @@ def _traces(members: list[SavedRun]) -> list[Trace]:
 
 
 def _identification(saved: SavedIdentify, kinds: Sequence[str]) -> Identification:
-    log_path = saved.directory / "log.csv"
+    log_path = saved.log_path
     for kind in kinds:
         if kind in TRACE_KINDS:
             _require(saved.log, TRACE_KINDS[kind].columns, log_path, kind)
@@ -205,7 +208,8 @@ def _read_directory(directory: Path) -> tuple[list[SavedRun], SavedIdentify | No
     manifest = read_manifest(directory, PLOTTED_DIRECTORIES)
     if manifest.get("kind") == "identify":
         labels = AxisLabels(**_manifest_field(directory, manifest, "axis_labels", _AxisLabelsField, {}))
-        return [], SavedIdentify(directory, _read_log(directory / "log.csv"), labels)
+        path = log_file(directory)
+        return [], SavedIdentify(directory, _read_log(path), labels, path)
     if "method" in manifest:
         return [_saved_run(directory, manifest)], None
     if "methods" in manifest:  # a compare directory: its runs, in the order they ran
@@ -223,7 +227,8 @@ def _saved_run(directory: Path, manifest: dict) -> SavedRun:
     method = _manifest_field(directory, manifest, "method", str | None, None)
     label = Method(method).label if method in Method._value2member_map_ else method
     reference = _manifest_field(directory, manifest, "reference", str, directory.name)
-    return SavedRun(directory, reference, label, _read_log(directory / "log.csv"))
+    path = log_file(directory)
+    return SavedRun(directory, reference, label, _read_log(path), path)
 
 
 # What plot reads from a manifest, and of what type: a run directory's name is a plain name inside the directory.
@@ -248,12 +253,7 @@ def _manifest_field(directory: Path, manifest: dict, key: str, kind, default):
 
 
 def _read_log(path: Path) -> pd.DataFrame:
-    if not path.exists():
-        raise InputError(f"{path}: not found")
-    log = read_numeric_table(path, "log")
-    if log.empty:
-        raise InputError(f"{path}: no rows to draw")
-    return _drawable(log, path)
+    return _drawable(read_log(path), path)
 
 
 def _drawable(table: pd.DataFrame, path: Path) -> pd.DataFrame:

@@ -36,16 +36,21 @@ def compare_report(directory: Path, manifest: dict) -> Report:
     for reference, rows in summary.groupby("trajectory", sort=False):
         metrics = {method_of(row.method, summary_path): metrics_of(row) for row in rows.itertuples()}
         tables.append(metric_table(f"Reference {reference}", metrics, reference))
-    figure_sections = [
-        Section(
-            f"Figures: reference {reference}",
-            [
-                Figure(caption, svg_figure(TRACE_KINDS[kind].figure(traces, reference)))
-                for kind, caption in FIGURES.items()
-            ],
-        )
-        for reference, traces in tracking_traces(directory, list(FIGURES)).items()
-    ]
+    no_logs = [Section("Figures", [Paragraph("The runs kept no log (--no-log): no figures.")])]
+    figure_sections = (
+        no_logs
+        if manifest.get("logs_kept") is False
+        else [
+            Section(
+                f"Figures: reference {reference}",
+                [
+                    Figure(caption, svg_figure(TRACE_KINDS[kind].figure(traces, reference)))
+                    for kind, caption in FIGURES.items()
+                ],
+            )
+            for reference, traces in tracking_traces(directory, list(FIGURES)).items()
+        ]
+    )
     methods = list(dict.fromkeys(summary["method"]))
     references = list(dict.fromkeys(summary["trajectory"]))
     subtitle = (
