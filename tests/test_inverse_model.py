@@ -194,7 +194,10 @@ def test_run_and_the_evaluation_path_agree_for_the_inverse_model(tmp_path, twin_
     metrics = json.loads((only_dir(tmp_path) / "metrics.json").read_text())
     config = load_config(PAPER_CONFIG, [f"controller.inverse_model.path={twin_model_file}"])
     (outcome,) = evaluate([evaluation_task(config, Method.INVERSE_MODEL_FB_ADAPTIVE, _shipped("short_30s", config), 3)])
-    assert metrics["rmse_deg"] == outcome.metrics.rmse_deg and metrics["e_max_deg"] == outcome.metrics.e_max_deg
+    # The run sums its metrics chunk by chunk, the evaluation path over the whole run: the sums group the same
+    # ticks differently, so they agree to 1e-12 relative (design reference §7); a maximum is exact either way.
+    assert metrics["rmse_deg"] == pytest.approx(outcome.metrics.rmse_deg, rel=1e-12)
+    assert metrics["e_max_deg"] == outcome.metrics.e_max_deg
 
 
 def test_compare_of_inverse_model_methods_alone_on_a_paper_reference(tmp_path, twin_model_file):

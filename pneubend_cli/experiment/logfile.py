@@ -13,10 +13,12 @@ every chunk to be in the file. A CSV log is on disk chunk by chunk, a compressed
 too (each chunk ends in a gzip sync flush, so `zcat` reads what was written); a Parquet
 file is readable once closed (its footer comes last), which a stop signal, a fault or an
 error still does. A write that fails (a full
-disk) is raised by the next `append` or by `close`.
+disk) leaves a CSV log at its last whole chunk, and is raised by the next `append` or by
+`close`.
 """
 
 import gzip
+import os
 import queue
 import threading
 import zlib
@@ -62,6 +64,8 @@ class LogWriter:
         if fmt == "csv.gz":
             self._sink = path.open("wb")
             self._stream = gzip.GzipFile(fileobj=self._sink, mode="wb", compresslevel=GZIP_LEVEL, mtime=0)
+        elif fmt == "csv":  # unbuffered: each chunk is in the file once written, and a failed write is cut back
+            self._sink = self._stream = WholeWrites(path.open("wb", buffering=0))
         else:
             self._sink = self._stream = pa.OSFile(str(path), "wb")
         self._writer = self._open_writer()
@@ -84,16 +88,18 @@ class LogWriter:
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()
+        if self._error is None and self._pending:
+            self._attempt(self._write_row_group)
+        for close in (self._writer.close, self._stream.close, self._sink.close):  # each, whatever failed before
+            self._attempt(close)
+        self._raise_pending()
+
+    def _attempt(self, step) -> None:
+        """Run `step`; a write error is kept (the first one) for `_raise_pending`."""
         try:
-            if self._error is None and self._pending:
-                self._write_row_group()
-            self._writer.close()
-            if self._stream is not self._sink:
-                self._stream.close()
-            self._sink.close()
+            step()
         except (OSError, pa.ArrowException) as exc:
             self._error = self._error or exc
-        self._raise_pending()
 
     def __enter__(self) -> "LogWriter":
         return self
@@ -140,17 +146,63 @@ class LogWriter:
             if sum(len(part) for part in self._pending) >= ROW_GROUP_ROWS:
                 self._write_row_group()
             return
-        self._writer.write_batch(_batch(rows, self._schema))
-        if isinstance(self._stream, gzip.GzipFile):
+        if self.format == "csv.gz":
+            self._writer.write_batch(record_batch(rows, self._schema))
             self._stream.flush(zlib.Z_SYNC_FLUSH)
+        else:
+            whole_rows_end = self._sink.tell()
+            try:
+                self._writer.write_batch(record_batch(rows, self._schema))
+            except (OSError, pa.ArrowException):  # keep whole rows only: the file reads back as what was logged
+                os.ftruncate(self._sink.fileno(), whole_rows_end)
+                self._sink.seek(whole_rows_end)
+                raise
         self.rows_written += len(rows)
 
     def _write_row_group(self) -> None:
         rows = np.concatenate(self._pending)
         self._pending = []
-        self._writer.write_batch(_batch(rows, self._schema), row_group_size=len(rows))
+        self._writer.write_batch(record_batch(rows, self._schema), row_group_size=len(rows))
         self.rows_written += len(rows)
 
 
-def _batch(rows: np.ndarray, schema: pa.Schema) -> pa.RecordBatch:
+def record_batch(rows: np.ndarray, schema: pa.Schema) -> pa.RecordBatch:
+    """`rows` (rows x columns, float64) as an Arrow record batch of `schema`, one array a column."""
     return pa.RecordBatch.from_arrays([pa.array(rows[:, j]) for j in range(rows.shape[1])], schema=schema)
+
+
+class WholeWrites:
+    """An unbuffered file whose `write` writes every byte or raises: the OS may write part of a buffer (at a
+    size limit, on a full disk) and say so only by the count, which pyarrow's writers do not check."""
+
+    def __init__(self, raw) -> None:
+        self.raw = raw
+
+    def write(self, data) -> int:
+        view = memoryview(data).cast("B")
+        done = 0
+        while done < len(view):
+            done += self.raw.write(view[done:])
+        return done
+
+    def tell(self) -> int:
+        return self.raw.tell()
+
+    def seek(self, offset: int) -> int:
+        return self.raw.seek(offset)
+
+    def fileno(self) -> int:
+        return self.raw.fileno()
+
+    def flush(self) -> None:
+        self.raw.flush()
+
+    def close(self) -> None:
+        self.raw.close()
+
+    @property
+    def closed(self) -> bool:
+        return self.raw.closed
+
+    def writable(self) -> bool:
+        return True
