@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
@@ -191,3 +192,17 @@ def test_plot_report_and_load_run_read_a_thinned_compare_in_each_format(tmp_path
     reported = pneubend("report", saved.directory)
     assert reported.returncode == 0, reported.stderr
     assert (saved.directory / "report.html").read_text().count("<svg") >= 3
+
+
+def test_a_compare_without_logs_keeps_its_tables_and_report(tmp_path):
+    reference = np.linspace(0, 30, 1000)
+    saved = pb.compare(methods=["pid", "ff_static"], references=[reference], out=tmp_path, keep_log=False)
+    for name in ("array_pid", "array_ff_static"):
+        assert sorted(p.name for p in (saved.directory / name).iterdir()) == [
+            "config.yaml", "manifest.json", "metrics.json"]  # fmt: skip
+    assert not list(saved.directory.glob("*.png"))
+    page = (saved.directory / "report.html").read_text()
+    assert "<svg" not in page and "RMSE" in page
+    summary = pd.read_csv(saved.directory / "summary.csv")
+    in_memory = pb.compare(methods=["pid", "ff_static"], references=[reference])
+    np.testing.assert_allclose(summary["rmse_deg"], in_memory.table["rmse_deg"], rtol=1e-12)
