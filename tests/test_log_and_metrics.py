@@ -206,3 +206,10 @@ def test_a_compare_without_logs_keeps_its_tables_and_report(tmp_path):
     summary = pd.read_csv(saved.directory / "summary.csv")
     in_memory = pb.compare(methods=["pid", "ff_static"], references=[reference])
     np.testing.assert_allclose(summary["rmse_deg"], in_memory.table["rmse_deg"], rtol=1e-12)
+
+
+@pytest.mark.parametrize("setting", ["log.format=xml", "log.every=0", "log.every=1.5"])
+def test_a_log_setting_out_of_its_range_is_refused_at_its_field(tmp_path, setting):
+    done = pneubend("run", ROOT / "configs" / "paper.yaml", "--set", setting, "--out", tmp_path / "out")
+    assert done.returncode == 2 and setting.split("=")[0] in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists()
