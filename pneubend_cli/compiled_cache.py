@@ -44,6 +44,8 @@ KEEP_OTHERS = 4
 COMPILE_RECORD = "last_compile_s.txt"
 # Said when no compilation was recorded yet: a cold `pneubend compare` on two cores.
 DEFAULT_COMPILE_S = "10-40"
+# How the notice of a compilation starts (a line of its own on stderr).
+COMPILE_NOTICE = "compiling the control and plant kernels for this source"
 
 
 def use_keyed_cache() -> Path | None:
@@ -166,8 +168,8 @@ class CompileNotice(event.Listener):
             if self._depth == 0:
                 if self.compiled_s == 0.0:
                     sys.stderr.write(
-                        f"compiling the control and plant kernels for this source (once; about {self._estimate()} s "
-                        "on this machine); later runs load them from the cache\n"
+                        f"{COMPILE_NOTICE} (once; about {self._estimate()} s on this machine); "
+                        "later runs load them from the cache\n"
                     )
                     sys.stderr.flush()
                     atexit.register(self._save)

@@ -100,7 +100,8 @@ def test_a_compilation_is_announced_once_and_a_cache_load_is_not(tmp_path):
             for _ in range(2)]  # fmt: skip
     assert [done.returncode for done in runs] == [0, 0], runs[0].stderr
     assert runs[0].stdout == runs[1].stdout and runs[0].stdout.startswith("1.5 ")
-    assert len(runs[0].stderr.splitlines()) == 1 and "compiling" in runs[0].stderr
+    (notice,) = runs[0].stderr.splitlines()  # one line, however many kernels compiled
+    assert notice.startswith(compiled_cache.COMPILE_NOTICE)
     assert runs[1].stderr == ""
     recorded = float((tmp_path / "cache" / compiled_cache.COMPILE_RECORD).read_text())
     assert recorded > 0  # the next cold compilation's estimate

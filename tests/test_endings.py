@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from pneubend_cli.compiled_cache import COMPILE_NOTICE
 from pneubend_cli.errors import Diverged
 from pneubend_cli.experiment.closed_loop import run_in_chunks
 from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA, MAX_RUN_TICKS
@@ -61,7 +62,7 @@ def test_a_signal_ends_a_run_as_ctrl_c_does(tmp_path, signum, code, name):
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == code, stderr
-    assert f"terminated by {name}" in stderr and "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert f"terminated by {name}" in stderr and "Traceback" not in stderr and len(_error_lines(stderr)) == 1
     manifest = strict_json(log_path.parent / "manifest.json")
     assert manifest["status"] == "terminated" and manifest["ending"]["signal"] == name
     log = pd.read_csv(log_path)
@@ -356,7 +357,7 @@ def test_a_write_failure_mid_run_is_failed_with_the_log_kept_and_the_traceback_s
     process = start("run", write_config(tmp_path), "--out", tmp_path / "out", preexec_fn=limit_file_size)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 1, stderr
-    assert "failed: OSError" in stderr and "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert "failed: OSError" in stderr and "Traceback" not in stderr and len(_error_lines(stderr)) == 1
     run_dir = only_dir(tmp_path / "out")
     assert f"traceback saved in {run_dir / 'traceback.txt'}" in stderr
     assert "Traceback (most recent call last)" in (run_dir / "traceback.txt").read_text()
@@ -372,3 +373,8 @@ def test_importing_the_library_leaves_the_matplotlib_backend_alone():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env={**os.environ, "MPLBACKEND": "svg"}, cwd=ROOT)  # fmt: skip
     assert done.returncode == 0 and done.stdout.strip() == "svg", done.stderr
+
+
+def _error_lines(stderr: str) -> list[str]:
+    """The lines of stderr but the notice of a compilation (a cold cache compiles once)."""
+    return [line for line in stderr.strip().splitlines() if not line.startswith(COMPILE_NOTICE)]
