@@ -4,6 +4,8 @@ InputError: bad input, fixed by editing a config, CSV or option (exit code 2).
 RigFault: the rig stopped a run for safety: an interlock, a sensor that makes no
 sense, too many missed deadlines, a driver error mid-run (exit code 3). The valve
 was vented and the log so far kept before it reaches the user.
+VentUnconfirmed: the rig's vent could not be confirmed (exit code 5): the chamber may
+still be under pressure, and a person must check the rig by hand.
 Diverged: the loop's state or output became non-finite or left physical bounds by
 orders of magnitude (exit code 4); the log up to the tick before is kept.
 """
@@ -35,6 +37,19 @@ class RigFault(Exception):
     def __init__(self, kind: str, message: str):
         super().__init__(message)
         self.kind = kind
+
+
+class VentUnconfirmed(RigFault):
+    """Whatever ended the work, the vent after it was not confirmed: the rig may be left pressurised.
+
+    `reason` names the cause for the manifest (`board_not_answering`, `pressure_not_trusted`,
+    `pressure_above_threshold`, `valve_not_at_vent`); `pressure_kpa` is the last pressure
+    read (NaN if none could be). The exception it interrupted is its `__context__`.
+    """
+
+    def __init__(self, reason: str, note: str, pressure_kpa: float):
+        super().__init__("vent_unconfirmed", f"venting not confirmed ({reason}): {note}")
+        self.reason, self.note, self.pressure_kpa = reason, note, pressure_kpa
 
 
 class Diverged(Exception):

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from pneubend_cli.backends.safety import SafetyMonitor
@@ -85,8 +86,8 @@ def test_a_change_resets_the_stuck_count_and_null_disables_it():
         angle_v = 1.5 if tick % 9 else 1.6  # changes every 9th tick: never 10 unchanged
         safety.reading(angle_v, 1.0 + tick * 1e-4, 9.0, tick)
     disabled = monitor(sanity={"stuck_after_s": None})
-    for tick in range(1000):
-        disabled.reading(1.5, 1.2, 9.0, tick)
+    for tick in range(1000):  # the angle stuck, the pressure alive: the board is converting
+        disabled.reading(1.5, 1.2 + tick * 1e-5, 9.0, tick)
 
 
 def test_valve_commands_are_clamped_and_a_nan_is_a_fault():
@@ -96,3 +97,38 @@ def test_valve_commands_are_clamped_and_a_nan_is_a_fault():
     assert fault_of(lambda: safety.command_v(math.nan)).kind == "valve_command_invalid"
     safety.restart()
     assert safety.clamped_ticks == 0 and not safety.failed_sensors
+
+
+def adc_v(volts: float) -> float:
+    """A 16-bit converter over ±10 V, as the input board reads."""
+    step = 20.0 / 65535
+    return -10.0 + round((volts + 10.0) / step) * step
+
+
+def test_both_sensors_frozen_with_the_valve_open_is_a_fault_sooner_than_a_stuck_one():
+    safety = monitor()  # frozen_after_s 0.2 s: 100 ticks; stuck_after_s 0.5 s
+    frozen = volts_for(20.0, 80.0)
+    for tick in range(100):  # filling; the 99 readings after the first are unchanged
+        safety.reading(*frozen, 8.0, tick)
+    fault = fault_of(lambda: safety.reading(*frozen, 8.0, 100))
+    assert fault.kind == "readings_frozen" and "0.2 s" in str(fault)
+    assert not safety.failed_sensors  # the board is to blame, not a sensor: a fresh reading may confirm a vent
+
+
+def test_frozen_readings_at_rest_are_no_fault():
+    """At vent with no pressure to exhaust nothing moves: a quiet board may repeat itself."""
+    safety = monitor(sanity={"stuck_after_s": None})
+    for tick in range(1000):
+        safety.reading(*REST, 0.0, tick)
+
+
+def test_live_noisy_sensors_never_look_frozen():
+    """The twin's sensors (bend sensor in 1/64 deg steps, 0.05 deg rms; pressure 0.2 kPa rms) through the board's
+    16-bit converter, held at one operating point with the valve open for 200 s: never frozen, never stuck."""
+    rng = np.random.default_rng(7)
+    safety = monitor()
+    step_deg = 1.0 / 64
+    for tick, (angle_noise, pressure_noise) in enumerate(rng.standard_normal((100_000, 2))):
+        angle_deg = round((20.0 + 0.05 * angle_noise) / step_deg) * step_deg
+        angle_v, pressure_v = volts_for(angle_deg, 80.0 + 0.2 * pressure_noise)
+        safety.reading(adc_v(angle_v), adc_v(pressure_v), 8.0, tick)

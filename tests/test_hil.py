@@ -203,21 +203,24 @@ def test_hil_signal_path_reproduces_the_sim_in_lock_step(tmp_path, emulator_libr
         ("pressure over the limit", [], {"limits": {"pressure_max_kpa": 60.0}}, "pressure_over_limit"),
     ],
 )
-def test_a_fault_vents_keeps_the_log_and_exits_3(
+def test_a_fault_vents_keeps_the_log_and_exits_3_or_5_if_unconfirmed(
     tmp_path, start_rig, emulator_library, case, emulator_options, daq, kind
 ):
     fault_after = ["--fault-after-s", "1.5"] if emulator_options else []  # a sensor fault's delay
     rig = start_rig(ROOT / "configs" / "paper.yaml", *emulator_options, *fault_after)
     config = write_config(tmp_path, emulator_library, duration_s=20, daq=daq)
     done = pneubend("run", config, "--out", tmp_path / "out", rig=rig)
-    assert done.returncode == 3, (case, done.stderr)
+    unconfirmed = kind == "sensor_out_of_range"  # a pressure sensor that failed cannot confirm venting
+    assert done.returncode == (5 if unconfirmed else 3), (case, done.stderr)
     assert f"fault ({kind})" in done.stderr and "Traceback" not in done.stderr, done.stderr
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == kind
     vent = manifest["vent"]
-    if kind == "sensor_out_of_range":  # a pressure sensor that failed cannot confirm venting: held at vent
-        assert not vent["reached"] and "not trusted" in vent["note"] and vent["waited_s"] >= 5.0
+    if unconfirmed:  # held at vent for the whole timeout, and said so: a distinct ending and a warning
+        assert not vent["reached"] and vent["reason"] == "pressure_not_trusted" and vent["waited_s"] >= 5.0
         assert vent["pressure_kpa"] is None and "venting not confirmed: pressure sensor not trusted" in done.stderr
+        assert manifest["ending"]["kind"] == "vent_unconfirmed" and manifest["ending"]["after"]["kind"] == kind
+        assert "warning:" in done.stderr and "check the rig by hand" in done.stderr.lower()
     else:
         assert vent["reached"] and vent["pressure_kpa"] < 5.0 and "valve vented" in done.stderr
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
@@ -227,11 +230,16 @@ def test_a_fault_vents_keeps_the_log_and_exits_3(
     assert "valve at 0.000 V" in summary
 
 
-def test_the_emulator_dying_mid_run_is_a_fault(tmp_path, start_rig, emulator_library):
-    """A lost rig is noticed by whichever check fires first: the library's timeout on the emulator's heartbeat
-    (a driver error, 0.5 s) or the readings frozen while the valve is open (a stuck sensor, 0.5 s of ticks)."""
+def test_the_emulator_dying_mid_run_leaves_its_valve_vented_whatever_the_pacing_tolerates(
+    tmp_path, start_rig, emulator_library
+):
+    """With missed deadlines all but unlimited, the emulator killed mid-run: its last readings stay in the shared
+    file, frozen. The freshness watchdog (both sensors unchanged with the valve open, 0.2 s) stops the loop
+    driving before the library declares the rig gone (its heartbeat 0.5 s old), so the vent still reaches the
+    board: the dead board's valve command is the vent, not the loop's last. Nothing answers to confirm it,
+    and the run says so: exit 5, the vent unconfirmed in the manifest."""
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=20)
+    config = write_config(tmp_path, emulator_library, duration_s=20, daq={"pacing": {"max_overruns": 1000}})
     run = subprocess.Popen(
         [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
         cwd=ROOT,
@@ -243,15 +251,14 @@ def test_the_emulator_dying_mid_run_is_a_fault(tmp_path, start_rig, emulator_lib
     wait_for_log(tmp_path / "out", rows=1000)
     os.kill(rig.process.pid, signal.SIGKILL)
     _, stderr = run.communicate(timeout=60)
-    assert run.returncode == 3, stderr
+    assert run.returncode == 5, stderr
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
-    kind = manifest["safety"]["fault"]["kind"]
-    assert manifest["status"] == "fault" and kind in ("driver_error", "sensor_stuck"), stderr
-    assert f"fault ({kind})" in stderr and "Traceback" not in stderr
-    assert kind == "sensor_stuck" or "error 28004" in stderr
-    assert not manifest["vent"]["reached"]  # nothing left to vent through, and the manifest says so
-    # Whichever comes first with the board gone: the vent command refused, or the pressure then unreadable.
-    assert re.search(r"venting not confirmed: (could not command the vent|pressure unreadable)", stderr), stderr
+    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "readings_frozen", stderr
+    assert manifest["ending"]["kind"] == "vent_unconfirmed" and manifest["ending"]["after"]["kind"] == "readings_frozen"
+    vent = manifest["vent"]
+    assert not vent["reached"] and vent["reason"] == "board_not_answering" and vent["writes"] >= 1
+    assert "fault (readings_frozen)" in stderr and "warning:" in stderr and "Traceback" not in stderr
+    assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
     assert 1000 <= len(log) == manifest["ticks_logged"]
 
 

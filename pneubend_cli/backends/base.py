@@ -3,17 +3,21 @@
     reading = backend.reset(seed)        # at rest, valve vented; first sensor reading (tick 0)
     reading = backend.step(valve_v)      # hold valve_v for one tick, then read again
     values = backend.extra_values()      # this backend's log columns for the tick just stepped
-    outcome = backend.vent()             # end of a loop: valve to exhaust, wait (bounded) for low pressure
+    outcome = backend.vent()             # end of a loop: valve to exhaust, confirmed (bounded) by low pressure
     report = backend.run_report()        # what the manifest should hold about the loop since reset
     backend.close()                      # vent and release the hardware; harmless twice
 
 A reading is what the sensors report (angle in deg, pressure in kPa gauge), never the
 true state. A backend on hardware paces `step` in real time and raises RigFault when
-its interlocks stop a run; after `vent`, `step` needs a new `reset`. The experiment
-loops call `vent` on every ending: completion, fault, Ctrl-C or error. Every
-implementation passes the conformance test in tests/test_backend_conformance.py.
+its interlocks stop a run; after `vent`, `step` needs a new `reset`, and nothing but the
+vent command is written. The experiment loops call `vent` on every ending: completion,
+fault, Ctrl-C or error. A backend on hardware raises VentUnconfirmed from `vent` when
+it could not confirm the vent in its timeout (the rig may be left pressurised: that
+ending overrides the one it interrupted). Every implementation passes the conformance
+test in tests/test_backend_conformance.py.
 """
 
+import math
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 
@@ -27,6 +31,9 @@ class VentOutcome(NamedTuple):
     pressure_kpa: float  # the last pressure read (NaN if it could not be read)
     waited_s: float
     note: str  # why not reached, or how it was confirmed
+    reason: str | None = None  # why not reached, as a name (errors.VentUnconfirmed); None when reached
+    valve_readback_v: float = math.nan  # the valve line read back at the end (NaN: not wired, or unreadable)
+    writes: int = 0  # vent commands the board took (the first, then one per rewrite interval until confirmed)
 
 
 @runtime_checkable

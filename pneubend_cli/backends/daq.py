@@ -1,15 +1,27 @@
 """The `daq` backend: the paper's rig through CONTEC's CAIO boards, paced in real time, behind interlocks.
 
-    open      load libcaio, open and reset the boards, set their ranges, valve to vent
+    open      load libcaio, claim the boards, open and reset them, set their ranges, valve to vent
     reset     vent until the pressure is low and the actuator at rest; start the clock (tick 0)
     step(u)   clamp u, write it, wait for the next deadline, read both sensors, check them
-    vent      valve to exhaust; wait (bounded) until the pressure reads below the threshold
-    close     valve to vent, release the boards
+    vent      valve to exhaust, confirmed: rewritten until the pressure reads low (bounded)
+    close     valve to vent, release the boards and the claim
+
+The boards are claimed before anything is written to them (`backends.claim`): a second
+process opening them while one runs is refused (bad input, exit 2) and says which
+process holds them.
 
 The valve sits at vent from `open` until the loop's first `step`, and again from any
-ending on. A fault (RigFault) stops the loop where it is raised; the experiment loop's
-ending then calls `vent`. After a fault on the pressure sensor its readings are not
-trusted to confirm venting: the valve is held at vent for the whole timeout instead.
+ending on; after a vent only the vent command is written until the next `reset`. A
+fault (RigFault) stops the loop where it is raised; the experiment loop's ending then
+calls `vent`, which writes the vent command and confirms it. Confirmed means a fresh
+reading (one that differs from the one before in some channel: a board that stopped
+converting repeats itself) of the pressure below `vent.below_kpa` and, where the valve
+line is wired back to an input (`input.valve_readback_channel`), that line at the vent
+voltage. Until then the vent is written again every `vent.rewrite_interval_s`, whether
+or not the board answered the last time, for `vent.timeout_s`; past that, `vent`
+raises VentUnconfirmed (the run ends with exit code 5: check the rig by hand). After a
+fault of the pressure sensor its readings are not trusted to confirm venting: the valve
+is held at vent for the whole timeout, and the vent is unconfirmed.
 
 Timing per tick (lateness and compute time, in microseconds) goes to the log as this
 backend's extra columns and, summarised, to the manifest through `run_report`.
@@ -22,10 +34,11 @@ from typing import Any, NamedTuple
 
 from pneubend_cli.backends.base import SensorReading, VentOutcome
 from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.backends.claim import Claim, board_lock_path, claim
 from pneubend_cli.backends.realtime import RealtimeProcess, TickClock
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.daq import DaqConfig
-from pneubend_cli.errors import InputError, RigFault
+from pneubend_cli.errors import InputError, RigFault, VentUnconfirmed
 
 
 class ChannelReading(NamedTuple):
@@ -51,14 +64,17 @@ class DaqBackend:
         self.process = RealtimeProcess(config.pacing)
         self._caio = _load_library(config.library_path)
         inputs = config.input
-        self._ai_count = max(inputs.angle.channel, inputs.pressure.channel) + 1
+        channels = (inputs.angle.channel, inputs.pressure.channel, inputs.valve_readback_channel)
+        self._ai_count = max(c for c in channels if c is not None) + 1
         self._ai_volts = (ctypes.c_float * self._ai_count)()
         self._device_ids: dict[str, int] = {}
+        self._claims: dict[str, Claim] = {}  # by device name
         self._running = False
         self._tick = 0
         self._fault: dict[str, str] | None = None
         self._vent_outcome: VentOutcome | None = None
         try:
+            self._claim_boards()
             self._open_boards()
         except CaioError as exc:
             self.close()
@@ -76,7 +92,6 @@ class DaqBackend:
         self._fault, self._vent_outcome, self._tick = None, None, 0
         outcome = None
         try:
-            self._write_valve(self.config.output.vent_v)
             outcome = self._wait_vented(settle_s=self.config.vent.settle_s)
             if not outcome.reached:
                 raise RigFault("not_at_rest", f"before the run: {outcome.note}")
@@ -117,16 +132,15 @@ class DaqBackend:
         return self.clock.last_us()
 
     def vent(self) -> VentOutcome:
-        """Valve to exhaust, then wait until the pressure reads below `vent.below_kpa` (at most `vent.timeout_s`)."""
+        """Valve to exhaust, confirmed (see the module's docstring); VentUnconfirmed if not in `vent.timeout_s`."""
         self._running = False
         try:
-            self._write_valve(self.config.output.vent_v)
             outcome = self._wait_vented(settle_s=0.0)
-        except CaioError as exc:
-            outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}")
         finally:
             self.process.leave()
         self._vent_outcome = outcome
+        if not outcome.reached:
+            raise VentUnconfirmed(outcome.reason, outcome.note, outcome.pressure_kpa)
         return outcome
 
     def run_report(self) -> dict[str, Any]:
@@ -152,6 +166,9 @@ class DaqBackend:
             except CaioError:
                 pass
         self._device_ids.clear()
+        for held in self._claims.values():
+            held.release()
+        self._claims.clear()
 
     # ---- pre-flight ---------------------------------------------------------------------
 
@@ -172,6 +189,16 @@ class DaqBackend:
         ]
 
     # ---- helpers ------------------------------------------------------------------------
+
+    def _claim_boards(self) -> None:
+        try:
+            rig = self._caio.rig_name()
+        except OSError as exc:
+            raise InputError(f"daq.library_path: {exc}") from None
+        inputs, output = self.config.input, self.config.output
+        for key, device in (("input", inputs.device), ("output", output.device)):
+            if device not in self._claims:
+                self._claims[device] = claim(board_lock_path(device, rig), f"daq.{key}.device {device!r}")
 
     def _open_boards(self) -> None:
         inputs, output = self.config.input, self.config.output
@@ -197,34 +224,91 @@ class DaqBackend:
         return self._ai_volts[inputs.angle.channel], self._ai_volts[inputs.pressure.channel]
 
     def _read_checked(self, valve_v: float) -> SensorReading:
-        return self.safety.reading(*self._read_volts(), valve_v, self._tick)
+        start = time.perf_counter()
+        volts = self._read_volts()
+        took_s = time.perf_counter() - start
+        if took_s > self.config.sanity.read_timeout_s:
+            raise RigFault(
+                "reading_late",
+                f"the input board took {took_s:.3f} s to answer a read (more than sanity.read_timeout_s = "
+                f"{self.config.sanity.read_timeout_s:g} s) at t = {self._tick * self.dt_s:.3f} s",
+            )
+        return self.safety.reading(*volts, valve_v, self._tick)
 
     def _wait_vented(self, settle_s: float) -> VentOutcome:
-        """Poll the pressure once a tick until it has read below the threshold for `settle_s`, or time out."""
-        vent, sensor = self.config.vent, self.config.input.pressure
+        """Write the vent and confirm it (the module's docstring), polling once a tick; confirmed once it has
+        held for `settle_s`, or given up after `vent.timeout_s`."""
+        vent, output = self.config.vent, self.config.output
         start = time.perf_counter()
-        pressure, note, below_since = math.nan, "", None
-        while time.perf_counter() - start < vent.timeout_s:
+        next_write, writes = start, 0
+        pressure = readback = math.nan
+        previous, below_since, last_fresh = None, None, start
+        reason, note = "board_not_answering", "no reading came back"
+        while (now := time.perf_counter()) - start < vent.timeout_s:
+            if now >= next_write:
+                next_write = now + vent.rewrite_interval_s
+                try:
+                    self._write_valve(output.vent_v)
+                    writes += 1
+                except CaioError as exc:
+                    reason, note = "board_not_answering", f"the vent command was refused ({exc})"
             time.sleep(self.dt_s)
             try:
-                angle_v, pressure_v = self._read_volts()
+                volts = self._read_volts()
             except CaioError as exc:
-                note = f"pressure unreadable ({exc})"
+                reason, note, below_since = "board_not_answering", f"the inputs could not be read ({exc})", None
                 continue
-            if "pressure" in self.safety.failed_sensors or not sensor.min_v <= pressure_v <= sensor.max_v:
-                pressure = math.nan  # a number from a failed sensor would only mislead
-                note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
+            fresh, previous = previous is not None and volts != previous, volts
+            readback = self._readback_v()
+            trusted = self._pressure_trusted(volts[1])
+            pressure = scale(self.config, *volts).pressure_kpa if trusted else math.nan
+            if not fresh:  # polled before the board converted again, or a board that stopped converting
+                if time.perf_counter() - last_fresh > self.config.sanity.frozen_after_s:
+                    reason, note, below_since = "board_not_answering", "the input board repeats its last reading", None
                 continue
-            pressure = scale(self.config, angle_v, pressure_v).pressure_kpa
+            last_fresh = time.perf_counter()
+            problem = self._vent_problem(volts[1], pressure, readback)
+            if problem is not None:
+                (reason, note), below_since = problem, None
+                continue
             now = time.perf_counter()
-            below_since = (below_since or now) if pressure < vent.below_kpa else None
-            if below_since is not None and now - below_since >= settle_s:
-                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
-        if not note:
-            note = (
-                f"pressure still {pressure:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
+            below_since = below_since or now
+            if now - below_since >= settle_s:
+                how = f"pressure read below {vent.below_kpa:g} kPa"
+                if not math.isnan(readback):
+                    how += f", valve line at {readback:.3f} V"
+                return VentOutcome(True, pressure, now - start, how, None, readback, writes)
+        return VentOutcome(False, pressure, time.perf_counter() - start, note, reason, readback, writes)
+
+    def _readback_v(self) -> float:
+        channel = self.config.input.valve_readback_channel
+        return math.nan if channel is None else self._ai_volts[channel]
+
+    def _pressure_trusted(self, pressure_v: float) -> bool:
+        sensor = self.config.input.pressure
+        return "pressure" not in self.safety.failed_sensors and sensor.min_v <= pressure_v <= sensor.max_v
+
+    def _vent_problem(self, pressure_v: float, pressure_kpa: float, readback_v: float) -> tuple[str, str] | None:
+        """Why this reading does not confirm the vent, as (reason, note); None if it does."""
+        vent, vent_v = self.config.vent, self.config.output.vent_v
+        if math.isnan(pressure_kpa):
+            return (
+                "pressure_not_trusted",
+                f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout",
             )
-        return VentOutcome(False, pressure, time.perf_counter() - start, note)
+        if not math.isnan(readback_v) and abs(readback_v - vent_v) > vent.valve_tolerance_v:
+            return (
+                "valve_not_at_vent",
+                f"the valve line reads {readback_v:.3f} V on channel {self.config.input.valve_readback_channel}, "
+                f"not the vent's {vent_v:g} V",
+            )
+        if pressure_kpa >= vent.below_kpa:
+            return (
+                "pressure_above_threshold",
+                f"pressure still {pressure_kpa:.1f} kPa after {vent.timeout_s:g} s at vent "
+                f"(threshold {vent.below_kpa:g})",
+            )
+        return None
 
     def _record(self, fault: RigFault) -> RigFault:
         self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(self._tick * self.dt_s, 6)}

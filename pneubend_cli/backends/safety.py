@@ -3,11 +3,17 @@
 Each reading is checked in this order, and the first failure is raised as a RigFault:
 1. electrical range: a sensor's voltage outside what a working sensor gives (broken
    wire, short, wrong channel) -- checked first, since it makes the value meaningless;
-2. stuck sensor: a voltage unchanged, bit for bit, for `stuck_after_s` of ticks on
+2. frozen board: both sensors' voltages unchanged, bit for bit, for `frozen_after_s` of
+   ticks on which the valve was open. Two live sensors behind a 16-bit converter show
+   noise of several codes each; both holding every bit at once means the board or its
+   driver stopped converting (a hung board, a dead emulator) and hands back its last
+   values. It is checked apart from the pacing (`pacing.max_overruns`), and sooner than
+   one stuck sensor, so the vent reaches a board that still answers;
+3. stuck sensor: a voltage unchanged, bit for bit, for `stuck_after_s` of ticks on
    which the valve was open (a live sensor shows noise at least, and an open valve
    moves the actuator). Open means filling, or exhausting while there is pressure to
    exhaust: at rest at vent nothing moves, and a quiet sensor may legitimately hold;
-3. limits: pressure above its maximum, angle outside its range.
+4. limits: pressure above its maximum, angle outside its range.
 Valve commands are clamped to their limits; a command that is not a number is a fault.
 """
 
@@ -25,6 +31,7 @@ class SafetyMonitor:
         self.valve_neutral_v = valve_neutral_v
         stuck_after_s = config.sanity.stuck_after_s
         self.stuck_ticks = None if stuck_after_s is None else max(1, math.ceil(stuck_after_s / dt_s))
+        self.frozen_ticks = max(1, math.ceil(config.sanity.frozen_after_s / dt_s))
         self.restart()
 
     def restart(self) -> None:
@@ -34,6 +41,7 @@ class SafetyMonitor:
         self.failed_sensors: set[str] = set()
         self._previous_v = {"angle": math.nan, "pressure": math.nan}
         self._unchanged_open = {"angle": 0, "pressure": 0}
+        self._frozen_open = 0
 
     def command_v(self, valve_v: float) -> float:
         """The voltage to write for a controller command: clamped to the valve limits."""
@@ -53,6 +61,7 @@ class SafetyMonitor:
         band = self.config.sanity.valve_open_band_v
         filling = valve_v >= self.valve_neutral_v + band
         exhausting = valve_v <= self.valve_neutral_v - band and reading.pressure_kpa > self.config.vent.below_kpa
+        self._check_frozen(angle_v, pressure_v, filling or exhausting, tick)
         self._check_stuck("angle", angle_v, filling or exhausting, tick)
         self._check_stuck("pressure", pressure_v, filling or exhausting, tick)
         limits = self.config.limits
@@ -77,6 +86,19 @@ class SafetyMonitor:
                 "sensor_out_of_range",
                 f"{name} sensor reads {volts:.3f} V on channel {sensor.channel}, outside its electrical range "
                 f"[{sensor.min_v:g}, {sensor.max_v:g}] V (broken wire, short or wrong channel?) "
+                f"at t = {tick * self.dt_s:.3f} s",
+            )
+
+    def _check_frozen(self, angle_v: float, pressure_v: float, valve_open: bool, tick: int) -> None:
+        if angle_v != self._previous_v["angle"] or pressure_v != self._previous_v["pressure"]:
+            self._frozen_open = 0
+            return
+        self._frozen_open += valve_open
+        if self._frozen_open >= self.frozen_ticks:  # the sensors are not to blame: no failed_sensors
+            raise RigFault(
+                "readings_frozen",
+                f"both sensors unchanged, bit for bit, for {self.frozen_ticks * self.dt_s:g} s with the valve open "
+                f"(angle {angle_v:.4f} V, pressure {pressure_v:.4f} V): the input board stopped converting "
                 f"at t = {tick * self.dt_s:.3f} s",
             )
 

@@ -8,7 +8,8 @@ Every ending prints one line on stderr and exits with its code (experiment/endin
 bad input (config, CSV, option) `error: ...` naming the file, field or line, exit 2; a
 fault of the rig 3; divergence 4; an unexpected error 1, with the path of its saved
 traceback, never the traceback itself; Ctrl-C 130; SIGTERM 143, SIGHUP 129. Each says
-how venting went and where the log so far is kept. Warnings (a real-time setting the
+how venting went and where the log so far is kept; a vent that could not be confirmed
+exits 5, whatever ended the work, with a warning to check the rig by hand. Warnings (a real-time setting the
 system refused, say) print as `warning: ...`.
 """
 
@@ -32,7 +33,7 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.endings import ending_of, save_traceback
+from pneubend_cli.experiment.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
 from pneubend_cli.experiment.progress import Progress
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
@@ -81,6 +82,10 @@ console = Console(highlight=False)
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 EXIT_INPUT_ERROR = 2
 EXIT_FAULT = 3
+VENT_UNCONFIRMED_WARNING = (
+    "warning: the vent was NOT confirmed: the chamber may still be under pressure. Check the rig by hand "
+    "(valve at exhaust, supply shut off, pressure gauge at zero) before anyone goes near the actuator."
+)
 
 ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
 OptionalConfigArgument = Annotated[
@@ -203,6 +208,8 @@ def reported_ending(progress: CommandProgress) -> Iterator[None]:
             where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
         vented = _vented(progress.backend) if progress.backend is not None else ""
         typer.echo(f"{ending.message}{vented}; {where}", err=True)
+        if ending.exit_code == EXIT_VENT_UNCONFIRMED:
+            typer.echo(VENT_UNCONFIRMED_WARNING, err=True)
         raise typer.Exit(ending.exit_code) from None
 
 

@@ -23,7 +23,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.errors import RigFault
-from pneubend_cli.hil.faults import FaultDelay, FaultKind, SensorName
+from pneubend_cli.hil.faults import DEFAULT_WATCHDOG_S, FaultDelay, FaultKind, SensorName, WatchdogTime
 
 
 @app.command("check-daq")
@@ -87,6 +87,13 @@ def emulate_rig(
             "(default: 2)."
         ),
     ] = None,
+    watchdog_s: Annotated[
+        float,
+        typer.Option(
+            help="The output board's watchdog: while the host has written nothing for this long, the valve is "
+            "driven at the vent voltage."
+        ),
+    ] = DEFAULT_WATCHDOG_S,
     library_dir: Annotated[
         Path | None,
         typer.Option(
@@ -107,11 +114,12 @@ def emulate_rig(
     with reported_errors():
         only_with("--fault KIND", fault != "none", {"--fault-sensor": fault_sensor, "--fault-after-s": fault_after_s})
         delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, FaultDelay)
+        watchdog_s = checked_option("--watchdog-s", watchdog_s, WatchdogTime)
         plan = FaultPlan(fault, fault_sensor or "pressure", delay_s)
         path = new_file_path("--shm", shm or shm_path())
         config = load(config_path, overrides, plant, seed=seed).config
         library = build_library(library_dir or default_library_dir())
-        emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan)
+        emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan, watchdog_s)
         emulator.open(path)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -119,7 +127,8 @@ def emulate_rig(
     daq = config.daq
     typer.echo(
         f"rig emulator running at {config.controller.sample_rate_hz:g} Hz: input board {daq.input.device}, "
-        f"output board {daq.output.device}, shared file {path}"
+        f"output board {daq.output.device}, shared file {path}; watchdog vents after {watchdog_s:g} s "
+        "without a write"
         + ("" if plan.kind == "none" else f"; {plan.kind} fault on the {plan.sensor} sensor {plan.after_s:g} s in")
     )
     typer.echo(f"rehearse with:\n  {SHM_ENV}={path} pneubend run CONFIG --backend daq --set daq.library_path={library}")
@@ -132,4 +141,5 @@ def emulate_rig(
         f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
         f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
         + ("; the fault was injected" if summary.fault_injected else "")
+        + (f"; the watchdog vented {summary.watchdog_trips} times" if summary.watchdog_trips else "")
     )

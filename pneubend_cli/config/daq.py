@@ -69,6 +69,12 @@ class InputBoardConfig(StrictModel):
     range: BoardRange = Field("pm10", description="Input range of every channel (AioSetAiRangeAll)")
     angle: AngleInputConfig = AngleInputConfig()
     pressure: PressureInputConfig = PressureInputConfig()
+    valve_readback_channel: int | None = Field(
+        None,
+        ge=0,
+        le=15,
+        description="Input channel wired to the valve's command line, so a vent can be read back; null: not wired",
+    )
 
     @model_validator(mode="after")
     def _channels_fit(self) -> "InputBoardConfig":
@@ -76,6 +82,13 @@ class InputBoardConfig(StrictModel):
             raise FieldsError(
                 f"angle and pressure are both on channel {self.angle.channel}", "angle.channel", "pressure.channel"
             )
+        for name in ("angle", "pressure"):
+            if self.valve_readback_channel == getattr(self, name).channel:
+                raise FieldsError(
+                    f"the valve readback and the {name} sensor are both on channel {self.valve_readback_channel}",
+                    "valve_readback_channel",
+                    f"{name}.channel",
+                )
         low, high = RANGE_LIMITS_V[self.range]
         for name, sensor in (("angle", self.angle), ("pressure", self.pressure)):
             if not (low <= sensor.min_v and sensor.max_v <= high):
@@ -122,14 +135,35 @@ class SanityConfig(StrictModel):
     valve_open_band_v: float = Field(
         0.25, gt=0, description="The valve counts as open when its command is this far from the controller's neutral"
     )
+    frozen_after_s: float = Field(
+        0.2,
+        gt=0,
+        description="Both sensors unchanged, bit for bit, this long while the valve is open: the board stopped "
+        "converting (a fault, whatever pacing.max_overruns allows)",
+    )
+    read_timeout_s: float = Field(
+        0.1, gt=0, description="A read of the input board that takes longer than this is stale (a fault)"
+    )
 
 
 class VentConfig(StrictModel):
-    """Venting: at the start of a run (reset), and on every end (completed, fault, Ctrl-C, error)."""
+    """Venting: at the start of a run (reset), and on every end (completed, fault, Ctrl-C, error).
+
+    The vent command is rewritten every `rewrite_interval_s` until the vent is confirmed: the
+    pressure reads below `below_kpa` and, with `input.valve_readback_channel`, the valve line
+    reads the vent voltage within `valve_tolerance_v`. Past `timeout_s` unconfirmed, the run
+    ends `fault` with exit code 5 (check the rig by hand).
+    """
 
     below_kpa: float = Field(5.0, gt=0, description="Venting is done once the pressure reads below this")
-    timeout_s: float = Field(5.0, gt=0, description="Venting gives up waiting after this long (valve left at vent)")
+    timeout_s: float = Field(5.0, gt=0, description="Venting gives up confirming after this long (valve left at vent)")
     settle_s: float = Field(0.5, ge=0, description="Before a run, extra time at vent so the actuator comes to rest")
+    rewrite_interval_s: float = Field(
+        0.05, gt=0, description="Until confirmed, the vent command is written again this often"
+    )
+    valve_tolerance_v: float = Field(
+        0.1, gt=0, description="The valve read back within this of output.vent_v counts as at vent"
+    )
 
 
 class PacingConfig(StrictModel):

@@ -59,7 +59,8 @@ def run_in_chunks(
     (`divergence`): the rows before the first bad tick are handed on, then Diverged is
     raised. Stop signals are taken between chunks (see `stop_signals`). However the loop
     ends, `on_end` (the backend's vent) runs first, with the signals still held off;
-    then the exception propagates after `on_chunk` has seen every completed row.
+    then the exception propagates after `on_chunk` has seen every completed row. A vent
+    that raises (VentUnconfirmed) replaces the exception, which it keeps as its context.
     """
     buffer = np.full((max(1, min(chunk_ticks, ticks)), len(columns)), np.nan)
     check = DivergenceCheck(columns)
@@ -92,9 +93,11 @@ def run_in_chunks(
             on_end()
             raise
         except BaseException:
-            on_end()
-            if in_hand:  # a tick-by-tick chunk stopped part way (a fault): keep the ticks it finished
-                deliver(buffer[: int(np.count_nonzero(~np.isnan(buffer[:, 0])))], start)
+            try:
+                on_end()
+            finally:  # also when the vent itself fails (VentUnconfirmed): what ran is kept
+                if in_hand:  # a tick-by-tick chunk stopped part way (a fault): keep the ticks it finished
+                    deliver(buffer[: int(np.count_nonzero(~np.isnan(buffer[:, 0])))], start)
             raise
         on_end()
     return np.concatenate(kept) if keep_log else None

@@ -9,10 +9,17 @@ stderr and the exit code (`pneubend_cli.cli.app.reported_ending`).
 | `completed`  | 0         | nothing                                                     |
 | `bad_input`  | 2         | InputError (before anything is written)                     |
 | `fault`      | 3         | RigFault                                                    |
+| `fault`      | 5         | VentUnconfirmed: the vent after any ending not confirmed     |
 | `diverged`   | 4         | Diverged                                                    |
 | `failed`     | 1         | any other exception; its traceback saved to traceback.txt   |
 | `interrupted`| 130       | KeyboardInterrupt (SIGINT)                                  |
 | `terminated` | 143 / 129 | Terminated (SIGTERM / SIGHUP)                               |
+
+Exit code 5 is no status of its own: the rig's vent could not be confirmed, so the rig
+may be left pressurised and needs a person, whatever ended the work (the run completed,
+faulted, was interrupted). It overrides the ending it interrupted, which its details
+keep (`ending.kind` is `vent_unconfirmed`, `ending.after` the interrupted ending; the
+manifest's `vent` says why and the last pressure read).
 """
 
 import signal
@@ -23,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pneubend_cli.errors import Diverged, InputError, RigFault
+from pneubend_cli.errors import Diverged, InputError, RigFault, VentUnconfirmed
 from pneubend_cli.experiment.stop_signals import Terminated, ending_recorded
 
 TRACEBACK_FILE = "traceback.txt"
@@ -36,6 +43,7 @@ EXIT_CODES = {
     "interrupted": 130,
     "terminated": 143,
 }
+EXIT_VENT_UNCONFIRMED = 5
 _SIGNAL_EXIT = {signal.SIGTERM: 143, signal.SIGHUP: 129}
 
 
@@ -62,6 +70,8 @@ def ending_of(exc: BaseException | None) -> Ending:
     if isinstance(exc, Terminated):
         name = signal.Signals(exc.signum).name
         return Ending("terminated", _SIGNAL_EXIT.get(exc.signum, 143), f"terminated by {name}", {"signal": name})
+    if isinstance(exc, VentUnconfirmed):
+        return _vent_unconfirmed(exc)
     if isinstance(exc, InputError):
         return Ending("bad_input", 2, f"error: {exc}")
     if isinstance(exc, RigFault):
@@ -69,6 +79,18 @@ def ending_of(exc: BaseException | None) -> Ending:
     if isinstance(exc, Diverged):
         return Ending("diverged", 4, f"diverged: {exc}", exc.details())
     return Ending("failed", 1, f"failed: {type(exc).__name__}: {exc}")
+
+
+def _vent_unconfirmed(exc: VentUnconfirmed) -> Ending:
+    """The ending of an unconfirmed vent, after the ending it interrupted (its context; None: completed)."""
+    interrupted = exc.__context__
+    while isinstance(interrupted, VentUnconfirmed):  # vented again after a failed vent: the first cause
+        interrupted = interrupted.__context__
+    after = ending_of(interrupted)
+    details = {"kind": exc.kind, "reason": exc.reason, "after": {"status": after.status, **after.details}}
+    if after.message:
+        details["after"]["message"] = after.message
+    return Ending("fault", EXIT_VENT_UNCONFIRMED, f"fault ({exc.kind}) after {after.message or 'completion'}", details)
 
 
 def record_ending(manifest: dict[str, Any], manifest_path: Path | None, exc: BaseException | None) -> Ending:

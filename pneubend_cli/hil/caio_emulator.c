@@ -5,7 +5,8 @@
  * AioResetDevice, AioSetAiRangeAll, AioSetAoRangeAll, AioSingleAiEx, AioMultiAiEx,
  * AioSingleAoEx, AioMultiAoEx, AioGetErrorString) with CAIO's prototypes and error
  * codes, so the backend runs against it unchanged: real ctypes calls, real pacing,
- * real safety paths. Instead of driving boards, it reads and writes the voltages
+ * real safety paths. One function is no CAIO's: RigEmuClientPath names the rig it
+ * serves, for the client's claim on its boards. Instead of driving boards, it reads and writes the voltages
  * at the boards' connectors in a shared-memory file that the emulator process
  * (`pneubend emulate-rig`) keeps up to date at real time from the digital twin.
  *
@@ -451,6 +452,18 @@ long AioGetErrorString(long ErrorCode, char *ErrorString)
     }
     snprintf(ErrorString, 256, "%s", text);
     return 0;
+}
+
+/*
+ * Not a CAIO function: the shared file this library's boards live in. One host may run
+ * several emulated rigs, all with the same device names; a client claims a board by its
+ * name and this file (returns 0, or -1 if the path does not fit in Size bytes).
+ */
+long RigEmuClientPath(char *Path, long Size)
+{
+    if (Path == NULL || Size < 1)
+        return -1;
+    return snprintf(Path, Size, "%s", shared_path()) < Size ? 0 : -1;
 }
 
 /* ---- the emulator side: what `pneubend emulate-rig` calls ------------------ */

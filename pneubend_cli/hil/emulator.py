@@ -19,6 +19,14 @@ configured calibration (`daq.input.angle`).
 Faults can be injected for rehearsal and tests: a sensor jumping over its electrical
 range, or freezing, `after_s` seconds after the valve first leaves vent (the loop has
 started).
+
+The output board has a hardware-style watchdog (`watchdog_s`): while the host has
+written nothing for that long, the valve is driven at the vent voltage, whatever the
+last command was; the host's next write takes the valve again. It runs in emulated
+time, so a stalled emulator that catches up vents from the moment the watchdog ran
+out. The voltage the valve is driven with is looped back onto an input channel
+(`daq.input.valve_readback_channel`, else LOOPBACK_CHANNEL), as a wire from the valve's
+command line to a spare input would be, so a client can read the vent back.
 """
 
 import ctypes
@@ -46,19 +54,31 @@ STALE_AFTER_S = 0.5
 OVER_RANGE_V = 9.5
 # The valve has left vent once its voltage differs from vent by more than this.
 LEFT_VENT_V = 0.05
+# The input channel the valve's voltage is looped back onto unless the config names one.
+LOOPBACK_CHANNEL = 15
 _NOISE_BLOCK = 4096
 
 
 class EmulatorSummary(NamedTuple):
     ticks: int
     catch_up_ticks: int  # ticks run late, after the emulator itself was held up
-    valve_v: float  # last valve voltage
+    valve_v: float  # last voltage the valve was driven with (the watchdog's vent, if it ran out)
     pressure_kpa: float  # true chamber pressure at the end
     fault_injected: bool
+    watchdog_trips: int  # times the watchdog ran out and took the valve from a command to vent
 
 
 class RigEmulator:
-    def __init__(self, config: ExperimentConfig, shared: RigSharedMemory, seed: int, fault: FaultPlan):
+    """The twin behind the shared file; `watchdog_s` None: no watchdog (a test stepping it by hand)."""
+
+    def __init__(
+        self,
+        config: ExperimentConfig,
+        shared: RigSharedMemory,
+        seed: int,
+        fault: FaultPlan,
+        watchdog_s: float | None = None,
+    ):
         self.daq = config.daq
         self.dt_s = config.controller.dt_s
         self.plant = actuator.plant_params(config.plant)
@@ -71,7 +91,14 @@ class RigEmulator:
         self._noise = np.empty((0, 2))
         self._inputs = (ctypes.c_float * AI_CHANNELS)()
         self._ai_device = self._ao_device = -1
-        self.valve_v = self.daq.output.vent_v
+        self.valve_v = self.daq.output.vent_v  # the latest command written
+        self.driven_v = self.valve_v  # what the valve is driven with (the watchdog's vent once it ran out)
+        self.watchdog_ns = None if watchdog_s is None else round(watchdog_s * 1e9)
+        self.watchdog_trips = 0
+        readback = self.daq.input.valve_readback_channel
+        self._loopback = LOOPBACK_CHANNEL if readback is None else readback
+        if self._loopback in (self.daq.input.angle.channel, self.daq.input.pressure.channel):
+            self._loopback = None  # a sensor is wired there
         self._written_ns = self._writes = 0
         self._left_vent_ns: int | None = None
         self._frozen_v: float | None = None
@@ -122,7 +149,8 @@ class RigEmulator:
         finally:
             process.leave()
         pressure_kpa = float(self.state[actuator.PRESSURE_KPA])
-        return EmulatorSummary(ticks, catch_up, self.valve_v, pressure_kpa, self._frozen_v is not None)
+        injected = self._frozen_v is not None
+        return EmulatorSummary(ticks, catch_up, self.driven_v, pressure_kpa, injected, self.watchdog_trips)
 
     def tick(
         self, now_ns: int, ticks: int = 1, first_tick_ns: int | None = None, period_ns: int = 0
@@ -131,10 +159,11 @@ class RigEmulator:
 
         Each tick holds the valve voltage the board held at its time: the latest write's
         if that came before, else the voltage of the previous tick (after a stall, the
-        real valve held the old command until the late write). Returns
-        (CLOCK_MONOTONIC ns of the client's latest write, writes so far), for `run`'s pacing.
+        real valve held the old command until the late write); the vent instead once the
+        watchdog has run out since the write held. Returns (CLOCK_MONOTONIC ns of the
+        client's latest write, writes so far), for `run`'s pacing.
         """
-        held_v = self.valve_v
+        held_v, held_written_ns = self.valve_v, self._written_ns
         latest = self.shared.read_ao(self._ao_device, AO_CHANNELS)
         if latest is not None:  # None: a client died mid-write, and the board holds what it held
             outputs, self._written_ns, self._writes = latest
@@ -143,10 +172,23 @@ class RigEmulator:
             self._left_vent_ns = now_ns
         first = now_ns if first_tick_ns is None else first_tick_ns
         for i in range(ticks):
-            valve_v = self.valve_v if self._written_ns <= first + i * period_ns else held_v
-            actuator.advance(self.plant, self.state, valve_v, self.dt_s)
+            tick_ns = first + i * period_ns
+            if self._written_ns <= tick_ns:
+                valve_v, written_ns = self.valve_v, self._written_ns
+            else:
+                valve_v, written_ns = held_v, held_written_ns
+            actuator.advance(self.plant, self.state, self._watched(valve_v, tick_ns - written_ns), self.dt_s)
         self._publish(now_ns)
         return self._written_ns, self._writes
+
+    def _watched(self, valve_v: float, silent_ns: int) -> float:
+        """The voltage the valve is driven with when the host has been silent for `silent_ns`."""
+        expired = self.watchdog_ns is not None and silent_ns > self.watchdog_ns
+        driven_v = self.daq.output.vent_v if expired else valve_v
+        if expired and self.driven_v != driven_v:
+            self.watchdog_trips += 1
+        self.driven_v = driven_v
+        return driven_v
 
     def close(self) -> None:
         """Mark the rig stopped (clients get a timeout) and remove the shared file."""
@@ -167,6 +209,8 @@ class RigEmulator:
             voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
         self._inputs[angle.channel] = voltages["angle"]
         self._inputs[self.daq.input.pressure.channel] = voltages["pressure"]
+        if self._loopback is not None:
+            self._inputs[self._loopback] = self.driven_v
         self.shared.publish_ai(self._ai_device, self._inputs, now_ns)
 
     def _fault_active(self, now_ns: int) -> bool:

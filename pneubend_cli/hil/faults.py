@@ -1,4 +1,5 @@
-"""The sensor faults the rig emulator can inject, apart from the emulator so the command line names them cheaply."""
+"""The sensor faults the rig emulator can inject, and its watchdog's time: apart from the emulator, so the command
+line names them cheaply."""
 
 from typing import Annotated, Literal, NamedTuple
 
@@ -13,3 +14,8 @@ class FaultPlan(NamedTuple):
     kind: FaultKind = "none"
     sensor: SensorName = "pressure"
     after_s: FaultDelay = 0.0
+
+
+# The output board's watchdog: the valve vents once the host has written nothing for this long (s).
+WatchdogTime = Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)]
+DEFAULT_WATCHDOG_S = 0.2

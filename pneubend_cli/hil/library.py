@@ -6,7 +6,9 @@ changes. The result stands in for CONTEC's libcaio.so: point `daq.library_path` 
 
 `RigSharedMemory` is the other end of that library: the emulator process creates the
 shared file and publishes connector voltages through it; a test attaches to it to see
-what the valve was last told.
+what the valve was last told. One emulator serves a shared file at a time: it holds a
+claim on the lock file beside it (`<file>.lock`) while it runs, so a second emulator on
+the same file is refused, and a file left by a dead one is taken over.
 """
 
 import ctypes
@@ -16,6 +18,7 @@ import subprocess
 from ctypes import POINTER, c_char_p, c_float, c_int, c_longlong, c_ulonglong
 from pathlib import Path
 
+from pneubend_cli.backends.claim import Claim, claim
 from pneubend_cli.errors import InputError
 
 SOURCE = Path(__file__).with_name("caio_emulator.c")
@@ -70,6 +73,11 @@ def build_library(out_dir: Path) -> Path:
 RIG_FILE_MAGIC = b"NRIG"
 
 
+def lock_path(shared_path: Path) -> Path:
+    """The lock file beside a shared file, held by the emulator that serves it (`backends.claim`)."""
+    return shared_path.with_name(shared_path.name + ".lock")
+
+
 def is_rig_file(path: Path) -> bool:
     """Whether `path` is a regular file that starts as a rig emulator's shared file does."""
     if path.is_symlink() or not path.is_file():  # never opened otherwise: a FIFO would block
@@ -92,14 +100,17 @@ class RigSharedMemory:
         self._stamp, self._writes = c_longlong(), c_ulonglong()
         self._buffers: dict[int, ctypes.Array] = {}
         self._path: Path | None = None
+        self._claim: Claim | None = None
 
     def create(self, path: Path, stale_after_s: float) -> None:
-        """Make the shared file at `path` (it replaces one an emulator left there, never any other file)."""
+        """Claim `path` and make the shared file there: it replaces one a dead emulator left there, never a
+        running emulator's (its claim is held: refused, naming the process) nor any other file."""
         if os.path.lexists(path) and not is_rig_file(path):  # a symlink too, dangling or not
             raise InputError(
                 f"{path}: exists and is not a rig emulator's shared file; give a new path (it is replaced, "
                 "then removed at exit)"
             )
+        self._claim = claim(lock_path(path), f"{path}: the rig emulator's shared file")
         self._path = path
         if self._lib.RigEmuCreate(str(path).encode(), round(stale_after_s * 1e9)) != 0:
             raise InputError(f"{path}: cannot create the rig's shared file ({os.strerror(ctypes.get_errno())})")
@@ -131,7 +142,11 @@ class RigSharedMemory:
         return list(buffer), self._stamp.value, self._writes.value
 
     def stop(self) -> None:
+        """Mark the rig stopped, remove the shared file, then drop the claim on it."""
         self._lib.RigEmuStop()
+        if self._claim is not None:
+            self._claim.release()
+            self._claim = None
 
     def _buffer(self, channels: int) -> ctypes.Array:
         if channels not in self._buffers:
