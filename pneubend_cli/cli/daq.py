@@ -141,5 +141,9 @@ def emulate_rig(
         f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
         f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
         + ("; the fault was injected" if summary.fault_injected else "")
-        + (f"; the watchdog vented {summary.watchdog_trips} times" if summary.watchdog_trips else "")
+        + (f"; the watchdog vented {_times(summary.watchdog_trips)}" if summary.watchdog_trips else "")
     )
+
+
+def _times(count: int) -> str:
+    return "once" if count == 1 else f"{count} times"

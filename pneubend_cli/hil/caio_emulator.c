@@ -530,6 +530,8 @@ int RigEmuStart(long long now_ns)
 /* Map an existing file to look at it (tests, monitors); the RigEmuRead* functions then read it. */
 int RigEmuAttach(const char *path)
 {
+    if (emulator_shared != NULL) /* a monitor attaching again: one mapping at a time */
+        munmap(emulator_shared, sizeof(rig_shared));
     emulator_shared = map_file(path, O_RDWR);
     return emulator_shared ? 0 : -1;
 }
