@@ -219,3 +219,15 @@ def test_one_emulator_per_shared_file(tmp_path, start_rig, emulator_library):
         assert done.returncode == 0, done.stderr
     finally:
         successor.stop()
+
+
+@pytest.mark.parametrize("watchdog_s", ["0", "-1", "nan", "61"])
+def test_a_watchdog_time_that_is_not_a_time_is_refused(tmp_path, emulator_library, watchdog_s):
+    class AnyEnvironment:
+        env = dict(os.environ)
+
+    shm = tmp_path / "rig.shm"
+    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm, "--watchdog-s", watchdog_s,
+                    "--library-dir", emulator_library.parent, rig=AnyEnvironment)  # fmt: skip
+    assert done.returncode == 2 and "--watchdog-s" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert not any(tmp_path.iterdir())
