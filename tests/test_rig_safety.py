@@ -80,7 +80,7 @@ def wait_for_vent(rig, library, timeout_s=60.0) -> None:
     filled, deadline = False, time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         command_v, _ = valve_command(rig, library)
-        filled = filled or command_v > 5.5
+        filled = filled or command_v > 2.0  # driving: the loop fills near the valve's neutral, 5 V
         if filled and command_v == VENT_ON_BOARD_V:
             return
         time.sleep(0.001)

@@ -62,7 +62,8 @@ def claim(path: Path, what: str) -> Claim:
         os.close(fd)
         raise InputError(f"{what}: {path} exists and is not a pneubend lock file; remove it or give another path")
     os.ftruncate(fd, 0)
-    command = " ".join(os.path.basename(arg) if i == 0 else arg for i, arg in enumerate(sys.argv))
+    program = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "python"
+    command = " ".join(["pneubend" if program == "__main__.py" else program, *sys.argv[1:]])  # -m pneubend_cli
     os.pwrite(fd, LOCK_FILE_HEADER + f": process {os.getpid()} ({command})\n".encode(errors="replace"), 0)
     return Claim(path, fd)
 

@@ -163,7 +163,7 @@ class RigEmulator:
         watchdog has run out since the write held. Returns (CLOCK_MONOTONIC ns of the
         client's latest write, writes so far), for `run`'s pacing.
         """
-        held_v, held_written_ns = self.valve_v, self._written_ns
+        held_v, held_written_ns, held_writes = self.valve_v, self._written_ns, self._writes
         latest = self.shared.read_ao(self._ao_device, AO_CHANNELS)
         if latest is not None:  # None: a client died mid-write, and the board holds what it held
             outputs, self._written_ns, self._writes = latest
@@ -174,10 +174,12 @@ class RigEmulator:
         for i in range(ticks):
             tick_ns = first + i * period_ns
             if self._written_ns <= tick_ns:
-                valve_v, written_ns = self.valve_v, self._written_ns
+                valve_v, silent_ns = self.valve_v, tick_ns - self._written_ns
+            elif self._writes - held_writes > 1:  # writes came between, unseen by a held-up emulator: not silent
+                valve_v, silent_ns = held_v, 0
             else:
-                valve_v, written_ns = held_v, held_written_ns
-            actuator.advance(self.plant, self.state, self._watched(valve_v, tick_ns - written_ns), self.dt_s)
+                valve_v, silent_ns = held_v, tick_ns - held_written_ns
+            actuator.advance(self.plant, self.state, self._watched(valve_v, silent_ns), self.dt_s)
         self._publish(now_ns)
         return self._written_ns, self._writes
 
