@@ -301,7 +301,12 @@ def test_diverged_samples_are_counted_and_left_out_of_the_statistics(short_confi
     assert manifest["diverged_runs"] == diverged.groupby("method").size().to_dict()
 
 
-def test_ctrl_c_stops_the_pool_and_keeps_finished_samples(short_config, tmp_path):
+@pytest.mark.parametrize(("signum", "code", "ending"), [(signal.SIGINT, 130, "interrupted"),
+                                                       (signal.SIGTERM, 143, "terminated")])  # fmt: skip
+def test_a_stop_signal_to_the_process_group_stops_the_pool_and_keeps_finished_samples(
+    short_config, tmp_path, signum, code, ending
+):
+    """Ctrl-C, or a SIGTERM to the whole group (pool workers included), is the study's ending, not a broken pool."""
     study = subprocess.Popen(
         [sys.executable, "-m", "pneubend_cli", "robust", str(short_config), "--samples", "2000", "--yes", "--jobs", "2",
          "--out", str(tmp_path)],
@@ -311,16 +316,16 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_samples(short_config, tmp_path
     while not any(tmp_path.glob("*/manifest.json")) and time.monotonic() < deadline:
         time.sleep(0.1)
     time.sleep(2.0)
-    os.killpg(study.pid, signal.SIGINT)
+    os.killpg(study.pid, signum)
     _, err = study.communicate(timeout=120)
-    assert study.returncode == 130, err
-    assert "interrupted; finished runs are in" in err and "Traceback" not in err
+    assert study.returncode == code, err
+    assert "finished runs are in" in err and "Traceback" not in err
     deadline = time.monotonic() + 30
     while not _group_is_empty(study.pid):  # no pool process outlives the command
         assert time.monotonic() < deadline, "a process of the pool was still running"
         time.sleep(0.1)
     directory = only_dir(tmp_path)
-    assert json.loads((directory / "manifest.json").read_text())["status"] == "interrupted"
+    assert json.loads((directory / "manifest.json").read_text())["status"] == ending
     assert (directory / "partial_samples.csv").is_file() and not (directory / "samples.csv").exists()
 
 

@@ -246,7 +246,7 @@ def _run_batches(plan: RobustPlan, runner: Runner) -> Iterator[list[dict[str, An
     groups = [plan.samples[i : i + per_batch] for i in range(0, len(plan.samples), per_batch)]
     keyed = [_batch(plan, group, prepared) for group in groups]
     with StopFlag() as interrupt:
-        for (keys, _tasks), outcomes in zip(keyed, runner.outcomes(tasks for _keys, tasks in keyed)):
+        for (keys, _tasks), outcomes in zip(keyed, runner.outcomes((tasks for _keys, tasks in keyed), interrupt)):
             yield [_row(plan, *key, outcome) for key, outcome in zip(keys, outcomes)]
             interrupt.check()
 

@@ -162,7 +162,8 @@ def run_tasks(
     batch = BATCH_RUNS_PER_THREAD * runner.threads_per_batch
     chunks = [tasks[start : start + batch] for start in range(0, len(tasks), batch)]
     with StopFlag() as interrupt:
-        for chunk, outcomes in zip(chunks, runner.outcomes([t.evaluation for t in chunk] for chunk in chunks)):
+        batches = ([t.evaluation for t in chunk] for chunk in chunks)
+        for chunk, outcomes in zip(chunks, runner.outcomes(batches, interrupt)):
             yield from zip(chunk, outcomes)
             on_done(len(chunk))
             interrupt.check()

@@ -15,19 +15,29 @@ give bit for bit the same outcomes on every runner, however they are batched.
 """
 
 import concurrent.futures
+import logging
 import multiprocessing
 import os
 import re
 import signal
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Protocol
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, RigFault
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluate
+from pneubend_cli.experiment.scheduler_probe import probe_scheduler
+from pneubend_cli.experiment.stop_signals import STOP_SIGNALS, StopFlag
 
-# How long to wait for a scheduler to answer before telling the user it cannot be reached.
+# How long to wait for a scheduler to answer (connecting, and every question asked of it) before giving up.
 CONNECT_TIMEOUT_S = 10.0
+# How often a wait for a batch looks at the stop signals and, on a cluster, at the cluster.
+POLL_S = 0.5
+# How often a wait on a cluster asks the scheduler for its workers; how long it may have none before the study
+# ends (a worker's nanny restarts a worker that died well within this).
+WORKER_CHECK_S = 2.0
+NO_WORKERS_DEADLINE_S = 15.0
 
 
 class Runner(Protocol):
@@ -35,7 +45,9 @@ class Runner(Protocol):
     threads_per_batch: int  # threads one batch is spread over
     where: str  # for the manifest
 
-    def outcomes(self, batches: Iterable[Sequence[EvaluationTask]]) -> Iterator[list[Outcome]]: ...
+    def outcomes(
+        self, batches: Iterable[Sequence[EvaluationTask]], stop: StopFlag | None = None
+    ) -> Iterator[list[Outcome]]: ...
 
     def close(self) -> None: ...
 
@@ -66,7 +78,9 @@ class ThreadRunner(_ClosingRunner):
         self.threads_per_batch = threads
         self.where = f"{threads} threads in this process"
 
-    def outcomes(self, batches: Iterable[Sequence[EvaluationTask]]) -> Iterator[list[Outcome]]:
+    def outcomes(
+        self, batches: Iterable[Sequence[EvaluationTask]], stop: StopFlag | None = None
+    ) -> Iterator[list[Outcome]]:
         for batch in batches:
             yield evaluate(batch, self.threads_per_batch)
 
@@ -75,10 +89,11 @@ class ProcessRunner(_ClosingRunner):
     """A pool of `processes` worker processes on this machine.
 
     Workers are spawned, not forked (forking a process whose numba threads have run is
-    unsafe with some of numba's threading layers). They are started with SIGINT blocked
-    (a blocked signal stays blocked in the child, across exec), so Ctrl-C reaches only
-    this process, which stops between batches; a worker that took Ctrl-C itself, say
-    while still starting up, would die and break the pool.
+    unsafe with some of numba's threading layers). They are started with the stop signals
+    blocked (a blocked signal stays blocked in the child, across exec), so Ctrl-C, or a
+    SIGTERM to the whole process group, reaches only this process, which stops between
+    batches and records the ending; a worker that took the signal itself would die and
+    break the pool (a `failed` study instead of `interrupted` or `terminated`).
     """
 
     def __init__(self, processes: int):
@@ -87,18 +102,33 @@ class ProcessRunner(_ClosingRunner):
         self.where = f"a local pool of {processes} processes"
         self._pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
 
-    def outcomes(self, batches: Iterable[Sequence[EvaluationTask]]) -> Iterator[list[Outcome]]:
-        with _sigint_blocked():  # the pool spawns its workers as the first batches are submitted
+    def outcomes(
+        self, batches: Iterable[Sequence[EvaluationTask]], stop: StopFlag | None = None
+    ) -> Iterator[list[Outcome]]:
+        with _stop_signals_blocked():  # the pool spawns its workers as the first batches are submitted
             futures = [self._pool.submit(evaluate_batch, list(batch)) for batch in batches]
-        for future in futures:
-            yield future.result()
+        try:
+            for future in futures:
+                while not concurrent.futures.wait([future], timeout=POLL_S).done:
+                    _check(stop)
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskRunner(_ClosingRunner):
-    """The workers of an existing Dask distributed cluster, reached through its scheduler."""
+    """The workers of an existing Dask distributed cluster, reached through its scheduler.
+
+    Every wait is bounded: the address is probed first (`scheduler_probe`: a service that
+    never speaks Dask or answers garbage is refused within its timeout), every question to
+    the scheduler has `CONNECT_TIMEOUT_S`, and a wait for a batch ends the study as a
+    `fault` (kind `cluster`) when the scheduler is lost or stops answering, or has had no
+    worker for `NO_WORKERS_DEADLINE_S`. The stop signals are looked at every `POLL_S`.
+    """
 
     def __init__(self, address: str):
         try:
@@ -107,49 +137,128 @@ class DaskRunner(_ClosingRunner):
             raise InputError(
                 "--scheduler needs Dask distributed: pip install 'pneubend[cluster]' (on every worker too)"
             ) from None
-        _check_address(address)
-        try:
-            self._client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"--scheduler {address}: cannot reach a Dask scheduler there ({exc})") from None
+        scheme, host, port = _check_address(address)
+        security = _security(address) if scheme == "tls" else None
+        probe_scheduler(
+            address, host, port, security.get_connection_args("client")["ssl_context"] if security else None
+        )
         self.address = address
+        # A lost scheduler is this study's ending, told once; Dask's own log would add a traceback per retry.
+        self._log_levels = {name: logging.getLogger(name).level for name in _DASK_LOGS}
+        for name in _DASK_LOGS:
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
         try:
+            self._client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False, security=security)
             self._client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
-        except TimeoutError:
-            self._client.close()
-            raise InputError(f"--scheduler {address}: the scheduler has no workers; start some (dask worker)") from None
-        self.workers = sum(self._client.nthreads().values())
+            self.workers = sum(self._ask(self._client.nthreads).values())
+        except (OSError, TimeoutError, ValueError, RigFault) as exc:
+            self.close()
+            if isinstance(exc, TimeoutError) and hasattr(self, "_client"):
+                raise InputError(
+                    f"--scheduler {address}: the scheduler has no workers; start some (dask worker)"
+                ) from None
+            raise InputError(f"--scheduler {address}: cannot reach a Dask scheduler there ({exc})") from None
+        except BaseException:
+            self.close()
+            raise
         self.threads_per_batch = 1
         self.where = f"the Dask cluster at {address} ({self.workers} worker threads when it started)"
 
-    def outcomes(self, batches: Iterable[Sequence[EvaluationTask]]) -> Iterator[list[Outcome]]:
+    def outcomes(
+        self, batches: Iterable[Sequence[EvaluationTask]], stop: StopFlag | None = None
+    ) -> Iterator[list[Outcome]]:
         # pure=False: equal batches are still evaluated (and timed) each time they are sent.
         futures = [self._client.submit(evaluate_batch, list(batch), pure=False) for batch in batches]
         try:
             for future in futures:
-                try:
-                    yield future.result()
-                except ImportError as exc:
-                    raise InputError(
-                        f"--scheduler {self.address}: a worker cannot import pneubend ({exc}); "
-                        "install the same pneubend on every worker"
-                    ) from None
+                yield self._result(future, stop)
         finally:
-            self._client.cancel(futures)
+            if self._client.status == "running":
+                self._client.cancel(futures)
+
+    def _result(self, future, stop: StopFlag | None) -> list[Outcome]:
+        from distributed.client import FutureCancelledError
+        from distributed.scheduler import KilledWorker
+
+        asked = without_workers = time.monotonic()
+        while True:
+            _check(stop)
+            try:
+                return future.result(timeout=POLL_S)
+            except TimeoutError:
+                pass
+            except ImportError as exc:
+                raise InputError(
+                    f"--scheduler {self.address}: a worker cannot import pneubend ({exc}); "
+                    "install the same pneubend on every worker"
+                ) from None
+            except KilledWorker as exc:
+                lost = f"the Dask cluster at {self.address} lost the workers of a batch ({exc})"
+                raise RigFault("cluster", lost) from None
+            except (FutureCancelledError, OSError) as exc:
+                raise self._lost(f"a batch was lost ({type(exc).__name__})") from None
+            if self._client.status != "running":
+                raise self._lost(f"the client is {self._client.status}")
+            now = time.monotonic()
+            if now - asked >= WORKER_CHECK_S:
+                asked = now
+                if self._ask(self._client.nthreads):
+                    without_workers = now
+                elif now - without_workers >= NO_WORKERS_DEADLINE_S:
+                    raise RigFault(
+                        "cluster",
+                        f"the Dask cluster at {self.address} has had no worker for {NO_WORKERS_DEADLINE_S:g} s; "
+                        "what finished is kept",
+                    )
+
+    def _ask(self, question):
+        """The scheduler's answer to `question` (a client method), or a fault if none comes in CONNECT_TIMEOUT_S."""
+        try:
+            return question(callback_timeout=CONNECT_TIMEOUT_S)
+        except (TimeoutError, OSError) as exc:
+            raise self._lost(f"it did not answer within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__})") from None
+
+    def _lost(self, why: str) -> RigFault:
+        return RigFault("cluster", f"lost the Dask scheduler at {self.address}: {why}; what finished is kept")
 
     def close(self) -> None:
-        self._client.close()
+        try:
+            if hasattr(self, "_client"):
+                self._client.close(timeout=CONNECT_TIMEOUT_S)
+        except (TimeoutError, OSError):
+            pass  # a scheduler already gone: nothing is left to close
+        finally:
+            for name, level in self._log_levels.items():
+                logging.getLogger(name).setLevel(level)
 
 
+# Dask's loggers that print on their own (each has its handler and level), and tornado's under them.
+_DASK_LOGS = ("distributed", "distributed.client", "tornado")
 _ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
 
 
-def _check_address(address: str) -> None:
+def _check_address(address: str) -> tuple[str, str, int]:
     """Refuse a scheduler address that is not [tcp:// or tls://]HOST:PORT before any client is made (a client
-    half-made from a malformed one lingers and prints a traceback when collected)."""
+    half-made from a malformed one lingers and prints a traceback when collected); else its scheme, host, port."""
     match = _ADDRESS.fullmatch(address)
     if not match or not 1 <= int(match.group(3)) <= 65535:
         raise InputError(f"--scheduler {address!r}: expected tcp://HOST:PORT (a port 1-65535), e.g. tcp://node1:8786")
+    return match.group(1) or "tcp", match.group(2), int(match.group(3))
+
+
+def _security(address: str):
+    """Dask's TLS settings (its config's distributed.comm.tls), refused unless they give this client a certificate
+    authority and a certificate (Dask makes no TLS context without both)."""
+    from distributed.security import Security
+
+    security = Security()
+    if security.get_connection_args("client").get("ssl_context") is None:
+        raise InputError(
+            f"--scheduler {address}: tls:// needs Dask's TLS settings: distributed.comm.tls.ca-file and "
+            "distributed.comm.tls.client.cert (and .key) in the Dask config, or DASK_DISTRIBUTED__COMM__TLS__CA_FILE, "
+            "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT"
+        )
+    return security
 
 
 def open_runner(scheduler: str | None, jobs: int, local: type[ThreadRunner] | type[ProcessRunner]) -> Runner:
@@ -173,10 +282,16 @@ def check_local_jobs(jobs: int | None, scheduler: str | None) -> int:
     return jobs
 
 
+def _check(stop: StopFlag | None) -> None:
+    if stop is not None:
+        stop.check()
+
+
 @contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT held back from this thread, and from the processes it starts, until the block ends (then delivered)."""
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+def _stop_signals_blocked() -> Iterator[None]:
+    """The stop signals held back from this thread, and from the processes it starts, until the block ends (then
+    delivered)."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, set(STOP_SIGNALS))
     try:
         yield
     finally:
