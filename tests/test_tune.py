@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import optuna
@@ -31,6 +32,7 @@ from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.rig import log_outcome
 from pneubend_cli.tuning.space import with_parameters, write_fragment
+from pneubend_cli.tuning.study import DATABASE_CONNECT_TIMEOUT_S
 
 from conftest import PAPER_CONFIG, ROOT, pneubend
 
@@ -253,3 +255,16 @@ def test_an_outcome_from_a_run_log_is_the_evaluation_paths(paper_config):
     assert from_log.clamp_fraction == kernel.clamp_fraction
     assert from_log.valve_saturated_fraction == kernel.valve_saturated_fraction
     assert from_log.metrics == pytest.approx(kernel.metrics)
+
+
+def test_a_database_server_that_never_answers_is_refused_within_the_connect_timeout(tmp_path):
+    """A port that accepts TCP and never speaks PostgreSQL: a connect timeout, not a hang; nothing written."""
+
+    with socket.create_server(("127.0.0.1", 0)) as silent:  # the kernel accepts; nobody ever answers
+        url = f"postgresql://tuner@127.0.0.1:{silent.getsockname()[1]}/db"
+        start = time.monotonic()
+        done = pneubend("tune", PAPER_CONFIG, "-m", "pid", "--trials", "2", "--storage", url, "--out", tmp_path / "o")
+        elapsed_s = time.monotonic() - start
+    assert done.returncode == 2 and f"--storage {url}" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "o").exists()
+    assert elapsed_s < 3 * DATABASE_CONNECT_TIMEOUT_S + 60  # libpq tries with and without SSL; start-up

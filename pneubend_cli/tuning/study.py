@@ -41,6 +41,9 @@ from pneubend_cli.tuning.space import with_parameters
 PRUNER_STARTUP_TRIALS = 10
 # Tries to open an RDB storage whose tables another worker may be creating at the same moment.
 SCHEMA_ATTEMPTS = 4
+# How long a database server may take to accept a connection (libpq's connect_timeout, in whole seconds), unless
+# the URL sets its own.
+DATABASE_CONNECT_TIMEOUT_S = 10
 
 
 @dataclass(frozen=True)
@@ -78,13 +81,21 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
         raise InputError(f"--storage {url}: an in-memory study is lost at exit; give a file (sqlite:///study.db)")
     for attempt in range(SCHEMA_ATTEMPTS):
         try:
-            return optuna.storages.RDBStorage(url)
+            return optuna.storages.RDBStorage(url, engine_kwargs=_connect_args(url))
         except Exception as exc:  # the driver's own error types: a wrong host, user, database or a missing driver
             # Workers started together race to create the tables; the loser finds them made on a retry.
             if attempt + 1 == SCHEMA_ATTEMPTS or "already exists" not in str(exc):
                 problem = " ".join(str(exc).split())  # a driver's message spans lines
                 raise InputError(f"--storage {url}: cannot open ({type(exc).__name__}: {problem})") from None
             time.sleep(0.5 * (attempt + 1))
+
+
+def _connect_args(url: str) -> dict:
+    """A PostgreSQL storage gets a connect timeout (libpq has none by default: a server that accepts and never
+    answers would hang the tune); others need none."""
+    if not url.startswith("postgresql") or "connect_timeout=" in url:
+        return {}
+    return {"connect_args": {"connect_timeout": DATABASE_CONNECT_TIMEOUT_S}}
 
 
 def _is_journal(path: Path) -> bool:
