@@ -2,6 +2,7 @@
 shared by two worker processes."""
 
 import json
+import multiprocessing
 import os
 import pwd
 import shutil
@@ -32,7 +33,7 @@ from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.rig import log_outcome
 from pneubend_cli.tuning.space import with_parameters, write_fragment
-from pneubend_cli.tuning.study import DATABASE_CONNECT_TIMEOUT_S
+from pneubend_cli.tuning.study import DATABASE_CONNECT_TIMEOUT_S, open_storage
 
 from conftest import PAPER_CONFIG, ROOT, pneubend
 
@@ -268,3 +269,26 @@ def test_a_database_server_that_never_answers_is_refused_within_the_connect_time
     assert done.returncode == 2 and f"--storage {url}" in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "o").exists()
     assert elapsed_s < 3 * DATABASE_CONNECT_TIMEOUT_S + 60  # libpq tries with and without SSL; start-up
+
+
+def _open_when_all_are_ready(url: str, ready, errors) -> None:
+    ready.wait()
+    try:
+        open_storage(url, Path("."))
+    except InputError as exc:
+        errors.put(str(exc))
+
+
+def test_processes_creating_one_new_sqlite_storage_at_once_all_open_it(tmp_path):
+    """The tables and the schema version are created once; whoever loses the race opens what the winner made."""
+    context = multiprocessing.get_context("spawn")
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    ready, errors = context.Barrier(4), context.Queue()
+    processes = [context.Process(target=_open_when_all_are_ready, args=(url, ready, errors)) for _ in range(4)]
+    for process in processes:
+        process.start()
+    for process in processes:
+        process.join(timeout=120)
+        assert process.exitcode == 0
+    assert errors.empty()
+    assert optuna.get_all_study_summaries(url) == []

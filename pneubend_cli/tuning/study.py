@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import optuna
+import sqlalchemy.exc
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
@@ -84,10 +85,16 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
             return optuna.storages.RDBStorage(url, engine_kwargs=_connect_args(url))
         except Exception as exc:  # the driver's own error types: a wrong host, user, database or a missing driver
             # Workers started together race to create the tables; the loser finds them made on a retry.
-            if attempt + 1 == SCHEMA_ATTEMPTS or "already exists" not in str(exc):
+            if attempt + 1 == SCHEMA_ATTEMPTS or not _lost_schema_race(exc):
                 problem = " ".join(str(exc).split())  # a driver's message spans lines
                 raise InputError(f"--storage {url}: cannot open ({type(exc).__name__}: {problem})") from None
             time.sleep(0.5 * (attempt + 1))
+
+
+def _lost_schema_race(exc: Exception) -> bool:
+    """Whether `exc` is what opening a storage meets while another process creates the same tables: a table
+    that already exists, or the schema version row inserted twice (a unique constraint)."""
+    return isinstance(exc, sqlalchemy.exc.IntegrityError) or "already exists" in str(exc)
 
 
 def _connect_args(url: str) -> dict:
