@@ -12,12 +12,15 @@ import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import pneubend_cli as pb
 from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.config.yaml_files import MAX_ALIASES, MAX_EXPANDED_NODES, MAX_YAML_BYTES, parse_yaml
 from pneubend_cli.csv_columns import read_numeric_columns, read_numeric_table
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.limits import MAX_RUN_TICKS
 from pneubend_cli.references.resolve import export_references, select_references
 from pneubend_cli.text_files import read_text
 
@@ -590,3 +593,32 @@ def test_a_home_relative_out_is_the_home_directory_for_every_writer(tmp_path, mo
 
     monkeypatch.setenv("HOME", str(tmp_path))
     assert output_parent("~/runs") == tmp_path / "runs"
+
+
+@pytest.mark.parametrize("call", ["simulate", "compare"])
+def test_a_reference_array_past_the_tick_limit_is_refused_before_it_is_copied(call):
+    """50 M ticks (once 19 GB of memory) and 1e11 (once a MemoryError) are InputErrors naming the limit."""
+    for ticks in (MAX_RUN_TICKS + 1, 50_000_000, 10**11):
+        angles = np.broadcast_to(np.float64(1.0), (ticks,))  # no memory behind it: a copy would be the first
+        with pytest.raises(InputError, match=f"{MAX_RUN_TICKS:,} ticks"):
+            pb.simulate(reference=angles) if call == "simulate" else pb.compare(references=[angles])
+
+
+@pytest.mark.parametrize("reference", [[10**400, 1.0], [1.0, -(10**309)]])
+def test_a_python_int_beyond_any_float_in_a_reference_is_bad_input(reference):
+    with pytest.raises(InputError, match="reference"):
+        pb.simulate(reference=reference * 10)
+
+
+@pytest.mark.parametrize("reading", [True, False, 10**400, "1.0", None, 1j])
+@pytest.mark.parametrize("position", [0, 1, 2])
+def test_the_controller_refuses_what_is_no_real_number_as_bad_input_and_keeps_its_state(reading, position):
+    controller = pb.Controller(method="two_dof")
+    reference = pb.Controller(method="two_dof")
+    args = [10.0, 9.0, 30.0]
+    controller.step(*args), reference.step(*args)
+    bad = list(args)
+    bad[position] = reading
+    with pytest.raises(InputError, match=["ref_deg", "angle_deg", "pressure_kpa"][position]):
+        controller.step(*bad)
+    assert controller.step(11.0, 9.5, 31.0) == reference.step(11.0, 9.5, 31.0)

@@ -70,7 +70,7 @@ def _matches(value: Any, expected: Any) -> bool:
     if expected is int:
         return isinstance(value, numbers.Integral) and not isinstance(value, booleans)
     if expected is float:
-        return isinstance(value, numbers.Real) and not isinstance(value, booleans)
+        return isinstance(value, numbers.Real) and not isinstance(value, booleans) and not _too_large(value)
     if np is not None and expected is np.ndarray:  # an array of numbers: not of booleans, complex, text, objects
         return isinstance(value, np.ndarray) and value.dtype.kind in "iuf"
     return isinstance(value, origin or expected)
@@ -104,8 +104,17 @@ _NAMES = {  # by qualified name, so that numpy need not be imported to name its 
 }
 
 
+def _too_large(value: numbers.Real) -> bool:
+    """Whether `value` is a whole number beyond every float (Python's ints have no bound; float() raises)."""
+    return isinstance(value, numbers.Integral) and abs(int(value)) > sys.float_info.max
+
+
 def _kind(value: Any) -> str:
-    return "None" if value is None else a_or_an(type(value).__name__)
+    if value is None:
+        return "None"
+    if isinstance(value, numbers.Integral) and _too_large(value):
+        return f"{a_or_an(type(value).__name__)} too large for a float (beyond {sys.float_info.max:.2g})"
+    return a_or_an(type(value).__name__)
 
 
 def _shown(value: Any) -> str:

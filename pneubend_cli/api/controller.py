@@ -6,13 +6,17 @@ threading state tuples by hand. It never reads a clock: call it once every `dt_s
 """
 
 import math
+import numbers
+import sys
 from collections.abc import Sequence
+
+import numpy as np
 
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, loaded_config, method_of
 from pneubend_cli.config.controller import Method
 from pneubend_cli.control.cascade import ControllerOutput, controller_params, controller_step, initial_controller_state
-from pneubend_cli.errors import InputError
+from pneubend_cli.errors import InputError, a_or_an
 from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
 
@@ -106,6 +110,9 @@ class Controller:
 
         Raises
         ------
+        InputError
+            An input that is not a real number (True and False are not, nor an int too large
+            for a float), before it reaches the state.
         ValueError
             An input that is not a finite number, or beyond the bounds a run's loop calls
             divergence (|angle| > 1e4 deg, |pressure| > 1e5 kPa): a failed sensor. The state
@@ -125,8 +132,14 @@ class Controller:
 
 
 def _check_inputs(values) -> None:
-    """Refuse a reading or reference that no sensor or actuator could give, before it reaches the state."""
+    """Refuse a reading or reference that no sensor or actuator could give, before it reaches the state: what is
+    no real number (True, a text) or none a float holds is InputError, as every API argument of the wrong kind."""
     for name, value, bound in values:
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+            raise InputError(f"Controller.step: {name}={value!r} is {a_or_an(type(value).__name__)}; expected a number")
+        if isinstance(value, numbers.Integral) and abs(int(value)) > sys.float_info.max:
+            bits = int(value).bit_length()
+            raise InputError(f"Controller.step: {name} is an int of {bits} bits, too large for a float")
         if not math.isfinite(value) or abs(value) > bound:
             raise ValueError(
                 f"{name} = {value!r}: not a finite number within +-{bound:g}; the controller state is unchanged"

@@ -8,7 +8,7 @@ the manifest with how the run ended, metrics.json and figures. `compare` (and
 `pneubend compare`) runs `experiment.compare.run_compare` the same way.
 """
 
-from collections.abc import Sequence
+from collections.abc import Sequence, Sized
 from os import PathLike
 from pathlib import Path
 
@@ -21,7 +21,9 @@ from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Metho
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.references import CsvReference, ReferenceConfig
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.limits import IN_MEMORY_RUN_BYTES_PER_TICK
 from pneubend_cli.experiment.progress import Progress, progress_of
+from pneubend_cli.experiment.sizes import check_log_fits, check_memory, check_ticks
 from pneubend_cli.output_dirs import output_parent
 from pneubend_cli.references.resolve import Reference, tracked_references
 
@@ -223,10 +225,10 @@ def _inverse_model_ready(
 
 
 def _out_dir(out: str | PathLike | None, ticks: int, what: str) -> Path | None:
-    """The parent directory to write under, its disk checked for a log of `ticks` rows; None: in memory."""
-    from pneubend_cli.experiment.sizes import check_log_fits
-
+    """The parent directory to write under, its disk checked for a log of `ticks` rows; None: in memory, the
+    memory checked for the log instead."""
     if out is None:
+        check_memory(ticks * IN_MEMORY_RUN_BYTES_PER_TICK, f"{what} kept in memory (no out)")
         return None
     out_dir = output_parent(out, "out")
     check_log_fits(ticks, LOG_WIDTH, out_dir, what)
@@ -262,14 +264,18 @@ def _reference(
         dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
         (tracked,) = tracked_references(config.references, base_dir, [choice], dt_s, theta_max_deg)
         return tracked
-    angles = _angles(source, config.controller.tuner.theta_max_deg)
+    angles = _angles(source, config.controller.dt_s, config.controller.tuner.theta_max_deg)
     ref_config = CsvReference(kind="csv", name=ARRAY_REFERENCE_NAME, path=Path(ARRAY_REFERENCE_FILE))
     return ref_config, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles")
 
 
-def _angles(source: Sequence[float] | np.ndarray, theta_max_deg: float) -> np.ndarray:
+def _angles(source: Sequence[float] | np.ndarray, dt_s: float, theta_max_deg: float) -> np.ndarray:
+    length = source.size if isinstance(source, np.ndarray) else len(source) if isinstance(source, Sized) else 0
+    check_ticks(length, dt_s, "reference (an array, one angle per tick)")
     try:
         angles = np.array(source, dtype=np.float64)
+    except OverflowError:
+        raise InputError("reference: a number too large for a float (beyond 1.8e308)") from None
     except (TypeError, ValueError):
         raise InputError(
             f"reference: expected a name, a CSV path or angles in deg, got {type(source).__name__}"

@@ -14,6 +14,9 @@ MIN_IDENTIFY_RAMP_TICKS = 50
 # identification keeps its whole record: the log's columns, about three copies.
 RUN_BYTES_PER_TICK = 8
 IDENTIFY_COPIES = 3
+# A run kept in memory (the API without `out`) holds its whole log: its arrays while it runs, then the
+# DataFrame built from them (measured: 50 M ticks peaked at 19.4 GB, 390 B per tick).
+IN_MEMORY_RUN_BYTES_PER_TICK = 400
 # Keep this much memory available after those arrays would be allocated.
 MEMORY_RESERVE_BYTES = 256 * 2**20
 # Bytes per log.csv row and column, an upper estimate (17 significant digits, sign,

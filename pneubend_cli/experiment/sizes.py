@@ -29,6 +29,16 @@ def planned_ticks(duration_s: float, dt_s: float, what: str) -> int:
     return int(round(duration_s / dt_s)) + 1
 
 
+def check_ticks(ticks: int, dt_s: float, what: str) -> None:
+    """Refuse `ticks` ticks (a reference given tick by tick: an array, a CSV at the control rate) past
+    MAX_RUN_TICKS, before anything of that size is allocated."""
+    if ticks > MAX_RUN_TICKS:
+        raise InputError(
+            f"{what}: {ticks:,} ticks, more than the limit of {MAX_RUN_TICKS:,} ticks "
+            f"({MAX_RUN_TICKS * dt_s / 3600:.3g} h at {1 / dt_s:g} Hz)"
+        )
+
+
 def check_study_runs(runs: int, yes: bool, what: str) -> None:
     """A study of `runs` runs (a sweep's grid, robust's samples): refused past MAX_STUDY_RUNS; above
     CONFIRM_STUDY_RUNS only with --yes (``yes``), since it would run for a long time unasked."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from pneubend_cli.config.references import REFERENCE_NAME_PATTERN, CsvReference, ReferenceConfig
 from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.sizes import check_memory, planned_ticks
+from pneubend_cli.experiment.sizes import check_memory, check_ticks, planned_ticks
 from pneubend_cli.output_dirs import output_directory
 from pneubend_cli.references import generators
 from pneubend_cli.references.csv_io import read_reference_csv, write_reference_csv
@@ -84,6 +84,7 @@ def load_csv_reference(path: Path, dt_s: float, theta_max_deg: float) -> np.ndar
     times = times - times[0]
     intervals = np.diff(times)
     if np.all(np.abs(intervals - dt_s) <= RATE_TOLERANCE * dt_s + 1e-9):
+        check_ticks(angles.size, dt_s, f"{path}: {angles.size:,} rows at the control rate")
         return angles
     what = f"{path}: time {times[-1]:.6g} s after the first row"
     check_memory(planned_ticks(times[-1], dt_s, what) * GENERATOR_BYTES_PER_TICK, what)
