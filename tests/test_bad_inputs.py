@@ -20,7 +20,7 @@ from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.config.yaml_files import MAX_ALIASES, MAX_EXPANDED_NODES, MAX_YAML_BYTES, parse_yaml
 from pneubend_cli.csv_columns import read_numeric_columns, read_numeric_table
 from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.limits import MAX_RUN_TICKS
+from pneubend_cli.experiment.limits import MAX_IDENTIFY_CSV_BYTES, MAX_IDENTIFY_SAMPLES, MAX_RUN_TICKS
 from pneubend_cli.references.resolve import export_references, select_references
 from pneubend_cli.text_files import read_text
 
@@ -622,3 +622,22 @@ def test_the_controller_refuses_what_is_no_real_number_as_bad_input_and_keeps_it
     with pytest.raises(InputError, match=["ref_deg", "angle_deg", "pressure_kpa"][position]):
         controller.step(*bad)
     assert controller.step(11.0, 9.5, 31.0) == reference.step(11.0, 9.5, 31.0)
+
+
+def test_an_identification_csv_past_the_sample_limit_is_refused_before_any_fit(tmp_path):
+    rows = MAX_IDENTIFY_SAMPLES + 1
+    pressure = 100.0 * (1.0 - np.abs(np.linspace(-3.0, 3.0, rows) % 2.0 - 1.0))
+    csv = tmp_path / "long.csv"
+    np.savetxt(csv, np.column_stack([pressure, 0.2 * pressure]), fmt="%.3f", delimiter=",", header="p,a", comments="")
+    done = pneubend("identify", "--from-csv", csv, "--input-col", "p", "--output-col", "a", "--out", tmp_path / "o")
+    assert done.returncode == 2 and str(csv) in done.stderr and f"{MAX_IDENTIFY_SAMPLES:,}" in done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "o").exists()
+
+
+def test_an_identification_csv_larger_than_any_within_the_limit_is_refused_unread(tmp_path):
+    csv = tmp_path / "huge.csv"
+    with csv.open("wb") as handle:
+        handle.truncate(MAX_IDENTIFY_CSV_BYTES + 1)  # sparse: no disk behind it
+    with pytest.raises(InputError, match=f"{MAX_IDENTIFY_CSV_BYTES:,} bytes"):
+        pb.identify(from_csv=csv, input_col="p", output_col="a", out=tmp_path / "o")
+    assert not (tmp_path / "o").exists()

@@ -103,15 +103,22 @@ def identify(
 def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, output_col, time_col, time_unit,
                   held_out_from):  # fmt: skip
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
-    from pneubend_cli.experiment.identify import CsvSource, identify_from_csv
+    from pneubend_cli.experiment.identify import (
+        CsvSource,
+        check_identify_csv_file,
+        check_identify_samples,
+        identify_from_csv,
+    )
     from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
     settings = config.identify
+    check_identify_csv_file(path)
     record = read_identification_csv(
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )
+    check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
     if settings.model == "twin":
         fitted = ~record.held_out
         misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])

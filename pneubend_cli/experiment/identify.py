@@ -27,7 +27,12 @@ from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.limits import IDENTIFY_COPIES, MIN_IDENTIFY_RAMP_TICKS
+from pneubend_cli.experiment.limits import (
+    IDENTIFY_BYTES_PER_SAMPLE,
+    MAX_IDENTIFY_CSV_BYTES,
+    MAX_IDENTIFY_SAMPLES,
+    MIN_IDENTIFY_RAMP_TICKS,
+)
 from pneubend_cli.experiment.logfile import CsvLog, tick_decimals
 from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
 from pneubend_cli.experiment.progress import LazyProgress
@@ -43,6 +48,7 @@ from pneubend_cli.identification.probe import major_loop, reversal_curve_turning
 from pneubend_cli.identification.record import IdentificationRecord
 from pneubend_cli.identification.selection import table_records
 from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
+from pneubend_cli.text_files import regular_file_size
 
 IDENTIFY_FIGURES = ("hysteresis", "deadzones", "fit")
 # Columns a backend adds to the pressure loop's log, at most (both backends add two).
@@ -197,9 +203,30 @@ def check_identify_size(config: ExperimentConfig, out_dir: Path) -> None:
     """Refuse, before anything is written, an identification the memory (it keeps its whole record) or the
     disk (its log) cannot hold."""
     ticks = planned_identify_ticks(config)
+    check_identify_samples(ticks, f"identify: its waveform of {ticks:,} ticks")
     columns = len(PRESSURE_LOG_COLUMNS) + IDENTIFY_EXTRA_COLUMNS + 1
-    check_memory(ticks * columns * 8 * IDENTIFY_COPIES, f"identify ({ticks:,} ticks)")
     check_log_fits(ticks, columns, out_dir, "identify")
+
+
+def check_identify_csv_file(path: Path) -> None:
+    """Refuse, before it is read, an identification CSV larger than any of MAX_IDENTIFY_SAMPLES rows is."""
+    size = regular_file_size(path, "identification CSV")
+    if size > MAX_IDENTIFY_CSV_BYTES:
+        raise InputError(
+            f"{path}: {size:,} bytes, more than an identification CSV of at most {MAX_IDENTIFY_SAMPLES:,} rows "
+            f"takes (limit {MAX_IDENTIFY_CSV_BYTES:,} bytes)"
+        )
+
+
+def check_identify_samples(samples: int, what: str) -> None:
+    """One limit for every identification, of a backend's waveform or of a CSV's rows: at most
+    MAX_IDENTIFY_SAMPLES samples, and memory for IDENTIFY_BYTES_PER_SAMPLE each."""
+    if samples > MAX_IDENTIFY_SAMPLES:
+        raise InputError(
+            f"{what}: more than the limit of {MAX_IDENTIFY_SAMPLES:,} samples an identification takes "
+            "(fewer cycles or a higher rate; or decimate the CSV)"
+        )
+    check_memory(samples * IDENTIFY_BYTES_PER_SAMPLE, what)
 
 
 def _record_on_backend(

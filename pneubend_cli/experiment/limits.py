@@ -10,10 +10,16 @@ MAX_RUN_TICKS = 24 * 3600 * 500
 # An identification's ramp from 0 to its top pressure takes at least this many ticks: a loop
 # sampled more coarsely has too few points per branch to fit (or cross-validate) a model.
 MIN_IDENTIFY_RAMP_TICKS = 50
-# Bytes of memory per tick that grow with a run: its reference (float64). An
-# identification keeps its whole record: the log's columns, about three copies.
+# Bytes of memory per tick that grow with a run: its reference (float64).
 RUN_BYTES_PER_TICK = 8
-IDENTIFY_COPIES = 3
+# An identification (of the twin or rig, or of a CSV) keeps its whole record and fits every family to it, with
+# cross-validation: measured, about 5.5 KiB per sample at the peak (100,000 CSV rows: 800 MB RSS, 250 MB of which
+# the interpreter). It takes at most this many samples (twice the default waveform's 250,003; 1000 s at 500 Hz).
+IDENTIFY_BYTES_PER_SAMPLE = 6 * 1024
+MAX_IDENTIFY_SAMPLES = 500_000
+# An identification CSV larger than this is refused before it is read: MAX_IDENTIFY_SAMPLES rows of a few columns
+# of 17-digit numbers each stay well inside it.
+MAX_IDENTIFY_CSV_BYTES = MAX_IDENTIFY_SAMPLES * 200
 # A run kept in memory (the API without `out`) holds its whole log: its arrays while it runs, then the
 # DataFrame built from them (measured: 50 M ticks peaked at 19.4 GB, 390 B per tick).
 IN_MEMORY_RUN_BYTES_PER_TICK = 400
