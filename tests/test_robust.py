@@ -111,11 +111,28 @@ def test_bad_distributions_are_refused(text, message):
         ("plant.sensors.adc_bits=+-1%", "not a real-valued parameter"),
         ("plant.chamber.pressure_sensor_at=+-1%", "not a real-valued parameter"),
         ("plant.hysteresis.weights.7=+-1%", "no such plant parameter"),
+        ("plant.hysteresis.weights.x=+-1%", "no such plant parameter"),
+        ("plant.valve=+-1%", "name one of its fields"),
     ],
 )
 def test_variations_must_name_a_real_plant_parameter(text, message):
     with pytest.raises(InputError, match=message):
         check_variations([parse_variation(text)], PlantConfig())
+
+
+@pytest.mark.parametrize(("first", "second"), [("1", "+1"), ("-1", "3"), ("0", "00"), ("2", " 2")])
+def test_one_list_element_under_two_spellings_is_varied_twice(first, second):
+    twice = [parse_variation(f"plant.hysteresis.weights.{k}=+-5%") for k in (first, second)]
+    with pytest.raises(InputError, match="varied twice"):
+        check_variations(twice, PlantConfig())
+    (column,) = check_variations(twice[:1], PlantConfig())
+    assert column == f"plant.hysteresis.weights.{int(first) % 4}"
+
+
+def test_a_section_is_refused_by_its_name_not_by_its_contents():
+    with pytest.raises(InputError) as refused:
+        check_variations([parse_variation("plant.valve=+-1%")], PlantConfig())
+    assert "--vary plant.valve:" in str(refused.value) and "{" not in str(refused.value)
 
 
 def test_a_list_varies_element_by_element_and_once():

@@ -203,19 +203,50 @@ def _draws_finite(kind: str, a: float, b: float) -> bool:
 
 
 def _leaf_columns(variation: Variation, plant: dict) -> list[str]:
+    """The columns `variation` varies, each spelled canonically (a list index as its non-negative decimal), so
+    one parameter under two spellings (`weights.1`, `weights.+1`, `weights.-1` of three) is one column."""
     path = variation.path
     head, _, rest = path.partition(".")
     if head != "plant" or not rest:
         raise InputError(f"--vary {path}: only plant parameters vary; expected plant.SECTION.FIELD")
-    try:
-        value = _get(plant, path)
-    except (KeyError, IndexError, ValueError, TypeError):
-        raise InputError(f"--vary {path}: no such plant parameter (see the plant section of the config)") from None
+    path, value = _canonical(path, plant)
     if _is_real(value):
         return [path]
     if isinstance(value, list) and value and all(_is_real(v) for v in value):
         return [f"{path}.{i}" for i in range(len(value))]
-    raise InputError(f"--vary {path}: {value!r} is not a real-valued parameter (or a list of them)")
+    if isinstance(value, dict):
+        raise InputError(
+            f"--vary {variation.path}: a section, not a parameter; name one of its fields ({', '.join(value)})"
+        )
+    raise InputError(
+        f"--vary {variation.path}: a {type(value).__name__}, not a real-valued parameter (or a list of them)"
+    )
+
+
+def _canonical(path: str, plant: dict) -> tuple[str, Any]:
+    """`path` with every list index as its non-negative decimal, and the value there."""
+    node: Any = plant
+    keys = ["plant"]
+    for key in path.split(".")[1:]:
+        if isinstance(node, list):
+            try:
+                index = int(key)
+            except ValueError:
+                index = None
+            if index is None or not -len(node) <= index < len(node):
+                raise InputError(
+                    f"--vary {path}: no such plant parameter ({key!r} is not an index of a list of {len(node)}, "
+                    f"0..{len(node) - 1})"
+                )
+            index %= len(node)
+            keys.append(str(index))
+            node = node[index]
+        elif isinstance(node, dict) and key in node:
+            keys.append(key)
+            node = node[key]
+        else:
+            raise InputError(f"--vary {path}: no such plant parameter (see the plant section of the config)")
+    return ".".join(keys), node
 
 
 def _is_real(value: Any) -> bool:
