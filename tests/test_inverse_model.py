@@ -1,4 +1,5 @@
-"""Inverse-model feedforward: every inverse undoes its model, eq. 2 carries P_inv, the start is bumpless,
+"""Inverse-model feedforward: every inverse undoes its model, P_d = P_inv + the feedback, tracking recovers
+after a clamp,
 a plant that is the model is tracked by the feedforward alone, and the command line around it."""
 
 import json
@@ -70,32 +71,71 @@ def _log(config, method, reference, seed=0):
                            lambda *_: None), pressure_ff  # fmt: skip
 
 
-def test_eq2_carries_the_inverse_pressure_and_the_pid_corrects_around_it(inverse_config):
+def test_p_d_is_the_inverse_pressure_plus_the_accumulated_feedback(inverse_config):
     reference = _shipped("short_30s", inverse_config)
     log, p_inv = _log(inverse_config, Method.INVERSE_MODEL, reference)
     p_d = log[:, COL["pressure_ref_kpa"]]
-    assert log[1:, COL["dp_ff_kpa"]] == pytest.approx(np.diff(p_inv), abs=1e-12)
-    free = (p_d[1:] > 0.0) & (p_d[1:] < inverse_config.controller.outer.pressure_ref_max_kpa)  # not clamped
-    assert free.mean() > 0.9
-    increments = log[1:, COL["dp_ff_kpa"]] + log[1:, COL["dp_fb_kpa"]]
-    assert np.diff(p_d)[free] == pytest.approx(increments[free], abs=1e-9)  # eq. 2
+    assert np.cumsum(log[:, COL["dp_ff_kpa"]]) == pytest.approx(p_inv, abs=1e-9)  # the increments sum to P_inv
+    free = (p_d > 0.0) & (p_d < inverse_config.controller.outer.pressure_ref_max_kpa)  # not clamped
+    both = free[1:] & free[:-1]
+    feedback = p_d - p_inv  # F, positional form: P_d = P_inv + F
+    assert np.diff(feedback)[both] == pytest.approx(log[1:, COL["dp_fb_kpa"]][both], abs=1e-9)
     assert np.all(log[:, COL["kff"]] == inverse_config.controller.feedforward.kff_kpa_s_per_deg)  # FF-D unused
 
 
 @pytest.mark.parametrize("method", [Method.INVERSE_MODEL, Method.INVERSE_MODEL_FB_ADAPTIVE])
-def test_the_start_is_bumpless_even_from_a_bent_reference(inverse_config, method):
-    # A reference starting at 40 deg, where P_inv(0) is about 100 kPa: the first increment is 0, not a jump.
+def test_from_a_bent_reference_the_model_pressure_is_asked_at_once(inverse_config, method):
+    # A reference starting at 40 deg, where P_inv(0) is about 100 kPa: P_d starts there, plus the feedback.
     config = SineReference(kind="sine", name="s", duration_s=4.0, offset_deg=40.0, amplitude_deg=5.0, frequency_hz=0.5)
     reference = generators.sine(config, 0.002)
     log, p_inv = _log(inverse_config, method, reference)
     assert p_inv[0] > 80.0
-    assert log[0, COL["dp_ff_kpa"]] == 0.0
-    p_d = log[:50, COL["pressure_ref_kpa"]]
-    assert p_d[0] == pytest.approx(log[0, COL["dp_fb_kpa"]], abs=1e-12)  # the feedback's first increment alone
-    assert p_d[0] < 0.05 * p_inv[0]
-    # Every early step is the feedback's plus the model's own (small) increment: never P_inv(0) at once.
-    assert np.diff(p_d) == pytest.approx(log[1:50, COL["dp_fb_kpa"]] + np.diff(p_inv[:50]), abs=1e-9)
-    assert log[1:50, COL["dp_ff_kpa"]] == pytest.approx(np.diff(p_inv[:50]), abs=1e-12)
+    assert log[0, COL["dp_ff_kpa"]] == p_inv[0]
+    assert log[0, COL["pressure_ref_kpa"]] == pytest.approx(p_inv[0] + log[0, COL["dp_fb_kpa"]], abs=1e-12)
+
+
+def _clamp_config(inverse_config, *overrides):
+    return load_config(PAPER_CONFIG, [
+        f"controller.inverse_model.path={inverse_config.controller.inverse_model.path}",
+        "controller.outer.pressure_ref_max_kpa=120", "identify.max_pressure_kpa=120", *overrides,
+    ])  # fmt: skip
+
+
+T_S = np.arange(0.0, 20.0, 0.002)
+SINE_DEG = 25.0 - 5.0 * np.cos(2 * np.pi * 0.25 * T_S)  # 20-30 deg, never back to rest
+BUMP = (T_S >= 8.0) & (T_S < 12.0)
+
+
+def _rms_error(log, start_s, stop_s):
+    window = (T_S >= start_s) & (T_S < stop_s)
+    return np.sqrt(np.mean((log[window, COL["ref_deg"]] - log[window, COL["angle_deg"]]) ** 2))
+
+
+def test_tracking_recovers_after_p_d_sat_at_its_clamp(inverse_config):
+    """The sine, and the same sine with a bump of 25 deg in 8-12 s whose P_inv (177 kPa) is past the 120 kPa
+    clamp. After the clamp the error must be that of the run without the bump (an independent run that never
+    clamps past its start-up) to within 5 %, and no worse than before the clamp."""
+    config = _clamp_config(inverse_config)
+    bumped = SINE_DEG + np.where(BUMP, 25.0 * np.sin(np.pi * (T_S - 8.0) / 4.0) ** 2, 0.0)
+    plain, _ = _log(config, Method.INVERSE_MODEL, SINE_DEG)
+    clamped, p_inv = _log(config, Method.INVERSE_MODEL, bumped)
+    assert p_inv.max() > 170.0 and np.mean(clamped[BUMP, COL["pressure_ref_kpa"]] == 120.0) > 0.3
+    assert not np.any(plain[T_S > 2.0, COL["pressure_ref_kpa"]] == 120.0)  # only in the start-up transient
+    assert _rms_error(clamped, 4.0, 8.0) == _rms_error(plain, 4.0, 8.0)  # the same ticks until the bump
+    assert _rms_error(clamped, 14.0, 20.0) == pytest.approx(_rms_error(plain, 14.0, 20.0), rel=0.05)
+    assert _rms_error(clamped, 16.0, 20.0) == pytest.approx(_rms_error(plain, 16.0, 20.0), rel=0.05)
+    assert _rms_error(clamped, 16.0, 20.0) < 1.05 * _rms_error(clamped, 4.0, 8.0)  # back to the pre-clamp level
+
+
+def test_with_feedforward_alone_a_bent_reference_keeps_the_model_offset(inverse_config):
+    """Feedback 1e-9 of Table I: the model's pressure alone tracks the sine from its first tick. An increment
+    form that starts bumpless from P_d = 0 would lack P_inv(0) (32 kPa) for the whole run: 13.6 deg RMSE."""
+    config = _clamp_config(
+        inverse_config, "controller.outer.kp_kpa_per_deg=1e-10", "controller.outer.ki_kpa_per_deg_s=0"
+    )
+    log, p_inv = _log(config, Method.INVERSE_MODEL, SINE_DEG)
+    assert p_inv[0] > 30.0
+    assert _rms_error(log, 4.0, 20.0) < 1.5  # deg: measured 0.87 in 4-8 s
 
 
 def test_on_a_plant_that_is_the_model_the_feedforward_alone_tracks(twin_model_file):

@@ -31,18 +31,25 @@ for complex hysteretic nonlinearities in smart-material systems"; Al Janaideh, R
 & Su 2011, "An analytical generalized Prandtl-Ishlinskii model inversion for hysteresis
 compensation in micropositioning control", IEEE/ASME Trans. Mechatronics 16(4)) drives
 the actuator with P_inv(t) = H^-1[theta_d](t), the pressure that the identified model H
-says gives the reference. It enters eq. 2 as an increment,
-  dP_ff(t) = P_inv(t) - P_inv(t-1),   dP_ff(0) = 0,
-so the accumulated P_d carries the model's pressure (P_d = P_inv - P_inv(0) + the
-summed feedback) and the outer PID corrects around it; with the first increment zero
-the start is bumpless whatever P_inv(0) is. The increment is a pressure difference, not
-a rate, so it is not rescaled by `increment_scale`. The reference is sampled before a
-run, so P_inv is computed for the whole reference in advance from the model file
-(`control.inverse_feedforward`), exactly for any family with an inverse (play-operator
-states and all), and the compiled loop only reads its per-tick increment; it is
-`feedforward_pressure_kpa` (one value per tick of the reference; empty for the other
-methods) and the state's `tick` counts the ticks done. The D feedforward of eq. 1 is
-off in these methods: the inverse model is the feedforward.
+says gives the reference. It enters in positional form (design reference §1: the
+model's offset must survive clamps of P_d):
+  F(t)   = F(t-1) + dP_fb(t)                    (the feedback part, incremental as eq. 2)
+  P_d(t) = clamp(P_inv(t) + F(t), 0, pressure_ref_max_kpa)
+with F's own anti-wind-up: while P_inv + F lies past a clamp, an increment that pushes
+further past it is not added to F (and the error sum stops, as in the paper's methods).
+So when P_d leaves the clamp it is again the model's pressure plus the feedback part it
+had, whatever happened meanwhile; an increment form dP_ff = P_inv(t) - P_inv(t-1) would
+lose the part of P_inv cut off by the clamp until the feedback won it back. The run starts from
+F = 0, so P_d(0) = P_inv(0): a reference that starts away from rest is asked for at
+once. The log's dp_ff_kpa is P_inv(t) - P_inv(t-1) (P_inv(-1) = 0, so they sum to P_inv)
+and dp_fb_kpa the increment of F. P_inv is a pressure, not a rate, so it is not rescaled
+by `increment_scale`; dP_fb is, as in the paper's methods. The reference is sampled
+before a run, so P_inv is computed for the whole reference in advance from the model
+file (`control.inverse_feedforward`), exactly for any family with an inverse (play-
+operator states and all), and the compiled loop only reads it:
+`feedforward_pressure_kpa` (one value per tick of the reference, held past its end;
+empty for the other methods), the state's `tick` counting the ticks done. The D
+feedforward of eq. 1 is off in these methods: the inverse model is the feedforward.
 """
 
 from typing import NamedTuple
@@ -100,6 +107,7 @@ class ControllerState(NamedTuple):
     kp_fb: float
     kff: float
     tick: float  # ticks done (a float, as the evaluation path stores states in float arrays)
+    feedback_part_kpa: float  # F, the accumulated feedback of the inverse-model methods (positional form)
 
 
 class ControllerOutput(NamedTuple):
@@ -187,6 +195,7 @@ def initial_controller_state(params, first_ref_deg):
         kp_fb=params.outer.kp,
         kff=params.kff_initial,
         tick=0.0,
+        feedback_part_kpa=0.0,
     )
 
 
@@ -215,21 +224,30 @@ def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
 
     # Outer loop, incremental; the increments rescaled to the reference rate (module docstring).
     dp_ff = scale * (kff * thd1) if params.feedforward_on else 0.0
-    if params.inverse_feedforward:
-        dp_ff = _inverse_increment(params.feedforward_pressure_kpa, int(state.tick))
     error_sum = state.error_sum_deg + error
     dp_fb = scale * (
         kp * error + params.outer.ki * error_sum * dt + params.outer.kd * (error - state.error_previous_deg) / dt
     )
-    pressure_ref = state.pressure_ref_kpa + dp_ff + dp_fb
+    feedback_part = state.feedback_part_kpa
+    if params.inverse_feedforward:
+        pressure_inv = _inverse_pressure(params.feedforward_pressure_kpa, int(state.tick))
+        dp_ff = pressure_inv - _inverse_pressure(params.feedforward_pressure_kpa, int(state.tick) - 1)
+        feedback_part = state.feedback_part_kpa + dp_fb
+        pressure_ref = pressure_inv + feedback_part
+    else:
+        pressure_ref = state.pressure_ref_kpa + dp_ff + dp_fb
     if pressure_ref > params.pressure_ref_max_kpa:
         pressure_ref = params.pressure_ref_max_kpa
         if error > 0.0:  # Avoid wind-up: the clamp holds, so this error is not accumulated
             error_sum = state.error_sum_deg
+        if dp_fb > 0.0:  # nor is feedback that pushes past the clamp
+            feedback_part = state.feedback_part_kpa
     elif pressure_ref < 0.0:
         pressure_ref = 0.0
         if error < 0.0:
             error_sum = state.error_sum_deg
+        if dp_fb < 0.0:
+            feedback_part = state.feedback_part_kpa
 
     valve_v, integral, pressure_error = pressure_loop_step(
         params, state.inner_integral_kpa_s, state.inner_error_previous_kpa, pressure_ref, pressure_kpa
@@ -247,6 +265,7 @@ def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
         kp_fb=kp,
         kff=kff,
         tick=state.tick + 1.0,
+        feedback_part_kpa=feedback_part,
     )
     output = ControllerOutput(
         valve_v=valve_v,
@@ -264,11 +283,11 @@ def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
 
 
 @njit(cache=True)
-def _inverse_increment(pressure_kpa, tick):
-    """P_inv(t) - P_inv(t-1); 0 at the first tick (bumpless) and past the end of P_inv (held)."""
-    if tick == 0 or tick >= pressure_kpa.size:
+def _inverse_pressure(pressure_kpa, tick):
+    """P_inv at `tick`: 0 before the first tick, held at its last value past the end."""
+    if tick < 0 or pressure_kpa.size == 0:
         return 0.0
-    return pressure_kpa[tick] - pressure_kpa[tick - 1]
+    return pressure_kpa[min(tick, pressure_kpa.size - 1)]
 
 
 @njit(cache=True)

@@ -2,8 +2,8 @@
 
 P_inv = H^-1[theta_d], computed for the whole reference before the run (references are
 sampled in advance), from a `hysteresis_model.json` of any family with an inverse
-(`identification.models`); the compiled loop adds its per-tick increment (control.cascade,
-which documents the formulation). Each run's reference starts the model at rest, as
+(`identification.models`); the compiled loop adds it to the accumulated feedback, in
+positional form (control.cascade, which documents the formulation). Each run's reference starts the model at rest, as
 the actuator does.
 """
 

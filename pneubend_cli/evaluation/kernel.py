@@ -140,7 +140,7 @@ def _first_bad_quantity(plant_state, out):
 
 @njit(cache=True)
 def _load_state(s):
-    return ControllerState(s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10])
+    return ControllerState(s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11])
 
 
 @njit(cache=True)
