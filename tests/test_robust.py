@@ -1,6 +1,7 @@
 """robust: distributions and their parametrisation, seeded valid samples, statistics, paired runs, the command."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -12,7 +13,16 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from pneubend_cli.analysis.robustness import median_ci, paired_ratios, summary_table, win_rates
+from pneubend_cli.analysis.robustness import (
+    MIN_CI_VALUES,
+    markdown_summary,
+    median_ci,
+    order_statistic_ranks,
+    paired_ratios,
+    summary_table,
+    undefined_medians,
+    win_rates,
+)
 from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
@@ -152,14 +162,38 @@ def test_an_invalid_draw_is_drawn_again_and_a_hopeless_one_stops():
         sample_plants(PlantConfig(), [parse_variation("plant.mechanics.damping_ratio=uniform(-2,-1)")], 0, 1)
 
 
-def test_median_ci_is_seeded_and_as_wide_as_theory_says():
-    values = np.random.default_rng(0).standard_normal(400)
-    median, low, high = median_ci(values, 5, "x")
-    assert median == np.median(values) and low < median < high
-    assert (low, high) == median_ci(values, 5, "x")[1:] != median_ci(values, 6, "x")[1:]
-    # The median of n normal values has sd sqrt(pi/2)/sqrt(n): a 95 % interval about 3.92 of them wide.
-    assert high - low == pytest.approx(3.92 * np.sqrt(np.pi / 2 / 400), rel=0.3)
-    assert np.isnan(median_ci(np.array([]), 0, "x")[0]) and np.isnan(median_ci(np.array([1.0]), 0, "x")[1])
+def _exact_coverage(n: int, j: int) -> float:
+    """P(x_(j) <= median <= x_(n+1-j)) for a continuous distribution: 1 - 2 P(Binomial(n, 1/2) <= j - 1)."""
+    return 1.0 - 2.0 * sum(math.comb(n, i) for i in range(j)) / 2.0**n
+
+
+@pytest.mark.parametrize("n", [6, 10, 25, 80])
+def test_median_ci_covers_the_true_median_95_percent_of_the_time(n):
+    # 2000 samples of n from a skewed distribution of known median (exponential: ln 2).
+    draws = np.random.default_rng(n).exponential(1.0, size=(2000, n))
+    intervals = np.array([median_ci(row)[1:] for row in draws])
+    covered = np.mean((intervals[:, 0] <= np.log(2)) & (np.log(2) <= intervals[:, 1]))
+    j, k = order_statistic_ranks(n)
+    assert k == n + 1 - j and _exact_coverage(n, j) >= 0.95 > _exact_coverage(n, j + 1)
+    # Within 3 standard errors of a proportion over 2000 samples (0.015) of the exact coverage, itself >= 95 %
+    # and at most 98.5 % here (the discreteness of the ranks).
+    assert covered == pytest.approx(_exact_coverage(n, j), abs=0.015)
+    assert 0.95 - 0.015 <= covered <= 0.985 + 0.015
+
+
+def test_median_ci_is_undefined_where_no_interval_reaches_95_percent():
+    assert MIN_CI_VALUES == 6  # the range of 5 covers 1 - 2/32 = 93.75 %
+    median, low, high = median_ci(np.array([3.0, 1.0, 2.0, 5.0, 4.0]))
+    assert median == 3.0 and np.isnan(low) and np.isnan(high)
+    assert np.isnan(median_ci(np.array([]))[0])
+
+
+def test_a_failure_is_infinite_in_the_median_and_undefined_from_half_on():
+    two_of_seven = np.array([1.0, 2.0, 3.0, 4.0, 5.0, np.inf, np.inf])
+    median, low, high = median_ci(two_of_seven)
+    # The sorted values with the failures last: the 4th of 7; the interval of 7 is [x_(1), x_(7)] (98.4 %).
+    assert (median, low, high) == (4.0, 1.0, np.inf)
+    assert all(np.isnan(median_ci(np.array([1.0, 2.0, np.inf, np.inf]))))  # half failed: undefined
 
 
 def _frame(rows):
@@ -169,24 +203,51 @@ def _frame(rows):
     return frame
 
 
-def test_ratios_are_paired_and_diverged_runs_are_counted_not_averaged():
+def test_ratios_are_paired_and_a_diverged_run_counts_as_the_worst():
     rows = []
-    for sample, scale in enumerate([1.0, 2.0, 4.0, 8.0]):  # the plants differ a lot, the methods' ratio does not
+    for sample, scale in enumerate([1.0, 2.0, 4.0, 8.0, 16.0, 32.0]):  # the plants differ, the methods' ratio not
         rows += [(sample, "r", "pid", "completed", 2.0 * scale), (sample, "r", "two_dof", "completed", scale)]
-    rows.append((4, "r", "pid", "completed", 1.0))
-    rows.append((4, "r", "two_dof", "diverged", np.nan))
+    rows += [(6, "r", "pid", "completed", 1.0), (6, "r", "two_dof", "diverged", np.nan)]
+    rows += [(7, "r", "pid", "diverged", np.nan), (7, "r", "two_dof", "diverged", np.nan)]
     frame = _frame(rows)
-    ratios = paired_ratios(frame, "rmse_deg", "pid")
-    assert ratios[ratios["method"] == "two_dof"]["ratio"].tolist() == [0.5, 0.5, 0.5, 0.5]
-    summary = summary_table(frame, 0).set_index("method")
-    assert summary.loc["two_dof", "failed"] == 1 and summary.loc["pid", "failed"] == 0
+    ratios = paired_ratios(frame, "rmse_deg", "pid").set_index("sample")
+    mine = ratios[ratios["method"] == "two_dof"]["ratio"]
+    assert mine.tolist() == [0.5] * 6 + [np.inf, 1.0]  # only two_dof failed: inf; both: the same outcome, 1
+    assert paired_ratios(frame, "rmse_deg", "two_dof").query("method == 'pid'")["ratio"].tolist()[6] == 0.0
+    summary = summary_table(frame).set_index("method")
+    assert summary.loc["two_dof", "failed"] == 2 and summary.loc["pid", "failed"] == 1
+    # Sorted ratios [0.5 x 6, 1, inf]: the median is 0.5, and the interval of 8 is [x_(1), x_(8)].
     assert summary.loc["two_dof", "rmse_ratio_to_pid_median"] == 0.5
-    assert summary.loc["two_dof", ["rmse_ratio_to_pid_ci_low", "rmse_ratio_to_pid_ci_high"]].tolist() == [0.5, 0.5]
-    assert summary.loc["pid", "rmse_ratio_to_two_dof_median"] == 2.0
-    assert summary.loc["two_dof", "rmse_deg_median"] == np.median([1.0, 2.0, 4.0, 8.0])
-    # two_dof wins the four samples where it ran; pid wins the one where two_dof diverged.
+    assert summary.loc["two_dof", ["rmse_ratio_to_pid_ci_low", "rmse_ratio_to_pid_ci_high"]].tolist() == [0.5, np.inf]
+    # two_dof's RMSE with its failures as inf: [1, 2, 4, 8, 16, 32, inf, inf] -> median (8 + 16) / 2.
+    assert summary.loc["two_dof", "rmse_deg_median"] == 12.0
+    assert summary.loc["two_dof", "rmse_deg_infinite"] == 2 and summary.loc["two_dof", "rmse_deg_n"] == 8
+    # two_dof wins the six samples where it ran; pid the one where only two_dof diverged; both failed: split.
     wins = win_rates(frame)
-    assert wins[("r", "two_dof")] == 4 / 5 and wins[("r", "pid")] == 1 / 5
+    assert wins.loc[("r", "two_dof"), "win_rate"] == 6.5 / 8 and wins.loc[("r", "pid"), "win_rate"] == 1.5 / 8
+    assert wins["tied"].tolist() == [1, 1]
+
+
+def test_a_median_of_half_failures_is_undefined_and_says_why():
+    rows = [(s, "r", "pid", "completed", 1.0 + s) for s in range(4)]
+    rows += [(s, "r", "two_dof", "diverged" if s < 2 else "completed", 1.0) for s in range(4)]
+    summary = summary_table(_frame(rows))
+    assert np.isnan(summary.set_index("method").loc["two_dof", "rmse_deg_median"])
+    reasons = undefined_medians(summary)
+    assert set(reasons) >= {"r/two_dof/rmse_deg", "r/two_dof/var_deg2", "r/two_dof/max_abs_e_deg"}
+    assert "2 of 4" in reasons["r/two_dof/rmse_deg"] and not any(k.startswith("r/pid/rmse_deg") for k in reasons)
+    text = markdown_summary(summary, {"pid": "PID", "two_dof": "2DoF"})
+    assert "undefined (2/4 failed)" in text
+
+
+def test_an_exact_tie_is_split_not_given_to_the_first_method():
+    rows = [(0, "r", m, "completed", 1.0) for m in ("pid", "ff_static", "two_dof")]
+    rows += [(1, "r", "pid", "completed", 2.0), (1, "r", "ff_static", "completed", 1.0)]
+    rows += [(1, "r", "two_dof", "completed", 3.0)]
+    wins = win_rates(_frame(rows))
+    assert wins["win_rate"].to_dict() == {("r", "pid"): 1 / 6, ("r", "ff_static"): 1 / 6 + 1 / 2,
+                                          ("r", "two_dof"): 1 / 6}  # fmt: skip
+    assert wins["tied"].tolist() == [1, 1, 1]
 
 
 def test_every_method_runs_on_the_same_sampled_plant_noise_and_reference(short_config):
@@ -279,7 +340,7 @@ def test_robust_refuses_bad_input_before_writing_anything(short_config, tmp_path
     assert not (tmp_path / "out").exists()
 
 
-def test_diverged_samples_are_counted_and_left_out_of_the_statistics(short_config, tmp_path):
+def test_diverged_samples_are_counted_and_enter_the_statistics_as_the_worst(short_config, tmp_path):
     # Past some 800 Hz the twin's mechanics integrate unstably: those plants diverge, whatever the method.
     done = pneubend(
         "robust", short_config, "--samples", "6", "-m", "pid", "-m", "two_dof", "--jobs", "1",
@@ -296,7 +357,14 @@ def test_diverged_samples_are_counted_and_left_out_of_the_statistics(short_confi
     for method, rows in samples.groupby("method"):
         completed = rows[rows["status"] == "completed"]
         assert summary.loc[method, "failed"] == len(rows) - len(completed)
-        assert summary.loc[method, "rmse_deg_median"] == pytest.approx(completed["rmse_deg"].median(), rel=1e-12)
+        with_failures = rows["rmse_deg"].where(rows["status"] == "completed", np.inf)
+        if 2 * (len(rows) - len(completed)) < len(rows):
+            assert summary.loc[method, "rmse_deg_median"] == pytest.approx(with_failures.median(), rel=1e-12)
+        else:
+            assert np.isnan(summary.loc[method, "rmse_deg_median"])
+            assert f"{method}/rmse_deg" in "".join(
+                json.loads((study / "manifest.json").read_text())["undefined_medians"]
+            )
     manifest = json.loads((study / "manifest.json").read_text())
     assert manifest["diverged_runs"] == diverged.groupby("method").size().to_dict()
 

@@ -1,97 +1,143 @@
-"""Statistics of a robustness study: medians with bootstrap CIs, paired ratios to baselines, win rates.
+"""Statistics of a robustness study: medians with order-statistic CIs, paired ratios to baselines, win rates.
 
 The input is the study's sample table: one row per (sample, trajectory, method), with
-`status` (completed or diverged) and the metrics of the completed runs. Every method
-ran on the same sampled plant, reference and noise seed within a sample (a paired
-design), so a method is compared with a baseline sample by sample: the ratio of the
-two runs' metric on each sample, then the median of those ratios. Pairing removes the
-spread that the plants themselves cause, which is most of it.
+`status` (completed, or how it failed) and the metrics of the completed runs. Every
+method ran on the same sampled plant, reference and noise seed within a sample (a paired
+design), so a method is compared with a baseline sample by sample: the ratio of the two
+runs' metric on each sample, then the median of those ratios. Pairing removes the spread
+that the plants themselves cause, which is most of it.
 
-Confidence intervals are percentile bootstrap intervals of the median (BOOTSTRAP_RESAMPLES
-resamples with replacement, CONFIDENCE level), each from its own generator seeded by
-the study's seed and the statistic's name, so a CI is the same on every rerun and does
-not change when another method is added. A diverged run has no metrics: it is counted
-per method, left out of that method's medians and of the ratios of its samples, and
-loses its sample in the win rate.
+A run that did not complete (diverged) is a result, never dropped: its metric is taken
+as +inf, the worst value. A median is then defined while fewer than half of its values
+are infinite (it is finite); otherwise it is undefined (NaN in the tables, shown with
+the count of failures). A paired ratio is inf when only the method failed, 0 when only
+the baseline failed, and 1 when both did (the same outcome). In the win rates a failed
+run ranks last; a sample whose lowest RMSE is shared (every method failed, or an exact
+tie) is split equally between the methods that share it, and counted as tied.
+
+The confidence interval of a median is the distribution-free order-statistic interval:
+with the n values sorted, [x_(j), x_(n+1-j)] for the largest j whose coverage
+1 - 2 P(B <= j - 1), B ~ Binomial(n, 1/2), is at least CONFIDENCE. It holds for any
+continuous distribution at every n (a percentile bootstrap does not: at n = 2 it gives
+the range, covering half the time), needs no resampling seed, and takes +inf values as
+they are (an upper bound may be inf). Below MIN_CI_VALUES values no such interval
+exists (the range covers 1 - 2^(1-n) < 95 %): the CI is left undefined.
 """
-
-import zlib
 
 import numpy as np
 import pandas as pd
+from scipy.stats import binom
 
-BOOTSTRAP_RESAMPLES = 2000
 CONFIDENCE = 0.95
 # Metrics summarised, as (column, label with unit).
 METRICS = (("rmse_deg", "RMSE [deg]"), ("var_deg2", "Var [deg^2]"), ("max_abs_e_deg", "max |e| [deg]"))
 # Paired ratios are taken of RMSE against these methods, when they ran.
 BASELINES = ("pid", "two_dof")
-RATIO_COLUMNS = ["trajectory", "method", "baseline", "metric", "pairs", "median", "ci_low", "ci_high"]
+RATIO_COLUMNS = ["trajectory", "method", "baseline", "metric", "pairs", "infinite", "median", "ci_low", "ci_high"]
 
 
-def median_ci(values: np.ndarray, seed: int, key: str) -> tuple[float, float, float]:
-    """(median, CI low, CI high) of `values`; NaN for what the data cannot give (no values; one value: no CI)."""
-    values = np.asarray(values, dtype=float)
-    if values.size == 0:
+def order_statistic_ranks(n: int, confidence: float = CONFIDENCE) -> tuple[int, int] | None:
+    """1-based ranks (j, n + 1 - j) of the narrowest symmetric interval of a median with coverage >= `confidence`.
+
+    None when even the range (j = 1) covers less, which is n < 6 at 95 %.
+    """
+    if n < 1:
+        return None
+    # Coverage of [x_(j), x_(n+1-j)] is 1 - 2 * cdf(j - 1); it falls as j grows.
+    j = np.arange(1, n // 2 + 1)
+    ok = j[1.0 - 2.0 * binom.cdf(j - 1, n, 0.5) >= confidence]
+    if ok.size == 0:
+        return None
+    return int(ok[-1]), n + 1 - int(ok[-1])
+
+
+MIN_CI_VALUES = next(n for n in range(1, 100) if order_statistic_ranks(n) is not None)
+
+
+def median_ci(values: np.ndarray) -> tuple[float, float, float]:
+    """(median, CI low, CI high) of `values`, +inf for a failed run; NaN for what the data cannot give.
+
+    The median is NaN when half or more of the values are infinite (or there are none);
+    the CI is NaN below MIN_CI_VALUES values.
+    """
+    values = np.sort(np.asarray(values, dtype=float))
+    n = values.size
+    if n == 0 or 2 * np.count_nonzero(np.isinf(values)) >= n:
         return (np.nan, np.nan, np.nan)
     median = float(np.median(values))
-    if values.size < 2:
+    ranks = order_statistic_ranks(n)
+    if ranks is None:
         return (median, np.nan, np.nan)
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(zlib.crc32(key.encode()),)))
-    resampled = np.median(values[rng.integers(0, values.size, size=(BOOTSTRAP_RESAMPLES, values.size))], axis=1)
-    tail = (1.0 - CONFIDENCE) / 2.0
-    low, high = np.quantile(resampled, [tail, 1.0 - tail])
-    return (median, float(low), float(high))
+    return (median, float(values[ranks[0] - 1]), float(values[ranks[1] - 1]))
+
+
+def with_failures(samples: pd.DataFrame, metric: str) -> pd.Series:
+    """The metric of every run, +inf for a run that did not complete."""
+    return samples[metric].where(samples["status"] == "completed", np.inf).astype(float)
 
 
 def paired_ratios(samples: pd.DataFrame, metric: str, baseline: str) -> pd.DataFrame:
-    """Per (trajectory, method, sample): metric / the baseline's metric on the same sample; both must have completed."""
-    wide = samples.pivot_table(index=["trajectory", "sample"], columns="method", values=metric, aggfunc="first")
-    wide = wide.reindex(columns=list(dict.fromkeys(samples["method"])))  # the study's order of methods
+    """Per (trajectory, method, sample): metric / the baseline's metric on the same sample, failures included.
+
+    Only the method failed: inf; only the baseline: 0; both: 1.
+    """
+    wide = _wide(samples, metric)
     if baseline not in wide:
         return pd.DataFrame(columns=["trajectory", "sample", "method", "ratio"])
-    ratios = wide.div(wide[baseline], axis=0)
-    long = ratios.stack(future_stack=True).rename("ratio").reset_index()
+    base = wide[baseline].to_numpy()[:, None]
+    mine = wide.to_numpy()
+    with np.errstate(invalid="ignore"):
+        ratios = np.where(np.isinf(mine) & np.isinf(base), 1.0, mine / base)
+    frame = pd.DataFrame(ratios, index=wide.index, columns=wide.columns)
+    long = frame.stack(future_stack=True).rename("ratio").reset_index()
     return long.dropna(subset=["ratio"])
 
 
-def win_rates(samples: pd.DataFrame) -> pd.Series:
-    """Per (trajectory, method): share of the samples where the method had the lowest RMSE (diverged: never)."""
-    rmse = samples.pivot_table(index=["trajectory", "sample"], columns="method", values="rmse_deg", aggfunc="first")
-    rmse = rmse.reindex(columns=list(dict.fromkeys(samples["method"])))
-    decided = rmse.notna().any(axis=1)
-    winners = rmse[decided].idxmin(axis=1)
-    counts = winners.groupby(level="trajectory").value_counts()
-    totals = rmse.groupby(level="trajectory").size()
-    shares = {
-        (trajectory, method): counts.get((trajectory, method), 0) / totals[trajectory]
-        for trajectory in totals.index
-        for method in rmse.columns
-    }
-    return pd.Series(shares, name="win_rate")
+def win_rates(samples: pd.DataFrame) -> pd.DataFrame:
+    """Per (trajectory, method): the share of samples won (lowest RMSE, a failure last; a tie split) and the ties.
+
+    Columns `win_rate` and `tied` (samples whose lowest RMSE the method shared with others).
+    """
+    rmse = _wide(samples, "rmse_deg")
+    lowest = rmse.min(axis=1)
+    winners = rmse.eq(lowest, axis=0)
+    sharing = winners.sum(axis=1)
+    share = winners.div(sharing, axis=0)
+    tied = winners & (sharing > 1).to_numpy()[:, None]
+    by_trajectory = rmse.index.get_level_values("trajectory")
+    result = pd.DataFrame(
+        {
+            "win_rate": share.groupby(by_trajectory, sort=False).mean().stack(),
+            "tied": tied.groupby(by_trajectory, sort=False).sum().stack().astype(int),
+        }
+    )
+    result.index.names = ["trajectory", "method"]
+    return result
 
 
-def summary_table(samples: pd.DataFrame, seed: int) -> pd.DataFrame:
-    """One row per (trajectory, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, win rate."""
+def summary_table(samples: pd.DataFrame) -> pd.DataFrame:
+    """One row per (trajectory, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, wins."""
     wins = win_rates(samples)
     ratios = {b: paired_ratios(samples, "rmse_deg", b) for b in BASELINES}
+    values = {metric: with_failures(samples, metric) for metric, _ in METRICS}
     rows = []
     for (trajectory, method), runs in samples.groupby(["trajectory", "method"], sort=False):
-        done = runs[runs["status"] == "completed"]
-        row = {"trajectory": trajectory, "method": method, "samples": len(runs), "failed": len(runs) - len(done)}
+        failed = int((runs["status"] != "completed").sum())
+        row = {"trajectory": trajectory, "method": method, "samples": len(runs), "failed": failed}
         for metric, _ in METRICS:
-            row.update(_ci_cells(metric, done[metric].to_numpy(), seed, f"{trajectory}/{method}/{metric}"))
+            row.update(_ci_cells(metric, values[metric].loc[runs.index].to_numpy()))
         for baseline, frame in ratios.items():
             if method == baseline or frame.empty:
                 continue
             mine = frame[(frame["trajectory"] == trajectory) & (frame["method"] == method)]["ratio"].to_numpy()
-            row.update(_ci_cells(f"rmse_ratio_to_{baseline}", mine, seed, f"{trajectory}/{method}/ratio/{baseline}"))
-        row["win_rate"] = wins.get((trajectory, method), 0.0)
+            row.update(_ci_cells(f"rmse_ratio_to_{baseline}", mine))
+        row["win_rate"] = float(wins["win_rate"].get((trajectory, method), 0.0))
+        row["tied"] = int(wins["tied"].get((trajectory, method), 0))
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def ratio_table(samples: pd.DataFrame, seed: int) -> pd.DataFrame:
+def ratio_table(samples: pd.DataFrame) -> pd.DataFrame:
     """Paired ratios of every metric to every baseline that ran: median and CI per (trajectory, method)."""
     rows = []
     for baseline in BASELINES:
@@ -100,46 +146,89 @@ def ratio_table(samples: pd.DataFrame, seed: int) -> pd.DataFrame:
             for (trajectory, method), group in frame.groupby(["trajectory", "method"], sort=False):
                 if method == baseline:
                     continue
-                key = f"{trajectory}/{method}/{metric}/{baseline}"
-                median, low, high = median_ci(group["ratio"].to_numpy(), seed, key)
+                ratios = group["ratio"].to_numpy()
+                median, low, high = median_ci(ratios)
                 rows.append(
                     {"trajectory": trajectory, "method": method, "baseline": baseline, "metric": metric,
-                     "pairs": len(group), "median": median, "ci_low": low, "ci_high": high}
+                     "pairs": len(group), "infinite": int(np.isinf(ratios).sum()), "median": median,
+                     "ci_low": low, "ci_high": high}
                 )  # fmt: skip
     return pd.DataFrame(rows, columns=RATIO_COLUMNS)
 
 
+NOTE = (
+    f"Median [{CONFIDENCE:.0%} order-statistic CI of the median; none below {MIN_CI_VALUES} values]. A failed "
+    "(diverged) run counts as +inf: a median is undefined once half or more of its values failed. Ratios are "
+    "paired: per sample, the method's RMSE over the baseline's on the same plant, reference and noise (inf: only "
+    "the method failed; 0: only the baseline; 1: both). wins: share of samples with the lowest RMSE, a failure "
+    "last, a tie split between the methods that share it (tied: such samples)."
+)
+
+
 def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
-    """The summary as one Markdown table per trajectory: median [95 % CI] per cell."""
+    """The summary as one Markdown table per trajectory: median [95 % CI] per cell, failures beside them."""
     parts = []
     ratio_columns = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in summary]
     for trajectory, rows in summary.groupby("trajectory", sort=False):
         header = ["method", "failed", *(label for _, label in METRICS)]
-        header += [f"RMSE / {labels.get(b, b)}" for b in ratio_columns] + ["wins"]
+        header += [f"RMSE / {labels.get(b, b)}" for b in ratio_columns] + ["wins", "tied"]
         lines = [f"### {trajectory}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        for row in rows.itertuples(index=False):
-            cells = [labels.get(row.method, row.method), f"{row.failed}/{row.samples}"]
-            cells += [_ci_text(row._asdict(), metric) for metric, _ in METRICS]
-            cells += [_ci_text(row._asdict(), f"rmse_ratio_to_{b}") for b in ratio_columns]
-            cells.append(f"{row.win_rate:.0%}")
+        for row in rows.to_dict("records"):
+            cells = [labels.get(row["method"], row["method"]), f"{row['failed']}/{row['samples']}"]
+            cells += [ci_text(row, metric, _short) for metric, _ in METRICS]
+            cells += [ci_text(row, f"rmse_ratio_to_{b}", _short) for b in ratio_columns]
+            cells += [f"{row['win_rate']:.0%}", str(row["tied"])]
             lines.append("| " + " | ".join(cells) + " |")
         parts.append("\n".join(lines))
-    note = (
-        f"Median [{CONFIDENCE:.0%} bootstrap CI of the median]. Ratios are paired: per sample, the method's RMSE "
-        "over the baseline's on the same plant, reference and noise. wins: share of samples with the lowest RMSE."
-    )
-    return "\n\n".join(parts) + "\n\n" + note + "\n"
+    return "\n\n".join(parts) + "\n\n" + NOTE + "\n"
 
 
-def _ci_cells(name: str, values: np.ndarray, seed: int, key: str) -> dict[str, float]:
-    median, low, high = median_ci(values, seed, key)
-    return {f"{name}_median": median, f"{name}_ci_low": low, f"{name}_ci_high": high}
+def undefined_medians(summary: pd.DataFrame) -> dict[str, str]:
+    """'trajectory/method/statistic' -> why, for every median of the summary that is undefined."""
+    reasons = {}
+    for row in summary.to_dict("records"):
+        for column in [c for c in row if c.endswith("_median") and np.isnan(row[c])]:
+            name = column.removesuffix("_median")
+            if np.isnan(row[f"{name}_n"]):
+                continue  # not a statistic of this row (a baseline's ratio to itself)
+            n, infinite = int(row[f"{name}_n"]), int(row[f"{name}_infinite"])
+            why = f"{infinite} of {n} values failed; a median needs fewer than half" if n else "no values"
+            reasons[f"{row['trajectory']}/{row['method']}/{name}"] = why
+    return reasons
 
 
-def _ci_text(row: dict, name: str) -> str:
-    median, low, high = row[f"{name}_median"], row[f"{name}_ci_low"], row[f"{name}_ci_high"]
-    if np.isnan(median):
-        return "-"
-    if np.isnan(low):
-        return f"{median:.3g}"
-    return f"{median:.3g} [{low:.3g}, {high:.3g}]"
+def ci_text(row: dict, name: str, number) -> str:
+    """'median [low, high]' of statistic `name` of a summary row; 'undefined (k/n failed)' when it is."""
+    median, low, high = row.get(f"{name}_median"), row.get(f"{name}_ci_low"), row.get(f"{name}_ci_high")
+    n, infinite = row.get(f"{name}_n"), row.get(f"{name}_infinite")
+    if median is None or np.isnan(median):
+        if n is None or np.isnan(n) or n == 0:
+            return "-"
+        return f"undefined ({int(infinite)}/{int(n)} failed)"
+    if low is None or np.isnan(low):
+        return number(median)
+    return f"{number(median)} [{number(low)}, {number(high)}]"
+
+
+def _short(value: float) -> str:
+    return f"{value:.3g}"
+
+
+def _wide(samples: pd.DataFrame, metric: str) -> pd.DataFrame:
+    """(trajectory, sample) x method of the metric, +inf for failures, methods in the study's order."""
+    frame = samples.assign(**{metric: with_failures(samples, metric)})
+    wide = frame.pivot_table(index=["trajectory", "sample"], columns="method", values=metric, aggfunc="first")
+    wide = wide.reindex(columns=list(dict.fromkeys(samples["method"])))
+    order = list(dict.fromkeys(samples["trajectory"]))
+    return wide.reindex(sorted(wide.index, key=lambda key: (order.index(key[0]), key[1])))
+
+
+def _ci_cells(name: str, values: np.ndarray) -> dict[str, float]:
+    median, low, high = median_ci(values)
+    return {
+        f"{name}_median": median,
+        f"{name}_ci_low": low,
+        f"{name}_ci_high": high,
+        f"{name}_n": int(values.size),
+        f"{name}_infinite": int(np.isinf(values).sum()),
+    }

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pneubend_cli.analysis.robustness import ratio_table, summary_table
+from pneubend_cli.analysis.robustness import ratio_table, summary_table, undefined_medians
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
@@ -206,7 +206,7 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
                 rows.extend(batch_rows)
                 progress.advance(len(batch_rows))
         frame = samples_frame(plan, rows)
-        summary, ratios = summary_table(frame, plan.seed), ratio_table(frame, plan.seed)
+        summary, ratios = summary_table(frame), ratio_table(frame)
         labels = {name: METHODS[name].label for name in plan.methods}
         frame.to_csv(out_dir / "samples.csv", index=False)
         summary.to_csv(out_dir / "summary.csv", index=False)
@@ -217,7 +217,9 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
             if not ratios.empty:
                 save_figure(ratio_figure(frame, labels), out_dir / "rmse_ratios.png")
         diverged = frame[frame["status"] == "diverged"].groupby("method", sort=False).size()
-        manifest.update(diverged_runs={m: int(n) for m, n in diverged.items()})
+        manifest.update(
+            diverged_runs={m: int(n) for m, n in diverged.items()}, undefined_medians=undefined_medians(summary)
+        )
         finished["samples"] = True  # only now: stopped before, it keeps partial_samples.csv instead
     write_report(out_dir)
     return RobustResult(frame, summary, ratios)

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
-from pneubend_cli.analysis.robustness import BASELINES, METRICS, markdown_summary
+from pneubend_cli.analysis.robustness import BASELINES, METRICS, NOTE, ci_text, markdown_summary
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.report.common import config_section, provenance_section, read_table
 from pneubend_cli.report.page import (
@@ -27,18 +27,12 @@ from pneubend_cli.report.page import (
     svg_figure,
 )
 
-NOTE = (
-    "Median over the sampled plants [95 % bootstrap CI of the median]. Ratios are paired: per plant, the method's "
-    "RMSE over the baseline's on the same plant, reference and noise. Wins: the share of plants on which the "
-    "method has the lowest RMSE. Best median of each column in bold."
-)
-
 
 def robust_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.experiment.robust import METHODS
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
 
-    summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate"),
+    summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate", "tied"),
                          texts=("trajectory", "method"), other_numbers=True)  # fmt: skip
     samples = read_table(directory / "samples.csv", ["diverged_quantity"],
                          numbers=("sample", *(metric for metric, _ in METRICS)), texts=("trajectory", "method"),
@@ -70,7 +64,10 @@ def robust_report(directory: Path, manifest: dict) -> Report:
         f"pneubend robust: {manifest.get('samples', '?')} sampled plants, every method on each",
         [
             Section("Variation", [facts]),
-            Section("Per method", [Paragraph(NOTE), *tables, *_paper_tables(summary, labels)]),
+            Section(
+                "Per method",
+                [Paragraph(NOTE + " Best median of each column in bold."), *tables, *_paper_tables(summary, labels)],
+            ),
             Section("Distributions", figures or [Paragraph("No run completed: nothing to draw.")]),
             Section("As Markdown", [Collapsible("summary.md", [Preformatted(markdown_summary(summary, labels))])]),
             config_section(directory, "nominal_config.yaml", "The nominal config the plants were sampled around."),
@@ -82,8 +79,8 @@ def robust_report(directory: Path, manifest: dict) -> Report:
 def _summary_table(trajectory: str, rows: pd.DataFrame, labels: dict[str, str]) -> Table:
     ratio_names = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in rows]
     ratio_labels = [f"RMSE / {labels.get(b, b)}" for b in ratio_names]
-    header = ["Method", "failed", *(label for _, label in METRICS), *ratio_labels, "wins"]
-    best = {metric: np.nanmin(rows[f"{metric}_median"].to_numpy()) for metric, _ in METRICS}
+    header = ["Method", "failed", *(label for _, label in METRICS), *ratio_labels, "wins", "tied"]
+    best = {metric: _best(rows[f"{metric}_median"].to_numpy()) for metric, _ in METRICS}
     body = []
     for row in rows.to_dict("records"):
         cells = [
@@ -91,9 +88,11 @@ def _summary_table(trajectory: str, rows: pd.DataFrame, labels: dict[str, str]) 
             Cell(f"{row['failed']}/{row['samples']}", numeric=True),
         ]
         for metric, _ in METRICS:
-            cells.append(Cell(_ci_text(row, metric), bold=row[f"{metric}_median"] == best[metric], numeric=True))
-        cells += [Cell(_ci_text(row, f"rmse_ratio_to_{b}"), numeric=True) for b in ratio_names]
-        cells.append(Cell(f"{row['win_rate']:.0%}", numeric=True))
+            cells.append(
+                Cell(ci_text(row, metric, format_value), bold=row[f"{metric}_median"] == best[metric], numeric=True)
+            )
+        cells += [Cell(ci_text(row, f"rmse_ratio_to_{b}", format_value), numeric=True) for b in ratio_names]
+        cells += [Cell(f"{row['win_rate']:.0%}", numeric=True), Cell(str(int(row["tied"])), numeric=True)]
         body.append(cells)
     return Table(f"Reference {trajectory}", header, body)
 
@@ -109,8 +108,8 @@ def _paper_tables(summary: pd.DataFrame, labels: dict[str, str]) -> list:
         for row in rows.to_dict("records"):
             published = next((m for method, m in paper.items() if method.value == row["method"]), None)
             cells = [Cell(labels.get(row["method"], row["method"])),
-                     Cell(format_value(row["rmse_deg_median"]), numeric=True),
-                     Cell(format_value(row["var_deg2_median"]), numeric=True)]  # fmt: skip
+                     Cell(ci_text(row, "rmse_deg", format_value).split(" [")[0], numeric=True),
+                     Cell(ci_text(row, "var_deg2", format_value).split(" [")[0], numeric=True)]  # fmt: skip
             if published is None:
                 cells += [Cell("-", muted=True), Cell("-", muted=True)]
             else:
@@ -123,10 +122,7 @@ def _paper_tables(summary: pd.DataFrame, labels: dict[str, str]) -> list:
     return tables
 
 
-def _ci_text(row: dict, name: str) -> str:
-    median, low, high = row.get(f"{name}_median"), row.get(f"{name}_ci_low"), row.get(f"{name}_ci_high")
-    if median is None or np.isnan(median):
-        return "-"
-    if low is None or np.isnan(low):
-        return format_value(median)
-    return f"{format_value(median)} [{format_value(low)}, {format_value(high)}]"
+def _best(medians: np.ndarray) -> float:
+    """The lowest defined median, NaN when none is defined (then nothing is bold)."""
+    defined = medians[~np.isnan(medians)]
+    return float(defined.min()) if defined.size else np.nan
