@@ -123,8 +123,10 @@ def test_identify_from_csv_fits_a_recorded_pair(identify_dir, tmp_path):
     run_dir, _ = identify_dir
     log = pd.read_csv(run_dir / "log.csv").iloc[::2]  # a rig logging at 250 Hz
     csv = tmp_path / "rig.csv"
-    pd.DataFrame({"time": log["t_s"], "p": log["pressure_kpa"], "bend": log["angle_deg"]}).to_csv(csv, index=False)
-    args = ["--input-col", "p", "--output-col", "bend", "--time-col", "time", "--held-out-from", 80]
+    pd.DataFrame({"time": log["t_s"], "p_kpa": log["pressure_kpa"], "bend [deg]": log["angle_deg"]}).to_csv(
+        csv, index=False
+    )
+    args = ["--input-col", "p_kpa", "--output-col", "bend [deg]", "--time-col", "time", "--held-out-from", 80]
     done = pneubend("identify", PAPER_CONFIG, "--from-csv", csv, *args, "--out", tmp_path / "out")
     assert done.returncode == 0, done.stderr
     csv_dir = only_dir(tmp_path / "out")
@@ -137,7 +139,11 @@ def test_identify_from_csv_fits_a_recorded_pair(identify_dir, tmp_path):
     )
     assert from_csv["rmse_fitted_deg"] < 1.1 * 0.05  # the angle noise, 0.05 deg rms
     labels = json.loads((csv_dir / "manifest.json").read_text())["axis_labels"]
-    assert labels == {"pressure": "p", "angle": "bend", "time": "time [s]"}
+    assert labels == {"pressure": "p [kPa]", "angle": "bend [deg]", "time": "time [s]", "input_name": "p",
+                      "output_name": "bend", "time_unit": "s"}  # fmt: skip
+    fragment = yaml.safe_load((csv_dir / "plant_fit.yaml").read_text())  # a pressure in kPa to an angle in deg
+    assert fragment["identified_from"] == {"input": {"name": "p", "unit": "kPa"},
+                                           "output": {"name": "bend", "unit": "deg"}}  # fmt: skip
     assert pneubend("plot", csv_dir, "--kind", "fit", "--out", tmp_path / "figs").returncode == 0
 
 
@@ -270,3 +276,115 @@ def test_identify_options_are_checked_before_anything_is_written(tmp_path, args,
     done = pneubend("identify", PAPER_CONFIG, *base, *args, "--out", tmp_path / "out")
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+
+
+def single_play_csv(path, radius_v, gain_mm_per_v=2.5):
+    """A voltage-in, stroke-out record with time in ms: one play operator of radius `radius_v` (half its band),
+    computed here (no project code), through reversals of many amplitudes, 0.005 mm of noise."""
+    turns = [0.0, 10.0, 2.0, 8.0, 4.0, 9.0, 0.5, 6.0, 3.0, 10.0, 0.0]
+    volts = [0.0]
+    for start, stop in zip(turns[:-1], turns[1:]):
+        volts += list(np.linspace(start, stop, int(abs(stop - start) / 0.01) + 1)[1:])
+    volts = np.array(volts)
+    state, stroke = 0.0, []
+    for v in volts:
+        state = min(max(state, v - radius_v), v + radius_v)
+        stroke.append(gain_mm_per_v * state)
+    stroke = np.array(stroke) + np.random.default_rng(0).normal(0.0, 0.005, volts.size)
+    time_ms = np.arange(volts.size) * 20.0
+    pd.DataFrame({"time_ms": time_ms, "voltage_V": volts, "stroke_mm": stroke}).to_csv(path, index=False)
+    return time_ms
+
+
+@pytest.fixture(scope="module")
+def single_play_dir(tmp_path_factory):
+    """identify --from-csv of a single 0.83 V play (between the 1 V points of the former fixed grid)."""
+    out = tmp_path_factory.mktemp("play")
+    single_play_csv(out / "play.csv", 0.83)
+    done = pneubend("identify", PAPER_CONFIG, "--from-csv", out / "play.csv", "--input-col", "voltage_V",
+                    "--output-col", "stroke_mm", "--time-col", "time_ms", "--held-out-from", "100000",
+                    "--model", "pi", "--out", out / "out")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return only_dir(out / "out"), done
+
+
+def test_a_single_play_is_recovered_to_5_percent_of_its_radius(single_play_dir):
+    run_dir, _ = single_play_dir
+    model = json.loads((run_dir / "hysteresis_model.json").read_text())
+    assert model["family"] == "pi"
+    radii, weights = np.array(model["parameters"]["radii"]), np.array(model["parameters"]["weights"])
+    heaviest = int(np.argmax(weights))
+    assert radii[heaviest] == pytest.approx(0.83, rel=0.05)
+    assert weights[heaviest] == pytest.approx(2.5, rel=0.05) and weights[heaviest] > 0.95 * weights.sum()
+
+
+def test_a_voltage_and_stroke_record_keeps_its_units_and_writes_no_plant_fragment(single_play_dir):
+    run_dir, done = single_play_dir
+    model = json.loads((run_dir / "hysteresis_model.json").read_text())
+    assert model["input"] == {"name": "voltage", "unit": "V"} and model["output"] == {"name": "stroke", "unit": "mm"}
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    assert not (run_dir / "plant_fit.yaml").exists() and manifest["plant_fit"] is None
+    assert "voltage [V]" in manifest["plant_fit_not_written"] and "stroke [mm]" in manifest["plant_fit_not_written"]
+    assert "plant_fit.yaml not written" in done.stdout and "stroke [mm]" in done.stdout
+    assert manifest["time_unit"] == "ms"  # from the column's name
+    # The time is read in ms: 20 ms a row.
+    log = pd.read_csv(run_dir / "log.csv")
+    assert log["t_s"].iloc[1] == pytest.approx(0.020, rel=1e-12)
+
+
+def _texts(fig) -> list[str]:
+    texts = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+    for ax in fig.axes:
+        texts += [ax.get_xlabel(), ax.get_ylabel()]
+    return [t for t in texts if t]
+
+
+def test_identify_figures_name_the_csv_units_and_its_time_in_ms(single_play_dir):
+    """The figures as identify draws them from its tables and the manifest's labels."""
+    from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure
+    from pneubend_cli.plots.style import AxisLabels, Trace
+
+    run_dir, _ = single_play_dir
+    labels = AxisLabels(**json.loads((run_dir / "manifest.json").read_text())["axis_labels"])
+    log = pd.read_csv(run_dir / "log.csv")
+    record = hysteresis_figure(Trace("identification", None, log), labels=labels)
+    zones = deadzones_figure(pd.read_csv(run_dir / "deadzones.csv"), labels=labels)
+    fit_table = pd.read_csv(run_dir / "fit.csv")
+    fit = fit_figure(fit_table, labels=labels)
+    texts = _texts(record) + _texts(zones) + _texts(fit)
+    assert {"voltage", "stroke", "voltage [V]", "stroke [mm]", "time [ms]"} <= set(texts)
+    assert "stroke at the reversal [mm]" in texts and "dead-zone width [V]" in texts
+    assert not [t for t in texts if "pressur" in t or "angle" in t or "[s]" in t or "_ms" in t], texts
+    held_out = fit_table["segment"] > 0
+    rmse = np.sqrt(np.mean((fit_table["model_deg"] - fit_table["angle_deg"])[held_out] ** 2))
+    assert f"model, held out (RMSE {rmse:.3g} mm)" in texts
+    # Time drawn in ms: the axis spans the record's 134 s as 134000.
+    assert record.axes[0].get_xlim()[1] == pytest.approx(log["t_s"].iloc[-1] * 1e3, rel=0.1)
+    # No dead-zone marker sits on the frame (equal widths once gave no range above them).
+    widths = pd.read_csv(run_dir / "deadzones.csv")["width_kpa"].dropna()
+    bottom, top = zones.axes[0].get_ylim()
+    assert bottom == 0.0 and top > 1.05 * widths.max()
+
+
+def test_time_unit_given_against_the_column_name_is_refused(tmp_path):
+    single_play_csv(tmp_path / "play.csv", 0.5)
+    done = pneubend("identify", PAPER_CONFIG, "--from-csv", tmp_path / "play.csv", "--input-col", "voltage_V",
+                    "--output-col", "stroke_mm", "--time-col", "time_ms", "--time-unit", "s",
+                    "--out", tmp_path / "out")  # fmt: skip
+    assert done.returncode == 2 and "--time-unit" in done.stderr and "time_ms" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+
+
+def test_run_refuses_a_plant_fragment_identified_in_other_units(tmp_path):
+    fragment = tmp_path / "plant_fit.yaml"
+    fragment.write_text(
+        "plant:\n  hysteresis: {angle_gain_deg_per_kpa: 2.47}\n"
+        "identified_from:\n  input: {name: voltage, unit: V}\n  output: {name: stroke, unit: mm}\n"
+    )
+    done = pneubend("run", PAPER_CONFIG, "-t", "short_30s", "--plant", fragment, "--out", tmp_path / "out")
+    assert done.returncode == 2 and f"{fragment}:3" in done.stderr and "identified_from" in done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+    fragment.write_text(fragment.read_text().replace("unit: V}", "unit: kPa}").replace("unit: mm}", "unit: deg}"))
+    from pneubend_cli.config.loading import load_config
+
+    assert load_config(PAPER_CONFIG, [], [fragment]).plant.hysteresis.angle_gain_deg_per_kpa == 2.47

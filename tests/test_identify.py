@@ -101,7 +101,10 @@ def test_dead_zone_table_has_a_row_per_reversal_and_the_twins_asymmetry(identifi
 
 def test_plant_fit_is_a_fragment_run_and_compare_accept(identified, tmp_path):
     fragment = identified.run_dir / "plant_fit.yaml"
-    assert set(yaml.safe_load(fragment.read_text())) == {"plant"}
+    content = yaml.safe_load(fragment.read_text())
+    assert set(content) == {"plant", "identified_from"}  # and the units it was identified in
+    assert content["identified_from"] == {"input": {"name": "pressure", "unit": "kPa"},
+                                          "output": {"name": "angle", "unit": "deg"}}  # fmt: skip
     config = load_config(PAPER_CONFIG, [], [fragment])
     fitted = identified.fit.hysteresis
     assert config.plant.hysteresis.band_fractions == pytest.approx(fitted.band_fractions, rel=1e-5)

@@ -40,7 +40,7 @@ def identify(
     input_col: str | None = None,
     output_col: str | None = None,
     time_col: str | None = None,
-    time_unit: str = "s",
+    time_unit: str | None = None,
     held_out_from: float | None = None,
     progress: bool | Progress = False,
 ):
@@ -61,7 +61,8 @@ def identify(
     from_csv : str or path, optional
         A CSV to fit instead of driving a backend, with its ``input_col`` (pressure, any
         unit) and ``output_col`` (angle), optionally ``time_col`` in ``time_unit`` (s, ms
-        or us) and ``held_out_from`` (the time, or row, from which rows are held out).
+        or us; default the unit its name carries, ``time_ms``, else s) and
+        ``held_out_from`` (the time, or row, from which rows are held out).
 
     Returns
     -------
@@ -103,12 +104,13 @@ def identify(
 def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, output_col, time_col, time_unit,
                   held_out_from):  # fmt: skip
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
-    from pneubend_cli.experiment.identify import CsvSource, identify_from_csv
+    from pneubend_cli.experiment.identify import CsvSource, identify_from_csv, time_unit_of
     from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
     settings = config.identify
+    time_unit = time_unit_of(time_col, time_unit) if time_col else "s"
     record = read_identification_csv(
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )

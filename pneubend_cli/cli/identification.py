@@ -46,7 +46,10 @@ def identify(
         ),
     ] = None,
     time_unit: Annotated[
-        str | None, typer.Option("--time-unit", help="With --time-col: its unit, s (default), ms or us.")
+        str | None,
+        typer.Option(
+            "--time-unit", help="With --time-col: its unit, s, ms or us (default: the column name's, time_ms, else s)."
+        ),
     ] = None,
     held_out_from: Annotated[
         float | None,
@@ -97,7 +100,7 @@ def identify(
 
         result = identify_hysteresis(
             LoadedConfig(config, loaded.anchor), out=out, from_csv=from_csv, input_col=input_col,
-            output_col=output_col, time_col=time_col, time_unit=time_unit or "s", held_out_from=held_out_from,
+            output_col=output_col, time_col=time_col, time_unit=time_unit, held_out_from=held_out_from,
             progress=progress,
         )  # fmt: skip
     _report(result)
@@ -149,6 +152,10 @@ def _integer(option: str, text: str) -> int:
         raise InputError(f"{option} {problem}") from None
 
 
+def _unit_text(unit: str | None) -> str:
+    return unit if unit else "in the output's units"
+
+
 def _report(result) -> None:
     from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table, fit_console_table
 
@@ -169,13 +176,15 @@ def _report(result) -> None:
     if fit is not None:
         held_out = "nothing held out" if fit.rmse_held_out_deg is None else f"held out {fit.rmse_held_out_deg:.3g}"
         console.print(
-            f"twin fit RMSE: fitted {fit.rmse_fitted_deg:.3g}, {held_out} (output units; deg on a backend)",
+            f"twin fit RMSE: fitted {fit.rmse_fitted_deg:.3g}, {held_out} ({_unit_text(result.signals.output_unit)})",
             soft_wrap=True,
         )
         console.print(fit_console_table(fit, result.twin))
     console.print(f"identified in {result.wall_time_s:.2f} s; run directory: {result.run_dir}", soft_wrap=True)
     console.print(f"model: {result.run_dir / 'hysteresis_model.json'} ({chosen.family})", soft_wrap=True)
-    if fit is not None:
+    if result.plant_fit_not_written is None:
         console.print(
             f"fitted twin: {result.run_dir / 'plant_fit.yaml'} (use with run/compare --plant)", soft_wrap=True
         )
+    else:
+        console.print(result.plant_fit_not_written, soft_wrap=True, markup=False)

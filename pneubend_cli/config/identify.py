@@ -7,9 +7,9 @@ chosen angles follow it (held out of the fit, so they test the fitted model).
 
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import StrictModel
+from pneubend_cli.config.base import FieldsError, StrictModel
 
 # A measured signal turns once it has come back this fraction of its range.
 DEFAULT_MIN_SWING_FRACTION = 0.02
@@ -40,15 +40,42 @@ class ReversalCurvesConfig(StrictModel):
         return values
 
 
+class PlayRadiiConfig(StrictModel):
+    """Where the classical Prandtl-Ishlinskii family (`pi`) places its play radii, in the input's units.
+
+    data: from the record itself. A fine grid of radii from 0 to half the input's range
+    is fitted first; each group of neighbouring radii that took weight becomes one radius
+    at their weight-averaged value, and the heaviest `count` (with 0) are fitted again.
+    A record made by one play of radius r gives back r. even: `count` radii 0, s, 2 s, ...
+    with s = range / count, or s = `spacing_input_units` when given.
+    """
+
+    placement: Literal["data", "even"] = Field("data", description="data: from the record; even: a fixed grid")
+    count: int = Field(10, ge=2, le=60, description="Radii including 0 (data: at most this many)")
+    spacing_input_units: float | None = Field(
+        None,
+        gt=0,
+        description="even only: the grid's spacing in the input's units; every radius below the range (replaces count)",
+    )
+
+    @model_validator(mode="after")
+    def _spacing_is_for_even(self) -> "PlayRadiiConfig":
+        if self.spacing_input_units is not None and self.placement != "even":
+            raise FieldsError("spacing_input_units sets an even grid: set placement: even", "spacing_input_units")
+        return self
+
+
 class HysteresisFitConfig(StrictModel):
     """Least-squares fit of the twin's hysteresis family (play bank and static map) to the major loop.
 
     The fitted model is the twin's own: play operators with bands band_i p/(1 + p/p_sat),
     weighted, through angle = gain S (1 - exp(-z/S)), then the second-order mechanical lag;
-    plus the pressure sensor's zero error, which shifts the whole loop.
+    plus the pressure sensor's zero error, which shifts the whole loop. `pi_radii` sets the
+    classical Prandtl-Ishlinskii family's radii.
     """
 
     operators: int = Field(4, ge=1, le=12, description="Number of play operators fitted")
+    pi_radii: PlayRadiiConfig = PlayRadiiConfig()
     mechanical_lag: Literal["fit", "config", "none"] = Field(
         "fit",
         description=(

@@ -33,6 +33,11 @@ class OptionValue(NamedTuple):
     value: Any
 
 
+# The key under which `identify` records the units a plant fragment was identified in, and what they must be.
+FRAGMENT_UNITS_KEY = "identified_from"
+FRAGMENT_UNITS = {"input": "kPa", "output": "deg"}
+
+
 def load_config(
     path: Path,
     overrides: Sequence[str] = (),
@@ -85,9 +90,10 @@ def _layered(
     for fragment_path in plant_fragments:
         fragment_doc = read_yaml(fragment_path, "plant fragment")
         fragment = _top_mapping(fragment_path, fragment_doc.data)
-        unexpected = sorted(set(fragment) - {"plant"})
+        unexpected = sorted(set(fragment) - {"plant", FRAGMENT_UNITS_KEY})
         if unexpected or "plant" not in fragment:
             raise InputError(f"{fragment_path}: expected a single top-level 'plant:' section, found {sorted(fragment)}")
+        _check_fragment_units(fragment_path, fragment_doc.key_lines, fragment.get(FRAGMENT_UNITS_KEY))
         base = _section(raw.get("plant"), f"{path}:{layers[0].key_lines.get(('plant',), '')}".rstrip(":"))
         update = _section(fragment["plant"], f"{fragment_path}:{fragment_doc.key_lines.get(('plant',), 1)}")
         raw["plant"] = _merged(base, update)
@@ -170,6 +176,23 @@ def _top_mapping(path: Path, data: Any) -> dict:
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a mapping of sections at the top level, got {type(data).__name__}")
     return data
+
+
+def _check_fragment_units(path: Path, key_lines: dict, units: Any) -> None:
+    """A fragment that records what it was identified from (`identified_from:`, as `identify` writes it) must
+    map a pressure in kPa to an angle in deg, the plant's own quantities: a fit of other data is refused."""
+    if units is None:
+        return
+    line = key_lines.get((FRAGMENT_UNITS_KEY,), 1)
+    recorded = {}
+    for side, unit in FRAGMENT_UNITS.items():
+        entry = units.get(side) if isinstance(units, dict) else None
+        recorded[side] = entry.get("unit") if isinstance(entry, dict) else None
+        if recorded[side] != unit:
+            raise InputError(
+                f"{path}:{line}: {FRAGMENT_UNITS_KEY}.{side}.unit is {recorded[side]!r}; a plant fragment maps "
+                f"a pressure in kPa to an angle in deg (this one was identified from other data)"
+            )
 
 
 def _section(value: Any, where: str) -> dict:

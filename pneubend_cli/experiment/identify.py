@@ -5,8 +5,9 @@ full range (segment 0, the major loop, which is fitted), then first-order revers
 at the configured angles, once per rate (segments 1, 2, ..., held out). From a CSV: the
 recorded pair, its tail held out if asked. Either way the run directory holds
 config.yaml, manifest.json, log.csv (with a `segment` column), deadzones.csv, fit.csv,
-fit.json, plant_fit.yaml and the figures hysteresis.png (paper Fig. 3), deadzones.png
-and fit.png.
+fit.json, plant_fit.yaml (only for a pressure in kPa and an angle in deg: otherwise the
+manifest says why not) and the figures hysteresis.png (paper Fig. 3), deadzones.png and
+fit.png, labelled with a CSV's own names and units.
 
 As in `run`, the manifest is written first ("running") and last, with how it ended
 (`endings`); log.csv grows chunk by chunk; a stop signal is taken between chunks of the
@@ -40,7 +41,7 @@ from pneubend_cli.identification.families import FamilyFits, fit_families
 from pneubend_cli.identification.fit import HysteresisFit
 from pneubend_cli.identification.modelfile import MODEL_FILE, name_and_unit
 from pneubend_cli.identification.probe import major_loop, reversal_curve_turning_points
-from pneubend_cli.identification.record import IdentificationRecord
+from pneubend_cli.identification.record import TIME_UNITS_S, IdentificationRecord
 from pneubend_cli.identification.selection import table_records
 from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
 
@@ -79,6 +80,7 @@ class IdentifyResult:
     smoothing_samples: int
     fit_wall_time_s: float
     signals: outputs.Signals
+    plant_fit_not_written: str | None  # why plant_fit.yaml was not written; None when it was
 
 
 def identify_on_backend(
@@ -321,10 +323,13 @@ def _analyse(
     fits = outputs.fit_table(record, chosen, fitting.results)
     outputs.write_tables(run_dir, zone_table, fits)
     fitting.table.to_csv(run_dir / outputs.FAMILIES_FILE, index=False, float_format="%.6g")
+    plant_fit_note = outputs.plant_fit_refusal(signals) or (
+        None if fit is not None else "plant_fit.yaml not written: the twin family was not fitted"
+    )
     if fit is not None:
         outputs.write_fit_summary(run_dir / "fit.json", fit, twin.hysteresis if twin else None)
-        unit = "deg" if labels == plots.AxisLabels() else f"(in {labels.angle})"
-        outputs.write_plant_fit(run_dir / "plant_fit.yaml", fit, f"{source}, run {run_dir.name}", unit)
+        if plant_fit_note is None:
+            outputs.write_plant_fit(run_dir / "plant_fit.yaml", fit, f"{source}, run {run_dir.name}", signals)
     data_path = data_file or run_dir / "log.csv"
     outputs.write_hysteresis_model(
         run_dir / MODEL_FILE, chosen, fitting, record, signals, data_path, threshold, smoothing
@@ -351,11 +356,14 @@ def _analyse(
         rmse_held_out_deg=fit.rmse_held_out_deg if fit else None,
         fit_wall_time_s=fit_wall_s,
         fit_evaluations=fit.evaluations if fit else None,
+        plant_fit="plant_fit.yaml" if plant_fit_note is None else None,
+        plant_fit_not_written=plant_fit_note,
     )
     wall_s = time.perf_counter() - wall_start
     return IdentifyResult(
-        run_dir, record, zones, fit, skipped, twin, wall_s, fitting, threshold, smoothing, fit_wall_s, signals
-    )
+        run_dir, record, zones, fit, skipped, twin, wall_s, fitting, threshold, smoothing, fit_wall_s, signals,
+        plant_fit_note,
+    )  # fmt: skip
 
 
 def _log_frame(record: IdentificationRecord) -> pd.DataFrame:
@@ -369,6 +377,18 @@ def _log_frame(record: IdentificationRecord) -> pd.DataFrame:
     return pd.DataFrame(frame)
 
 
+def time_unit_of(time_column: str, given: str | None) -> str:
+    """The time column's unit: `given` (--time-unit), else the one its name carries (`time_ms`, `t [us]`), else s.
+
+    A given unit that contradicts the name's is refused: one of them is wrong.
+    """
+    named = name_and_unit(time_column)[1]
+    named = named if named in TIME_UNITS_S else None
+    if given is not None and named is not None and given != named:
+        raise InputError(f"--time-unit {given}: the time column {time_column!r} says {named}")
+    return given or named or "s"
+
+
 def csv_signals(source: CsvSource) -> outputs.Signals:
     """Names and units of a CSV's pair, read from its column names."""
     input_name, input_unit = name_and_unit(source.input_column)
@@ -377,8 +397,18 @@ def csv_signals(source: CsvSource) -> outputs.Signals:
 
 
 def _csv_labels(source: CsvSource) -> plots.AxisLabels:
+    """The CSV's own names and units ("voltage [V]"), and its time in the unit it was given in."""
+    signals = csv_signals(source)
+    time_name = name_and_unit(source.time_column)[0] if source.time_column else None
     return plots.AxisLabels(
-        pressure=source.input_column,
-        angle=source.output_column,
-        time=f"{source.time_column} [s]" if source.time_column else "sample",
+        pressure=_label(signals.input_name, signals.input_unit),
+        angle=_label(signals.output_name, signals.output_unit),
+        time=f"{time_name} [{source.time_unit}]" if time_name else "sample",
+        input_name=signals.input_name,
+        output_name=signals.output_name,
+        time_unit=source.time_unit if source.time_column else "s",
     )
+
+
+def _label(name: str, unit: str | None) -> str:
+    return f"{name} [{unit}]" if unit else name

@@ -18,6 +18,7 @@ from pneubend_cli.config.plant import MechanicsConfig
 from pneubend_cli.errors import InputError
 from pneubend_cli.identification.fit import HysteresisFit
 from pneubend_cli.identification.models import FAMILIES, HYSTERESIS_FAMILIES, FitData
+from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel
 from pneubend_cli.identification.models.twin import TwinModel
 from pneubend_cli.identification.record import IdentificationRecord, twin_misfit
 from pneubend_cli.identification.selection import FamilyResult, choose, compare_families, family_table
@@ -61,6 +62,8 @@ def fit_families(
         names.remove("twin")
         notes.append(f"twin family not fitted: {misfit}")
     fitters = {name: FAMILIES[name].fit for name in [*names, "linear"]}
+    if "pi" in fitters:
+        fitters["pi"] = partial(PrandtlIshlinskiiModel.fit, radii_config=settings.fit.pi_radii)
     if "twin" in fitters:
         fitters["twin"] = partial(TwinModel.fit, config=settings.fit, mechanics=mechanics, on_evaluation=on_evaluation)
     # The fits' matrices have at most a few hundred columns: extra BLAS threads only contend for

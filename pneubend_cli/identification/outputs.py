@@ -105,7 +105,20 @@ def plant_fragment(fit: HysteresisFit) -> dict:
     return {"plant": plant}
 
 
-def write_plant_fit(path: Path, fit: HysteresisFit, source: str, unit: str) -> None:
+def plant_fit_refusal(signals: Signals) -> str | None:
+    """Why the twin's fit cannot be a plant fragment (kPa in, deg out, as the plant's parameters are), or None."""
+    if (signals.input_unit, signals.output_unit) == (BACKEND_SIGNALS.input_unit, BACKEND_SIGNALS.output_unit):
+        return None
+    given = f"{_named(signals.input_name, signals.input_unit)} to {_named(signals.output_name, signals.output_unit)}"
+    return (
+        f"plant_fit.yaml not written: the data map {given}; a plant fragment maps a pressure in kPa to an angle "
+        "in deg (hysteresis_model.json holds the fit in the data's own units)"
+    )
+
+
+def write_plant_fit(path: Path, fit: HysteresisFit, source: str, signals: Signals) -> None:
+    """plant_fit.yaml: the fitted twin as a `plant:` fragment, with the units it was identified in."""
+    unit = signals.output_unit
     held_out = "none held out" if fit.rmse_held_out_deg is None else f"held out {fit.rmse_held_out_deg:.3g} {unit}"
     header = (
         f"# Fitted twin, identified from {source}.\n"
@@ -114,7 +127,18 @@ def write_plant_fit(path: Path, fit: HysteresisFit, source: str, unit: str) -> N
         f"# Mechanical lag: {_lag_note(fit)}.\n"
         "# Use it over a config: pneubend compare CONFIG --plant plant_fit.yaml\n"
     )
-    path.write_text(header + yaml.safe_dump(plant_fragment(fit), sort_keys=False, default_flow_style=None))
+    units = {
+        "identified_from": {
+            "input": {"name": signals.input_name, "unit": signals.input_unit},
+            "output": {"name": signals.output_name, "unit": signals.output_unit},
+        }
+    }
+    body = yaml.safe_dump({**plant_fragment(fit), **units}, sort_keys=False, default_flow_style=None)
+    path.write_text(header + body)
+
+
+def _named(name: str, unit: str | None) -> str:
+    return f"{name} [{unit}]" if unit else f"{name} (no unit)"
 
 
 def write_fit_summary(path: Path, fit: HysteresisFit, twin: HysteresisConfig | None) -> None:

@@ -13,7 +13,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from pneubend_cli.config.identify import DEFAULT_MIN_SWING_FRACTION
-from pneubend_cli.identification.record import input_reversals
+from pneubend_cli.identification.record import TIME_UNITS_S, input_reversals
 from pneubend_cli.identification.reversals import DOWN_TO_UP, UP_TO_DOWN, branch_signs
 from pneubend_cli.plots.style import (
     LOADING_COLOR,
@@ -29,6 +29,8 @@ from pneubend_cli.plots.style import (
 )
 
 HELD_OUT_COLOR, FITTED_COLOR, MEASURED_COLOR = "tab:orange", "tab:blue", "0.6"
+DEADZONE_HEADROOM = 1.12
+TIME_TICKS = 5
 
 
 def loop_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
@@ -67,7 +69,7 @@ def model_loop_figure(
             predicted = model_prediction(model, trace.log)
             rmse = float(np.sqrt(np.mean((predicted - trace.log["angle_deg"].to_numpy()) ** 2)))
             ax.plot(trace.log["pressure_kpa"], predicted, color="black", linestyle="--", linewidth=0.9,
-                    label=f"{prefix}{model.family} model (RMSE {rmse:.3g})")  # fmt: skip
+                    label=f"{prefix}{model.family} model (RMSE {_with_unit(rmse, labels.angle)})")  # fmt: skip
         ax.set_xlabel(labels.pressure)
         ax.set_ylabel(labels.angle)
         legend_above(fig, [ax], title)
@@ -90,15 +92,17 @@ def hysteresis_figure(trace: Trace, title: str | None = None, labels: AxisLabels
     """The identification record as the paper's Fig. 3: (a) pressure reference, pressure and angle
     over time; (b) angle against pressure with the loading and unloading branches marked."""
     log = trace.log
+    time = _time(log, labels)
     with plt.rc_context(STYLE):
         fig, (top, bottom) = new_figure(2, 4.6, height_ratios=(1, 1.4))
         if "pressure_ref_kpa" in log:
-            top.plot(log["t_s"], log["pressure_ref_kpa"], label="pressure reference", **REFERENCE_STYLE)
-        top.plot(log["t_s"], log["pressure_kpa"], color="tab:green", label="pressure")
+            top.plot(time, log["pressure_ref_kpa"], label=f"{labels.input_name} reference", **REFERENCE_STYLE)
+        top.plot(time, log["pressure_kpa"], color="tab:green", label=labels.input_name)
         angle_axis = top.twinx()
-        angle_axis.plot(log["t_s"], log["angle_deg"], color="tab:purple", label="angle")
+        angle_axis.plot(time, log["angle_deg"], color="tab:purple", label=labels.output_name)
         angle_axis.grid(False)
         top.set_xlabel(labels.time)
+        top.locator_params(axis="x", nbins=TIME_TICKS)  # room for the long numbers of a time in ms or us
         top.set_ylabel(labels.pressure)
         angle_axis.set_ylabel(labels.angle)
         top.set_title("(a)", loc="left")
@@ -113,11 +117,15 @@ def hysteresis_figure(trace: Trace, title: str | None = None, labels: AxisLabels
 def deadzones_figure(table: pd.DataFrame, title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
     """Dead-zone width against the angle at the reversal, for both directions (one row of
     deadzones.csv per marker; reversals whose angle never moved back are left out)."""
+    if labels.input_name == "pressure":
+        texts = ("after pressurising \u2192 depressurising", "after depressurising \u2192 pressurising")
+    else:
+        texts = (f"{labels.input_name} rising \u2192 falling", f"{labels.input_name} falling \u2192 rising")
     with plt.rc_context(STYLE):
         fig, (ax,) = new_figure(1, 2.6)
         for direction, marker, color, text in (
-            (UP_TO_DOWN, "v", LOADING_COLOR, "up_to_down: after pressurising \u2192 depressurising"),
-            (DOWN_TO_UP, "^", UNLOADING_COLOR, "down_to_up: after depressurising \u2192 pressurising"),
+            (UP_TO_DOWN, "v", LOADING_COLOR, f"up_to_down: {texts[0]}"),
+            (DOWN_TO_UP, "^", UNLOADING_COLOR, f"down_to_up: {texts[1]}"),
         ):
             rows = table[(table["direction"] == direction) & table["width_kpa"].notna()]
             ax.plot(
@@ -130,9 +138,12 @@ def deadzones_figure(table: pd.DataFrame, title: str | None = None, labels: Axis
                 linestyle="none",
                 label=text,
             )
-        ax.set_xlabel(f"angle at the reversal {_unit(labels.angle)}")
-        ax.set_ylabel(f"dead-zone width {_unit(labels.pressure)}")
-        ax.set_ylim(bottom=0)
+        ax.set_xlabel(f"{labels.output_name} at the reversal {_unit(labels.angle)}".rstrip())
+        ax.set_ylabel(f"dead-zone width {_unit(labels.pressure)}".rstrip())
+        widths = table["width_kpa"].dropna().to_numpy(dtype=float)
+        # From 0, with room above the widest so no marker is cut by the frame (equal widths make no range).
+        ax.set_ylim(0.0, DEADZONE_HEADROOM * float(widths.max()) if widths.size and widths.max() > 0 else 1.0)
+        ax.margins(x=0.06)
         legend_above(fig, [ax], title, max_columns=1)
     return fig
 
@@ -149,15 +160,16 @@ def fit_figure(table: pd.DataFrame, title: str | None = None, labels: AxisLabels
             if not part.any():
                 continue
             rmse = float(np.sqrt(np.mean(residual[part] ** 2)))
-            text = f"model, {name} (RMSE {rmse:.3g} {_bare_unit(labels.angle)})"
+            text = f"model, {name} (RMSE {_with_unit(rmse, labels.angle)})"
             top.plot(_masked(table["pressure_kpa"], part), _masked(table["model_deg"], part), color=color, label=text)
-            bottom.plot(table["t_s"], _masked(residual, part), color=color)
+            bottom.plot(_time(table, labels), _masked(residual, part), color=color)
         top.set_xlabel(labels.pressure)
         top.set_ylabel(labels.angle)
         top.set_title("(a)", loc="left")
         bottom.axhline(0.0, color="black", linewidth=0.5)
         bottom.set_xlabel(labels.time)
-        bottom.set_ylabel(f"model - measured {_unit(labels.angle)}")
+        bottom.locator_params(axis="x", nbins=TIME_TICKS)
+        bottom.set_ylabel(f"model - measured {_unit(labels.angle)}".rstrip())
         bottom.set_title("(b)", loc="left")
         legend_above(fig, [top], title, max_columns=1)
     return fig
@@ -185,9 +197,16 @@ def _masked(values, keep: np.ndarray) -> np.ndarray:
 
 
 def _unit(label: str) -> str:
-    """'[deg]' of 'bending angle [deg]'; a CSV column name in parentheses."""
-    return label[label.index("[") :] if "[" in label else f"({label})"
+    """'[deg]' of 'bending angle [deg]'; '' of a label without a unit."""
+    return label[label.index("[") :] if "[" in label else ""
 
 
-def _bare_unit(label: str) -> str:
-    return label[label.index("[") + 1 : label.index("]")] if "[" in label else ""
+def _with_unit(value: float, label: str) -> str:
+    """'0.109 deg' for a value in the unit of `label`; the bare number where it has none."""
+    unit = label[label.index("[") + 1 : label.index("]")] if "[" in label else ""
+    return f"{value:.3g} {unit}".rstrip()
+
+
+def _time(log: pd.DataFrame, labels: AxisLabels) -> pd.Series:
+    """The time column (s) in the unit the labels give it (a CSV's own: ms, us)."""
+    return log["t_s"] / TIME_UNITS_S.get(labels.time_unit, 1.0)

@@ -56,11 +56,16 @@ class Trace(NamedTuple):
 
 
 class AxisLabels(NamedTuple):
-    """Axis labels with units; a CSV identified in its own units names its own columns."""
+    """Axis labels with units, and the quantities' names for legends; a CSV identified in its own units
+    names its own columns ("voltage [V]", "stroke [mm]") and keeps its time unit (`time_unit`: the
+    figures draw the time, held in s, in that unit)."""
 
     pressure: str = "pressure [kPa]"
     angle: str = "bending angle [deg]"
     time: str = "time [s]"
+    input_name: str = "pressure"
+    output_name: str = "angle"
+    time_unit: str = "s"
 
 
 PAPER_LABELS = AxisLabels()

@@ -3,8 +3,14 @@
     y = offset + sum_{i=0}^{n-1} w_i F_{r_i}[u],   0 = r_0 < r_1 < ... < r_{n-1},  w_i >= 0
 
 F_r is the play operator of radius r (`operators.play_matrix`); F_0 is the identity, so
-w_0 is the slope of the initial loading curve. The radii are spread evenly over the
-fitted input's range (r_i = i span / n), so starts and scales come from the data.
+w_0 is the slope of the initial loading curve. The radii come from the data
+(`identify.fit.pi_radii`, placement `data`): NNLS on a fine grid of FINE_RADII radii from
+0 to half the fitted input's range (a wider play never moves), then each group of at
+most MERGED_NEIGHBOURS neighbouring grid radii that took weight becomes one radius at
+their weight-averaged value (a play between two grid radii is fitted by the two), and
+the heaviest `count` - 1 of those, with 0, are fitted again. A record made by one play
+of radius r so gives back r, not weights on the nearest points of a fixed grid. Or they
+are spread evenly (placement `even`: r_i = i span / count, or a given spacing).
 The output is linear in the weights: they are found by non-negative least squares,
 a global optimum with no start value (Kuhnen & Janocha 2001, "Inverse feedforward
 controller for complex hysteretic nonlinearities in smart-material systems", Control
@@ -23,6 +29,8 @@ applied to y - offset: `inverse` is exact (up to rounding) for outputs the model
 
 import numpy as np
 
+from pneubend_cli.config.identify import PlayRadiiConfig
+from pneubend_cli.errors import InputError
 from pneubend_cli.identification.diagnostics import conditioning_warning
 from pneubend_cli.identification.models.base import (
     FitData,
@@ -34,6 +42,13 @@ from pneubend_cli.identification.models.base import (
 from pneubend_cli.identification.models.operators import play_matrix
 
 DEFAULT_PLAYS = 10
+# The fine grid that data placement fits first, and how many of its neighbours make one radius.
+FINE_RADII = 120
+MERGED_NEIGHBOURS = 3
+# An even grid at a given spacing has at most this many radii.
+MAX_EVEN_RADII = 60
+# Weights below this fraction of the fine fit's total are rounding, not plays.
+NEGLIGIBLE_WEIGHT_FRACTION = 1e-3
 # The initial-loading slope w_0 is kept at least this fraction of the record's mean slope.
 MIN_SLOPE_FRACTION = 0.01
 
@@ -53,9 +68,13 @@ class PrandtlIshlinskiiModel(HysteresisModel):
             raise ValueError("radii must start at 0 and increase; weights must be >= 0")
 
     @classmethod
-    def fit(cls, data: FitData, plays: int = DEFAULT_PLAYS) -> Fitted:
+    def fit(cls, data: FitData, radii_config: PlayRadiiConfig | None = None) -> Fitted:
+        settings = radii_config or PlayRadiiConfig()
         u = data.input_values
-        radii = fitted_radii(u[data.fitted], plays)
+        if settings.placement == "even":
+            radii = even_radii(u[data.fitted], settings.count, settings.spacing_input_units)
+        else:
+            radii = data_radii(data, settings.count)
         columns = play_matrix(u, radii, starts(data.run_starts))
         weights, offset, condition = fit_weights(columns, u, data.output_values, data.fitted)
         return Fitted(cls(radii, weights, offset), conditioning_warning(cls.family, condition), 1)
@@ -75,6 +94,39 @@ class PrandtlIshlinskiiModel(HysteresisModel):
         radii, weights = inverse_operator(self.radii, self.weights)
         y = np.ascontiguousarray(output_values, dtype=float) - self.offset
         return play_matrix(y, radii, starts(run_starts)) @ weights
+
+
+def data_radii(data: FitData, count: int) -> np.ndarray:
+    """Radii from the record (module docstring): 0 and at most `count` - 1 merged groups of a fine grid's."""
+    u = data.input_values
+    half_span = float(np.ptp(u[data.fitted])) / 2.0
+    grid = np.linspace(0.0, half_span if half_span > 0 else 1.0, FINE_RADII + 1)
+    weights, _offset, _condition = fit_weights(play_matrix(u, grid, starts(data.run_starts)), u,
+                                               data.output_values, data.fitted)  # fmt: skip
+    weighty = weights[1:] > NEGLIGIBLE_WEIGHT_FRACTION * weights.sum()
+    groups: list[list[int]] = []
+    for i in np.flatnonzero(weighty) + 1:
+        if groups and i == groups[-1][-1] + 1 and len(groups[-1]) < MERGED_NEIGHBOURS:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    merged = [(float(np.sum(weights[g])), float(np.average(grid[g], weights=weights[g]))) for g in groups]
+    heaviest = sorted(merged, reverse=True)[: count - 1]
+    return np.array([0.0, *sorted(radius for _weight, radius in heaviest)])
+
+
+def even_radii(input_values: np.ndarray, count: int, spacing: float | None = None) -> np.ndarray:
+    """`count` radii 0, s, 2 s, ... with s = range / count; or, at a given spacing, every such radius below the
+    range (at most MAX_EVEN_RADII)."""
+    if spacing is None:
+        return fitted_radii(input_values, count)
+    radii = np.arange(0.0, max(float(np.ptp(input_values)), spacing), spacing)
+    if radii.size > MAX_EVEN_RADII:
+        raise InputError(
+            f"identify.fit.pi_radii.spacing_input_units={spacing:g} makes {radii.size} radii over the input's range "
+            f"{float(np.ptp(input_values)):g}; at most {MAX_EVEN_RADII} (a wider spacing)"
+        )
+    return radii
 
 
 def fitted_radii(input_values: np.ndarray, plays: int) -> np.ndarray:
