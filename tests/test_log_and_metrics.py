@@ -111,3 +111,60 @@ def test_a_long_log_is_read_back_as_its_envelope(tmp_path):
     assert back["a"].max() == 50.0
     short = read_log(tmp_path / "log.csv", ("t_s", "b"), max_points=200_000)
     np.testing.assert_array_equal(short["b"], k)  # a short log: every row, as written
+
+
+def test_a_settling_window_leaves_the_first_ticks_out_in_any_chunking():
+    rng = np.random.default_rng(4)
+    reference = rng.uniform(0, 60, 20_011)
+    angle = reference + rng.normal(0.3, 2.0, reference.size)
+    angle[:1000] += 50.0  # a start-up transient, all of it inside the window
+    running = RunningMetrics(1234)
+    edges = np.sort(rng.choice(np.arange(1, 3000), 30, replace=False))  # chunks shorter than the window too
+    for start, stop in zip([0, *edges], [*edges, reference.size]):
+        running.add(reference[start:stop], angle[start:stop])
+    error = reference[1234:] - angle[1234:]
+    expected = (error.max(), error.min(), np.mean(np.abs(error)) / np.mean(reference[1234:]) * 100,
+                np.sqrt(np.mean(error**2)), np.var(error))  # fmt: skip
+    np.testing.assert_allclose(running.result(), expected, rtol=1e-12)
+    np.testing.assert_allclose(tracking_metrics(reference, angle, 1234), expected, rtol=1e-12)
+
+
+BENT = {"name": "bent", "kind": "sine", "duration_s": 4, "offset_deg": 20, "amplitude_deg": 5, "frequency_hz": 0.5}
+
+
+def test_skip_s_is_honoured_by_the_run_and_the_evaluation_path_alike(tmp_path):
+    from pneubend_cli.config.controller import Method
+    from pneubend_cli.evaluation import evaluate, evaluation_task
+
+    config_path = tmp_path / "bent.yaml"
+    config_path.write_text(yaml.safe_dump({"references": [BENT]}))
+    plain = pneubend("run", config_path, "-m", "pid", "--out", tmp_path / "plain")
+    assert plain.returncode == 0, plain.stderr
+    assert "warning: reference bent starts at 15 deg" in plain.stderr and "metrics.skip_s" in plain.stderr
+    settled = pneubend("run", config_path, "-m", "pid", "--set", "metrics.skip_s=1.5", "--out", tmp_path / "settled")
+    assert settled.returncode == 0, settled.stderr
+    assert "starts at" not in settled.stderr
+    plain_dir, settled_dir = only_dir(tmp_path / "plain"), only_dir(tmp_path / "settled")
+    plain_metrics = yaml.safe_load((plain_dir / "metrics.json").read_text())
+    metrics = yaml.safe_load((settled_dir / "metrics.json").read_text())
+    assert plain_metrics["skip_s"] == 0 and metrics["skip_s"] == 1.5
+    # Independently, from the log: the same ticks (skip_s changes no control), the first 750 left out.
+    log = pd.read_csv(settled_dir / "log.csv")
+    pd.testing.assert_frame_equal(log, pd.read_csv(plain_dir / "log.csv"))
+    error = (log["ref_deg"] - log["angle_deg"]).to_numpy()[750:]
+    assert metrics["rmse_deg"] == pytest.approx(np.sqrt(np.mean(error**2)), rel=1e-12)
+    assert metrics["e_max_deg"] == error.max() and metrics["e_max_deg"] < plain_metrics["e_max_deg"] - 10.0
+    # The evaluation path, on the same config, gives the same figures (design reference §7: 1e-12).
+    config = load_config(config_path, ["metrics.skip_s=1.5"])
+    reference = build_reference(config.references[0], config.controller.dt_s, 60.0, ROOT).angle_deg
+    (outcome,) = evaluate([evaluation_task(config, Method.PID, reference, config.seed)])
+    for name in ("rmse_deg", "var_deg2", "e_max_deg", "e_min_deg", "e_abs_ave_pct"):
+        assert getattr(outcome.metrics, name) == pytest.approx(metrics[name], rel=1e-12)
+
+
+def test_a_settling_window_as_long_as_the_reference_is_refused(tmp_path):
+    config_path = tmp_path / "bent.yaml"
+    config_path.write_text(yaml.safe_dump({"references": [BENT]}))
+    done = pneubend("run", config_path, "--set", "metrics.skip_s=5", "--out", tmp_path / "out")
+    assert done.returncode == 2 and "metrics.skip_s" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

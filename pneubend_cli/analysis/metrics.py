@@ -12,6 +12,9 @@ for a run's chunks and the evaluation path's whole arrays), its sums of |e| and
 cancellation of large squares).
 A figure that is undefined (|e|_ave of a reference that is 0 throughout) is None,
 with the reason in `undefined`.
+
+A settling window (`metrics.skip_s` of the config, as `skip_ticks`) leaves the first
+ticks of a run out of every metric, on every path that computes them.
 """
 
 import math
@@ -19,7 +22,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pneubend_cli.errors import InputError
+
 ABS_AVE_DEFINITION = "|e|_ave = mean(|e|) / mean(|theta_d|) * 100 %"
+# The actuator rests straight (0 deg) at atmosphere: a reference that starts farther than this from rest
+# opens with a start-up transient the metrics would count (2 deg: 40 times the bend sensor's 0.05 deg rms).
+START_AWAY_FROM_REST_DEG = 2.0
 
 
 class TrackingMetrics(NamedTuple):
@@ -44,9 +52,13 @@ METRIC_LABELS = {
 
 
 class RunningMetrics:
-    """The metrics of a run fed to `add` chunk by chunk; `result()` equals `tracking_metrics` of the whole."""
+    """The metrics of a run fed to `add` chunk by chunk; `result()` equals `tracking_metrics` of the whole.
 
-    def __init__(self) -> None:
+    The first `skip_ticks` ticks fed are left out (a settling window).
+    """
+
+    def __init__(self, skip_ticks: int = 0) -> None:
+        self._to_skip = skip_ticks
         self.samples = 0
         self._mean = 0.0
         self._m2 = 0.0  # sum of squared deviations from the mean
@@ -59,6 +71,10 @@ class RunningMetrics:
         angle = np.ascontiguousarray(angle_deg, dtype=float)
         if reference.shape != angle.shape or reference.ndim != 1:
             raise ValueError(f"reference and angle must be 1-D of one length, not {reference.shape} and {angle.shape}")
+        if self._to_skip:
+            skipped = min(self._to_skip, reference.size)
+            reference, angle = reference[skipped:], angle[skipped:]
+            self._to_skip -= skipped
         n = reference.size
         if n == 0:
             return
@@ -91,10 +107,36 @@ class RunningMetrics:
         )
 
 
-def tracking_metrics(reference_deg: np.ndarray, angle_deg: np.ndarray) -> TrackingMetrics:
-    metrics = RunningMetrics()
+def tracking_metrics(reference_deg: np.ndarray, angle_deg: np.ndarray, skip_ticks: int = 0) -> TrackingMetrics:
+    metrics = RunningMetrics(skip_ticks)
     metrics.add(reference_deg, angle_deg)
     return metrics.result()
+
+
+def skip_ticks(skip_s: float, dt_s: float) -> int:
+    """Ticks in a settling window of `skip_s` seconds at period `dt_s` (rounded to the nearest tick)."""
+    return int(round(skip_s / dt_s))
+
+
+def start_warning(reference_name: str, reference_deg: np.ndarray, skip_s: float) -> str | None:
+    """A warning for a reference that starts more than START_AWAY_FROM_REST_DEG from rest with no settling
+    window, or None."""
+    first = float(reference_deg[0]) if len(reference_deg) else 0.0
+    if skip_s > 0 or abs(first) <= START_AWAY_FROM_REST_DEG:
+        return None
+    return (
+        f"reference {reference_name} starts at {first:.3g} deg, more than {START_AWAY_FROM_REST_DEG:g} deg from "
+        "rest (0 deg): the start-up transient enters every metric; set metrics.skip_s to leave it out"
+    )
+
+
+def check_skip(skip_ticks: int, reference_ticks: int, reference_name: str, skip_s: float) -> None:
+    """A settling window must leave at least one tick of the reference to measure."""
+    if skip_ticks >= reference_ticks:
+        raise InputError(
+            f"metrics.skip_s={skip_s:g} leaves no tick of reference {reference_name} ({reference_ticks} ticks) "
+            "to compute the metrics on"
+        )
 
 
 def best_values(rows: list[TrackingMetrics]) -> TrackingMetrics:

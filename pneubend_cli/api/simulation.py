@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pneubend_cli.analysis.metrics import check_skip, skip_ticks
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, method_of, new_work_dir, with_seed
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
@@ -245,11 +246,21 @@ def _references(
     dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
     if sources is None or all(isinstance(source, str | PathLike) for source in sources):
         choices = None if sources is None else [str(source) for source in sources]
-        return tracked_references(config.references, base_dir, choices, dt_s, theta_max_deg)
+        return _measurable(config, tracked_references(config.references, base_dir, choices, dt_s, theta_max_deg))
     tracked = [_reference(config, base_dir, source) for source in sources]
     names = [built.name for _, built in tracked]
     if len(set(names)) != len(names):
         raise InputError(f"references: expected distinct names, got {names}")
+    return tracked
+
+
+def _measurable(
+    config: ExperimentConfig, tracked: list[tuple[ReferenceConfig, Reference]]
+) -> list[tuple[ReferenceConfig, Reference]]:
+    """The references, each checked to outlast the settling window (metrics.skip_s) before anything is written."""
+    skip_s = config.metrics.skip_s
+    for _, built in tracked:
+        check_skip(skip_ticks(skip_s, config.controller.dt_s), built.angle_deg.size, built.name, skip_s)
     return tracked
 
 
@@ -260,11 +271,14 @@ def _reference(
     if source is None or isinstance(source, str | PathLike):
         choice = config.references[0].name if source is None else str(source)
         dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
-        (tracked,) = tracked_references(config.references, base_dir, [choice], dt_s, theta_max_deg)
+        (tracked,) = _measurable(config, tracked_references(config.references, base_dir, [choice], dt_s, theta_max_deg))
         return tracked
     angles = _angles(source, config.controller.tuner.theta_max_deg)
     ref_config = CsvReference(kind="csv", name=ARRAY_REFERENCE_NAME, path=Path(ARRAY_REFERENCE_FILE))
-    return ref_config, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles")
+    (tracked,) = _measurable(
+        config, [(ref_config, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles"))]
+    )
+    return tracked
 
 
 def _angles(source: Sequence[float] | np.ndarray, theta_max_deg: float) -> np.ndarray:

@@ -58,6 +58,7 @@ def run(
         f"e_min {m.e_min_deg:.3g} deg, |e|_ave {abs_ave}, Var {m.var_deg2:.3g} deg^2"
     )
     warn_undefined([m])
+    warn_start([result.manifest])
     console.print(f"run directory: {result.directory}")
 
 
@@ -97,6 +98,7 @@ def compare(
         console.print(console_table(reference, table, PAPER_TABLES.get(reference)))
     console.print(f"{ABS_AVE_DEFINITION}; e = theta_d - theta_measured; best in bold.")
     warn_undefined([run.metrics for run in result.runs.values()])
+    warn_start([run.manifest for run in result.runs.values()])
     console.print(f"compare directory: {result.directory}")
 
 
@@ -125,3 +127,9 @@ def warn_undefined(metrics: list) -> None:
     reasons = {name: why for m in metrics for name, why in m.undefined().items()}
     for name, why in reasons.items():
         typer.echo(f"warning: {name} is undefined ({why}); shown as 'undefined'", err=True)
+
+
+def warn_start(manifests: list[dict]) -> None:
+    """The runs' warnings (a reference that starts away from rest), each once."""
+    for warning in dict.fromkeys(w for manifest in manifests for w in manifest.get("warnings", [])):
+        typer.echo(f"warning: {warning}", err=True)

@@ -27,6 +27,16 @@ def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) 
     return reference
 
 
+class MetricsConfig(StrictModel):
+    """What the tracking metrics cover (analysis.metrics)."""
+
+    skip_s: float = Field(
+        0.0,
+        ge=0,
+        description="Leave the first seconds of every run out of every metric (a settling window); 0: none",
+    )
+
+
 # Seeds are 32-bit (numpy's legacy seeding and Optuna's samplers take no more).
 SEED_LIMIT = 2**32
 
@@ -47,6 +57,7 @@ class ExperimentConfig(StrictModel):
     )
     identify: IdentifyConfig = IdentifyConfig()
     tune: TuneConfig = TuneConfig()
+    metrics: MetricsConfig = MetricsConfig()
 
     @model_validator(mode="after")
     def _names_unique(self) -> "ExperimentConfig":

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.analysis.metrics import TrackingMetrics, tracking_metrics
+from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, skip_ticks, tracking_metrics
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
@@ -45,6 +45,7 @@ class EvaluationTask:
     noise_rms: tuple[float, float]  # angle deg, pressure kPa
     reference_deg: np.ndarray  # one value per control tick
     seed: int
+    skip_ticks: int = 0  # the settling window left out of the metrics (config metrics.skip_s)
 
 
 class Divergence(NamedTuple):
@@ -76,6 +77,8 @@ def evaluation_task(
     (computed once where many tasks share a model and reference), or from the config's model file.
     """
     sensors = config.plant.sensors
+    skip = skip_ticks(config.metrics.skip_s, config.controller.dt_s)
+    check_skip(skip, len(reference_deg), "of this task", config.metrics.skip_s)
     if feedforward_pressure_kpa is None:
         feedforward_pressure_kpa = method_feedforward(config, method, reference_deg)
     return EvaluationTask(
@@ -84,6 +87,7 @@ def evaluation_task(
         noise_rms=(sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa),
         reference_deg=np.ascontiguousarray(reference_deg, dtype=float),
         seed=seed,
+        skip_ticks=skip,
     )
 
 
@@ -163,9 +167,10 @@ class Evaluation:
             row = tick + 1 if quantity in kernel.PLANT_QUANTITIES else tick
             divergence = Divergence(row, row * task.controller.dt_s, kernel.DIVERGED_QUANTITIES[quantity])
             return Outcome(None, done, *fractions, divergence)
-        if not done:
-            return Outcome(None, 0, *fractions, None)
-        return Outcome(tracking_metrics(task.reference_deg[:done], self._angles[i][:done]), done, *fractions, None)
+        if done <= task.skip_ticks:  # nothing past the settling window yet
+            return Outcome(None, done, *fractions, None)
+        metrics = tracking_metrics(task.reference_deg[:done], self._angles[i][:done], task.skip_ticks)
+        return Outcome(metrics, done, *fractions, None)
 
     def _lane(self, i: int, noise: np.ndarray) -> tuple:
         """Task i as the kernel takes it: its parameters, reference, noise and state arrays (updated in place)."""

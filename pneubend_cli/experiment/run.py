@@ -23,7 +23,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, RunningMetrics, TrackingMetrics
+from pneubend_cli.analysis.metrics import (
+    ABS_AVE_DEFINITION,
+    RunningMetrics,
+    TrackingMetrics,
+    check_skip,
+    skip_ticks,
+    start_warning,
+)
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
@@ -119,7 +126,13 @@ def execute_run(
     one); any exception propagates after that.
     """
     method = config.controller.method
+    skip_s = config.metrics.skip_s
+    skip = skip_ticks(skip_s, config.controller.dt_s)
+    check_skip(skip, reference.angle_deg.size, reference.name, skip_s)
     manifest = run_manifest(config, reference)
+    warning = start_warning(reference.name, reference.angle_deg, skip_s)
+    if warning:
+        manifest["warnings"] = [warning]
     columns = LOG_COLUMNS + backend.extra_columns
     sink.start(config, manifest)
     wall_start = time.perf_counter()
@@ -132,7 +145,7 @@ def execute_run(
         with sink.log(columns):  # opened first: a log.csv header even if the run is stopped now
             params = run_params(config, reference)
             loop_time.compile_s = prepare_loop(backend, params)
-            running = RunningMetrics()
+            running = RunningMetrics(skip)
             ref_col, angle_col = LOG_COLUMNS.index("ref_deg"), LOG_COLUMNS.index("angle_deg")
             chunk_clock = [time.perf_counter()]
 
@@ -226,7 +239,7 @@ class DirectorySink(RunSink):
         return 0 if self._csv is None else self._csv.rows_written
 
     def complete(self, outcome: RunOutcome) -> None:
-        write_json(self.run_dir / "metrics.json", metrics_document(outcome.metrics))
+        write_json(self.run_dir / "metrics.json", metrics_document(outcome.metrics, outcome.config.metrics.skip_s))
         if self.figures:
             write_run_figures(outcome)
 
@@ -287,11 +300,12 @@ def run_final(
     }
 
 
-def metrics_document(metrics: TrackingMetrics) -> dict:
-    """metrics.json: the figures, why any is undefined, and the definitions they follow."""
+def metrics_document(metrics: TrackingMetrics, skip_s: float = 0.0) -> dict:
+    """metrics.json: the figures, why any is undefined, the settling window left out, and the definitions."""
     return {
         **metrics._asdict(),
         "undefined": metrics.undefined(),
+        "skip_s": skip_s,
         "e_definition": "e = theta_d - theta_measured",
         "e_abs_ave_definition": ABS_AVE_DEFINITION,
     }
