@@ -135,7 +135,7 @@ def test_with_feedforward_alone_a_bent_reference_keeps_the_model_offset(inverse_
     )
     log, p_inv = _log(config, Method.INVERSE_MODEL, SINE_DEG)
     assert p_inv[0] > 30.0
-    assert _rms_error(log, 4.0, 20.0) < 1.5  # deg: measured 0.87 in 4-8 s
+    assert _rms_error(log, 4.0, 20.0) < 1.5  # deg: measured 0.86 in 4-8 s
 
 
 def test_on_a_plant_that_is_the_model_the_feedforward_alone_tracks(twin_model_file):
