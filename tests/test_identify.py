@@ -198,3 +198,20 @@ def test_the_twin_family_says_which_data_it_cannot_describe():
     assert twin_misfit("p", "y", rising, rising) is None
     assert "'y' falls as 'p' rises" in twin_misfit("p", "y", rising, -rising)
     assert "'p' goes down to -5" in twin_misfit("p", "y", rising - 5.0, rising)
+
+
+def test_the_pi_radii_are_a_setting():
+    from pneubend_cli.config.identify import PlayRadiiConfig
+    from pneubend_cli.identification.models.base import FitData
+    from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel
+
+    u = ramps_through([0.0, 10.0, 3.0, 8.0, 0.0], rate_kpa_s=0.05, dt_s=1.0)
+    data = FitData(u, 2.0 * u, np.ones(u.size, dtype=bool), np.zeros(1, dtype=np.int64), None)
+    even = PrandtlIshlinskiiModel.fit(data, PlayRadiiConfig(placement="even", count=4)).model
+    assert even.radii.tolist() == [0.0, 2.5, 5.0, 7.5]  # range / count
+    spaced = PlayRadiiConfig(placement="even", spacing_input_units=1.5)
+    assert PrandtlIshlinskiiModel.fit(data, spaced).model.radii == pytest.approx(np.arange(0.0, 10.0, 1.5))
+    with pytest.raises(InputError, match="identify.fit.pi_radii.spacing_input_units"):
+        PrandtlIshlinskiiModel.fit(data, PlayRadiiConfig(placement="even", spacing_input_units=0.1))
+    with pytest.raises(InputError, match="identify.fit.pi_radii.spacing_input_units"):
+        load_config(PAPER_CONFIG, ["identify.fit.pi_radii.spacing_input_units=0.5"])  # data placement: no spacing
