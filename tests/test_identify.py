@@ -101,7 +101,10 @@ def test_dead_zone_table_has_a_row_per_reversal_and_the_twins_asymmetry(identifi
 
 def test_plant_fit_is_a_fragment_run_and_compare_accept(identified, tmp_path):
     fragment = identified.run_dir / "plant_fit.yaml"
-    assert set(yaml.safe_load(fragment.read_text())) == {"plant"}
+    content = yaml.safe_load(fragment.read_text())
+    assert set(content) == {"plant", "identified_from"}  # and the units it was identified in
+    assert content["identified_from"] == {"input": {"name": "pressure", "unit": "kPa"},
+                                          "output": {"name": "angle", "unit": "deg"}}  # fmt: skip
     config = load_config(PAPER_CONFIG, [], [fragment])
     fitted = identified.fit.hysteresis
     assert config.plant.hysteresis.band_fractions == pytest.approx(fitted.band_fractions, rel=1e-5)
@@ -195,3 +198,20 @@ def test_the_twin_family_says_which_data_it_cannot_describe():
     assert twin_misfit("p", "y", rising, rising) is None
     assert "'y' falls as 'p' rises" in twin_misfit("p", "y", rising, -rising)
     assert "'p' goes down to -5" in twin_misfit("p", "y", rising - 5.0, rising)
+
+
+def test_the_pi_radii_are_a_setting():
+    from pneubend_cli.config.identify import PlayRadiiConfig
+    from pneubend_cli.identification.models.base import FitData
+    from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel
+
+    u = ramps_through([0.0, 10.0, 3.0, 8.0, 0.0], rate_kpa_s=0.05, dt_s=1.0)
+    data = FitData(u, 2.0 * u, np.ones(u.size, dtype=bool), np.zeros(1, dtype=np.int64), None)
+    even = PrandtlIshlinskiiModel.fit(data, PlayRadiiConfig(placement="even", count=4)).model
+    assert even.radii.tolist() == [0.0, 2.5, 5.0, 7.5]  # range / count
+    spaced = PlayRadiiConfig(placement="even", spacing_input_units=1.5)
+    assert PrandtlIshlinskiiModel.fit(data, spaced).model.radii == pytest.approx(np.arange(0.0, 10.0, 1.5))
+    with pytest.raises(InputError, match="identify.fit.pi_radii.spacing_input_units"):
+        PrandtlIshlinskiiModel.fit(data, PlayRadiiConfig(placement="even", spacing_input_units=0.1))
+    with pytest.raises(InputError, match="identify.fit.pi_radii.spacing_input_units"):
+        load_config(PAPER_CONFIG, ["identify.fit.pi_radii.spacing_input_units=0.5"])  # data placement: no spacing

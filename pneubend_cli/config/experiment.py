@@ -29,11 +29,21 @@ def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) 
 
 
 class LogConfig(StrictModel):
-    """What a run directory keeps of the loop's ticks. The metrics always use every tick."""
+    """What a run directory keeps of the loop's ticks. The metrics use every tick, whatever is kept."""
 
     every: int = Field(1, ge=1, description="Keep every n-th tick in the log (1: every tick)")
     format: Literal[LOG_FORMATS] = Field(
         "csv", description="csv (log.csv), csv.gz (log.csv.gz, gzip) or parquet (log.parquet, zstd)"
+    )
+
+
+class MetricsConfig(StrictModel):
+    """What the tracking metrics cover (analysis.metrics)."""
+
+    skip_s: float = Field(
+        0.0,
+        ge=0,
+        description="Leave the first seconds of every run out of every metric (a settling window); 0: none",
     )
 
 
@@ -58,6 +68,7 @@ class ExperimentConfig(StrictModel):
     identify: IdentifyConfig = IdentifyConfig()
     tune: TuneConfig = TuneConfig()
     log: LogConfig = LogConfig()
+    metrics: MetricsConfig = MetricsConfig()
 
     @model_validator(mode="after")
     def _names_unique(self) -> "ExperimentConfig":
