@@ -4,6 +4,7 @@ shared by two worker processes."""
 import json
 import os
 import pwd
+import re
 import shutil
 import signal
 import socket
@@ -12,11 +13,14 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pandas as pd
 import pytest
+from scipy import stats
 from typer.testing import CliRunner
 
+import pneubend_cli as pb
 from pneubend_cli.analysis.metrics import TrackingMetrics
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.cli import app
@@ -29,8 +33,10 @@ from pneubend_cli.evaluation import Divergence, Outcome, evaluate, evaluation_ta
 from pneubend_cli.experiment.closed_loop import run_closed_loop
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.objective import objective_value
+from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.rig import log_outcome
-from pneubend_cli.tuning.space import with_parameters, write_fragment
+from pneubend_cli.tuning.space import config_values, with_parameters, write_fragment
+from pneubend_cli.tuning.sufficiency import IMPORTANCE_MIN_COMPLETE, MIN_TRIALS_PER_DIMENSION
 
 from conftest import PAPER_CONFIG, ROOT, pneubend
 
@@ -93,14 +99,17 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
                     *SHORT_TRAIN)  # fmt: skip
     assert done.returncode == 0, done.stderr
     tune_dir = tmp_path / "tune_s1"
+    manifest = json.loads((tune_dir / "manifest.json").read_text())
     comparison = pd.read_csv(tune_dir / "comparison.csv")
     assert set(zip(comparison["gains"], comparison["set"], comparison["reference"])) == {
         ("paper", "train", "train6"), ("tuned", "train", "train6"),
         ("paper", "test", "short_30s"), ("tuned", "test", "short_30s"),
     }  # fmt: skip
-    # The tuned gains, run through `run --params`, give exactly the held-out numbers tune reported.
+    # The held-out references run with their own noise seed; run --params with it gives exactly tune's numbers.
+    assert manifest["test_noise_seed"] != manifest["noise_seed"]
     run = pneubend("run", PAPER_CONFIG, "-m", "ff_static", "-t", "short_30s", "--params",
-                   tune_dir / "best_ff_static.yaml", "--out", tmp_path / "runs")  # fmt: skip
+                   tune_dir / "best_ff_static.yaml", "--seed", str(manifest["test_noise_seed"]),
+                   "--out", tmp_path / "runs")  # fmt: skip
     assert run.returncode == 0, run.stderr
     (run_dir,) = (tmp_path / "runs").iterdir()
     metrics = json.loads((run_dir / "metrics.json").read_text())
@@ -110,14 +119,103 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
     # On its own training reference the best trial beats the paper's gains (the paper's are a point of the space).
     train = comparison[comparison["set"] == "train"].set_index("gains")["rmse_deg"]
     assert train["tuned"] < train["paper"]
-    for name in ("history_ff_static.png", "importance_ff_static.png", "tuned_vs_paper.png", "comparison.md"):
+    for name in ("history_ff_static.png", "tuned_vs_paper.png", "comparison.md", "report.html"):
         assert (tune_dir / name).is_file()
+    # 12 completed trials at most: fewer than the importance figure needs; not drawn, and the output says so.
+    assert not (tune_dir / "importance_ff_static.png").exists()
+    assert any("importance" in line and str(IMPORTANCE_MIN_COMPLETE) in line for line in done.stdout.splitlines())
 
     again = pneubend("tune", PAPER_CONFIG, "-m", "ff_static", "--trials", "5", "--study", "s1", "--out", tmp_path,
                      *SHORT_TRAIN)  # fmt: skip
     assert again.returncode == 0, again.stderr
     study = optuna.load_study(study_name="s1.ff_static", storage=f"sqlite:///{tune_dir / 'study.db'}")
     assert len(study.trials) == 17 and all(t.state.is_finished() for t in study.trials)
+    paper = config_values(load(PAPER_CONFIG, None).config, TuneConfig().search_space[Method.FF_STATIC])
+    assert [t.number for t in study.trials if t.params == paper] == [0]  # enqueued once, not again on resume
+
+
+def test_a_small_budget_warns_and_keeps_the_papers_gains_as_trial_0(tmp_path):
+    """2DoF with 3 trials: warned (19 dimensions, 10 per dimension); trial 0 is the paper's gains, the best is
+    never worse than them on the training references; each progress line names the objective and the best
+    so far, which is the running minimum of the trials printed."""
+    done = pneubend("tune", PAPER_CONFIG, "-m", "two_dof", "--trials", "3", "--study", "small", "--out", tmp_path,
+                    *SHORT_TRAIN)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    dimensions = len(TuneConfig().search_space[Method.TWO_DOF])
+    warned = [line for line in done.stderr.splitlines() if line.startswith("warning: 2DoF")]
+    assert len(warned) == 1 and f"{MIN_TRIALS_PER_DIMENSION * dimensions}" in warned[0]
+    tune_dir = tmp_path / "tune_small"
+    assert json.loads((tune_dir / "manifest.json").read_text())["warnings"] == [warned[0].removeprefix("warning: ")]
+    assert warned[0] in (tune_dir / "comparison.md").read_text()
+    study = optuna.load_study(study_name="small.two_dof", storage=f"sqlite:///{tune_dir / 'study.db'}")
+    paper = config_values(load(PAPER_CONFIG, None).config, TuneConfig().search_space[Method.TWO_DOF])
+    assert study.trials[0].params == paper and study.best_value <= study.trials[0].value
+    comparison = pd.read_csv(tune_dir / "comparison.csv")
+    train = comparison[comparison["set"] == "train"].set_index("gains")["rmse_deg"]
+    assert train["tuned"] <= train["paper"]
+    progress = re.compile(r"trial +(\d+): mean rmse \+ penalties (\S+); best (\S+) \(trial (\d+)\)")
+    lines = [found for line in done.stdout.splitlines() if (found := progress.search(line))]
+    assert [int(m.group(1)) for m in lines] == [0, 1, 2]
+    values = [float(m.group(2)) for m in lines]
+    assert [float(m.group(3)) for m in lines] == list(np.minimum.accumulate(values))
+    assert [int(m.group(4)) for m in lines] == [int(np.argmin(values[: i + 1])) for i in range(3)]
+
+
+def test_tuned_gains_worse_than_the_papers_on_held_out_references_are_reported(tmp_path):
+    """PID tuned on a 2 s sine with 4 trials (random search, sampler seed 2): better than the paper's on the
+    sine, worse on short_30s (2.55 against 1.98 deg when written); the manifest, the table and the output
+    say so, and the best file is still written and says what it holds."""
+    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=4, test=["short_30s"], seed=2, jobs=1, out=tmp_path,
+                     overrides=["tune.train=[{kind: sine, name: slow, duration_s: 2}]", "tune.pieces=1"])  # fmt: skip
+    train, test = result.table.loc[("PID", "train")], result.table.loc[("PID", "test")]
+    assert train["RMSE tuned"] < train["RMSE paper"] and test["RMSE tuned"] > 1.1 * test["RMSE paper"]
+    assert test["tuned worse"] == 1 and train["tuned worse"] == 0
+    manifest = json.loads((result.tune_dir / "manifest.json").read_text())
+    assert manifest["worse_than_config"] == ["pid"]
+    assert any(line.startswith("warning: PID") and "worse" in line for line in result.lines)
+    assert "| PID | test |" in (result.tune_dir / "comparison.md").read_text()
+    assert "1/1" in (result.tune_dir / "comparison.md").read_text().split("| PID | test |")[1].splitlines()[0]
+    best = (result.tune_dir / "best_pid.yaml").read_text()
+    assert best.startswith("# PID: the best on the training references")
+
+
+def test_repeats_give_the_t_interval_across_independent_studies(tmp_path):
+    """Three repeats of PID and FF-static: sampler seeds derived from --seed, the table's mean and interval
+    those of the per-repeat held-out means by scipy's t, how often the ranking held counted by hand, and the
+    wall time and trials of every study recorded."""
+    result = pb.tune(PAPER_CONFIG, methods=["pid", "ff_static"], trials=4, repeats=3, test=["short_30s"], seed=7,
+                     jobs=1, out=tmp_path, study="rep",
+                     overrides=["tune.train=[{kind: sine, name: slow, duration_s: 2}]", "tune.pieces=1"])  # fmt: skip
+    studies = result.studies
+    assert list(studies["sampler_seed"]) == repeat_seeds(7, 3) * 2 and repeat_seeds(7, 3)[0] == 7
+    assert len(set(repeat_seeds(7, 3))) == 3 and repeat_seeds(7, 2) == repeat_seeds(7, 3)[:2]
+    assert (studies["wall_s"] > 0).all() and (studies["trials"] == 4).all()
+    rows = pd.read_csv(result.tune_dir / "comparison.csv")
+    tuned = rows[(rows["gains"] == "tuned") & (rows["set"] == "test")]
+    per_repeat = {
+        m: tuned[tuned["method"] == m].sort_values("repeat")["rmse_deg"].to_numpy() for m in ("pid", "ff_static")
+    }
+    for method, label in (("pid", "PID"), ("ff_static", "FF-static")):
+        values = per_repeat[method]
+        half = stats.t.ppf(0.975, 2) * values.std(ddof=1) / np.sqrt(3)
+        row = result.table.loc[(label, "test")]
+        assert row["RMSE tuned"] == pytest.approx(values.mean(), rel=1e-12)
+        assert row["RMSE tuned low"] == pytest.approx(max(0.0, values.mean() - half), rel=1e-9)
+        assert row["RMSE tuned high"] == pytest.approx(values.mean() + half, rel=1e-9)
+        assert row["wall s"] == pytest.approx(studies[studies["method"] == method]["wall_s"].mean())
+    first, second = result.ranking
+    order = {"PID": "pid", "FF-static": "ff_static"}
+    held = int((per_repeat[order[first]] < per_repeat[order[second]]).sum())
+    assert any(f"held in {held}/3 repeats" in line for line in result.lines)
+    assert any(line.startswith("budget: equal trials") for line in result.lines)
+
+
+def test_the_importance_figure_is_drawn_from_the_stated_number_of_completed_trials(tmp_path):
+    overrides = ["tune.train=[{kind: sine, name: quick, duration_s: 0.5}]", "tune.pieces=1"]
+    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=IMPORTANCE_MIN_COMPLETE, test=["quick"], jobs=1,
+                     out=tmp_path, overrides=overrides)  # fmt: skip
+    assert (result.tune_dir / "importance_pid.png").is_file()
+    assert not any("importance" in line for line in result.lines)
 
 
 @pytest.mark.parametrize(
@@ -134,6 +232,8 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
          "--jobs 2: on the rig trials run one at a time"),
         (["--trials", "0"], "--trials 0: expected 1..100000"),
         (["--trials", "3", "--budget-s", "5"], "not both"),
+        (["--repeats", "0"], "--repeats 0"),
+        (["--backend", "daq", "--allow-rig", "--train", "short_30s", "--repeats", "2"], "--repeats 2"),
         (["--storage", "nonsense"], "expected an RDB URL"),
         (["--study", "a b"], "--study 'a b'"),
         (["--jobs", "0"], "--jobs 0: expected 1.."),

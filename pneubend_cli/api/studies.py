@@ -140,6 +140,7 @@ def tune(
     params: PlantSource = None,
     backend: str | None = None,
     allow_rig: bool = False,
+    repeats: int = 1,
     progress: bool | Progress = False,
 ):
     """Tune each method's gains on the twin with the same budget (Optuna), as `pneubend tune` does.
@@ -161,7 +162,8 @@ def tune(
     jobs : int or None
         Threads; None: one per core (one on the rig).
     seed : int, optional
-        Seeds the sampler and the noise.
+        Seeds the sampler (repeat 0; the other repeats' seeds are derived from it) and the training
+        references' noise; the held-out references' noise seed is derived from it.
     out : str or path
         Parent of the ``tune_<study>`` directory.
     overrides, plant, params, backend, progress
@@ -169,12 +171,17 @@ def tune(
     allow_rig : bool
         With the ``daq`` backend: run the trials on the real rig (one at a time, through
         the interlocks, vented after every run, on the ``train`` references named).
+    repeats : int
+        Independent studies per method (other sampler seeds); the table gives the mean and
+        the 95 % t interval across them, and how often the ranking held.
 
     Returns
     -------
     TuneResult
-        ``tune_dir``, ``table`` (paper and tuned gains on the held-out references),
-        ``ranking`` and ``best`` (each method's best settings).
+        ``tune_dir``, ``table`` (per method and set: paper gains, tuned mean and interval,
+        repeats in which tuned was worse, trials and wall seconds), ``ranking``, ``best``
+        (each method's best settings on the training references), ``lines`` (budget,
+        warnings, ranking as the command prints them) and ``studies`` (one row per study).
 
     Examples
     --------
@@ -199,14 +206,14 @@ def tune(
     threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
-        threads, checked_seed(seed), allow_rig,
+        threads, checked_seed(seed), allow_rig, repeats,
     )  # fmt: skip
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
     try:
         tune_dir = tune_dir_for(output_parent(out, "out"), request.study)
         shown.started(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}")
-        return run_tune(request, tune_dir, shown.trial, rig)
+        return run_tune(request, tune_dir, shown.trial, rig, shown.note)
     finally:
         if rig is not None:
             rig.close()

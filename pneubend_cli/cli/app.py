@@ -180,9 +180,12 @@ class CommandProgress(Progress):
     def note(self, text: str) -> None:
         typer.echo(text, err=True)
 
-    def trial(self, method: Method, trial) -> None:
-        value = "pruned" if trial.value is None else f"{trial.value:.4g}"
-        console.print(f"  {method.label:12s} trial {trial.number:4d}: {value}", highlight=False)
+    def trial(self, method: Method, repeat: int | None, objective: str, trial, best) -> None:
+        value = trial.state.name.lower() if trial.value is None else f"{trial.value:.4g}"
+        so_far = "none completed" if best is None else f"{best.value:.4g} (trial {best.number})"
+        where = f"{method.label} r{repeat}" if repeat is not None else method.label
+        console.print(f"  {where:15s} trial {trial.number:4d}: {objective} {value}; best {so_far}", highlight=False,
+                      soft_wrap=True)  # fmt: skip
 
 
 @contextmanager

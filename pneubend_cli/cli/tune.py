@@ -54,11 +54,17 @@ def tune(
     allow_rig: Annotated[
         bool, typer.Option("--allow-rig", help="With the daq backend: run the trials on the real rig.")
     ] = False,
+    repeats: Annotated[
+        int, typer.Option("--repeats", help="Independent studies per method (sampler seeds derived from --seed).")
+    ] = 1,
     plant: PlantOption = None,
     params: ParamsOption = None,
     overrides: SetOption = None,
 ) -> None:
     """Tune every method with the same budget (Optuna), then compare paper and tuned gains on held-out references.
+
+    Each study's first trial is the config's gains. With --repeats N each method is tuned N times
+    (other sampler seeds) and every held-out figure is given as a mean with its 95 % interval.
 
     On the rig (--backend daq) only with --allow-rig: one trial at a time through the interlocks, vented
     after every run, at most 20 trials per method, on the --train references named (required).
@@ -70,11 +76,12 @@ def tune(
 
         result = tune_methods(
             config, methods=method, trials=trials, budget_s=budget_s, train=train, test=test, storage=storage,
-            study=study, jobs=jobs, seed=seed, out=out, allow_rig=allow_rig, progress=progress,
+            study=study, jobs=jobs, seed=seed, out=out, allow_rig=allow_rig, repeats=repeats, progress=progress,
         )  # fmt: skip
-    from pneubend_cli.tuning.report import SET_NAMES, UNITS
+    from pneubend_cli.tuning.report import UNITS, formatted_table
 
-    console.print(result.table.to_string(float_format=lambda v: f"{v:.3g}"), soft_wrap=True)
-    console.print(UNITS)
-    console.print(f"ranking on {SET_NAMES[result.ranked_on]} (tuned, mean RMSE): " + " < ".join(result.ranking))
+    console.print(formatted_table(result.table).to_string(), soft_wrap=True, highlight=False)
+    console.print(UNITS, highlight=False, soft_wrap=True)
+    for line in result.lines:
+        console.print(line, soft_wrap=True, highlight=False)
     console.print(f"tune directory: {result.tune_dir}")

@@ -99,8 +99,11 @@ class Progress:
     def note(self, text: str) -> None:
         """A line worth showing the user (an inverse model identified first, a study's size)."""
 
-    def trial(self, method: "Method", trial: "FrozenTrial") -> None:
-        """A tuning trial of `method` finished."""
+    def trial(
+        self, method: "Method", repeat: int | None, objective: str, trial: "FrozenTrial", best: "FrozenTrial | None"
+    ) -> None:
+        """A tuning trial of `method` (in `repeat`, None if there is one) ended; `objective` names what it
+        minimises, `best` is the study's best trial so far."""
 
 
 def progress_of(progress: "bool | Progress") -> Progress:

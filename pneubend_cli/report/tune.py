@@ -1,8 +1,10 @@
 """The report of a tune directory: paper gains against tuned ones on the training and held-out references,
-the held-out results beside the paper's hardware values, and each method's optimisation.
+with intervals across repeats, the held-out results beside the paper's hardware values, and each method's
+optimisation.
 
-Reads comparison.csv (every method, gains, set and reference), trials_<method>.csv and
-importance_<method>.csv (the study as tune saved it), config.yaml and manifest.json.
+Reads comparison.csv (every method, repeat, gains, set and reference), studies.csv (every
+study's trials and wall time), trials_<method>.csv and importance_<method>.csv (the
+studies as tune saved them), config.yaml and manifest.json (its budget, warnings and ranking lines).
 """
 
 from pathlib import Path
@@ -25,17 +27,19 @@ def tune_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.tuning import report as figures
 
     path = directory / "comparison.csv"
-    rows = read_table(path, numbers=list(METRICS), texts=("method", "reference"),
+    rows = read_table(path, numbers=[*METRICS, "repeat"], texts=("method", "reference"),
                       choices={"gains": ("paper", "tuned"), "set": ("train", "test")})  # fmt: skip
+    studies = read_table(directory / "studies.csv", numbers=("repeat", "trials", "wall_s", "sampler_seed"),
+                         texts=("method",))  # fmt: skip
     methods = [method_of(m, path) for m in dict.fromkeys(rows["method"])]
-    ranking = manifest.get("ranking") or []
     ranked_on = manifest.get("ranked_on", "test")  # "train" on the rig without --test
+    table = figures.summary_table(rows, studies)
     optimisation = []
     for method in methods:
         trials = read_table(directory / f"trials_{method.value}.csv", numbers=("number", "value"),
                             choices={"state": TRIAL_STATES})  # fmt: skip
-        blocks = [Figure(f"{method.label}: every trial's objective and the best so far.",
-                         svg_figure(figures.history_figure(trials, method.label)))]  # fmt: skip
+        blocks = [Figure(f"{method.label}: every trial's objective and each repeat's best so far; trial 0 is the "
+                         "config's gains.", svg_figure(figures.history_figure(trials, method.label)))]  # fmt: skip
         importance_path = directory / f"importance_{method.value}.csv"
         if importance_path.is_file():
             importance = read_table(importance_path, numbers=("importance",), texts=("parameter",))
@@ -47,28 +51,33 @@ def tune_report(directory: Path, manifest: dict) -> Report:
     facts = Facts(
         [
             ("methods", ", ".join(m.label for m in methods)),
-            ("budget per method", f"{budget.get('trials')} trials" if budget.get("trials") else
+            ("budget per method and repeat", f"{budget.get('trials')} trials" if budget.get("trials") else
              f"{budget.get('seconds')} s"),
+            ("repeats (independent studies per method)", str(manifest.get("repeats", 1))),
+            ("objective", str(manifest.get("objective", "not recorded"))),
             ("sampler", str(manifest.get("sampler", "not recorded"))),
             ("training references", ", ".join(manifest.get("train") or [])),
             ("held-out references", ", ".join(manifest.get("test") or [])),
-            (f"ranking on {figures.SET_NAMES[ranked_on]} (tuned, mean RMSE)",
-             " < ".join(ranking) or "not recorded"),
         ]
     )  # fmt: skip
+    lines = manifest.get("summary_lines") or []
     return Report(
         "Tuning",
         f"pneubend tune: {len(methods)} methods, the same budget each",
         [
-            Section("Study", [facts]),
+            Section("Study", [facts, *(Paragraph(line) for line in lines)]),
             Section(
                 "Paper gains against tuned gains",
                 [
-                    Paragraph("Means over each set's references. Best tuned value of each set in bold."),
-                    _means_table(rows, methods),
+                    Paragraph(
+                        figures.UNITS + ". Best tuned mean of each set in bold; 'tuned worse' counts the "
+                        "repeats in which the tuned RMSE is above the config's."
+                    ),
+                    _means_table(table, figures.formatted_table(table)),
                     Figure(
-                        f"Mean RMSE on {figures.SET_NAMES[ranked_on]}: paper gains (hatched) and tuned.",
-                        svg_figure(figures.tuned_vs_paper_figure(rows, ranked_on)),
+                        f"Mean RMSE on {figures.SET_NAMES[ranked_on]}: paper gains (hatched) and tuned, with the "
+                        "interval across repeats.",
+                        svg_figure(figures.tuned_vs_paper_figure(table, ranked_on)),
                     ),
                 ],
             ),  # fmt: skip
@@ -80,29 +89,33 @@ def tune_report(directory: Path, manifest: dict) -> Report:
                 manifest,
                 [
                     ("study", str(manifest.get("study", "not recorded"))),
-                    ("noise seed", str(manifest.get("noise_seed", "not recorded"))),
-                    ("sampler seed", str(manifest.get("sampler_seed", "not recorded"))),
+                    ("noise seed (training)", str(manifest.get("noise_seed", "not recorded"))),
+                    ("noise seed (held out)", str(manifest.get("test_noise_seed", "not recorded"))),
+                    (
+                        "sampler seeds",
+                        ", ".join(
+                            map(str, manifest.get("sampler_seeds") or [manifest.get("sampler_seed", "not recorded")])
+                        ),
+                    ),
                 ],
             ),  # fmt: skip
         ],
     )
 
 
-def _means_table(rows: pd.DataFrame, methods: list[Method]) -> Table:
-    means = rows.groupby(["set", "method", "gains"], sort=False)[list(METRICS)].mean()
-    header = ["set", "Method", *(f"{label} {gains}" for label in METRICS.values() for gains in ("paper", "tuned"))]
+def _means_table(table: pd.DataFrame, shown: pd.DataFrame) -> Table:
+    """The summary `table` as the report's table, from its text form `shown` (`formatted_table`)."""
     body = []
-    for split in dict.fromkeys(rows["set"]):
-        tuned_best = {m: means.xs((split, "tuned"), level=("set", "gains"))[m].min() for m in METRICS}
-        for method in methods:
-            cells = [Cell(split), Cell(method.label)]
-            for metric in METRICS:
-                for gains in ("paper", "tuned"):
-                    value = float(means.loc[(split, method.value, gains), metric])
-                    best = gains == "tuned" and value == tuned_best[metric]
-                    cells.append(Cell(format_value(value), bold=best, numeric=True))
+    for split in dict.fromkeys(table.index.get_level_values("set")):
+        part = table.xs(split, level="set", drop_level=False)
+        best = {c: part[c].min() for c in table.columns if c.endswith(" tuned")}
+        for key, row in shown.loc[part.index].iterrows():
+            cells = [Cell(key[1]), Cell(key[0])]
+            for column, text in row.items():
+                bold = column in best and table.loc[key, column] == best[column]
+                cells.append(Cell(text, bold=bold, numeric=True))
             body.append(cells)
-    return Table("Paper gains against tuned gains, mean over each set", header, body)
+    return Table("Paper gains against tuned gains, mean over each set", ["set", "Method", *shown.columns], body)
 
 
 def _paper_tables(rows: pd.DataFrame, methods: list[Method]) -> list:
@@ -119,10 +132,13 @@ def _paper_tables(rows: pd.DataFrame, methods: list[Method]) -> list:
                 run = test[
                     (test["reference"] == reference) & (test["method"] == method.value) & (test["gains"] == gains)
                 ]
+                if gains == "paper":
+                    run = run[run["repeat"] == run["repeat"].min()]  # one evaluation, listed once per repeat
                 if run.empty:
                     continue
-                values = [float(run[m].iloc[0]) for m in METRICS]
-                body.append([Cell(method.label), Cell(f"twin, {gains} gains"),
+                values = [float(run[m].fillna(np.inf).mean()) for m in METRICS]  # a diverged repeat: inf
+                source = f"twin, {gains} gains" + (f" (mean of {len(run)} repeats)" if len(run) > 1 else "")
+                body.append([Cell(method.label), Cell(source),
                              *(Cell(format_value(v), numeric=True) for v in values)])  # fmt: skip
             if method in paper:
                 published = paper[method]
@@ -140,13 +156,14 @@ def _paper_tables(rows: pd.DataFrame, methods: list[Method]) -> list:
 
 
 def _every_row(rows: pd.DataFrame) -> Table:
-    header = ["Method", "gains", "set", "reference", *METRICS.values(), "diverged"]
+    header = ["Method", "repeat", "gains", "set", "reference", *METRICS.values(), "diverged"]
     body = []
     for row in rows.itertuples(index=False):
         values = [getattr(row, m) for m in METRICS]
         diverged = getattr(row, "diverged", "")
         body.append(
-            [Cell(Method(row.method).label), Cell(row.gains), Cell(row.set), Cell(str(row.reference)),
+            [Cell(Method(row.method).label), Cell(str(int(row.repeat))), Cell(row.gains), Cell(row.set),
+             Cell(str(row.reference)),
              *(Cell("-" if np.isnan(v) else format_value(float(v)), numeric=True) for v in values),
              Cell("" if not isinstance(diverged, str) else diverged)]
         )  # fmt: skip

@@ -4,6 +4,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
@@ -14,6 +16,7 @@ STUDY_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
 # On the rig (`--allow-rig`): the most trials per method one `tune` makes, and the most wall seconds per method.
 RIG_TRIALS_MAX = 20
 RIG_BUDGET_S_MAX = 3600.0
+REPEATS_MAX = 100
 
 
 @dataclass(frozen=True)
@@ -26,7 +29,20 @@ class TuneRequest:
     storage: str | None  # None: SQLite in the tune directory
     study: str
     threads: int
-    seed: int
+    seed: int  # the sampler's (repeat 0) and the training references' noise
+    repeats: int = 1  # independent studies per method (`repeats.py`)
+
+    @property
+    def test_seed(self) -> int:
+        """The held-out references' noise seed: derived from `seed`, never equal to it, so that train and test
+        differ in noise as well as in reference."""
+        return held_out_seed(self.seed)
+
+
+def held_out_seed(seed: int) -> int:
+    """The noise seed of the held-out references for training noise seed `seed`."""
+    derived = int(np.random.SeedSequence(seed, spawn_key=(0,)).generate_state(1)[0])
+    return derived if derived != seed else derived ^ 1
 
 
 def prepare_request(
@@ -42,18 +58,23 @@ def prepare_request(
     threads: int,
     seed: int | None,
     allow_rig: bool = False,
+    repeats: int = 1,
 ) -> TuneRequest:
     """Validate the options against the config and sample the references (train: tune.train by default,
     test: the config's references; on the rig see `_check_rig`)."""
     rig = config.backend == "daq"
     if rig:
         _check_rig(allow_rig, trials, budget_s, train, threads)
+        if repeats != 1:
+            raise InputError(f"--repeats {repeats}: on the rig one study per method; repeat it on the twin")
     if trials is not None and budget_s is not None:
         raise InputError("give --trials or --budget-s, not both")
     if trials is not None and not 1 <= trials <= 100_000:
         raise InputError(f"--trials {trials}: expected 1..100000")
     if budget_s is not None and not 0 < budget_s <= 7 * 86400:
         raise InputError(f"--budget-s {budget_s:g}: expected more than 0 and at most a week (604800)")
+    if not 1 <= repeats <= REPEATS_MAX:
+        raise InputError(f"--repeats {repeats}: expected 1..{REPEATS_MAX}")
     if seed is not None and seed < 0:
         raise InputError(f"--seed {seed}: expected a non-negative integer")
     if storage is not None:
@@ -80,6 +101,7 @@ def prepare_request(
         study=name,
         threads=threads,
         seed=config.seed if seed is None else seed,
+        repeats=repeats,
     )
 
 

@@ -36,7 +36,7 @@ from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
-from pneubend_cli.tuning.study import Budget, budget_left, record_fractions
+from pneubend_cli.tuning.study import Budget, best_trial, budget_left, enqueue_initial, record_fractions
 
 _COLUMN = {name: i for i, name in enumerate(LOG_COLUMNS)}
 
@@ -97,15 +97,18 @@ def optimise_on_rig(
     tune: TuneConfig,
     budget: Budget,
     seed: int,
-    on_trial: Callable[[optuna.trial.FrozenTrial], None],
+    on_trial: Callable[[optuna.trial.FrozenTrial, optuna.trial.FrozenTrial | None], None],
+    initial: dict[str, float] | None = None,
 ) -> int:
-    """Run trials of `method` on the rig, one at a time, until the budget is spent; returns the number made.
+    """Run trials of `method` on the rig, one at a time, until the budget is spent, the first of them
+    `initial` (the config's gains); returns the number made. `on_trial` is told each trial and the best so far.
 
     The study is worked in its storage directly: a trial takes seconds on the rig, so each
     is stored the moment it ends. Any exception (a fault, a stop signal) marks the trial
     in flight failed before it propagates.
     """
     start, made = time.perf_counter(), 0
+    enqueue_initial(study, initial)
     with StopFlag() as stop:  # between runs a stop signal waits for a safe point: no trial is left half-told
         while budget_left(budget, made, start):
             stop.check()
@@ -122,6 +125,7 @@ def optimise_on_rig(
             if diverged:
                 trial.set_user_attr("diverged", f"{diverged.quantity} at t = {diverged.time_s:.3f} s")
             record_fractions(trial, outcomes)
-            on_trial(study.tell(trial, objective_value(outcomes, tune)))
+            told = study.tell(trial, objective_value(outcomes, tune))
+            on_trial(told, best_trial(study))
             made += 1
     return made

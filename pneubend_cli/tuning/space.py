@@ -24,6 +24,18 @@ def check_paths(config: ExperimentConfig, parameters: list[SearchParameter], whe
             raise InputError(f"{where}: {parameter.path} is not a numeric controller setting")
 
 
+def config_values(config: ExperimentConfig, parameters: list[SearchParameter]) -> dict[str, float]:
+    """The config's value of every search path (its gains as a trial: the paper's by default)."""
+    raw = config.controller.model_dump(by_alias=True)
+    values = {}
+    for parameter in parameters:
+        node: Any = raw
+        for key in parameter.path.split(".")[1:]:
+            node = node[key]
+        values[parameter.path] = float(node)
+    return values
+
+
 def with_parameters(config: ExperimentConfig, values: dict[str, float]) -> ExperimentConfig:
     """`config` with its controller settings at `values` (dotted paths), validated like the file."""
     raw = copy.deepcopy(config.controller.model_dump(by_alias=True))

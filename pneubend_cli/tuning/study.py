@@ -126,15 +126,27 @@ def sampler_seed(seed: int, shared: bool) -> int:
     return int.from_bytes(digest[:4], "little")
 
 
-def create_study(name: str, storage, sampler: str, seed: int, parallel: bool) -> optuna.Study:
+def create_study(name: str, storage, sampler: str, seed: int, parallel: bool) -> tuple[optuna.Study, bool]:
+    """The study `name` in `storage`, made if new; and whether this call made it (in a shared storage only the
+    process that made a study enqueues the config's gains, so that two workers do not both run them)."""
     if sampler == "cmaes":
         chosen = optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     else:
         chosen = optuna.samplers.TPESampler(seed=seed, constant_liar=parallel)
     pruner = optuna.pruners.MedianPruner(n_startup_trials=PRUNER_STARTUP_TRIALS, n_warmup_steps=0)
-    return optuna.create_study(
-        study_name=name, storage=storage, sampler=chosen, pruner=pruner, direction="minimize", load_if_exists=True
-    )
+    try:
+        made = optuna.create_study(study_name=name, storage=storage, sampler=chosen, pruner=pruner,
+                                   direction="minimize")  # fmt: skip
+        return made, True
+    except optuna.exceptions.DuplicatedStudyError:
+        return optuna.load_study(study_name=name, storage=storage, sampler=chosen, pruner=pruner), False
+
+
+def enqueue_initial(study: optuna.Study, initial: dict[str, float] | None) -> None:
+    """The config's gains as the next trial, unless the study already has a trial of them: so the best trial
+    is never worse than the config's on the training references."""
+    if initial is not None:
+        study.enqueue_trial(initial, user_attrs={"gains": "config"}, skip_if_exists=True)
 
 
 def optimise(
@@ -148,15 +160,19 @@ def optimise(
     threads: int,
     seed: int,
     shared: bool,
-    on_trial: Callable[[optuna.trial.FrozenTrial], None],
+    on_trial: Callable[[optuna.trial.FrozenTrial, optuna.trial.FrozenTrial | None], None],
+    initial: dict[str, float] | None = None,
 ) -> int:
-    """Run trials of `method` until the budget is spent; returns the number this process made.
+    """Run trials of `method` until the budget is spent, the first of them `initial` (the config's gains, see
+    `enqueue_initial`); returns the number this process made. `on_trial` is told each ended trial and the
+    best so far.
 
     Every trial uses the same noise seed (common random numbers), so two trials differ
     only by their parameters.
     """
     per_batch = max(1, threads // len(train))
     working = study if shared else _in_memory_copy(study)
+    enqueue_initial(working, initial)
     start, made = time.perf_counter(), 0
     with StopFlag() as interrupt, _Copier(study if working is not study else None) as copier:
         while budget_left(budget, made, start):
@@ -171,9 +187,18 @@ def optimise(
                         told(trial, state=optuna.trial.TrialState.FAIL)
                 raise
             made += count
+            best = best_trial(working)
             for trial in trials:
-                on_trial(told.trials[trial.number])
+                on_trial(told.trials[trial.number], best)
     return made
+
+
+def best_trial(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
+    """The study's best completed trial so far, None before one completed."""
+    try:
+        return study.best_trial
+    except ValueError:
+        return None
 
 
 class _Told:

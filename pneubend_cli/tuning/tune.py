@@ -1,10 +1,18 @@
 """One `pneubend tune`: each method tuned on the training references, then judged with the paper's gains on both sets.
 
+Every study's first trial is the config's gains (the paper's by default), so the best
+trial is never worse than them on the training references; the held-out references run
+with another noise seed (`TuneRequest.test_seed`). With `repeats` > 1 each method is
+tuned that many times, independently (`repeats.py`).
+
 Writes into its directory: the study storage (SQLite by default), `best_<method>.yaml`
-(a fragment `run --params` and `compare --params` accept), `trials_<method>.csv`,
-`comparison.csv` (per method, gains, set and reference) and `comparison.md` (means per
-set), the figures `history_<method>.png`, `importance_<method>.png` and
-`tuned_vs_paper.png`, and a manifest.
+(a fragment `run --params` and `compare --params` accept: the best trial on the
+training references over all repeats, which may be the config's gains themselves),
+`trials_<method>.csv` (every repeat's trials), `studies.csv` (per method and repeat:
+sampler seed, trials, wall seconds, best trial), `comparison.csv` (per method, repeat,
+gains, set and reference) and `comparison.md` (means per set with intervals across
+repeats), the figures `history_<method>.png`, `importance_<method>.png` (only with
+enough completed trials, `sufficiency.py`) and `tuned_vs_paper.png`, and a manifest.
 
 On the rig (a daq backend, `rig.py`) the trials and the judgement run on the backend
 given, and without `--test` the judgement is on the training references only.
@@ -24,10 +32,12 @@ from pneubend_cli.errors import InputError
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.tuning import report
+from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.request import TuneRequest
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
-from pneubend_cli.tuning.space import check_paths, with_parameters, write_fragment
+from pneubend_cli.tuning.space import check_paths, config_values, with_parameters, write_fragment
 from pneubend_cli.tuning.study import create_study, open_storage, optimise, sampler_seed
+from pneubend_cli.tuning.sufficiency import budget_warning, importance_note
 
 
 @dataclass(frozen=True)
@@ -37,6 +47,8 @@ class TuneResult:
     ranking: list[str]
     best: dict[Method, dict[str, float]]
     ranked_on: str  # the set `ranking` is on: "test", or "train" if nothing is held out (`ranked_set`)
+    lines: list[str]  # what the command prints under its table: budget, warnings, ranking, what best_*.yaml holds
+    studies: pd.DataFrame  # one row per method and repeat: sampler seed, trials, wall seconds, best trial
 
 
 def check_request(request: TuneRequest) -> None:
@@ -56,11 +68,13 @@ def check_request(request: TuneRequest) -> None:
 def run_tune(
     request: TuneRequest,
     tune_dir: Path,
-    on_trial: Callable[[Method, optuna.trial.FrozenTrial], None],
+    on_trial: Callable[[Method, int | None, str, optuna.trial.FrozenTrial, optuna.trial.FrozenTrial | None], None],
     rig: Backend | None = None,
+    note: Callable[[str], None] = lambda text: None,
 ) -> TuneResult:
     """Tune every method of `request`: on the twin's evaluation path, or with `rig` (the opened daq backend)
-    on the rig, one trial at a time (`rig.py`)."""
+    on the rig, one trial at a time (`rig.py`). `on_trial(method, repeat, objective, trial, best)` is told
+    every ended trial (repeat None with one repeat), `note` each warning as it arises."""
     from pneubend_cli.experiment.endings import recorded
     from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
     from pneubend_cli.plots.style import save_figure
@@ -69,7 +83,8 @@ def run_tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(request.storage, tune_dir)
     shared = request.storage is not None
-    seed = sampler_seed(request.seed, shared)
+    seeds = [sampler_seed(seed, shared) for seed in repeat_seeds(request.seed, request.repeats)]
+    objective = objective_name(request.config.tune)
     write_resolved_config(tune_dir / "config.yaml", request.config)
     manifest = {
         **provenance(),
@@ -80,54 +95,121 @@ def run_tune(
         "study": request.study,
         "storage": request.storage or "sqlite (study.db in this directory)",
         "sampler": request.config.tune.sampler,
-        "sampler_seed": seed,
+        "sampler_seed": seeds[0],
+        "sampler_seeds": seeds,
+        "repeats": request.repeats,
         "noise_seed": request.seed,
+        "test_noise_seed": request.test_seed,
+        "objective": objective,
         "budget": {"trials": request.budget.trials, "seconds": request.budget.seconds},
         "train": [r.name for r in request.train],
         "test": [r.name for r in request.test],
         "threads": request.threads,
     }
     write_json(tune_dir / "manifest.json", manifest)
+    if rig is None:
+        _warm_up(request)
     start = time.perf_counter()
-    rows, best, made = [], {}, {}
+    rows, studies, best, made, warnings, notes = [], [], {}, {}, [], []
+
+    def warn(text: str) -> None:
+        warnings.append(text)
+        note(f"warning: {text}")
 
     def final() -> dict:
-        ended = {"trials": made, "wall_time_s": time.perf_counter() - start}
+        ended = {"trials": made, "wall_time_s": time.perf_counter() - start, "warnings": warnings, "notes": notes}
         # On the rig: the last run's timing, interlock and vent report (every trial keeps its own vents).
         return ended | ({"last_run": rig.run_report()} if rig is not None else {})
 
     with recorded(manifest, tune_dir / "manifest.json", final):
         for method in request.methods:
             space = request.config.tune.search_space[method]
-            study = create_study(
-                f"{request.study}.{method.value}", storage, request.config.tune.sampler, seed, request.threads > 1
-            )
-            train, report_trial = [r.angle_deg for r in request.train], lambda trial, m=method: on_trial(m, trial)
-            if rig is None:
-                made[method.value] = optimise(
-                    study, request.config, method, space, train, request.config.tune, request.budget,
-                    request.threads, request.seed, shared, report_trial,
-                )  # fmt: skip
-            else:
-                made[method.value] = optimise_on_rig(
-                    study, rig, request.config, method, space, train, request.config.tune, request.budget,
-                    request.seed, report_trial,
-                )  # fmt: skip
-            if not any(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials):
-                raise InputError(f"{method.value}: no trial completed; raise --trials or --budget-s")
-            best[method] = study.best_params
-            rows += _judged(request, method, best[method], rig)
-            _write_method_outputs(tune_dir, study, method, best[method], save_figure)
+            if request.budget.trials is not None and (text := budget_warning(method.label, request.budget.trials,
+                                                                             len(space))):  # fmt: skip
+                warn(text)
+            initial, tuned_studies = config_values(request.config, space), []
+            for repeat, seed in enumerate(seeds):
+                name = f"{request.study}.{method.value}" + (f".r{repeat}" if request.repeats > 1 else "")
+                study, created = create_study(name, storage, request.config.tune.sampler, seed, request.threads > 1)
+                shown = None if request.repeats == 1 else repeat
+                report_trial = lambda trial, best, m=method, r=shown: on_trial(m, r, objective, trial, best)  # noqa: E731
+                began = time.perf_counter()
+                count = _optimise(request, study, method, space, report_trial, rig, initial if created or not shared
+                                  else None)  # fmt: skip
+                wall_s = time.perf_counter() - began
+                made[method.value] = made.get(method.value, 0) + count
+                complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+                if not complete:
+                    raise InputError(f"{method.value}: no trial completed; raise --trials or --budget-s")
+                chosen = study.best_trial
+                studies.append({"method": method.value, "repeat": repeat, "study": name, "sampler_seed": seed,
+                                "trials": count, "completed": len(complete), "wall_s": wall_s,
+                                "best_trial": chosen.number, "best_objective": chosen.value,
+                                "best_is_config": chosen.params == initial})  # fmt: skip
+                tuned_studies.append(study)
+                rows += _judged(request, method, repeat, "tuned", with_parameters(request.config, chosen.params), rig)
+            fewest = min(s["trials"] for s in studies if s["method"] == method.value)
+            if request.budget.seconds is not None and (text := budget_warning(method.label, fewest, len(space))):
+                warn(text)
+            paper = _judged(request, method, 0, "paper", request.config, rig)
+            rows += [row | {"repeat": repeat} for repeat in range(request.repeats) for row in paper]
+            best[method], missing = _write_method_outputs(tune_dir, tuned_studies, method, initial, save_figure)
+            notes += [missing] if missing else []
         frame = pd.DataFrame(rows)
         frame.to_csv(tune_dir / "comparison.csv", index=False)
-        table = report.summary_table(frame)
+        studies_frame = pd.DataFrame(studies)
+        studies_frame.to_csv(tune_dir / "studies.csv", index=False)
+        table = report.summary_table(frame, studies_frame)
         ranked_on = ranked_set(request)
         ranking = report.ranking(table, ranked_on)
-        (tune_dir / "comparison.md").write_text(report.markdown_table(table, ranking, ranked_on))
-        save_figure(report.tuned_vs_paper_figure(frame, ranked_on), tune_dir / "tuned_vs_paper.png")
-        manifest.update(ranking=ranking, ranked_on=ranked_on)
+        worse = report.worse_than_config(table, ranked_on)
+        for text in worse.values():
+            warn(text + "; its best_<method>.yaml holds them all the same (the best on the training references)")
+        lines = [
+            report.budget_line(table, request.budget.trials, request.budget.seconds),
+            *(f"warning: {text}" for text in warnings),
+            *(f"note: {text}" for text in notes),
+            report.ranking_line(ranking, report.agreement(frame, ranking, ranked_on), request.repeats, ranked_on),
+            BEST_FILES,
+        ]
+        (tune_dir / "comparison.md").write_text(report.markdown_table(table, lines))
+        save_figure(report.tuned_vs_paper_figure(table, ranked_on), tune_dir / "tuned_vs_paper.png")
+        labels = {m.label: m.value for m in request.methods}
+        manifest.update(ranking=ranking, ranked_on=ranked_on, summary_lines=lines,
+                        worse_than_config=[labels[label] for label in worse])  # fmt: skip
     write_report(tune_dir)
-    return TuneResult(tune_dir, table, ranking, best, ranked_set(request))
+    return TuneResult(tune_dir, table, ranking, best, ranked_on, lines, studies_frame)
+
+
+BEST_FILES = (
+    "best_<method>.yaml: each method's best trial on the training references over all repeats "
+    "(the config's gains if no trial beat them), for run --params"
+)
+
+
+def objective_name(tune) -> str:
+    """What a trial minimises, in words short enough for a progress line."""
+    metric = "weighted " + "+".join(tune.weights) if tune.objective == "weighted" else tune.objective
+    return f"mean {metric} + penalties"
+
+
+def _warm_up(request: TuneRequest) -> None:
+    """Load the compiled loop before any study's clock starts, so that no method's wall time includes it."""
+    reference = request.train[0].angle_deg[:2]
+    evaluate([evaluation_task(request.config, m, reference, request.seed) for m in request.methods], 1)
+
+
+def _optimise(request: TuneRequest, study: optuna.Study, method: Method, space, report_trial, rig, initial) -> int:
+    train = [r.angle_deg for r in request.train]
+    if rig is None:
+        return optimise(
+            study, request.config, method, space, train, request.config.tune, request.budget, request.threads,
+            request.seed, request.storage is not None, report_trial, initial,
+        )  # fmt: skip
+    return optimise_on_rig(
+        study, rig, request.config, method, space, train, request.config.tune, request.budget, request.seed,
+        report_trial, initial,
+    )  # fmt: skip
 
 
 def ranked_set(request: TuneRequest) -> str:
@@ -136,39 +218,48 @@ def ranked_set(request: TuneRequest) -> str:
     return "test" if request.test else "train"
 
 
-def _judged(request: TuneRequest, method: Method, values: dict[str, float], rig: Backend | None) -> list[dict]:
-    """The paper's gains (the config) and the tuned ones on every training and test reference."""
-    tuned = with_parameters(request.config, values)
+def _judged(request: TuneRequest, method: Method, repeat: int, gains: str, config, rig: Backend | None) -> list[dict]:
+    """`config`'s gains (the paper's or a repeat's tuned ones) on every training reference with the training
+    noise seed and every held-out one with the held-out seed."""
     rows = []
-    for gains, config in (("paper", request.config), ("tuned", tuned)):
-        for split, references in (("train", request.train), ("test", request.test)):
-            angles = [r.angle_deg for r in references]
-            if rig is None:
-                outcomes = evaluate([evaluation_task(config, method, a, request.seed) for a in angles], request.threads)
-            else:
-                with StopFlag() as stop:
-                    outcomes = [run.outcome for run in rig_runs(rig, config, method, angles, request.seed, stop)]
-            rows += report.comparison_rows(method, gains, split, [r.name for r in references], outcomes)
+    for split, references, seed in (("train", request.train, request.seed), ("test", request.test,
+                                                                              request.test_seed)):  # fmt: skip
+        angles = [r.angle_deg for r in references]
+        if rig is None:
+            outcomes = evaluate([evaluation_task(config, method, a, seed) for a in angles], request.threads)
+        else:
+            with StopFlag() as stop:
+                outcomes = [run.outcome for run in rig_runs(rig, config, method, angles, seed, stop)]
+        rows += report.comparison_rows(method, repeat, gains, split, [r.name for r in references], outcomes)
     return rows
 
 
-def _write_method_outputs(tune_dir: Path, study: optuna.Study, method: Method, values: dict, save_figure) -> None:
-    best = study.best_trial
+def _write_method_outputs(
+    tune_dir: Path, studies: list[optuna.Study], method: Method, initial: dict, save_figure
+) -> tuple[dict[str, float], str | None]:
+    """best_<method>.yaml (the best trial of all repeats), the trials, the history and, with enough completed
+    trials, the importances (of the first repeat); returns the best parameters, and why the importances are
+    not drawn (None if they are)."""
+    chosen_study = min(studies, key=lambda s: s.best_value)
+    best = chosen_study.best_trial
+    kept = "the config's gains (no trial beat them)" if best.params == initial else f"trial {best.number}"
     write_fragment(
-        tune_dir / f"best_{method.value}.yaml", values,
-        f"{method.label}: best of study {study.study_name}, trial {best.number}, objective {best.value:.4g}; "
-        f"use with: pneubend run CONFIG -m {method.value} --params FILE",
+        tune_dir / f"best_{method.value}.yaml", best.params,
+        f"{method.label}: the best on the training references of study {chosen_study.study_name}: {kept}, "
+        f"objective {best.value:.4g}; use with: pneubend run CONFIG -m {method.value} --params FILE",
     )  # fmt: skip
-    trials = study.trials_dataframe()
+    trials = pd.concat([s.trials_dataframe().assign(repeat=k) for k, s in enumerate(studies)], ignore_index=True)
     trials.to_csv(tune_dir / f"trials_{method.value}.csv", index=False)
     save_figure(report.history_figure(trials, method.label), tune_dir / f"history_{method.value}.png")
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    if len(complete) >= 2:
+    complete = [t for t in studies[0].trials if t.state == optuna.trial.TrialState.COMPLETE]
+    missing = importance_note(method.label, len(complete))
+    if not missing:
         # PED-ANOVA needs no scikit-learn (Optuna's default fANOVA does).
         importances = optuna.importance.get_param_importances(
-            study, evaluator=optuna.importance.PedAnovaImportanceEvaluator()
+            studies[0], evaluator=optuna.importance.PedAnovaImportanceEvaluator()
         )
         pd.DataFrame({"parameter": list(importances), "importance": list(importances.values())}).to_csv(
             tune_dir / f"importance_{method.value}.csv", index=False
         )
         save_figure(report.importance_figure(importances, method.label), tune_dir / f"importance_{method.value}.png")
+    return best.params, missing
