@@ -31,6 +31,7 @@ from pneubend_cli.control.cascade import controller_params
 from pneubend_cli.errors import InputError
 from pneubend_cli.evaluation import Divergence, Outcome, evaluate, evaluation_task
 from pneubend_cli.experiment.closed_loop import run_closed_loop
+from pneubend_cli.experiment.variation import default_variations, sample_plants
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.repeats import repeat_seeds
@@ -234,6 +235,8 @@ def test_the_importance_figure_is_drawn_from_the_stated_number_of_completed_tria
         (["--trials", "3", "--budget-s", "5"], "not both"),
         (["--repeats", "0"], "--repeats 0"),
         (["--backend", "daq", "--allow-rig", "--train", "short_30s", "--repeats", "2"], "--repeats 2"),
+        (["--backend", "daq", "--allow-rig", "--train", "short_30s", "--set", "tune.test_plants=2"],
+         "tune.test_plants"),
         (["--storage", "nonsense"], "expected an RDB URL"),
         (["--study", "a b"], "--study 'a b'"),
         (["--jobs", "0"], "--jobs 0: expected 1.."),
@@ -353,3 +356,22 @@ def test_an_outcome_from_a_run_log_is_the_evaluation_paths(paper_config):
     assert from_log.clamp_fraction == kernel.clamp_fraction
     assert from_log.valve_saturated_fraction == kernel.valve_saturated_fraction
     assert from_log.metrics == pytest.approx(kernel.metrics)
+
+
+def test_held_out_plants_are_drawn_around_the_config_when_asked(tmp_path):
+    """tune.test_plants: 2: each held-out reference runs on two plants drawn with robust's default variation
+    from the held-out seed, each with its own noise seed: the same numbers as those runs made by hand."""
+    overrides = ["tune.train=[{kind: sine, name: quick, duration_s: 1}]", "tune.pieces=1", "tune.test_plants=2"]
+    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=2, test=["quick"], jobs=1, out=tmp_path, overrides=overrides)
+    rows = pd.read_csv(result.tune_dir / "comparison.csv")
+    test = rows[(rows["set"] == "test") & (rows["gains"] == "paper")].set_index("reference")["rmse_deg"]
+    assert list(test.index) == ["quick@plant0", "quick@plant1"]
+    config = load(PAPER_CONFIG, overrides).config
+    manifest = json.loads((result.tune_dir / "manifest.json").read_text())
+    plants = sample_plants(config.plant, default_variations(), manifest["test_noise_seed"], 2)
+    reference = build_reference(config.tune.train[0], config.controller.dt_s, 60.0, ROOT).angle_deg
+    by_hand = evaluate([evaluation_task(config.model_copy(update={"plant": p.plant}), Method.PID, reference,
+                                        p.noise_seed) for p in plants], 1)  # fmt: skip
+    assert list(test) == [o.metrics.rmse_deg for o in by_hand]
+    (nominal,) = evaluate([evaluation_task(config, Method.PID, reference, manifest["test_noise_seed"])], 1)
+    assert nominal.metrics.rmse_deg not in list(test)

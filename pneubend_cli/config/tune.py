@@ -99,6 +99,10 @@ class TuneConfig(StrictModel):
     trials: int = Field(100, ge=1, le=100_000, description="Trials per method unless --trials or --budget-s")
     pieces: int = Field(4, ge=1, le=100, description="Intermediate values per trial, for the pruner")
     train: list[ReferenceConfig] = Field(DEFAULT_TRAIN, min_length=1)
+    test_plants: int = Field(
+        0, ge=0, le=100, description="Held-out plants drawn from robust's default variation of the twin; 0: the "
+        "config's plant. Each held-out reference runs on each, with the plant's own noise seed",
+    )  # fmt: skip
     search_space: dict[Method, list[SearchParameter]] = DEFAULT_SPACE
 
     @field_validator("search_space")

@@ -67,6 +67,8 @@ def prepare_request(
         _check_rig(allow_rig, trials, budget_s, train, threads)
         if repeats != 1:
             raise InputError(f"--repeats {repeats}: on the rig one study per method; repeat it on the twin")
+        if config.tune.test_plants:
+            raise InputError(f"tune.test_plants: {config.tune.test_plants}: the rig is one plant; leave it at 0")
     if trials is not None and budget_s is not None:
         raise InputError("give --trials or --budget-s, not both")
     if trials is not None and not 1 <= trials <= 100_000:

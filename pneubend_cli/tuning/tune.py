@@ -2,7 +2,8 @@
 
 Every study's first trial is the config's gains (the paper's by default), so the best
 trial is never worse than them on the training references; the held-out references run
-with another noise seed (`TuneRequest.test_seed`). With `repeats` > 1 each method is
+with another noise seed (`TuneRequest.test_seed`), and with `tune.test_plants` on plants
+drawn around the config's (`held_out_plants`). With `repeats` > 1 each method is
 tuned that many times, independently (`repeats.py`).
 
 Writes into its directory: the study storage (SQLite by default), `best_<method>.yaml`
@@ -31,6 +32,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.stop_signals import StopFlag
+from pneubend_cli.experiment.variation import PlantSample, default_variations, sample_plants
 from pneubend_cli.tuning import report
 from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.request import TuneRequest
@@ -104,6 +106,7 @@ def run_tune(
         "budget": {"trials": request.budget.trials, "seconds": request.budget.seconds},
         "train": [r.name for r in request.train],
         "test": [r.name for r in request.test],
+        "test_plants": request.config.tune.test_plants,
         "threads": request.threads,
     }
     write_json(tune_dir / "manifest.json", manifest)
@@ -220,18 +223,35 @@ def ranked_set(request: TuneRequest) -> str:
 
 def _judged(request: TuneRequest, method: Method, repeat: int, gains: str, config, rig: Backend | None) -> list[dict]:
     """`config`'s gains (the paper's or a repeat's tuned ones) on every training reference with the training
-    noise seed and every held-out one with the held-out seed."""
-    rows = []
-    for split, references, seed in (("train", request.train, request.seed), ("test", request.test,
-                                                                              request.test_seed)):  # fmt: skip
-        angles = [r.angle_deg for r in references]
-        if rig is None:
-            outcomes = evaluate([evaluation_task(config, method, a, seed) for a in angles], request.threads)
-        else:
-            with StopFlag() as stop:
-                outcomes = [run.outcome for run in rig_runs(rig, config, method, angles, seed, stop)]
-        rows += report.comparison_rows(method, repeat, gains, split, [r.name for r in references], outcomes)
+    noise seed, and every held-out one with the held-out seed, or on each held-out plant (`held_out_plants`)
+    with that plant's seed."""
+    rows = report.comparison_rows(method, repeat, gains, "train", [r.name for r in request.train],
+                                  _outcomes(request, config, method, request.train, request.seed, rig))  # fmt: skip
+    plants = held_out_plants(request)
+    if not plants:
+        outcomes = _outcomes(request, config, method, request.test, request.test_seed, rig)
+        return rows + report.comparison_rows(method, repeat, gains, "test", [r.name for r in request.test], outcomes)
+    for sample in plants:
+        drawn = config.model_copy(update={"plant": sample.plant})
+        names = [f"{r.name}@plant{sample.index}" for r in request.test]
+        outcomes = _outcomes(request, drawn, method, request.test, sample.noise_seed, rig)
+        rows += report.comparison_rows(method, repeat, gains, "test", names, outcomes)
     return rows
+
+
+def held_out_plants(request: TuneRequest) -> list[PlantSample]:
+    """The held-out plants `tune.test_plants` asks for: drawn with robust's default variation around the
+    config's plant, from the held-out seed (none: the config's plant)."""
+    count = request.config.tune.test_plants
+    return sample_plants(request.config.plant, default_variations(), request.test_seed, count) if count else []
+
+
+def _outcomes(request: TuneRequest, config, method: Method, references, seed: int, rig: Backend | None) -> list:
+    angles = [r.angle_deg for r in references]
+    if rig is None:
+        return evaluate([evaluation_task(config, method, a, seed) for a in angles], request.threads)
+    with StopFlag() as stop:
+        return [run.outcome for run in rig_runs(rig, config, method, angles, seed, stop)]
 
 
 def _write_method_outputs(
