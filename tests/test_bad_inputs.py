@@ -277,7 +277,7 @@ def test_an_option_is_validated_as_the_field_it_sets(tmp_path):
     for value, message in [(-3, "greater than or equal to 0"), (1.5, "valid integer"), ("x", "valid integer")]:
         with pytest.raises(InputError, match=f"--seed {value}: seed: Input should be .*{message}"):
             load_config(path, options=[OptionValue("--seed", "seed", value)])
-    with pytest.raises(InputError, match=r"--backend rig: backend: Input should be 'sim' or 'daq'"):
+    with pytest.raises(InputError, match=r"--backend rig: backend: no backend 'rig' is installed"):
         load_config(path, options=[OptionValue("--backend", "backend", "rig")])
 
 

@@ -195,7 +195,7 @@ def tune(
     untunable = [m.value for m in chosen if m.inverse_feedforward]
     if untunable:
         raise InputError(f"--method {untunable[0]}: tune searches the paper's five methods' gains only")
-    on_rig = loaded.config.backend == "daq"
+    on_rig = loaded.config.drives_hardware()
     threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,

@@ -1,6 +1,7 @@
 """The `pneubend` command line: one module per group of commands, all on one Typer app."""
 
 from pneubend_cli.cli import (  # noqa: F401  (register the commands)
+    backends,
     daq,
     experiment,
     figures,

@@ -20,7 +20,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import typer
 from pydantic import TypeAdapter, ValidationError
@@ -132,8 +132,12 @@ OutOption = Annotated[
     Path, typer.Option("--out", "-o", parser=output_dir, help="Parent directory of the new run directory.")
 ]
 BackendOption = Annotated[
-    Literal["sim", "daq"] | None,
-    typer.Option("--backend", help="Backend to drive: sim (the twin) or daq (the rig) (default: the config's)."),
+    str | None,
+    typer.Option(
+        "--backend",
+        help="Backend to drive: sim (the twin), daq (CAIO), or an installed one (`pneubend check-backend` lists "
+        "them) (default: the config's).",
+    ),
 ]
 PlantOption = Annotated[
     list[Path] | None,

@@ -1,8 +1,21 @@
-"""The top-level experiment config: backend, seed, controller, plant (the sim), daq (the rig), references, identify."""
+"""The top-level experiment config: backend, seed, controller, plant (the sim), daq (the rig), references, identify.
 
-from typing import Annotated, Literal
+Besides its own sections, a config may hold one section per registered backend that has
+settings of its own (`serial:`, `nidaqmx:`, a plug-in's): each is validated by the model
+its backend registers (backends/plugin.py), when the config is loaded.
+"""
 
-from pydantic import AfterValidator, Field, ValidationInfo, model_validator
+from typing import Annotated, Any
+
+from pydantic import (
+    AfterValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.controller import ControllerConfig
@@ -11,6 +24,7 @@ from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.config.tune import TuneConfig
+from pneubend_cli.plugins import BACKENDS_GROUP, registered
 
 
 def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) -> ReferenceConfig:
@@ -32,7 +46,12 @@ SEED_LIMIT = 2**32
 
 
 class ExperimentConfig(StrictModel):
-    backend: Literal["sim", "daq"] = "sim"
+    # Extra top-level keys are allowed only as registered backends' sections (checked in `_sections_known`).
+    model_config = ConfigDict(StrictModel.model_config, extra="allow")
+
+    backend: str = Field(
+        "sim", description="The registered backend to drive: sim (the twin), daq (CAIO), or an installed plug-in's"
+    )
     seed: int = Field(
         0,
         ge=0,
@@ -47,6 +66,57 @@ class ExperimentConfig(StrictModel):
     )
     identify: IdentifyConfig = IdentifyConfig()
     tune: TuneConfig = TuneConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sections_known(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            sections = _plugin_sections(cls)
+            for key in data:
+                if key not in cls.model_fields and key not in sections:
+                    raise FieldsError(
+                        f"unknown section; expected one of {', '.join(cls.model_fields)}, or the section of a "
+                        f"registered backend that takes settings ({', '.join(sections) or 'none installed'})",
+                        str(key),
+                    )
+        return data
+
+    @field_validator("backend")
+    @classmethod
+    def _backend_registered(cls, name: str) -> str:
+        backends = registered(BACKENDS_GROUP)
+        if name not in backends:
+            raise ValueError(f"no backend {name!r} is installed; registered: {', '.join(backends)}")
+        return name
+
+    @model_validator(mode="after")
+    def _backend_sections_valid(self) -> "ExperimentConfig":
+        """Each backend section given (and the chosen backend's, defaults filled) validated by its model."""
+        extra = self.__pydantic_extra__
+        for section, (name, model) in _plugin_sections(type(self)).items():
+            if section not in extra and name != self.backend:
+                continue
+            raw = extra.get(section)
+            try:
+                extra[section] = model.model_validate({} if raw is None else raw)
+            except ValidationError as exc:
+                problems = exc.errors()
+                fields = [".".join(map(str, (section, *p["loc"]))) for p in problems]
+                message = "; ".join(f"{where}: {p['msg']}" for where, p in zip(fields, problems))
+                raise FieldsError(f"{name} backend settings: {message}", *fields) from None
+        return self
+
+    def backend_settings(self) -> Any:
+        """The chosen backend's settings: its section, validated by the model it registers (None if it has none)."""
+        plugin = registered(BACKENDS_GROUP)[self.backend]
+        section = plugin.section or self.backend
+        if section in type(self).model_fields:
+            return getattr(self, section)
+        return (self.__pydantic_extra__ or {}).get(section)
+
+    def drives_hardware(self) -> bool:
+        """Whether the chosen backend is a rig (real time, a real actuator) rather than a simulation."""
+        return not registered(BACKENDS_GROUP)[self.backend].simulated
 
     @model_validator(mode="after")
     def _names_unique(self) -> "ExperimentConfig":
@@ -68,3 +138,14 @@ class ExperimentConfig(StrictModel):
                 "controller.outer.pressure_ref_max_kpa",
             )
         return self
+
+
+def _plugin_sections(model: type[StrictModel]) -> dict[str, tuple[str, Any]]:
+    """Top-level sections that registered backends read (section -> (backend, settings model)), besides the
+    config's own fields (the built-ins' `plant` and `daq`)."""
+    sections = {}
+    for name, plugin in registered(BACKENDS_GROUP).items():
+        section = plugin.section or name
+        if plugin.settings_model is not None and section not in model.model_fields:
+            sections[section] = (name, plugin.settings_model)
+    return sections

@@ -45,7 +45,7 @@ def prepare_request(
 ) -> TuneRequest:
     """Validate the options against the config and sample the references (train: tune.train by default,
     test: the config's references; on the rig see `_check_rig`)."""
-    rig = config.backend == "daq"
+    rig = config.drives_hardware()
     if rig:
         _check_rig(allow_rig, trials, budget_s, train, threads)
     if trials is not None and budget_s is not None:

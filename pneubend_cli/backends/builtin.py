@@ -1,0 +1,21 @@
+"""The backends pneubend ships, registered through its own entry points like any plug-in (see plugin.py)."""
+
+from pneubend_cli.backends.plugin import BackendContext, BackendPlugin
+from pneubend_cli.config.daq import DaqConfig
+from pneubend_cli.config.plant import PlantConfig
+
+
+def _open_sim(plant: PlantConfig, context: BackendContext):
+    from pneubend_cli.backends.sim import SimBackend  # the compiled twin: only when a config asks for it
+
+    return SimBackend(plant, context.dt_s)
+
+
+def _open_daq(daq: DaqConfig, context: BackendContext):
+    from pneubend_cli.backends.daq import DaqBackend  # ctypes and the real-time helpers: only on the rig
+
+    return DaqBackend(daq, context.dt_s, context.valve_neutral_v)
+
+
+SIM = BackendPlugin(_open_sim, section="plant", simulated=True)
+DAQ = BackendPlugin(_open_daq, section="daq")

@@ -1,0 +1,35 @@
+"""Objects that installed packages register under an entry-point group, by name (`importlib.metadata`).
+
+Low in the package on purpose: the config reads a backend's settings model through it, and
+the backend factory the backend itself, so both see the same registry. It knows nothing of
+what the objects are; each group's users check what they need of them.
+"""
+
+from functools import cache
+from importlib.metadata import entry_points
+from typing import Any
+
+from pneubend_cli.errors import InputError
+
+BACKENDS_GROUP = "pneubend.backends"
+
+
+@cache
+def registered(group: str) -> dict[str, Any]:
+    """Every object registered under `group`, loaded, by entry-point name (sorted).
+
+    A package whose entry point cannot be loaded is an InputError naming it and its target,
+    since every later step (a config naming that backend, say) would fail less clearly.
+    """
+    found = {}
+    for point in sorted(entry_points(group=group), key=lambda p: p.name):
+        if point.name in found:
+            continue  # one distribution installed twice (an editable and a built copy): the first wins
+        try:
+            found[point.name] = point.load()
+        except Exception as exc:  # an installed plug-in's import error, whatever it is
+            raise InputError(
+                f"entry point {point.name!r} of group {group} ({point.value}) cannot be loaded: "
+                f"{type(exc).__name__}: {exc}"
+            ) from None
+    return found
