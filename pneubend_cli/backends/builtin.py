@@ -3,6 +3,8 @@
 from pneubend_cli.backends.plugin import BackendContext, BackendPlugin
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.config.serial import SerialConfig
+from pneubend_cli.errors import InputError
 
 
 def _open_sim(plant: PlantConfig, context: BackendContext):
@@ -17,5 +19,14 @@ def _open_daq(daq: DaqConfig, context: BackendContext):
     return DaqBackend(daq, context.dt_s, context.valve_neutral_v)
 
 
+def _open_serial(settings: SerialConfig, context: BackendContext):
+    try:
+        from pneubend_cli.backends.serial import SerialBackend  # pyserial: the optional extra `serial`
+    except ImportError as exc:
+        raise InputError(f"backend serial needs pyserial ({exc}): pip install 'pneubend[serial]'") from None
+    return SerialBackend(settings, context.dt_s, context.valve_neutral_v)
+
+
 SIM = BackendPlugin(_open_sim, section="plant", simulated=True)
 DAQ = BackendPlugin(_open_daq, section="daq")
+SERIAL = BackendPlugin(_open_serial, settings_model=SerialConfig)

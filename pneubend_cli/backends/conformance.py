@@ -10,8 +10,10 @@ of backends/base.py and says, check by check, what holds:
               pressure and then bends the actuator: the valve and both sensors are live
 5. vent       `vent()` reports the pressure below its threshold, within `vent_timeout_s`
 6. timing     the period between steps after the first, as the host's clock measured it
-              (p50, p99, max, late ticks); a paced backend must keep its median period within 10 % of
-              `dt_s`, a simulated one may run as fast as it likes (reported as unpaced)
+              (p50, p99, max, late ticks); a paced backend fails if its median period is more than
+              25 % shorter than `dt_s` (it paces at another rate); a longer one is the host falling
+              behind, reported as late ticks (the backend's own interlock on overruns judges those);
+              a simulated backend may run as fast as it likes (reported as unpaced)
 7. report     `run_report()` a mapping that is strict JSON (no NaN), as the manifest needs
 8. close      `close()` twice without an error
 
@@ -33,8 +35,9 @@ from pneubend_cli.backends.base import Backend, SensorReading, VentOutcome
 # At rest: what a vented actuator reads, with sensor offsets and noise.
 REST_ANGLE_DEG = 2.0
 REST_PRESSURE_KPA = 10.0
-# A paced backend's median period within this fraction of dt_s; a period past LATE_FACTOR * dt_s is a late tick.
-PERIOD_TOLERANCE = 0.10
+# A paced backend's median period no shorter than dt_s by more than this fraction;
+# a period past LATE_FACTOR * dt_s is a late tick.
+PERIOD_TOLERANCE = 0.25
 LATE_FACTOR = 1.5
 # Below this fraction of dt_s per step, a backend does not pace in real time (a simulation).
 UNPACED_FRACTION = 0.5
@@ -170,8 +173,8 @@ def check_backend(
             raise _Failed("no steps were timed")
         summary = _timing(np.asarray(periods_s), dt_s)
         timing_figures.update(summary)
-        if summary["paced"] and abs(summary["period_p50_ms"] * 1e-3 - dt_s) > PERIOD_TOLERANCE * dt_s:
-            raise _Failed(f"median period {summary['period_p50_ms']:.3f} ms, the tick is {dt_s * 1e3:g} ms")
+        if summary["paced"] and summary["period_p50_ms"] * 1e-3 < (1 - PERIOD_TOLERANCE) * dt_s:
+            raise _Failed(f"median period {summary['period_p50_ms']:.3f} ms, shorter than the tick {dt_s * 1e3:g} ms")
         return _timing_text(summary)
 
     def report() -> str:

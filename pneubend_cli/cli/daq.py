@@ -22,8 +22,9 @@ from pneubend_cli.cli.app import (
     output_dir,
     reported_errors,
 )
-from pneubend_cli.errors import RigFault
-from pneubend_cli.hil.faults import FaultDelay, FaultKind, SensorName
+from pneubend_cli.errors import InputError, RigFault
+from pneubend_cli.hil.faults import FaultDelay, SensorName
+from pneubend_cli.hil.link_faults import LINK_FAULTS, AnyFaultKind, EmulatorKind
 
 
 @app.command("check-daq")
@@ -76,7 +77,13 @@ def emulate_rig(
         ),
     ] = None,
     seed: SeedOption = None,
-    fault: Annotated[FaultKind, typer.Option(help="Inject a sensor fault.")] = "none",
+    kind: Annotated[
+        EmulatorKind, typer.Option(help="The rig to emulate: caio (the CAIO library) or serial (a board on a pty).")
+    ] = "caio",
+    fault: Annotated[
+        AnyFaultKind,
+        typer.Option(help="Inject a fault: of a sensor, or (--kind serial) of the link or the board."),
+    ] = "none",
     fault_sensor: Annotated[
         SensorName | None, typer.Option(help="With --fault: the sensor the fault hits (default: pressure).")
     ] = None,
@@ -96,9 +103,11 @@ def emulate_rig(
     plant: PlantOption = None,
     overrides: SetOption = None,
 ) -> None:
-    """Run the twin at real time behind a CAIO-compatible library, to rehearse a daq experiment without the rig.
+    """Run the twin at real time behind a rig's real client library, to rehearse an experiment without the rig.
 
-    Builds the library with the C compiler and runs until Ctrl-C; meanwhile, the printed command drives the twin.
+    --kind caio builds a CAIO-compatible library with the C compiler (backend daq); --kind serial opens a
+    pseudo-terminal that speaks the serial board's protocol (backend serial). Runs until Ctrl-C; meanwhile,
+    the printed command drives the twin.
     """
     from pneubend_cli.hil.emulator import RigEmulator
     from pneubend_cli.hil.faults import FaultPlan
@@ -108,6 +117,12 @@ def emulate_rig(
         only_with("--fault KIND", fault != "none", {"--fault-sensor": fault_sensor, "--fault-after-s": fault_after_s})
         delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, FaultDelay)
         plan = FaultPlan(fault, fault_sensor or "pressure", delay_s)
+        if fault in LINK_FAULTS and kind != "serial":
+            raise InputError(f"--fault {fault}: a fault of the serial link; give it with --kind serial")
+        if kind == "serial":
+            only_with("--kind caio", False, {"--shm": shm, "--library-dir": library_dir})
+            config = load(config_path, overrides, plant, seed=seed).config
+            return _emulate_serial(config, plan)
         path = new_file_path("--shm", shm or shm_path())
         config = load(config_path, overrides, plant, seed=seed).config
         library = build_library(library_dir or default_library_dir())
@@ -131,5 +146,32 @@ def emulate_rig(
     typer.echo(
         f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
         f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
+        + ("; the fault was injected" if summary.fault_injected else "")
+    )
+
+
+def _emulate_serial(config, plan) -> None:
+    """`emulate-rig --kind serial`: the board emulator on a pseudo-terminal until Ctrl-C."""
+    from pneubend_cli.hil.serial_emulator import SerialBoardEmulator
+
+    emulator = SerialBoardEmulator(config, config.backend_settings("serial"), config.seed, plan, typer.echo)
+    port = emulator.open()
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    typer.echo(
+        f"serial board emulator running at {config.controller.sample_rate_hz:g} Hz on {port}"
+        + ("" if plan.kind == "none" else f"; {plan.kind} fault {plan.after_s:g} s in")
+    )
+    typer.echo(f"rehearse with:\n  pneubend run CONFIG --backend serial --set serial.port={port}")
+    typer.echo("Ctrl-C stops the emulator.")
+    try:
+        summary = emulator.run(stop.is_set)
+    finally:
+        emulator.close()
+    typer.echo(
+        f"serial board emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after "
+        f"stalls); {summary.late_commands} late commands, {summary.rx_errors} frames from the host dropped; valve "
+        f"at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
         + ("; the fault was injected" if summary.fault_injected else "")
     )

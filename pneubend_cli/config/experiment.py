@@ -106,13 +106,18 @@ class ExperimentConfig(StrictModel):
                 raise FieldsError(f"{name} backend settings: {message}", *fields) from None
         return self
 
-    def backend_settings(self) -> Any:
-        """The chosen backend's settings: its section, validated by the model it registers (None if it has none)."""
-        plugin = registered(BACKENDS_GROUP)[self.backend]
-        section = plugin.section or self.backend
+    def backend_settings(self, name: str | None = None) -> Any:
+        """The settings of backend `name` (default: the chosen one): its section, validated by the model it
+        registers, defaults filled if the config has none; None for a backend without settings."""
+        name = self.backend if name is None else name
+        plugin = registered(BACKENDS_GROUP)[name]
+        section = plugin.section or name
         if section in type(self).model_fields:
             return getattr(self, section)
-        return (self.__pydantic_extra__ or {}).get(section)
+        given = (self.__pydantic_extra__ or {}).get(section)
+        if given is None and plugin.settings_model is not None:
+            return plugin.settings_model()
+        return given
 
     def drives_hardware(self) -> bool:
         """Whether the chosen backend is a rig (real time, a real actuator) rather than a simulation."""

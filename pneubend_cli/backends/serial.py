@@ -1,0 +1,274 @@
+"""The `serial` backend: a microcontroller rig over a serial port, paced by the board's timer.
+
+    open      open the port (pyserial), PING until the board answers HELLO
+    reset     START: the board streams a sample every tick, valve at vent; wait until vented, at rest
+    step(u)   clamp u, send it as the COMMAND answering the latest sample, read the next sample, check it
+    vent      VENT, then watch the pressure fall below the threshold (bounded)
+    close     STOP (valve to vent), close the port
+
+The board keeps the period (its own timer), so the host never sleeps to a deadline: it
+blocks on the next sample. A command that reaches the board after its tick has begun is
+counted by the board (`late_commands`) -- the late-tick figure comes from the board's
+clock, not the host's. Samples that queued while the host was held up are skipped to the
+newest (`stale_samples`); samples lost to a corrupted frame show as gaps in the board's
+tick count (`lost_samples`), tolerated up to `link.max_lost_samples`.
+
+Faults (RigFault): the interlocks of backends/safety.py on every reading; the board
+restarting mid-run (`board_reset`, a HELLO arrives); the board's watchdog having vented
+(`board_watchdog`); no valid sample for `link.sample_timeout_s` (`link_lost`); too many
+lost samples or late commands (`link_lost`, `overruns`).
+"""
+
+import math
+import select
+import time
+from typing import Any
+
+import serial
+
+from pneubend_cli.backends import serial_protocol as proto
+from pneubend_cli.backends.base import SensorReading, VentOutcome
+from pneubend_cli.backends.safety import SafetyMonitor, scale
+from pneubend_cli.config.serial import SerialConfig
+from pneubend_cli.errors import InputError, RigFault
+
+
+class SerialBackend:
+    name = "serial"
+    extra_columns = ("board_tick", "late_commands")
+
+    def __init__(self, config: SerialConfig, dt_s: float, valve_neutral_v: float):
+        self.config = config
+        self.dt_s = dt_s
+        self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)  # reads the same sections as DaqConfig's
+        self._reader = proto.FrameReader()
+        self._seq = 0
+        self._running = False
+        self._sample: proto.Sample | None = None
+        self._counts = {"samples": 0, "lost_samples": 0, "stale_samples": 0}
+        self._fault: dict[str, Any] | None = None
+        self._vent_outcome: VentOutcome | None = None
+        try:
+            self._port = serial.Serial(config.port, config.link.baud_rate, timeout=0)
+        except (serial.SerialException, ValueError) as exc:
+            raise InputError(f"serial.port {config.port!r}: cannot open it ({exc})") from None
+        try:
+            self.hello = self._handshake()
+        except InputError:
+            self._port.close()
+            raise
+
+    # ---- the Backend protocol -----------------------------------------------------------
+
+    def reset(self, seed: int) -> SensorReading:
+        """START the board's stream and wait, at vent, until at rest; `seed` is unused (the rig's noise is its own)."""
+        self.safety.restart()
+        self._fault, self._vent_outcome, self._running = None, None, False
+        self._counts = dict.fromkeys(self._counts, 0)
+        link = self.config.link
+        self._port.reset_input_buffer()
+        self._reader = proto.FrameReader()
+        self._send(proto.START, proto.START_PAYLOAD.pack(round(self.dt_s * 1e6), link.watchdog_ms))
+        try:
+            outcome = self._watch_vent(self.config.vent.settle_s)
+            if not outcome.reached:
+                self._vent_outcome = outcome
+                raise RigFault("not_at_rest", f"before the run: {outcome.note}")
+            reading = self._checked(self._sample, self.config.vent_v)
+        except RigFault as fault:
+            self._record(fault)
+            if self._vent_outcome is None:
+                self.vent()
+            raise fault from None
+        self._running = True
+        return reading
+
+    def step(self, valve_v: float) -> SensorReading:
+        if not self._running:
+            raise RuntimeError("step() before reset(): the serial backend starts each loop with reset()")
+        try:
+            command = self.safety.command_v(valve_v)
+            self._send(proto.COMMAND, proto.COMMAND_PAYLOAD.pack(self._sample.tick, round(command * 1000)))
+            sample = self._next_sample()
+            if sample.late_commands > self.config.max_late_ticks:
+                raise RigFault(
+                    "overruns",
+                    f"{sample.late_commands} commands reached the board after their tick had begun (more than "
+                    f"max_late_ticks = {self.config.max_late_ticks}) by board tick {sample.tick}",
+                )
+            return self._checked(sample, command)
+        except RigFault as fault:
+            self._running = False
+            raise self._record(fault) from None
+
+    def extra_values(self) -> tuple[float, ...]:
+        """(board_tick, late_commands) of the latest sample."""
+        if self._sample is None:
+            return math.nan, math.nan
+        return float(self._sample.tick), float(self._sample.late_commands)
+
+    def vent(self) -> VentOutcome:
+        """VENT, then wait until the pressure reads below `vent.below_kpa` (at most `vent.timeout_s`)."""
+        self._running = False
+        try:
+            if self._fault is not None and self._fault["kind"] == "board_reset":
+                # A restarted board holds the valve at vent but streams nothing: START it to watch the pressure.
+                self._send(proto.START, proto.START_PAYLOAD.pack(round(self.dt_s * 1e6), self.config.link.watchdog_ms))
+            self._send(proto.VENT)
+            outcome = self._watch_vent(0.0)
+        except (serial.SerialException, OSError) as exc:
+            outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}")
+        self._vent_outcome = outcome
+        return outcome
+
+    def run_report(self) -> dict[str, Any]:
+        board = self._sample
+        return {
+            "serial": {
+                "port": self.config.port,
+                "pacing": "board timer",
+                **self._counts,
+                "late_commands": board.late_commands if board else None,
+                "board_rx_errors": board.rx_errors if board else None,
+                "host_rx_dropped": self._reader.dropped,
+            },
+            "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
+            "vent": _json_safe(self._vent_outcome._asdict()) if self._vent_outcome else None,
+        }
+
+    def close(self) -> None:
+        """STOP (the board vents) and close the port; harmless twice."""
+        self._running = False
+        if self._port.is_open:
+            try:
+                self._send(proto.STOP)
+                self._port.flush()
+            except (serial.SerialException, OSError):
+                pass  # the board is gone; its watchdog vents
+            self._port.close()
+
+    # ---- helpers ------------------------------------------------------------------------
+
+    def _handshake(self) -> tuple[int, int, int]:
+        """(version, streaming, board id) from the board's HELLO; an InputError if none comes in time."""
+        deadline = time.monotonic() + self.config.link.open_timeout_s
+        next_ping = 0.0
+        while time.monotonic() < deadline:
+            if time.monotonic() >= next_ping:
+                self._send(proto.PING)
+                next_ping = time.monotonic() + 0.2
+            for frame in self._frames(0.05):
+                if frame.type == proto.HELLO and len(frame.payload) == proto.HELLO_PAYLOAD.size:
+                    hello = proto.HELLO_PAYLOAD.unpack(frame.payload)
+                    if hello[0] != proto.PROTOCOL_VERSION:
+                        raise InputError(
+                            f"serial.port {self.config.port!r}: the board speaks protocol version {hello[0]}, "
+                            f"this pneubend version {proto.PROTOCOL_VERSION}: flash the firmware shipped with it"
+                        )
+                    return hello
+        raise InputError(
+            f"serial.port {self.config.port!r}: no pneubend board answered within "
+            f"{self.config.link.open_timeout_s:g} s (wrong port or baud rate, or no firmware?)"
+        )
+
+    def _send(self, kind: int, payload: bytes = b"") -> None:
+        self._port.write(proto.encode(kind, self._seq, payload))
+        self._seq = (self._seq + 1) & 0xFF
+
+    def _frames(self, wait_s: float) -> list[proto.Frame]:
+        """The frames complete now, waiting up to `wait_s` for the first bytes if none are buffered."""
+        if not self._port.in_waiting and wait_s > 0:
+            select.select([self._port.fileno()], [], [], wait_s)
+        return self._reader.feed(self._port.read(self._port.in_waiting or 1))
+
+    def _next_sample(self) -> proto.Sample:
+        """The newest sample after the current one; samples queued behind it are skipped (counted stale)."""
+        timeout_s = self.config.link.sample_timeout_s
+        deadline = time.monotonic() + timeout_s
+        newest, skipped = None, 0
+        while newest is None or self._port.in_waiting:
+            remaining = deadline - time.monotonic()
+            if newest is None and remaining <= 0:
+                raise RigFault("link_lost", f"no valid sample from the board for {timeout_s:g} s")
+            for frame in self._frames(max(remaining, 0.0) if newest is None else 0.0):
+                sample = self._sample_of(frame)
+                if sample is not None and sample.tick > self._sample.tick:
+                    skipped += newest is not None
+                    newest = sample
+        self._counts["stale_samples"] += skipped
+        self._counts["lost_samples"] += newest.tick - self._sample.tick - 1 - skipped
+        self._counts["samples"] += 1
+        if self._counts["lost_samples"] > self.config.link.max_lost_samples:
+            raise RigFault(
+                "link_lost",
+                f"{self._counts['lost_samples']} samples lost on the link (more than link.max_lost_samples = "
+                f"{self.config.link.max_lost_samples}) by board tick {newest.tick}",
+            )
+        self._sample = newest
+        return newest
+
+    def _sample_of(self, frame: proto.Frame) -> proto.Sample | None:
+        """A SAMPLE frame's sample; a HELLO mid-stream means the board restarted (a fault)."""
+        if frame.type == proto.HELLO:
+            raise RigFault("board_reset", "the board restarted mid-run (it sent HELLO); its valve output is at reset")
+        if frame.type != proto.SAMPLE or len(frame.payload) != proto.SAMPLE_PAYLOAD.size:
+            return None
+        sample = proto.decode_sample(frame.payload)
+        if sample.flags & proto.FLAG_WATCHDOG_VENTED:
+            raise RigFault(
+                "board_watchdog",
+                f"the board vented on its watchdog: no frame from the host for {self.config.link.watchdog_ms} ms",
+            )
+        return sample
+
+    def _checked(self, sample: proto.Sample, valve_v: float) -> SensorReading:
+        return self.safety.reading(sample.angle_100uv * 1e-4, sample.pressure_100uv * 1e-4, valve_v, sample.tick)
+
+    def _watch_vent(self, settle_s: float) -> VentOutcome:
+        """Read the stream until the pressure has read below the threshold for `settle_s`, or time out."""
+        vent = self.config.vent
+        start = time.monotonic()
+        pressure, note, below_since = math.nan, "", None
+        heartbeat_s = self.config.link.watchdog_ms * 1e-3 / 4
+        next_heartbeat = start
+        while time.monotonic() - start < vent.timeout_s:
+            if time.monotonic() >= next_heartbeat:  # no commands while venting: the board's watchdog needs these
+                self._send(proto.HEARTBEAT)
+                next_heartbeat = time.monotonic() + heartbeat_s
+            frames = self._frames(min(self.config.link.sample_timeout_s, heartbeat_s))
+            samples = [s for s in map(self._vent_sample, frames) if s is not None]
+            if not samples:
+                note = "no sample from the board"
+                continue
+            self._sample = samples[-1]
+            pressure_v = self._sample.pressure_100uv * 1e-4
+            sensor = self.config.input.pressure
+            if "pressure" in self.safety.failed_sensors or not sensor.min_v <= pressure_v <= sensor.max_v:
+                pressure = math.nan
+                note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
+                continue
+            pressure = scale(self.config, self._sample.angle_100uv * 1e-4, pressure_v).pressure_kpa
+            now = time.monotonic()
+            below_since = (below_since or now) if pressure < vent.below_kpa else None
+            if below_since is not None and now - below_since >= settle_s:
+                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
+        if not note or not math.isnan(pressure):
+            note = (
+                f"pressure still {pressure:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
+            )
+        return VentOutcome(False, pressure, time.monotonic() - start, note)
+
+    def _vent_sample(self, frame: proto.Frame) -> proto.Sample | None:
+        """While venting every sample counts, whatever the board's flags (a watchdog vent is a vent)."""
+        if frame.type != proto.SAMPLE or len(frame.payload) != proto.SAMPLE_PAYLOAD.size:
+            return None
+        return proto.decode_sample(frame.payload)
+
+    def _record(self, fault: RigFault) -> RigFault:
+        tick = self._sample.tick if self._sample else 0
+        self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(tick * self.dt_s, 6)}
+        return fault
+
+
+def _json_safe(values: dict[str, Any]) -> dict[str, Any]:
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in values.items()}

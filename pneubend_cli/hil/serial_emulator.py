@@ -1,0 +1,278 @@
+"""The serial board emulator: the twin at real time behind a pseudo-terminal, speaking the board's protocol.
+
+`pneubend emulate-rig CONFIG --kind serial` runs it in a process of its own. It opens a
+pseudo-terminal pair (`os.openpty`); the host's `serial` backend opens the terminal end
+with pyserial, exactly as it opens a board's /dev/ttyACM0. The emulator is the board of
+firmware/pneubend_serial: its timer ticks at the config's control period, and each tick
+it advances the twin one tick with the valve it holds, then sends the tick's SAMPLE. A
+COMMAND answering sample k applies from tick k+1 on, so a host that answers in time is
+stepped in the sim backend's order; one that answers after tick k+1 has begun is counted
+late (the command then applies from the next tick). After a stall of the emulator itself,
+the twin catches up tick by tick, one sample each, as a board's timer would not wait.
+
+The board's converters, as the firmware's board has them: a 12-bit ADC over 0-6.6 V (the
+sensors through a 1:2 divider into a 3.3 V ADC) and a 12-bit DAC over 0-10 V (a 5 V DAC
+and a x2 amplifier). The bend sensor's voltage follows the rig's calibration
+(`serial.input.angle`), the pressure sensor's is the twin's, as in the CAIO emulator.
+
+The watchdog: streaming, with no valid frame from the host for the START's watchdog_ms,
+the board vents by itself and flags every later sample until the next START.
+
+Faults for rehearsals and tests, `after_s` seconds after the valve first leaves vent:
+a byte dropped from one sample frame, one bit flipped in one, the board restarting
+(valve output to vent, streaming stopped, HELLO sent), or a sensor over range or frozen.
+"""
+
+import os
+import time
+import tty
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from pneubend_cli.backends import serial_protocol as proto
+from pneubend_cli.backends.realtime import RealtimeProcess
+from pneubend_cli.config.daq import PacingConfig
+from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.serial import SerialConfig
+from pneubend_cli.hil.emulator import LEFT_VENT_V, OVER_RANGE_V, sensor_voltages
+from pneubend_cli.hil.faults import FaultPlan
+from pneubend_cli.plant import actuator
+
+ADC_FULL_SCALE_V = 6.6
+DAC_FULL_SCALE_V = 10.0
+CONVERTER_LEVELS = 4095  # 12 bits
+BOARD_ID = 0x0E51  # the emulator's id in HELLO (the firmware sends its own)
+_NOISE_BLOCK = 4096
+
+
+class SerialEmulatorSummary(NamedTuple):
+    ticks: int
+    catch_up_ticks: int
+    valve_v: float
+    pressure_kpa: float
+    late_commands: int
+    rx_errors: int
+    fault_injected: bool
+
+
+class SerialBoardEmulator:
+    def __init__(
+        self, config: ExperimentConfig, settings: SerialConfig, seed: int, fault: FaultPlan, say: Callable[[str], None]
+    ):
+        self.settings = settings
+        self.dt_s = config.controller.dt_s
+        self.plant = actuator.plant_params(config.plant)
+        self.state = actuator.initial_state(self.plant)
+        self.fault = fault
+        self.say = say  # events (the watchdog, an injected fault) as they happen
+        sensors = config.plant.sensors
+        self._noise_scale = np.array([sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa])
+        self._rng = np.random.default_rng(seed)
+        self._noise = np.empty((0, 2))
+        self._reader = proto.FrameReader()
+        self._master = self._slave = -1
+        self._seq = 0
+        self.valve_v = settings.vent_v
+        self._streaming = False
+        self._tick = 0
+        self._flags = 0
+        self._late = 0
+        self._rx_dropped_at_start = 0
+        self._last_rx_ns = 0
+        self._watchdog_ns = 0
+        self._command: tuple[int, float] | None = None  # (tick answered, valve V), applied at the next tick
+        self._left_vent_ns: int | None = None
+        self._fault_done = False
+        self._frozen_v: float | None = None
+        self._vented_at: tuple[int, float] | None = None  # watchdog vent: (ns, kPa) until the pressure is low
+
+    def open(self) -> str:
+        """Compile the twin, open the pseudo-terminal and send HELLO; returns the terminal's path for the host."""
+        scratch = self.state.copy()
+        actuator.advance(self.plant, scratch, self.settings.vent_v, self.dt_s)
+        sensor_voltages(self.plant, scratch, 0.0, 1.0, 0.0, 0.0)
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # bytes pass untouched until the host's pyserial configures the port itself
+        os.set_blocking(self._master, False)
+        self._send(proto.HELLO, proto.HELLO_PAYLOAD.pack(proto.PROTOCOL_VERSION, 0, BOARD_ID))
+        return os.ttyname(self._slave)
+
+    def run(self, should_stop: Callable[[], bool]) -> SerialEmulatorSummary:
+        """Tick at real time until `should_stop()`."""
+        period = round(self.dt_s * 1e9)
+        process = RealtimeProcess(PacingConfig())
+        process.enter()
+        ticks = catch_up = 0
+        next_tick = time.perf_counter_ns() + period
+        try:
+            while not should_stop():
+                self._receive(time.perf_counter_ns())
+                remaining = next_tick - time.perf_counter_ns()
+                if remaining > 0:
+                    time.sleep(min(remaining, period // 4) * 1e-9)  # wake to take commands as they come
+                    continue
+                now = time.perf_counter_ns()
+                due = 1 + max(0, (now - next_tick) // period)
+                for _ in range(due):
+                    self.tick(now)
+                ticks, catch_up = ticks + due, catch_up + due - 1
+                next_tick += due * period
+        finally:
+            process.leave()
+        return SerialEmulatorSummary(
+            ticks,
+            catch_up,
+            self.valve_v,
+            float(self.state[actuator.PRESSURE_KPA]),
+            self._late,
+            self._reader.dropped,
+            self._fault_done or self._frozen_v is not None,
+        )
+
+    def tick(self, now_ns: int) -> None:
+        """One tick of the board's timer: the watchdog, the valve, the twin, the sample."""
+        if self._streaming and not self._flags & proto.FLAG_VENTING:  # venting already: nothing to do
+            if now_ns - self._last_rx_ns > self._watchdog_ns:
+                self._flags |= proto.FLAG_WATCHDOG_VENTED | proto.FLAG_VENTING
+                self.valve_v = self.settings.vent_v
+                self._command = None
+                pressure = float(self.state[actuator.PRESSURE_KPA])
+                self._vented_at = (now_ns, pressure)
+                self.say(
+                    f"watchdog: no frame from the host for {self._watchdog_ns / 1e6:g} ms at board tick "
+                    f"{self._tick}: valve vented with the chamber at {pressure:.1f} kPa"
+                )
+        if self._command is not None and not self._flags & proto.FLAG_VENTING:
+            self.valve_v = self._command[1]
+        if self._left_vent_ns is None and self._streaming and abs(self.valve_v - self.settings.vent_v) > LEFT_VENT_V:
+            self._left_vent_ns = now_ns
+        actuator.advance(self.plant, self.state, self.valve_v, self.dt_s)
+        self._report_vent(now_ns)
+        if not self._streaming:
+            return
+        self._tick += 1
+        if self._fault_due(now_ns) and self.fault.kind == "board-reset":
+            self._fault_done = True
+            self._restart()
+            self.say(f"fault: the board restarted at board tick {self._tick} (valve to vent, HELLO sent)")
+            return
+        self._send_sample(now_ns)
+
+    def close(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                os.close(fd)
+        self._master = self._slave = -1
+
+    # ---- the host's frames --------------------------------------------------------------
+
+    def _receive(self, now_ns: int) -> None:
+        try:
+            data = os.read(self._master, 4096)
+        except (BlockingIOError, OSError):  # nothing there, or no host has the terminal open
+            return
+        for frame in self._reader.feed(data):
+            self._last_rx_ns = now_ns
+            if frame.type == proto.PING:
+                self._send(proto.HELLO, proto.HELLO_PAYLOAD.pack(proto.PROTOCOL_VERSION, self._streaming, BOARD_ID))
+            elif frame.type == proto.START and len(frame.payload) == proto.START_PAYLOAD.size:
+                _, watchdog_ms = proto.START_PAYLOAD.unpack(frame.payload)
+                self._streaming, self._tick, self._flags, self._late = True, -1, 0, 0
+                self._watchdog_ns = watchdog_ms * 1_000_000
+                self._rx_dropped_at_start = self._reader.dropped
+                self._command, self.valve_v = None, self.settings.vent_v
+                self._left_vent_ns = None
+            elif frame.type == proto.COMMAND and len(frame.payload) == proto.COMMAND_PAYLOAD.size:
+                answered, valve_mv = proto.COMMAND_PAYLOAD.unpack(frame.payload)
+                if self._streaming and not self._flags & proto.FLAG_VENTING:  # venting already: nothing to do
+                    self._late += answered < self._tick  # the tick after the one it answers has begun
+                    self._command = (answered, _dac_v(valve_mv * 1e-3))
+            elif frame.type == proto.VENT:
+                self._flags |= proto.FLAG_VENTING
+                self.valve_v = self.settings.vent_v
+            elif frame.type == proto.STOP:
+                self._streaming, self._flags = False, 0
+                self._command, self.valve_v = None, self.settings.vent_v
+
+    # ---- the board's frames -------------------------------------------------------------
+
+    def _send_sample(self, now_ns: int) -> None:
+        if not len(self._noise):
+            self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_scale
+        noise, self._noise = self._noise[0], self._noise[1:]
+        angle = self.settings.input.angle
+        angle_v, pressure_v = sensor_voltages(
+            self.plant, self.state, angle.zero_v, angle.deg_per_v, float(noise[0]), float(noise[1])
+        )
+        voltages = {"angle": angle_v, "pressure": pressure_v}
+        if self._fault_due(now_ns) and self.fault.kind in ("over-range", "stuck"):
+            if self._frozen_v is None:
+                self._frozen_v = voltages[self.fault.sensor]
+                self.say(f"fault: the {self.fault.sensor} sensor {self.fault.kind} from board tick {self._tick}")
+            voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
+        sample = proto.Sample(
+            self._tick,
+            round(_adc_v(voltages["angle"]) * 1e4),
+            round(_adc_v(voltages["pressure"]) * 1e4),
+            round(self.valve_v * 1e3),
+            self._late,
+            self._reader.dropped - self._rx_dropped_at_start,
+            self._flags | proto.FLAG_STREAMING,
+        )
+        frame = bytearray(proto.encode(proto.SAMPLE, self._seq, proto.sample_payload(sample)))
+        self._seq = (self._seq + 1) & 0xFF
+        if self._fault_due(now_ns) and self.fault.kind in ("drop-byte", "corrupt-frame") and not self._fault_done:
+            self._fault_done = True
+            if self.fault.kind == "drop-byte":
+                del frame[6]
+            else:
+                frame[8] ^= 0x10
+            self.say(f"fault: {self.fault.kind} in the sample of board tick {self._tick}")
+        self._write(bytes(frame))
+
+    def _send(self, kind: int, payload: bytes = b"") -> None:
+        self._write(proto.encode(kind, self._seq, payload))
+        self._seq = (self._seq + 1) & 0xFF
+
+    def _write(self, data: bytes) -> None:
+        try:
+            os.write(self._master, data)
+        except (BlockingIOError, OSError):
+            pass  # nobody reads: a board's transmitter sends into the void
+
+    def _restart(self) -> None:
+        self._streaming, self._flags, self._command = False, 0, None
+        self.valve_v = self.settings.vent_v
+        self._reader = proto.FrameReader()
+        self._send(proto.HELLO, proto.HELLO_PAYLOAD.pack(proto.PROTOCOL_VERSION, 0, BOARD_ID))
+
+    def _fault_due(self, now_ns: int) -> bool:
+        return (
+            self.fault.kind != "none"
+            and self._left_vent_ns is not None
+            and now_ns - self._left_vent_ns >= self.fault.after_s * 1e9
+        )
+
+    def _report_vent(self, now_ns: int) -> None:
+        if self._vented_at is None:
+            return
+        pressure = float(self.state[actuator.PRESSURE_KPA])
+        if pressure < self.settings.vent.below_kpa:
+            started_ns, _ = self._vented_at
+            self._vented_at = None
+            self.say(
+                f"watchdog: chamber below {self.settings.vent.below_kpa:g} kPa {(now_ns - started_ns) / 1e9:.3f} s "
+                "after the watchdog vented"
+            )
+
+
+def _adc_v(volts: float) -> float:
+    step = ADC_FULL_SCALE_V / CONVERTER_LEVELS
+    return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step
+
+
+def _dac_v(volts: float) -> float:
+    step = DAC_FULL_SCALE_V / CONVERTER_LEVELS
+    return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step
