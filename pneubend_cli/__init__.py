@@ -22,6 +22,8 @@ _SOURCES = {
     "robust": "pneubend_cli.api.studies",
     "load_config": "pneubend_cli.api.configs",
     "load_run": "pneubend_cli.api.results",
+    "load_log": "pneubend_cli.api.logs",
+    "import_logs": "pneubend_cli.api.logs",
     "RunResult": "pneubend_cli.api.results",
     "Comparison": "pneubend_cli.api.results",
     "Controller": "pneubend_cli.api.controller",

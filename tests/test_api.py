@@ -26,7 +26,7 @@ from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
 DT_S = 0.002
 # A 2 s rise and fall, 5 -> 25 -> 5 deg: U-turns for the tuner, short enough to run often.
 WAVE_DEG = 15.0 - 10.0 * np.cos(np.pi * np.arange(1000) * DT_S)
-API_MODULES = ("configs", "simulation", "results", "controller", "studies")
+API_MODULES = ("configs", "simulation", "results", "controller", "studies", "logs")
 
 
 @pytest.mark.parametrize("method", [m.value for m in PAPER_METHODS])

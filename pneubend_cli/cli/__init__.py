@@ -6,6 +6,7 @@ from pneubend_cli.cli import (  # noqa: F401  (register the commands)
     experiment,
     figures,
     identification,
+    logs,
     report,
     robust,
     sweep,

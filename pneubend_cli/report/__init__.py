@@ -31,6 +31,7 @@ from pathlib import Path
 from pneubend_cli.errors import InputError, a_or_an
 from pneubend_cli.experiment.rundir import read_manifest
 from pneubend_cli.report.compare import compare_report
+from pneubend_cli.report.imported import imported_report
 from pneubend_cli.report.page import Report, render
 from pneubend_cli.report.robust import robust_report
 from pneubend_cli.report.sweep import sweep_report
@@ -42,12 +43,13 @@ KINDS: dict[str, Callable[[Path, dict], Report]] = {
     "sweep": sweep_report,
     "tune": tune_report,
     "robust": robust_report,
+    "imported": imported_report,
 }
 
 
 def write_report(directory: Path) -> Path:
     """Build `directory/report.html` from the directory's saved files; returns its path."""
-    manifest = read_manifest(directory, "a compare, sweep, tune or robust directory")
+    manifest = read_manifest(directory, "a compare, sweep, tune, robust or imported directory")
     kind = directory_kind(manifest)
     if kind not in KINDS:
         raise InputError(
