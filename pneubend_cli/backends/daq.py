@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 
 from pneubend_cli.backends.base import SensorReading, VentOutcome
 from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
 from pneubend_cli.backends.realtime import RealtimeProcess, TickClock
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.daq import DaqConfig
@@ -154,6 +155,14 @@ class DaqBackend:
         self._device_ids.clear()
 
     # ---- pre-flight ---------------------------------------------------------------------
+
+    def host_check(self, run_ticks: int) -> dict[str, Any]:
+        """Before a run: measure this host's pacing and warn if it cannot keep the limit (host_timing)."""
+        rehearsal = hasattr(self._caio._lib, "RigEmuAttach")  # the rig emulator's library, not CONTEC's
+        timing = measure_host(self.dt_s, spin_s=self.config.pacing.spin_us * 1e-6)
+        limit = self.config.pacing.max_overruns
+        warning = warn_if_host_too_slow(timing, run_ticks, limit, "daq.pacing.max_overruns", rehearsal)
+        return {**timing.as_dict(), "rehearsal": rehearsal, "warning": warning}
 
     def read_channels(self) -> list[ChannelReading]:
         """Every configured input channel once (AioSingleAiEx), in volts and scaled; the valve stays at vent."""

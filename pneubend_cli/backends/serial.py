@@ -20,6 +20,7 @@ lost samples or late commands (`link_lost`, `overruns`).
 """
 
 import math
+import os
 import select
 import time
 from typing import Any
@@ -28,6 +29,7 @@ import serial
 
 from pneubend_cli.backends import serial_protocol as proto
 from pneubend_cli.backends.base import SensorReading, VentOutcome
+from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.serial import SerialConfig
 from pneubend_cli.errors import InputError, RigFault
@@ -146,6 +148,18 @@ class SerialBackend:
             except (serial.SerialException, OSError):
                 pass  # the board is gone; its watchdog vents
             self._port.close()
+
+    def host_check(self, run_ticks: int) -> dict[str, Any]:
+        """Before a run: the board keeps the period, but the host must answer every tick; warn if it cannot."""
+        rehearsal = os.path.realpath(self.config.port).startswith("/dev/pts/")  # a pseudo-terminal: the emulator
+        timing = measure_host(self.dt_s)
+        limit = self.config.max_late_ticks
+        stalls = (
+            f" (a stall past serial.link.watchdog_ms = {self.config.link.watchdog_ms} is vented by the board: "
+            "--set serial.link.watchdog_ms=5000)"
+        )
+        warning = warn_if_host_too_slow(timing, run_ticks, limit, "serial.max_late_ticks", rehearsal, stalls)
+        return {**timing.as_dict(), "rehearsal": rehearsal, "warning": warning}
 
     # ---- helpers ------------------------------------------------------------------------
 

@@ -120,6 +120,9 @@ def execute_run(
     """
     method = config.controller.method
     manifest = run_manifest(config, reference)
+    host_check = getattr(backend, "host_check", None)  # a capability of backends paced in real time
+    if host_check is not None:
+        manifest["host_check"] = host_check(int(reference.angle_deg.size))
     columns = LOG_COLUMNS + backend.extra_columns
     sink.start(config, manifest)
     wall_start = time.perf_counter()
