@@ -1,7 +1,6 @@
 """The command line as a user meets it: real processes, real files, exit codes, no tracebacks."""
 
 import json
-import shutil
 import signal
 import subprocess
 import sys
@@ -75,16 +74,6 @@ def test_compare_writes_summary_tables_and_prints_paper_values(tmp_path):
     assert "paper (hardware)" in (compare_dir / "summary.md").read_text()
     assert "paper (hardware)" in done.stdout and "2.59" in done.stdout  # Table III, PID RMSE
     assert (compare_dir / "tracking_short_30s.png").is_file()
-
-
-def test_compare_defaults_to_the_paper_config_in_the_working_directory(tmp_path):
-    workdir = tmp_path / "project"
-    shutil.copytree(ROOT / "configs", workdir / "configs")
-    shutil.copytree(ROOT / "trajectories", workdir / "trajectories")
-    done = pneubend("compare", "-t", "short_30s", "-m", "pid", "--out", tmp_path / "out", cwd=workdir)
-    assert done.returncode == 0, done.stderr
-    missing = pneubend("compare", cwd=tmp_path)
-    assert missing.returncode == 2 and "configs/paper.yaml not found" in missing.stderr
 
 
 def test_user_csv_reference(tmp_path):

@@ -11,6 +11,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import SEED_LIMIT, ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, config_from_mapping
 from pneubend_cli.config.loading import load_config as load_config_file
+from pneubend_cli.config.shipped import config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.references.shipped import SHIPPED_REFERENCES
 
@@ -119,7 +120,7 @@ def loaded_config(
     elif isinstance(config, dict):
         raw, source = config, "config mapping"
     elif isinstance(config, str | PathLike):
-        path = Path(config)
+        path = config_file(config)
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
     else:
         raise InputError(f"config: expected a path, a mapping or an ExperimentConfig, got {type(config).__name__}")

@@ -7,6 +7,7 @@ from pneubend_cli.cli import (  # noqa: F401  (register the commands)
     identification,
     report,
     robust,
+    starter,
     sweep,
     tune,
 )

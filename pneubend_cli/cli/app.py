@@ -31,6 +31,7 @@ from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
+from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
@@ -78,13 +79,13 @@ app = _Typer(
 )
 console = Console(highlight=False)
 
-DEFAULT_CONFIG = Path("configs/paper.yaml")
 EXIT_INPUT_ERROR = 2
 EXIT_FAULT = 3
 
-ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
+_CONFIG_HELP = "Experiment config: a YAML file, or a shipped config by name (paper, rig_example)."
+ConfigArgument = Annotated[Path, typer.Argument(help=_CONFIG_HELP, show_default=False)]
 OptionalConfigArgument = Annotated[
-    Path | None, typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
+    Path | None, typer.Argument(help=f"{_CONFIG_HELP} Default: {DEFAULT_CONFIG_NAME}.", show_default=False)
 ]
 TrajectoryOption = Annotated[
     list[str] | None,
@@ -275,12 +276,6 @@ def new_file_path(flag: str, path: Path) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{flag} {path}: its directory {parent} is not writable")
     return path
-
-
-def default_config() -> Path:
-    if not DEFAULT_CONFIG.is_file():
-        raise InputError(f"no config given and {DEFAULT_CONFIG} not found in {Path.cwd()}; pass a config file")
-    return DEFAULT_CONFIG
 
 
 def main() -> None:
