@@ -25,7 +25,7 @@ from typing import Annotated, Any, Literal
 import typer
 from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
-from typer.core import TyperCommand, TyperOption
+from typer.core import TyperCommand, TyperGroup, TyperOption
 
 from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.backends.base import Backend
@@ -62,6 +62,25 @@ class _Command(TyperCommand):
                             ctx.fail(f"{'/'.join(param.opts)} {problem}")
         return super().parse_args(ctx, args)
 
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _flags_shown_as_flags(super().get_params(ctx))
+
+
+class _Group(TyperGroup):
+    """The app's own options (`--help`) shown as `_Command` shows a command's."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _flags_shown_as_flags(super().get_params(ctx))
+
+
+def _flags_shown_as_flags(params: list[Any]) -> list[Any]:
+    """`params` with every flag (`--yes`, `--allow-rig`, `--help`) shown in help as the bare option: it takes no
+    value, so typer's type column (`<bool>`) would read as if it took one."""
+    for param in params:
+        if isinstance(param, TyperOption) and param.is_flag and param.metavar is None:
+            param.metavar = ""
+    return params
+
 
 class _Typer(typer.Typer):
     """The app, its commands parsed by `_Command`."""
@@ -72,6 +91,7 @@ class _Typer(typer.Typer):
 
 app = _Typer(
     name="pneubend",
+    cls=_Group,
     help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
     no_args_is_help=True,
     add_completion=False,

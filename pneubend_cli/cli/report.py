@@ -1,4 +1,4 @@
-"""Command `report`: rebuild report.html in compare and sweep directories from their saved files."""
+"""Command `report`: rebuild report.html in compare, sweep, tune and robust directories from their saved files."""
 
 from pathlib import Path
 from typing import Annotated
@@ -10,7 +10,9 @@ from pneubend_cli.cli.app import app, reported_errors
 
 @app.command()
 def report(
-    directories: Annotated[list[Path], typer.Argument(help="Compare or sweep directories.", show_default=False)],
+    directories: Annotated[
+        list[Path], typer.Argument(help="Directories written by compare, sweep, tune or robust.", show_default=False)
+    ],
 ) -> None:
     """Rebuild each directory's report.html (tables beside the paper's, figures, config, provenance) from its files
     alone: one self-contained page to open in a browser or print."""
