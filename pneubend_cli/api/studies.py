@@ -22,6 +22,7 @@ from pneubend_cli.api.configs import (
     with_seed,
 )
 from pneubend_cli.config.controller import PAPER_METHODS, Method
+from pneubend_cli.config.shipped import config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.progress import Progress, progress_of
 from pneubend_cli.output_dirs import output_parent
@@ -287,7 +288,14 @@ def robust(
     local_jobs = check_local_jobs(jobs, scheduler)
     fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
     plan = robust_plan(
-        Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, checked_seed(seed)
+        config_file(config),
+        list(overrides),
+        fragments,
+        variations,
+        chosen,
+        _listed(references),
+        samples,
+        checked_seed(seed),
     )
     parent = output_parent(out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant

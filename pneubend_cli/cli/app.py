@@ -31,7 +31,7 @@ from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
-from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME
+from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
@@ -102,10 +102,21 @@ console = Console(highlight=False)
 EXIT_INPUT_ERROR = 2
 EXIT_FAULT = 3
 
+
+def config_argument(text: str | Path) -> Path:
+    """Parse a CONFIG argument: a YAML file, or a shipped config by name (`paper`), as the file it names
+    (`config_file`); a name that is neither is refused at once."""
+    try:
+        return config_file(text)
+    except InputError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
 _CONFIG_HELP = "Experiment config: a YAML file, or a shipped config by name (paper, rig_example)."
-ConfigArgument = Annotated[Path, typer.Argument(help=_CONFIG_HELP, show_default=False)]
+ConfigArgument = Annotated[Path, typer.Argument(parser=config_argument, help=_CONFIG_HELP, show_default=False)]
 OptionalConfigArgument = Annotated[
-    Path | None, typer.Argument(help=f"{_CONFIG_HELP} Default: {DEFAULT_CONFIG_NAME}.", show_default=False)
+    Path | None,
+    typer.Argument(parser=config_argument, help=f"{_CONFIG_HELP} Default: {DEFAULT_CONFIG_NAME}.", show_default=False),
 ]
 TrajectoryOption = Annotated[
     list[str] | None,

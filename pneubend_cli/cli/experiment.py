@@ -25,7 +25,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.config.controller import Method
-from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME
+from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 
 
 @app.command()
@@ -84,7 +84,7 @@ def compare(
     inverse-model methods beside the paper's five."""
     progress = CommandProgress()
     with reported(progress):
-        config = load(config_path or Path(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed, params)
+        config = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import compare as compare_methods  # likewise
 
         result = compare_methods(config, methods=method, references=trajectory, model=model, out=out, progress=progress)

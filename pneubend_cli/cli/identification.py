@@ -21,7 +21,7 @@ from pneubend_cli.cli.app import (
     only_with,
     reported,
 )
-from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME
+from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.number_text import number_problem, parse_int
 
@@ -81,7 +81,7 @@ def identify(
     hysteresis_model.json and (twin family) plant_fit.yaml for `run/compare --plant`."""
     progress = CommandProgress()
     with reported(progress):
-        loaded = load(config_path or Path(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed)
+        loaded = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed)
         config = _with_analysis_options(loaded.config, model, smoothing, threshold, threshold_fraction)
         if from_csv is None:
             only_with("--from-csv FILE", False, _csv_only(input_col, output_col, time_col, time_unit, held_out_from))
