@@ -76,17 +76,27 @@ def cli_reference() -> str:
 
 
 def config_reference() -> str:
-    """Every section of the experiment config as a Markdown heading, its purpose and a table of its fields."""
-    blocks = []
+    """Every section of the experiment config as a Markdown heading, its purpose and a table of its fields; a
+    section of a model already shown (the training references of `tune`, say) points to where it is."""
+    blocks, shown = [], {}
     for path, model in _sections(ExperimentConfig, ""):
         rows = [_row(name, field) for name, field in model.model_fields.items() if not _models_in(field.annotation)]
         if not rows:
             continue
-        heading = f"`{path}`" if path else "Top level"
+        heading = f"### `{path}`" if path else "### Top level"
+        if model in shown:
+            blocks.append(f"{heading}\n\nThe keys of [`{shown[model]}`](#{_anchor(shown[model])}).\n")
+            continue
+        shown[model] = path
         doc = _first_paragraph(model.__doc__)
         table = ["| key | type | unit | default | range | description |", "|---|---|---|---|---|---|", *rows]
-        blocks.append("\n".join([f"### {heading}", "", doc, "", *table, ""]))
+        blocks.append("\n".join([heading, "", doc, "", *table, ""]))
     return "\n".join(blocks)
+
+
+def _anchor(path: str) -> str:
+    """The anchor MkDocs gives the heading of `path` (the toc extension's slug)."""
+    return re.sub(r"[-\s]+", "-", re.sub(r"[^\w\s-]", "", path).strip().lower())
 
 
 def _sections(model: type[pydantic.BaseModel], path: str) -> typing.Iterator[tuple[str, type[pydantic.BaseModel]]]:
@@ -107,7 +117,8 @@ def _models_in(annotation: typing.Any, suffix: str = "") -> list[tuple[str, type
     if origin in (list, tuple):
         return [found for arg in args if arg is not Ellipsis for found in _models_in(arg, suffix + "[]")]
     if origin is dict:
-        return _models_in(args[1], suffix + ".<key>")
+        key = args[0].__name__.lower() if isinstance(args[0], type) and issubclass(args[0], enum.Enum) else "key"
+        return _models_in(args[1], f"{suffix}.<{key}>")
     if origin is typing.Annotated:
         return _models_in(args[0], suffix)
     if origin in (typing.Union, types.UnionType):

@@ -84,8 +84,8 @@ class InnerLoopConfig(StrictModel):
     ki_v_per_kpa_s: float = Field(2.0e-5, ge=0, description="Inner I gain, Table I")
     kd_v_s_per_kpa: float = Field(0.0, ge=0, description="Inner D gain, Table I")
     valve_neutral_v: float = Field(5.0, ge=0, le=10, description="Voltage the controller assumes holds")
-    valve_min_v: float = Field(0.0, ge=0, le=10)
-    valve_max_v: float = Field(10.0, ge=0, le=10)
+    valve_min_v: float = Field(0.0, ge=0, le=10, description="Lowest valve command")
+    valve_max_v: float = Field(10.0, ge=0, le=10, description="Highest valve command")
 
     @model_validator(mode="after")
     def _neutral_inside_range(self) -> "InnerLoopConfig":
@@ -110,7 +110,9 @@ class PseudoDifferentialConfig(StrictModel):
     """
 
     cutoff_hz: float = Field(10.0, gt=0, description="Cut-off 1/(2 pi tau)")
-    discretisation: Literal["tustin", "backward_euler"] = "tustin"
+    discretisation: Literal["tustin", "backward_euler"] = Field(
+        "tustin", description="How the filtered derivative is discretised (the paper does not say)"
+    )
 
 
 class FeedbackTunerConfig(StrictModel):
@@ -118,10 +120,10 @@ class FeedbackTunerConfig(StrictModel):
 
     m1_kpa_per_deg_s: float = Field(1.4, ge=0, description="M_1 (thd2 < 0 branch)")
     m2_kpa_per_deg_s: float = Field(1.4, ge=0, description="M_2 (thd2 > 0 branch)")
-    b1_deg_s: float = Field(20.0, gt=0)
-    b2_deg_s: float = Field(20.0, gt=0)
-    c1_deg_s2: float = Field(3.5e5, gt=0)
-    c2_deg_s2: float = Field(3.5e5, gt=0)
+    b1_deg_s: float = Field(20.0, gt=0, description="b_1: velocity offset in the denominator (thd2 < 0 branch)")
+    b2_deg_s: float = Field(20.0, gt=0, description="b_2: velocity offset in the denominator (thd2 > 0 branch)")
+    c1_deg_s2: float = Field(3.5e5, gt=0, description="c_1: acceleration offset in the denominator (thd2 < 0)")
+    c2_deg_s2: float = Field(3.5e5, gt=0, description="c_2: acceleration offset in the denominator (thd2 > 0)")
     kappa: float = Field(1.0, ge=0, description="Error-driven exponent of f (eq. 7)")
     lambda_: float = Field(0.20, ge=0, alias="lambda", description="Gain-central exponent of g (eq. 8)")
 
@@ -131,10 +133,10 @@ class FeedforwardTunerConfig(StrictModel):
 
     m1_kpa_per_deg: float = Field(0.15, ge=0, description="M_1 (thd2 < 0 branch)")
     m2_kpa_per_deg: float = Field(0.15, ge=0, description="M_2 (thd2 > 0 branch)")
-    b1_deg_s: float = Field(30.0, gt=0)
-    b2_deg_s: float = Field(30.0, gt=0)
-    c1_deg_s2: float = Field(2.0e5, gt=0)
-    c2_deg_s2: float = Field(2.0e5, gt=0)
+    b1_deg_s: float = Field(30.0, gt=0, description="b_1: velocity offset in the denominator (thd2 < 0 branch)")
+    b2_deg_s: float = Field(30.0, gt=0, description="b_2: velocity offset in the denominator (thd2 > 0 branch)")
+    c1_deg_s2: float = Field(2.0e5, gt=0, description="c_1: acceleration offset in the denominator (thd2 < 0)")
+    c2_deg_s2: float = Field(2.0e5, gt=0, description="c_2: acceleration offset in the denominator (thd2 > 0)")
     mu: float = Field(0.60, ge=0, description="Natural-gain-decreasing factor of h (eq. 10)")
 
 
@@ -165,7 +167,7 @@ class InverseModelConfig(StrictModel):
 
 
 class ControllerConfig(StrictModel):
-    method: Method = Method.TWO_DOF
+    method: Method = Field(Method.TWO_DOF, description="The control method a run uses (compare runs several)")
     sample_rate_hz: float = Field(
         500.0,
         gt=0,

@@ -47,21 +47,21 @@ class SensorInputConfig(StrictModel):
 class AngleInputConfig(SensorInputConfig):
     """Bend sensor: angle_deg = (volts - zero_v) * deg_per_v."""
 
-    channel: int = Field(0, ge=0, le=15)
-    zero_v: float = 1.0
+    channel: int = Field(0, ge=0, le=15, description="Input channel of the sensor")
+    zero_v: float = Field(1.0, description="Sensor output at 0 (deg or kPa)")
     deg_per_v: float = Field(20.0, gt=0, description="Scale of the bend sensor's output")
-    min_v: float = 0.8
-    max_v: float = 5.6
+    min_v: float = Field(0.8, description="Lowest voltage a working sensor gives; below: fault")
+    max_v: float = Field(5.6, description="Highest voltage a working sensor gives; above: fault")
 
 
 class PressureInputConfig(SensorInputConfig):
     """Pressure sensor: pressure_kpa = (volts - zero_v) * kpa_per_v (SMC PSE540: 1-5 V for 0-1 MPa)."""
 
-    channel: int = Field(1, ge=0, le=15)
-    zero_v: float = 1.0
+    channel: int = Field(1, ge=0, le=15, description="Input channel of the sensor")
+    zero_v: float = Field(1.0, description="Sensor output at 0 (deg or kPa)")
     kpa_per_v: float = Field(250.0, gt=0, description="Scale of the pressure sensor's output")
-    min_v: float = 0.8
-    max_v: float = 5.2
+    min_v: float = Field(0.8, description="Lowest voltage a working sensor gives; below: fault")
+    max_v: float = Field(5.2, description="Highest voltage a working sensor gives; above: fault")
 
 
 class InputBoardConfig(StrictModel):
@@ -91,7 +91,7 @@ class InputBoardConfig(StrictModel):
 class OutputBoardConfig(StrictModel):
     device: str = Field("AIO001", min_length=1, max_length=31, description="CAIO device name of the output board")
     range: BoardRange = Field("pm10", description="Output range (AioSetAoRangeAll); the valve takes 0-10 V of it")
-    valve_channel: int = Field(0, ge=0, le=15)
+    valve_channel: int = Field(0, ge=0, le=15, description="Output channel of the valve")
     vent_v: float = Field(0.0, description="Valve voltage that exhausts the chamber (MPYE-5: 0 V)")
 
 
@@ -102,7 +102,7 @@ class LimitsConfig(StrictModel):
     angle_min_deg: float = Field(-3.0, description="Below this the run stops (fault)")
     angle_max_deg: float = Field(85.0, description="Above this the run stops (fault)")
     valve_min_v: float = Field(0.0, description="Valve commands are clamped to [valve_min_v, valve_max_v]")
-    valve_max_v: float = 10.0
+    valve_max_v: float = Field(10.0, description="Valve commands are clamped to [valve_min_v, valve_max_v]")
 
     @model_validator(mode="after")
     def _ordered(self) -> "LimitsConfig":

@@ -32,7 +32,7 @@ SEED_LIMIT = 2**32
 
 
 class ExperimentConfig(StrictModel):
-    backend: Literal["sim", "daq"] = "sim"
+    backend: Literal["sim", "daq"] = Field("sim", description="sim: the twin; daq: the rig through its boards")
     seed: int = Field(
         0,
         ge=0,

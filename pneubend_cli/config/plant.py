@@ -45,8 +45,10 @@ class ChamberConfig(StrictModel):
 
     dead_volume_cm3: float = Field(20.0, gt=0, description="Volume at 0 deg, tube included")
     volume_per_deg_cm3: float = Field(0.40, ge=0, description="Volume growth per degree of bending")
-    polytropic_index: float = Field(1.2, ge=1.0, le=1.4)
-    air_temperature_k: float = Field(293.15, gt=0)
+    polytropic_index: float = Field(
+        1.2, ge=1.0, le=1.4, description="n of the chamber air: 1 isothermal, 1.4 adiabatic"
+    )
+    air_temperature_k: float = Field(293.15, gt=0, description="Temperature of the supply air")
     atmospheric_pressure_kpa: float = Field(101.325, gt=0, description="Exhaust and gauge reference, absolute")
     line_volume_cm3: float = Field(
         0.0, ge=0, description="Tube and fittings between valve and bladder as a separate volume; 0: none (lumped)"
@@ -114,8 +116,10 @@ class HysteresisConfig(StrictModel):
 class MechanicsConfig(StrictModel):
     """Second-order lag from the hysteretic static angle to the actual bending angle."""
 
-    natural_frequency_hz: float = Field(4.0, gt=0)
-    damping_ratio: float = Field(0.8, gt=0)
+    natural_frequency_hz: float = Field(
+        4.0, gt=0, description="Of the second-order lag from the hysteresis output to the angle"
+    )
+    damping_ratio: float = Field(0.8, gt=0, description="Of the same lag")
     static_friction_deg_per_kpa: float = Field(
         0.0, ge=0, description="Stick band of bladder/plate/sheath friction, in deg of drive per kPa; 0: none"
     )
@@ -126,19 +130,19 @@ class SensorsConfig(StrictModel):
     """Bend sensor, pressure sensor and the analog boards (paper Sec. II.B)."""
 
     angle_resolution_deg: float = Field(1.0 / 64.0, gt=0, description="Bend sensor quantisation step")
-    angle_noise_rms_deg: float = Field(0.05, ge=0)
+    angle_noise_rms_deg: float = Field(0.05, ge=0, description="Bend sensor noise")
     angle_time_constant_s: float = Field(0.0, ge=0, description="First-order lag of the bend sensor; 0: none")
     angle_backlash_deg: float = Field(0.0, ge=0, description="Half-width of the bend sensor's own hysteresis")
     pressure_zero_v: float = Field(1.0, description="Sensor output at 0 kPa gauge (1-5 V for 0-1 MPa)")
-    pressure_kpa_per_v: float = Field(250.0, gt=0)
+    pressure_kpa_per_v: float = Field(250.0, gt=0, description="Pressure sensor scale")
     pressure_offset_kpa: float = Field(0.5, description="Sensor zero error, unknown to the controller")
-    pressure_noise_rms_kpa: float = Field(0.2, ge=0)
-    adc_bits: int = Field(16, ge=8, le=24)
-    adc_min_v: float = -10.0
-    adc_max_v: float = 10.0
-    dac_bits: int = Field(16, ge=8, le=24)
-    dac_min_v: float = 0.0
-    dac_max_v: float = 10.0
+    pressure_noise_rms_kpa: float = Field(0.2, ge=0, description="Pressure sensor noise")
+    adc_bits: int = Field(16, ge=8, le=24, description="Input board resolution")
+    adc_min_v: float = Field(-10.0, description="Input board range, low end")
+    adc_max_v: float = Field(10.0, description="Input board range, high end")
+    dac_bits: int = Field(16, ge=8, le=24, description="Output board resolution")
+    dac_min_v: float = Field(0.0, description="Output board range, low end")
+    dac_max_v: float = Field(10.0, description="Output board range, high end")
 
     @model_validator(mode="after")
     def _ranges_ordered(self) -> "SensorsConfig":

@@ -18,9 +18,9 @@ from pneubend_cli.config.references import ReferenceConfig, WaypointsReference
 
 class SearchParameter(StrictModel):
     path: str = Field(pattern=r"^controller\.[A-Za-z0-9_.]+$", description="A controller config path")
-    low: float
-    high: float
-    log: bool = False
+    low: float = Field(description="Lowest value tried")
+    high: float = Field(description="Highest value tried")
+    log: bool = Field(False, description="Sample on a log scale")
 
     @model_validator(mode="after")
     def _bounds(self) -> "SearchParameter":
@@ -95,7 +95,7 @@ class TuneConfig(StrictModel):
         {"rmse": 1.0, "max_abs_e": 0.1}, description="objective: weighted -> sum of weight * metric"
     )
     penalties: PenaltyConfig = PenaltyConfig()
-    sampler: Literal["tpe", "cmaes"] = "tpe"
+    sampler: Literal["tpe", "cmaes"] = Field("tpe", description="Optuna's TPE or CMA-ES sampler")
     trials: int = Field(100, ge=1, le=100_000, description="Trials per method unless --trials or --budget-s")
     pieces: int = Field(4, ge=1, le=100, description="Intermediate values per trial, for the pruner")
     train: list[ReferenceConfig] = Field(DEFAULT_TRAIN, min_length=1)
