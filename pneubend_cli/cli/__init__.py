@@ -9,6 +9,7 @@ from pneubend_cli.cli import (  # noqa: F401  (register the commands)
     logs,
     report,
     robust,
+    starter,
     sweep,
     tune,
 )

@@ -26,12 +26,13 @@ from typing import Annotated, Any
 import typer
 from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
-from typer.core import TyperCommand, TyperOption
+from typer.core import TyperCommand, TyperGroup, TyperOption
 
 from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
+from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
@@ -62,6 +63,25 @@ class _Command(TyperCommand):
                             ctx.fail(f"{'/'.join(param.opts)} {problem}")
         return super().parse_args(ctx, args)
 
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _flags_shown_as_flags(super().get_params(ctx))
+
+
+class _Group(TyperGroup):
+    """The app's own options (`--help`) shown as `_Command` shows a command's."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _flags_shown_as_flags(super().get_params(ctx))
+
+
+def _flags_shown_as_flags(params: list[Any]) -> list[Any]:
+    """`params` with every flag (`--yes`, `--allow-rig`, `--help`) shown in help as the bare option: it takes no
+    value, so typer's type column (`<bool>`) would read as if it took one."""
+    for param in params:
+        if isinstance(param, TyperOption) and param.is_flag and param.metavar is None:
+            param.metavar = ""
+    return params
+
 
 class _Typer(typer.Typer):
     """The app, its commands parsed by `_Command`."""
@@ -72,6 +92,7 @@ class _Typer(typer.Typer):
 
 app = _Typer(
     name="pneubend",
+    cls=_Group,
     help="Run, compare and identify hysteresis-compensating control of a pneumatic bending actuator.",
     no_args_is_help=True,
     add_completion=False,
@@ -79,7 +100,6 @@ app = _Typer(
 )
 console = Console(highlight=False)
 
-DEFAULT_CONFIG = Path("configs/paper.yaml")
 EXIT_INPUT_ERROR = 2
 EXIT_FAULT = 3
 VENT_UNCONFIRMED_WARNING = (
@@ -87,9 +107,21 @@ VENT_UNCONFIRMED_WARNING = (
     "(valve at exhaust, supply shut off, pressure gauge at zero) before anyone goes near the actuator."
 )
 
-ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
+
+def config_argument(text: str | Path) -> Path:
+    """Parse a CONFIG argument: a YAML file, or a shipped config by name (`paper`), as the file it names
+    (`config_file`); a name that is neither is refused at once."""
+    try:
+        return config_file(text)
+    except InputError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+_CONFIG_HELP = "Experiment config: a YAML file, or a shipped config by name (paper, rig_example)."
+ConfigArgument = Annotated[Path, typer.Argument(parser=config_argument, help=_CONFIG_HELP, show_default=False)]
 OptionalConfigArgument = Annotated[
-    Path | None, typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
+    Path | None,
+    typer.Argument(parser=config_argument, help=f"{_CONFIG_HELP} Default: {DEFAULT_CONFIG_NAME}.", show_default=False),
 ]
 TrajectoryOption = Annotated[
     list[str] | None,
@@ -289,12 +321,6 @@ def new_file_path(flag: str, path: Path) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{flag} {path}: its directory {parent} is not writable")
     return path
-
-
-def default_config() -> Path:
-    if not DEFAULT_CONFIG.is_file():
-        raise InputError(f"no config given and {DEFAULT_CONFIG} not found in {Path.cwd()}; pass a config file")
-    return DEFAULT_CONFIG
 
 
 def main() -> None:
