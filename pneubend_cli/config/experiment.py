@@ -5,7 +5,7 @@ settings of its own (`serial:`, `nidaqmx:`, a plug-in's): each is validated by t
 its backend registers (backends/plugin.py), when the config is loaded.
 """
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     AfterValidator,
