@@ -12,9 +12,9 @@ import pytest
 
 from conftest import ROOT
 
-# numba alone takes 0.3-0.5 s to import; the others are what figures, logs and fits need.
+# numba alone takes 0.3-0.5 s to import; the others are what figures, logs (pyarrow) and fits need.
 # (numpy, about 0.1 s, is not loaded today either, but validation may come to need it.)
-HEAVY = ("numba", "pandas", "matplotlib", "scipy")
+HEAVY = ("numba", "pandas", "matplotlib", "scipy", "pyarrow")
 
 
 def _heavy_loaded_after(code: str) -> list[str]:
