@@ -1,8 +1,10 @@
 """Directories that outputs go to, made and checked before anything is computed or written."""
 
+import errno
 import os
 from os import PathLike
 from pathlib import Path
+from typing import BinaryIO
 
 from pneubend_cli.errors import InputError
 
@@ -48,4 +50,49 @@ def output_directory(path: Path) -> Path:
         raise InputError(f"{path}: cannot create the output directory ({exc.strerror})") from None
     if not os.access(path, os.W_OK | os.X_OK):
         raise InputError(f"{path}: output directory is not writable")
+    return path
+
+
+# A result directory is input too: a file in it may have been replaced by a link to somewhere else. Every
+# writer into one opens its file through `create_output` or `replace_output`, and every reader that copies a
+# file into a page checks it with `own_file`.
+_NO_FOLLOW_CREATE = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+
+
+def create_output(path: Path) -> BinaryIO:
+    """`path` opened for writing (made or emptied), never through a symbolic link: a link there (to a file
+    outside, say) is an InputError naming it, and nothing is written."""
+    try:
+        descriptor = os.open(path, _NO_FOLLOW_CREATE, 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{path}: a symbolic link; an output is never written through one") from None
+        raise
+    return os.fdopen(descriptor, "wb")
+
+
+def replace_output(path: Path, data: bytes) -> None:
+    """`data` as the whole of `path`, atomically (a reader sees the old file or the new one, never half): written
+    to a new temporary file beside it (never through a link: a stale one is removed first, not followed),
+    then renamed over `path` (which replaces a link there, never writes through it)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.unlink(missing_ok=True)
+    try:
+        descriptor = os.open(tmp, _NO_FOLLOW_CREATE | os.O_EXCL, 0o666)
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def own_file(directory: Path, name: str, what: str) -> Path:
+    """`directory/name`, checked to be a file of the directory itself: not a symbolic link, not resolving to a
+    file elsewhere (an InputError naming it otherwise), so that nothing outside is read into a page."""
+    path = directory / name
+    if path.is_symlink():
+        raise InputError(f"{path}: the {what} is a symbolic link; a result directory's files are read only as its own")
+    if path.exists() and path.resolve().parent != directory.resolve():
+        raise InputError(f"{path}: the {what} resolves outside {directory}")
     return path

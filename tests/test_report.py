@@ -14,6 +14,7 @@ from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment.rundir import write_json
 from pneubend_cli.report import write_report
 
 from browser import Chromium, chromium_or_skip
@@ -376,3 +377,57 @@ def test_a_column_of_true_and_false_is_not_a_number_column(tmp_path):
     path.write_text("method,rmse_deg\npid,True\nff_static,False\n")
     with pytest.raises(InputError, match=r"t.csv:2: rmse_deg=.*True.* is not a number"):
         read_table(path, numbers=["rmse_deg"], texts=["method"])
+
+
+# --- a result directory is input too ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["report.html", "report.html.tmp"])
+def test_the_report_is_never_written_through_a_link(compare_dir, tmp_path, name):
+    moved = shutil.copytree(compare_dir, tmp_path / "c")
+    outside = tmp_path / "outside.txt"
+    outside.write_text("keep me\n")
+    (moved / name).unlink(missing_ok=True)
+    (moved / name).symlink_to(outside)
+    done = pneubend("report", moved)
+    assert done.returncode == 0, done.stderr
+    assert outside.read_text() == "keep me\n"
+    page = moved / "report.html"
+    assert not page.is_symlink() and "<html" in page.read_text() and not (moved / "report.html.tmp").exists()
+
+
+@pytest.mark.parametrize("name", ["config.yaml", "summary.csv"])
+def test_a_file_linked_from_outside_is_never_read_into_the_page(compare_dir, tmp_path, name):
+    moved = shutil.copytree(compare_dir, tmp_path / "c")
+    (moved / "report.html").unlink()
+    secret = tmp_path / "secret"
+    shutil.copy(moved / name, secret)  # valid content: only where it lives is wrong
+    (moved / name).unlink()
+    (moved / name).symlink_to(secret)
+    done = pneubend("report", moved)
+    assert done.returncode == 2 and str(moved / name) in done.stderr and "Traceback" not in done.stderr
+    assert not (moved / "report.html").exists()
+
+
+def test_a_figure_is_never_written_through_a_link(compare_dir, tmp_path):
+    moved = shutil.copytree(compare_dir, tmp_path / "c")
+    run = next(p for p in moved.iterdir() if p.is_dir())
+    outside = tmp_path / "outside.png"
+    outside.write_bytes(b"keep me")
+    (run / "tracking.png").unlink(missing_ok=True)
+    (run / "tracking.png").symlink_to(outside)
+    done = pneubend("plot", run, "-k", "tracking")
+    assert done.returncode == 2 and str(run / "tracking.png") in done.stderr and "Traceback" not in done.stderr
+    assert outside.read_bytes() == b"keep me"
+
+
+def test_a_manifest_rewritten_over_a_link_replaces_the_link(tmp_path):
+    outside = tmp_path / "outside.json"
+    outside.write_text("{}\n")
+    (tmp_path / "d").mkdir()
+    manifest = tmp_path / "d" / "manifest.json"
+    manifest.symlink_to(outside)
+    (tmp_path / "d" / "manifest.json.tmp").symlink_to(outside)
+    write_json(manifest, {"status": "completed"})
+    assert outside.read_text() == "{}\n" and not manifest.is_symlink()
+    assert json.loads(manifest.read_text()) == {"status": "completed"}

@@ -15,7 +15,7 @@ import yaml
 from pneubend_cli import __version__
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
-from pneubend_cli.output_dirs import output_directory
+from pneubend_cli.output_dirs import output_directory, replace_output
 from pneubend_cli.text_files import read_json_object
 
 _SOURCE_DIR = Path(__file__).resolve().parents[2]
@@ -95,16 +95,16 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     if undefined:
         strict["undefined"] = {**undefined, **strict.get("undefined", {})}
     text = json.dumps(strict, indent=2, default=str, allow_nan=False) + "\n"
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    data = text.encode()
     try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        replace_output(path, data)
     except OSError:
-        tmp.unlink(missing_ok=True)
         if not path.exists():
             raise
-        with path.open("r+") as handle:  # reuses the file's blocks: fits where the old version did
-            handle.write(text)
+        # Reuses the file's blocks: fits where the old version did. Never through a link (O_NOFOLLOW).
+        descriptor = os.open(path, os.O_WRONLY | os.O_NOFOLLOW)
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(data)
             handle.truncate()
 
 

@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from pneubend_cli.config.controller import Method
+from pneubend_cli.output_dirs import create_output
 
 COLUMN_WIDTH_IN = 3.5
 STYLE = {
@@ -112,8 +113,10 @@ def legend_above(fig: Figure, axes: Sequence[Axes], title: str | None = None, ma
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
-    """Save (format from the suffix: png, pdf, svg) and release the figure."""
-    with plt.rc_context(STYLE):
-        fig.savefig(path)
-    plt.close(fig)
+    """Save (format from the suffix: png, pdf, svg) and release the figure; never through a link at `path`."""
+    try:
+        with create_output(path) as handle, plt.rc_context(STYLE):
+            fig.savefig(handle, format=path.suffix.lstrip(".").lower())
+    finally:
+        plt.close(fig)
     return path

@@ -24,12 +24,12 @@ a directory that did not complete has no summary to stand on, and a page of half
 runs would read as the whole result. `pneubend report` on one says so and exits 2.
 """
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 
 from pneubend_cli.errors import InputError, a_or_an
 from pneubend_cli.experiment.rundir import read_manifest
+from pneubend_cli.output_dirs import replace_output
 from pneubend_cli.report.compare import compare_report
 from pneubend_cli.report.page import Report, render
 from pneubend_cli.report.robust import robust_report
@@ -60,9 +60,7 @@ def write_report(directory: Path) -> Path:
         )
     page = render(KINDS[kind](directory, manifest))
     path = directory / REPORT_NAME
-    tmp = path.with_suffix(".html.tmp")
-    tmp.write_text(page, encoding="utf-8")
-    os.replace(tmp, path)  # a reader never sees half a page
+    replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
     return path
 
 

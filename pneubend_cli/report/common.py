@@ -19,6 +19,7 @@ from pneubend_cli.analysis.tables import metric_cells
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.yaml_files import parse_yaml
 from pneubend_cli.errors import InputError
+from pneubend_cli.output_dirs import own_file
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Paragraph, Preformatted, Section, Table
 from pneubend_cli.text_files import read_text
 
@@ -47,6 +48,7 @@ def read_table(
     `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
     """
     choices = dict(choices or {})
+    own_file(path.parent, path.name, "table")
     if not path.exists():
         raise InputError(f"{path}: not found")
     text = read_text(path, "table")
@@ -126,7 +128,7 @@ def metric_table(
 
 
 def config_section(directory: Path, name: str, note: str) -> Section:
-    path = directory / name
+    path = own_file(directory, name, "resolved config")
     if not path.exists():
         raise InputError(f"{path}: not found (the resolved config the report shows)")
     text = read_text(path, "config")
