@@ -249,7 +249,7 @@ def robust(
     jobs, scheduler : optional
         Local worker processes (default: the cores), or a Dask scheduler's address instead.
     seed : int, optional
-        Seeds the plants, their noise and the confidence intervals.
+        Seeds the plants and their noise (the order-statistic intervals need no seed).
     out : str or path
         Parent of the new robust directory (and of the inverse-model methods' cached
         identification of the nominal twin, if they need one).

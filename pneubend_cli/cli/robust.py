@@ -40,7 +40,7 @@ def robust(
         int | None, typer.Option("--jobs", "-j", help="Local worker processes, 1 up to the cores (default: the cores).")
     ] = None,
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Seeds the plants, their noise and the CIs (default: the config's).")
+        int | None, typer.Option("--seed", help="Seeds the plants and their noise (default: the config's).")
     ] = None,
     out: OutOption = Path("results"),
     plant: PlantOption = None,

@@ -12,7 +12,8 @@ PANEL_HEIGHT_IN = 1.6
 
 
 def spread_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
-    """Violins of RMSE, Var and max |e| over the samples, one per method; a column per trajectory."""
+    """Violins of RMSE, Var and max |e| over the completed runs, one per method, each labelled with its failed
+    runs (which have no metrics to draw); a column per trajectory."""
     done = samples[samples["status"] == "completed"]
     trajectories = list(dict.fromkeys(samples["trajectory"]))
     methods = list(dict.fromkeys(samples["method"]))
@@ -23,9 +24,13 @@ def spread_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
         )  # fmt: skip
         for column, trajectory in enumerate(trajectories):
             runs = done[done["trajectory"] == trajectory]
+            mine = samples[samples["trajectory"] == trajectory]
+            failed = {m: int((mine.loc[mine["method"] == m, "status"] != "completed").sum()) for m in methods}
+            names = [labels.get(m, m) for m in methods]
+            ticks = [f"{name}\n{failed[m]} failed" if failed[m] else name for name, m in zip(names, methods)]
             for row, (metric, label) in enumerate(METRICS):
                 data = [runs.loc[runs["method"] == m, metric].to_numpy() for m in methods]
-                _violins(axes[row][column], data, [labels.get(m, m) for m in methods])
+                _violins(axes[row][column], data, names, ticks)
                 axes[row][column].set_ylabel(label)
             axes[0][column].set_title(f"{trajectory}: {samples['sample'].nunique()} plants")
     return fig
@@ -55,8 +60,9 @@ def ratio_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
     return fig
 
 
-def _violins(ax, data: list[np.ndarray], names: list[str]) -> None:
-    """A violin per method (a bare median mark where fewer than two values), in the method's colour."""
+def _violins(ax, data: list[np.ndarray], names: list[str], ticks: list[str] | None = None) -> None:
+    """A violin per method (a bare median mark where fewer than two values), in the method's colour; `ticks`
+    label them (default: the names)."""
     positions = [i for i, d in enumerate(data) if d.size >= 2]
     if positions:
         parts = ax.violinplot([data[i] for i in positions], positions=positions, showmedians=True, widths=0.8)
@@ -66,4 +72,4 @@ def _violins(ax, data: list[np.ndarray], names: list[str]) -> None:
     for i, d in enumerate(data):
         if d.size == 1:
             ax.plot([i], d, marker="_", color="black")
-    ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+    ax.set_xticks(range(len(names)), ticks or names, rotation=30, ha="right")
