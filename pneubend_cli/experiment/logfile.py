@@ -38,8 +38,8 @@ QUEUE_CHUNKS = 4
 ROW_GROUP_ROWS = 50_000
 # Columns of few distinct values (the quantised pressure, the tuner's direction, a segment number):
 # dictionary-encoded in Parquet; every other float column is byte-stream-split, which compresses smooth
-# float64 best (the bend sensor's 1/64 deg steps too: a default compare's logs are 25.6 MB so, 25.8 MB with them
-# dictionary-encoded).
+# float64 best (the bend sensor's 1/64 deg steps too: a default compare's logs take 25.6 MB so, against
+# 25.8 MB with them dictionary-encoded).
 FEW_VALUES = ("pressure_kpa", "direction", "segment")
 CSV_OPTIONS = pa_csv.WriteOptions(quoting_style="none", quoting_header="none", batch_size=4096)
 # gzip's fastest level: a 120 s log in 4.1 s against 18 s at pyarrow's default (level 9), 6 % larger.
