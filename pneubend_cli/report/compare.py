@@ -1,6 +1,6 @@
 """The report of a compare directory: the metric tables beside the paper's, the figures per reference.
 
-Reads summary.csv (the metrics), each run's log.csv (the figures), config.yaml and
+Reads summary.csv (the metrics), each run's log (the figures; none for runs kept with --no-log), config.yaml and
 manifest.json.
 """
 
