@@ -79,8 +79,24 @@ class Board:
         return "".join(self.lines) + out + err
 
 
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """A short run on the twin first, so the compiled code (the loop's, the log writer's) is in the cache.
+
+    The log writer loads its compiled formatter beside the loop's first ticks; compiling it holds the
+    interpreter for seconds after a change of the source, a silence the board's watchdog would rightly vent.
+    """
+    out = tmp_path_factory.mktemp("warm")
+    done = subprocess.run(
+        [sys.executable, "-m", "pneubend_cli", "run", str(PAPER_CONFIG), "--method", "pid", "--out", str(out),
+         "--set", SHORT.replace("duration_s: 6", "duration_s: 1")],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+
+
 @pytest.fixture
-def board():
+def board(compiled):
     boards = []
 
     def start(*options: str) -> Board:

@@ -32,6 +32,7 @@ static uint32_t tick = 0, period_us = 2000, next_tick_us = 0;
 static uint32_t watchdog_us = 100000, last_rx_us = 0;
 static uint16_t valve_mv = VENT_MV, command_mv = VENT_MV, late_commands = 0, rx_errors = 0;
 static bool have_command = false;
+static uint32_t command_tick = 0;
 static uint8_t tx_seq = 0;
 
 // CRC-16/CCITT-FALSE: polynomial 0x1021, initial 0xFFFF; check value 0x29B1 for "123456789".
@@ -99,7 +100,7 @@ static void handle_frame(uint8_t type, const uint8_t *payload, uint8_t length) {
       break;
     case COMMAND:
       if (length != 6 || !streaming || (flags & FLAG_VENTING)) return;
-      if (get_u32(payload) < tick) ++late_commands;  // the tick after the one it answers has begun
+      command_tick = get_u32(payload);
       command_mv = get_u16(payload + 4);
       have_command = true;
       break;
@@ -169,7 +170,12 @@ void loop() {
     flags |= FLAG_WATCHDOG_VENTED;
     vent();
   }
-  if (have_command && !(flags & FLAG_VENTING)) write_valve_mv(command_mv);
+  if (!(flags & FLAG_VENTING)) {
+    // A late tick: it begins without the command answering the previous sample (the valve holds).
+    // Before the loop's first command the host is waiting at vent, and nothing is late.
+    if (have_command && command_tick < tick) ++late_commands;
+    if (have_command) write_valve_mv(command_mv);
+  }
   ++tick;
   send_sample();
 }

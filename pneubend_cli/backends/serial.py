@@ -7,9 +7,9 @@
     close     STOP (valve to vent), close the port
 
 The board keeps the period (its own timer), so the host never sleeps to a deadline: it
-blocks on the next sample. A command that reaches the board after its tick has begun is
-counted by the board (`late_commands`) -- the late-tick figure comes from the board's
-clock, not the host's. Samples that queued while the host was held up are skipped to the
+blocks on the next sample. A tick that begins on the board before the command answering
+the previous sample has arrived is counted by the board (`late_commands`) -- the late-tick
+figure comes from the board's clock, not the host's. Samples that queued while the host was held up are skipped to the
 newest (`stale_samples`); samples lost to a corrupted frame show as gaps in the board's
 tick count (`lost_samples`), tolerated up to `link.max_lost_samples`.
 
@@ -95,7 +95,7 @@ class SerialBackend:
             if sample.late_commands > self.config.max_late_ticks:
                 raise RigFault(
                     "overruns",
-                    f"{sample.late_commands} commands reached the board after their tick had begun (more than "
+                    f"{sample.late_commands} ticks began on the board before their command arrived (more than "
                     f"max_late_ticks = {self.config.max_late_ticks}) by board tick {sample.tick}",
                 )
             return self._checked(sample, command)

@@ -58,7 +58,7 @@ class Sample(NamedTuple):
     angle_100uv: int  # bend sensor voltage, 0.1 mV units
     pressure_100uv: int  # pressure sensor voltage, 0.1 mV units
     valve_mv: int  # the valve voltage held during the tick that ended here
-    late_commands: int  # commands since START that arrived after the tick they were for had begun
+    late_commands: int  # ticks since START that began without the command answering the previous sample
     rx_errors: int  # frames from the host dropped for a bad CRC or length, since START
     flags: int
 

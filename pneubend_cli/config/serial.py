@@ -42,7 +42,7 @@ class SerialConfig(StrictModel):
     sanity: SanityConfig = SanityConfig()
     vent: VentConfig = VentConfig()
     max_late_ticks: int = Field(
-        10, ge=0, description="Commands the board received after their tick had begun, tolerated in one run"
+        10, ge=0, description="Ticks that began on the board before their command arrived, tolerated in one run"
     )
 
     @model_validator(mode="after")

@@ -6,8 +6,9 @@ with pyserial, exactly as it opens a board's /dev/ttyACM0. The emulator is the b
 firmware/pneubend_serial: its timer ticks at the config's control period, and each tick
 it advances the twin one tick with the valve it holds, then sends the tick's SAMPLE. A
 COMMAND answering sample k applies from tick k+1 on, so a host that answers in time is
-stepped in the sim backend's order; one that answers after tick k+1 has begun is counted
-late (the command then applies from the next tick). After a stall of the emulator itself,
+stepped in the sim backend's order; a tick that begins without the command answering the
+previous sample is late (the valve holds the older command through it), counted by the
+board whatever the host was doing: answering late, or not at all. After a stall of the emulator itself,
 the twin catches up tick by tick, one sample each, as a board's timer would not wait.
 
 The board's converters, as the firmware's board has them: a 12-bit ADC over 0-6.6 V (the
@@ -145,6 +146,10 @@ class SerialBoardEmulator:
                     f"{self._tick}: valve vented with the chamber at {pressure:.1f} kPa"
                 )
         if self._command is not None and not self._flags & proto.FLAG_VENTING:
+            # A late tick: it begins without the command answering the previous sample (the valve holds).
+            # Before the loop's first command the host is waiting at vent, and nothing is late.
+            self._late += self._command[0] < self._tick
+        if self._command is not None and not self._flags & proto.FLAG_VENTING:
             self.valve_v = self._command[1]
         if self._left_vent_ns is None and self._streaming and abs(self.valve_v - self.settings.vent_v) > LEFT_VENT_V:
             self._left_vent_ns = now_ns
@@ -186,8 +191,7 @@ class SerialBoardEmulator:
                 self._left_vent_ns = None
             elif frame.type == proto.COMMAND and len(frame.payload) == proto.COMMAND_PAYLOAD.size:
                 answered, valve_mv = proto.COMMAND_PAYLOAD.unpack(frame.payload)
-                if self._streaming and not self._flags & proto.FLAG_VENTING:  # venting already: nothing to do
-                    self._late += answered < self._tick  # the tick after the one it answers has begun
+                if self._streaming and not self._flags & proto.FLAG_VENTING:  # ignored while venting
                     self._command = (answered, _dac_v(valve_mv * 1e-3))
             elif frame.type == proto.VENT:
                 self._flags |= proto.FLAG_VENTING
