@@ -27,7 +27,7 @@ from pneubend_cli.experiment.endings import prune_unfinished_outputs, recorded
 from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 from pneubend_cli.experiment.progress import Progress
 from pneubend_cli.experiment.run import DirectorySink, execute_run
-from pneubend_cli.experiment.stop_signals import StopFlag, Terminated
+from pneubend_cli.experiment.stop_signals import StopFlag, Terminated, signals_held
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.number_text import number_problem
 from pneubend_cli.references.csv_io import read_reference_csv
@@ -45,6 +45,25 @@ def test_a_signal_noted_inside_the_guard_is_raised_when_the_guarded_work_ends():
             os.kill(os.getpid(), signal.SIGTERM)
             np.linalg.solve(np.eye(3), np.ones(3))  # no check() in here
     assert signal.getsignal(signal.SIGTERM) is not None  # the handlers before the guard are back
+
+
+def test_a_stop_signal_during_work_after_the_ending_waits_for_that_work():
+    """A completed study's report page is finished before a SIGTERM that lands while it is written acts."""
+    finished = []
+
+    def raise_terminated(signum, _frame):
+        raise Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        with pytest.raises(Terminated):
+            with signals_held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                np.linalg.solve(np.eye(3), np.ones(3))
+                finished.append(True)
+        assert finished == [True]
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @pytest.mark.parametrize("kind", ["fifo", "binary", "device"])

@@ -17,6 +17,8 @@ once with that ending's exit code and a one-line note, never a traceback nor ano
 import os
 import signal
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import TracebackType
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -59,6 +61,27 @@ def ending_recorded(exit_code: int, ending: str) -> None:
 
     for signum in STOP_SIGNALS:
         signal.signal(signum, exit_now)
+
+
+@contextmanager
+def signals_held() -> Iterator[None]:
+    """(Main thread.) A stop signal that arrives inside the block is only noted, then delivered again to the
+    handlers before the block when it ends: work that follows a recorded ending (a completed study's report
+    page) is finished, never cut half-way, and the signal then ends the process as `ending_recorded` says (or
+    raises, before any ending is recorded). Handlers, not a signal mask: a signal sent to the process reaches
+    whichever of its threads does not block it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+    previous = {signum: signal.signal(signum, lambda s, _frame: noted.append(s)) for signum in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if noted:
+            signal.raise_signal(noted[0])
 
 
 def raise_for(signum: int) -> None:

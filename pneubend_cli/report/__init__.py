@@ -29,6 +29,7 @@ from pathlib import Path
 
 from pneubend_cli.errors import InputError, a_or_an
 from pneubend_cli.experiment.rundir import read_manifest
+from pneubend_cli.experiment.stop_signals import signals_held
 from pneubend_cli.output_dirs import replace_output
 from pneubend_cli.report.compare import compare_report
 from pneubend_cli.report.page import Report, render
@@ -58,9 +59,10 @@ def write_report(directory: Path) -> Path:
         raise InputError(
             f"{directory}: status {status!r} in manifest.json; a report is made only once the work completed"
         )
-    page = render(KINDS[kind](directory, manifest))
     path = directory / REPORT_NAME
-    replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
+    with signals_held():  # a command's report follows its recorded ending: a stop signal waits for the page
+        page = render(KINDS[kind](directory, manifest))
+        replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
     return path
 
 
