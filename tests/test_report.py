@@ -431,3 +431,18 @@ def test_a_manifest_rewritten_over_a_link_replaces_the_link(tmp_path):
     write_json(manifest, {"status": "completed"})
     assert outside.read_text() == "{}\n" and not manifest.is_symlink()
     assert json.loads(manifest.read_text()) == {"status": "completed"}
+
+
+def test_a_sweep_in_which_every_run_diverges_completes_and_its_page_lists_them(tmp_path, short_reference):
+    # Past some 800 Hz the twin's mechanics integrate unstably: every point diverges, whatever the method.
+    done = pneubend(
+        "sweep", PAPER_CONFIG, "--set", "plant.mechanics.natural_frequency_hz=1400,1500", "--set",
+        "plant.mechanics.damping_ratio=0.7", "-m", "pid", "-t", short_reference, "--jobs", "1", "--out", tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    directory = only_dir(tmp_path)
+    assert json.loads((directory / "manifest.json").read_text())["status"] == "completed"
+    failed = pd.read_csv(directory / "failed.csv")
+    assert len(failed) == 2 and (failed["status"] == "diverged").all()
+    page = (directory / "report.html").read_text()
+    assert "Diverged runs" in page and "failed.csv (2 rows)" in page

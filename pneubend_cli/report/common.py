@@ -39,6 +39,7 @@ def read_table(
     texts: Sequence[str] = (),
     choices: Mapping[str, Collection[str]] | None = None,
     other_numbers: bool = False,
+    allow_empty: bool = False,
 ) -> pd.DataFrame:
     """A CSV a command wrote, with at least one row and the named columns, each checked to be what the
     report reads it as.
@@ -46,6 +47,7 @@ def read_table(
     `columns` may hold anything; `numbers` (and, with `other_numbers`, every column not named) are numbers,
     an empty cell for an undefined one; `texts` stay text (a reference named 1 stays "1"), never empty;
     `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
+    `allow_empty` takes a header without rows (a list of what diverged, when nothing did).
     """
     choices = dict(choices or {})
     own_file(path.parent, path.name, "table")
@@ -61,7 +63,9 @@ def read_table(
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
     if table.empty:
-        raise InputError(f"{path}: no rows")
+        if not allow_empty:
+            raise InputError(f"{path}: no rows")
+        return table
     named = {*columns, *as_text}
     for column in [c for c in table.columns if c in numbers or (other_numbers and c not in named)]:
         if not pd.api.types.is_numeric_dtype(table[column]) or pd.api.types.is_bool_dtype(table[column]):

@@ -1,8 +1,9 @@
 """The report of a sweep directory: the grid, the lowest RMSE per method beside the paper's values,
 RMSE against each setting, and every run.
 
-Reads summary.csv, manifest.json (the swept settings and their values) and
-first_point_config.yaml.
+Reads summary.csv (the completed runs), failed.csv (the diverged ones), manifest.json (the
+swept settings and their values) and first_point_config.yaml. A sweep in which every run
+diverged completed too (every point has a result): its page lists the diverged runs.
 """
 
 from pathlib import Path
@@ -28,13 +29,26 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
     axes = manifest.get("axes")
     if not isinstance(axes, dict) or not axes:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
-    summary_path = directory / "summary.csv"
-    summary = read_table(summary_path, list(axes), numbers=METRIC_FIELDS, texts=("trajectory", "method"))
-    references = list(dict.fromkeys(summary["trajectory"]))
+    summary_path, failed_path = directory / "summary.csv", directory / "failed.csv"
+    summary = read_table(
+        summary_path, list(axes), numbers=METRIC_FIELDS, texts=("trajectory", "method"), allow_empty=True
+    )
+    failed = read_table(
+        failed_path, list(axes), numbers=("tick", "time_s"), texts=("trajectory", "method", "status", "quantity"),
+        allow_empty=True,
+    )  # fmt: skip
+    if summary.empty and failed.empty:
+        raise InputError(f"{summary_path}: no rows, and none in {failed_path}: the sweep has no result")
+    references = list(dict.fromkeys([*summary["trajectory"], *failed["trajectory"]]))
     grid = Facts(
         [
             *((f"swept: {path}", ", ".join(map(str, values))) for path, values in axes.items()),
-            ("runs", f"{len(summary)} ({len(summary) // max(1, len(references))} per reference)"),
+            (
+                "runs",
+                f"{len(summary) + len(failed)} ({(len(summary) + len(failed)) // max(1, len(references))} per "
+                "reference)",
+            ),
+            ("diverged runs", str(len(failed))),
             ("references", ", ".join(references)),
         ]
     )
@@ -47,30 +61,40 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
         best_tables.append(
             metric_table(f"Reference {reference}: each method at its lowest RMSE", metrics, reference, lead)
         )
-    wide = len(references) > 1
-    figures = [
-        Figure(
-            f"RMSE against {path}, one line per method, one panel per reference"
-            + ("; each point the mean over the other settings." if len(axes) > 1 else "."),
-            svg_figure(sweep_figure(summary, path)),
-            wide=wide,
-        )
-        for path in axes
-    ]
-    return Report(
-        "Parameter sweep",
-        f"pneubend sweep: {len(summary)} runs over {' x '.join(str(len(v)) for v in axes.values())} point(s)",
-        [
-            Section("Grid", [grid]),
+    if summary.empty:
+        results = [Section("Lowest RMSE per method", [Paragraph("No run completed: every run diverged (below).")])]
+    else:
+        wide = len(references) > 1
+        figures = [
+            Figure(
+                f"RMSE against {path}, one line per method, one panel per reference"
+                + ("; each point the mean over the other settings." if len(axes) > 1 else "."),
+                svg_figure(sweep_figure(summary, path)),
+                wide=wide,
+            )
+            for path in axes
+        ]
+        results = [
             Section(
                 "Lowest RMSE per method",
                 [Paragraph(METRICS_NOTE + " The paper's values are at its own settings."), *best_tables],
             ),
             Section("Figures", figures),
             Section(
-                "Every run",
+                "Every completed run",
                 [Collapsible(f"summary.csv ({len(summary)} rows)", [_every_run(summary, list(axes), summary_path)])],
             ),
+        ]
+    if not failed.empty:
+        diverged = _diverged_runs(failed, list(axes), failed_path)
+        results.append(Section("Diverged runs", [Collapsible(f"failed.csv ({len(failed)} rows)", [diverged])]))
+    return Report(
+        "Parameter sweep",
+        f"pneubend sweep: {len(summary) + len(failed)} runs over "
+        f"{' x '.join(str(len(v)) for v in axes.values())} point(s)",
+        [
+            Section("Grid", [grid]),
+            *results,
             config_section(
                 directory,
                 "first_point_config.yaml",
@@ -95,3 +119,19 @@ def _every_run(summary, axes: list[str], path: Path) -> Table:
             ]
         )
     return Table("Every run of the sweep", header, rows, css_class="runs")
+
+
+def _diverged_runs(failed, axes: list[str], path: Path) -> Table:
+    header = [*axes, "reference", "method", "tick", "time [s]", "first non-physical quantity"]
+    rows = [
+        [
+            *(Cell(str(value), numeric=True) for value in row[: len(axes)]),
+            Cell(row[len(axes)]),
+            Cell(method_of(row[len(axes) + 1], path).label),
+            Cell(format_value(float(row[len(axes) + 2])), numeric=True),
+            Cell(format_value(float(row[len(axes) + 3])), numeric=True),
+            Cell(str(row[len(axes) + 4])),
+        ]
+        for row in failed[[*axes, "trajectory", "method", "tick", "time_s", "quantity"]].itertuples(index=False)
+    ]
+    return Table("Runs that diverged: where, and the first quantity that left physics", header, rows, css_class="runs")
