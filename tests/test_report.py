@@ -15,6 +15,8 @@ from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.plots.style import save_figure
+from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report import write_report
 
 from browser import Chromium, chromium_or_skip
@@ -446,3 +448,13 @@ def test_a_sweep_in_which_every_run_diverges_completes_and_its_page_lists_them(t
     assert len(failed) == 2 and (failed["status"] == "diverged").all()
     page = (directory / "report.html").read_text()
     assert "Diverged runs" in page and "failed.csv (2 rows)" in page
+
+
+@pytest.mark.parametrize("text", ["r$^$", "q$\\frac$", "$", "a$$b", "$x_{$"])
+def test_user_text_reaches_a_figure_as_text_never_as_mathtext(tmp_path, text):
+    """A swept text value and a reference's name with `$` (matplotlib's mathtext) draw as written."""
+    summary = pd.DataFrame(
+        {"setting": [text, "plain"], "trajectory": [text, text], "method": ["pid", "pid"], "rmse_deg": [1.0, 2.0]}
+    )
+    save_figure(sweep_figure(summary, "setting"), tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").stat().st_size > 0

@@ -6,7 +6,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pneubend_cli.analysis.robustness import BASELINES, METRICS, paired_ratios
-from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE
+from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, user_text
 
 PANEL_HEIGHT_IN = 1.6
 
@@ -27,7 +27,7 @@ def spread_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
                 data = [runs.loc[runs["method"] == m, metric].to_numpy() for m in methods]
                 _violins(axes[row][column], data, [labels.get(m, m) for m in methods])
                 axes[row][column].set_ylabel(label)
-            axes[0][column].set_title(f"{trajectory}: {samples['sample'].nunique()} plants")
+            axes[0][column].set_title(f"{user_text(trajectory)}: {samples['sample'].nunique()} plants")
     return fig
 
 
@@ -51,7 +51,7 @@ def ratio_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
                 ax.axhline(1.0, color="black", linewidth=0.6, linestyle="--")
                 ax.set_ylabel(f"RMSE / {labels.get(baseline, baseline)}")
                 if row == 0:
-                    ax.set_title(trajectory)
+                    ax.set_title(user_text(trajectory))
     return fig
 
 

@@ -36,7 +36,7 @@ from pneubend_cli.plots.kinds import (
     write_trace_figures,
 )
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
-from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure
+from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure, user_text
 from pneubend_cli.text_files import read_text
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
@@ -180,7 +180,7 @@ def _traces(members: list[SavedRun]) -> list[Trace]:
     """Legend labels are the methods; a method drawn twice gets its directory's name too."""
     labels = [run.method or run.directory.name for run in members]
     return [
-        Trace(f"{label} ({run.directory.name})" if labels.count(label) > 1 else label, run.method, run.log)
+        Trace(user_text(f"{label} ({run.directory.name})" if labels.count(label) > 1 else label), run.method, run.log)
         for label, run in zip(labels, members)
     ]
 

@@ -48,6 +48,12 @@ REPEAT_LINESTYLES = ("-", "--", ":", "-.")
 FORMATS = ("png", "pdf", "svg")
 
 
+def user_text(text: object) -> str:
+    """`text` that came from a user (a reference's or a directory's name, a swept value) as a figure shows it:
+    every `$` escaped, so matplotlib draws it and never parses it as mathtext (which may fail on it)."""
+    return str(text).replace("$", r"\$")
+
+
 class Trace(NamedTuple):
     """One run's log as a figure draws it."""
 
@@ -105,11 +111,11 @@ def legend_above(fig: Figure, axes: Sequence[Axes], title: str | None = None, ma
                 loc="outside upper center",
                 ncols=min(max_columns, len(handles)),
                 frameon=False,
-                title=title,
+                title=user_text(title) if title else title,
                 title_fontsize=STYLE["font.size"],
             )
         elif title:
-            fig.suptitle(title)
+            fig.suptitle(user_text(title))
 
 
 def save_figure(fig: Figure, path: Path) -> Path:

@@ -5,7 +5,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pneubend_cli.config.controller import Method
-from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, legend_above
+from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, legend_above, user_text
 
 
 def sweep_figure(summary: pd.DataFrame, setting: str) -> Figure:
@@ -21,11 +21,11 @@ def sweep_figure(summary: pd.DataFrame, setting: str) -> Figure:
             for index, (method, by_method) in enumerate(rows.groupby("method", sort=False)):
                 label = Method(method).label
                 mean = by_method.groupby(setting, sort=numeric)["rmse_deg"].mean()
-                x = mean.index if numeric else [str(v) for v in mean.index]
+                x = mean.index if numeric else [user_text(v) for v in mean.index]
                 color = METHOD_COLORS.get(label, f"C{index % 10}")
                 ax.plot(x, mean.to_numpy(), marker="o", markersize=3, color=color, label=label)
-            ax.set_title(reference)
-            ax.set_xlabel(setting)
+            ax.set_title(user_text(reference))
+            ax.set_xlabel(user_text(setting))
             ax.set_ylabel("RMSE [deg]")
     legend_above(fig, list(axes[0]), max_columns=5)
     return fig
