@@ -15,6 +15,8 @@ from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.plots.style import save_figure
+from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report import write_report
 
 from browser import Chromium, chromium_or_skip
@@ -431,3 +433,28 @@ def test_a_manifest_rewritten_over_a_link_replaces_the_link(tmp_path):
     write_json(manifest, {"status": "completed"})
     assert outside.read_text() == "{}\n" and not manifest.is_symlink()
     assert json.loads(manifest.read_text()) == {"status": "completed"}
+
+
+def test_a_sweep_in_which_every_run_diverges_completes_and_its_page_lists_them(tmp_path, short_reference):
+    # Past some 800 Hz the twin's mechanics integrate unstably: every point diverges, whatever the method.
+    done = pneubend(
+        "sweep", PAPER_CONFIG, "--set", "plant.mechanics.natural_frequency_hz=1400,1500", "--set",
+        "plant.mechanics.damping_ratio=0.7", "-m", "pid", "-t", short_reference, "--jobs", "1", "--out", tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    directory = only_dir(tmp_path)
+    assert json.loads((directory / "manifest.json").read_text())["status"] == "completed"
+    failed = pd.read_csv(directory / "failed.csv")
+    assert len(failed) == 2 and (failed["status"] == "diverged").all()
+    page = (directory / "report.html").read_text()
+    assert "Diverged runs" in page and "failed.csv (2 rows)" in page
+
+
+@pytest.mark.parametrize("text", ["r$^$", "q$\\frac$", "$", "a$$b", "$x_{$"])
+def test_user_text_reaches_a_figure_as_text_never_as_mathtext(tmp_path, text):
+    """A swept text value and a reference's name with `$` (matplotlib's mathtext) draw as written."""
+    summary = pd.DataFrame(
+        {"setting": [text, "plain"], "trajectory": [text, text], "method": ["pid", "pid"], "rmse_deg": [1.0, 2.0]}
+    )
+    save_figure(sweep_figure(summary, "setting"), tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").stat().st_size > 0
