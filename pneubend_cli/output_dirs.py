@@ -10,7 +10,7 @@ from pneubend_cli.errors import InputError
 MAX_NAME_BYTES = 255
 
 
-def output_parent(text: str | PathLike, what: str | None = None) -> Path:
+def output_parent(text: str | PathLike[str], what: str | None = None) -> Path:
     """`text`, a directory that output goes to (`--out`, an API's `out`), as a path: refused at once if it cannot
     be a directory. An empty value (which `Path` would read as the working directory) and an existing file, or
     a path through one, are InputErrors (naming `what`, the option or parameter, if given), before anything runs.

@@ -18,6 +18,7 @@ import json
 import re
 import stat
 from pathlib import Path
+from typing import Any
 
 from pneubend_cli.errors import InputError, a_or_an, file_noun
 
@@ -48,7 +49,7 @@ def read_text(path: Path, what: str, max_bytes: int | None = None) -> str:
     return decode_utf8(path, what, data)
 
 
-def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dict:
+def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dict[str, Any]:
     """The JSON object in `path`, a `what` ("manifest", "model file"), read strictly (see the module).
 
     Raises InputError as `read_text` does, and when the text is not strict JSON or not an object.

@@ -1,8 +1,10 @@
 """The Python API (`import pneubend_cli`): in-memory runs equal the command line's, the Controller equals
 the experiment loop, saved results read back, and bad input is named. Its docstring examples run here too."""
 
+import ast
 import doctest
 import importlib
+import inspect
 import json
 import math
 import subprocess
@@ -26,7 +28,7 @@ from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
 DT_S = 0.002
 # A 2 s rise and fall, 5 -> 25 -> 5 deg: U-turns for the tuner, short enough to run often.
 WAVE_DEG = 15.0 - 10.0 * np.cos(np.pi * np.arange(1000) * DT_S)
-API_MODULES = ("configs", "simulation", "results", "controller", "studies")
+API_MODULES = ("configs", "simulation", "results", "study_results", "controller", "studies")
 
 
 @pytest.mark.parametrize("method", [m.value for m in PAPER_METHODS])
@@ -197,12 +199,87 @@ def test_the_docstring_examples_run(module, monkeypatch):
 def test_every_public_name_has_parameters_returns_and_examples():
     for name in pb.__all__:
         value = getattr(pb, name)
-        if name in ("Method", "ExperimentConfig", "InputError"):  # re-exported models and errors
+        if name in ("Method", "ExperimentConfig", "TrackingMetrics", "InputError", "RigFault", "Diverged"):
+            # re-exported models and errors
             continue
         doc = value.__doc__ or ""
         assert "Examples" in doc, name
         if callable(value) and not isinstance(value, type):
             assert "Parameters" in doc and "Returns" in doc, name
+
+
+def test_every_public_name_is_imported_where_static_tools_read_it():
+    """The ``TYPE_CHECKING`` block of the package's ``__init__`` (what IDEs and type checkers read) imports
+    exactly ``__all__``, each from the module it loads from at run time."""
+    tree = ast.parse((ROOT / "pneubend_cli" / "__init__.py").read_text())
+    (block,) = [node for node in tree.body if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING"]
+    static = {alias.asname: node.module for node in block.body if isinstance(node, ast.ImportFrom)
+              for alias in node.names}  # fmt: skip
+    assert all(alias.name == alias.asname for node in block.body if isinstance(node, ast.ImportFrom)
+               for alias in node.names)  # fmt: skip
+    assert static == pb._SOURCES and sorted(static) == sorted(pb.__all__)
+    for name, module in static.items():
+        assert getattr(pb, name) is getattr(importlib.import_module(module), name)
+    assert {"Diverged", "RigFault", "InputError", "IdentifyResult", "TuneResult", "RobustResult"} <= set(pb.__all__)
+
+
+API_FUNCTIONS = ("simulate", "compare", "identify", "tune", "robust")
+
+
+def test_every_function_takes_the_shared_arguments_the_same_way():
+    """``config`` first, None the paper's; ``seed``, ``jobs``, ``out``, ``progress`` keyword-only with one
+    default each wherever they appear; a return annotation on every function; no ``yes``."""
+    shared = {"config": None, "seed": None, "jobs": None, "out": None, "progress": False}
+    seen = set()
+    for name in (*API_FUNCTIONS, "load_config"):
+        signature = inspect.signature(getattr(pb, name))
+        parameters = signature.parameters
+        assert next(iter(parameters)) == "config", name
+        assert signature.return_annotation is not inspect.Signature.empty, name
+        assert "yes" not in parameters, name
+        for argument, default in shared.items():
+            if argument in parameters:
+                seen.add(argument)
+                assert parameters[argument].default == default, (name, argument)
+    assert seen == set(shared)
+    assert (
+        inspect.signature(pb.robust).parameters["methods"].annotation
+        == inspect.signature(pb.compare).parameters["methods"].annotation
+    )
+
+
+def test_every_result_type_has_one_shape():
+    """Each result type has ``directory``, ``table``, ``units``, ``to_pandas``, ``plot`` and ``save``; the run
+    and the comparison of the same runs give the same table rows."""
+    for result_type in (pb.RunResult, pb.Comparison, pb.IdentifyResult, pb.TuneResult, pb.RobustResult):
+        members = {*dir(result_type), *getattr(result_type, "__dataclass_fields__", {})}
+        assert {"table", "units", "to_pandas", "plot", "save"} <= members, result_type
+        assert "directory" in members or "directory" in inspect.signature(result_type).parameters, result_type
+    comparison = pb.compare(methods=["pid", "two_dof"], references=[WAVE_DEG])
+    table = comparison.table
+    for (reference, method), run in comparison.runs.items():
+        assert isinstance(run.table, pd.DataFrame) and list(run.table.columns) == list(table.columns)
+        row = table[(table["reference"] == reference) & (table["method"] == method)]
+        assert row.reset_index(drop=True).equals(run.table)
+        assert run.table["rmse_deg"].iloc[0] == run.metrics.rmse_deg
+    logs = comparison.to_pandas()
+    assert list(logs.columns[:2]) == ["reference", "method"] and len(logs) == 2 * WAVE_DEG.size
+    assert {comparison.units[c] for c in ("rmse_deg", "angle_deg", "e_abs_ave_pct")} == {"deg", "%"}
+
+
+def test_robust_takes_a_config_as_every_function_does_and_refuses_past_its_limit_naming_it(tmp_path):
+    """A mapping config runs (no file needed); a study past the run limit is refused by the library with the
+    limit named and nothing written, without any confirmation flag."""
+    config = {"references": [{"kind": "sine", "name": "s1", "duration_s": 1}]}
+    result = pb.robust(config, samples=2, methods=[pb.Method.PID], jobs=1, out=tmp_path / "ok")
+    assert isinstance(result, pb.RobustResult) and result.directory.parent == tmp_path / "ok"
+    assert result.table[["reference", "method"]].values.tolist() == [["s1", "pid"]]
+    assert len(result.to_pandas()) == 2 and (result.directory / "summary.md").is_file()
+    references = [{"kind": "sine", "name": f"s{k}", "duration_s": 1} for k in range(30)]
+    with pytest.raises(InputError, match="MAX_STUDY_RUNS"):
+        pb.robust({"references": references}, samples=1000, references=[f"s{k}" for k in range(30)],
+                  out=tmp_path / "big")  # fmt: skip
+    assert not (tmp_path / "big").exists()
 
 
 def test_a_run_streamed_to_a_directory_is_the_run_in_memory_saved(tmp_path):
@@ -229,7 +306,7 @@ def test_pneubend_compare_writes_what_compare_computes_in_memory(tmp_path):
     cli_dir = only_dir(tmp_path / "cli")
     comparison = pb.compare(PAPER_CONFIG, methods=["pid", "two_dof"], references=["short_30s"])
     summary = pd.read_csv(cli_dir / "summary.csv")
-    assert summary[["trajectory", "method"]].values.tolist() == [["short_30s", "pid"], ["short_30s", "two_dof"]]
+    assert summary[["reference", "method"]].values.tolist() == [["short_30s", "pid"], ["short_30s", "two_dof"]]
     for column in ("e_max_deg", "e_min_deg", "e_abs_ave_pct", "rmse_deg", "var_deg2"):
         assert np.array_equal(summary[column], comparison.table[column]), column
     assert (

@@ -15,7 +15,7 @@ from pneubend_cli.experiment.log_schema import LOG_COLUMNS
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 
-SUMMARY_COLUMNS = "trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2"
+SUMMARY_COLUMNS = "reference,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2"
 
 
 def test_run_writes_a_complete_run_directory(tmp_path):

@@ -29,7 +29,8 @@ def identify_dir(tmp_path_factory):
 def test_identify_writes_a_run_directory_and_prints_dead_zones_and_fit(identify_dir):
     run_dir, stdout = identify_dir
     assert IDENTIFY_FILES <= {p.name for p in run_dir.iterdir()}
-    assert (run_dir / "deadzones.csv").read_text().splitlines()[0] == "direction,angle_deg,pressure_kpa,width_kpa"
+    header = (run_dir / "deadzones.csv").read_text().splitlines()[0]
+    assert header == "direction,angle_deg,pressure_kpa,width_kpa,rate_kpa_s"
     zones = pd.read_csv(run_dir / "deadzones.csv")
     assert set(zones["direction"]) == {"up_to_down", "down_to_up"}
     manifest = json.loads((run_dir / "manifest.json").read_text())

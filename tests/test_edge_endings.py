@@ -338,7 +338,7 @@ def test_a_number_option_with_separators_exits_2_naming_it(args, option):
 @pytest.mark.parametrize(
     "args, option",
     [
-        (["run", PAPER_CONFIG, "-t", "short_30s", "-t", "long_120s"], "--trajectory"),
+        (["run", PAPER_CONFIG, "-t", "short_30s", "-t", "long_120s"], "--reference"),
         (["run", PAPER_CONFIG, "-m", "pid", "--method", "two_dof"], "--method"),
         (["run", PAPER_CONFIG, "--seed", "1", "--seed", "2"], "--seed"),
         (["compare", PAPER_CONFIG, "--out", "a", "-o", "b"], "--out"),

@@ -83,7 +83,7 @@ def test_the_record_is_the_major_loop_then_reversal_curves_at_each_rate(identifi
 
 def test_dead_zone_table_has_a_row_per_reversal_and_the_twins_asymmetry(identified):
     table = pd.read_csv(identified.run_dir / "deadzones.csv")
-    assert list(table.columns) == ["direction", "angle_deg", "pressure_kpa", "width_kpa"]
+    assert list(table.columns) == ["direction", "angle_deg", "pressure_kpa", "width_kpa", "rate_kpa_s"]
     reference = pd.read_csv(identified.run_dir / "log.csv")
     # Per run (the backend is reset before the reversal curves): each maximum and minimum of the reference.
     expected = 0
@@ -195,3 +195,47 @@ def test_the_twin_family_says_which_data_it_cannot_describe():
     assert twin_misfit("p", "y", rising, rising) is None
     assert "'y' falls as 'p' rises" in twin_misfit("p", "y", rising, -rising)
     assert "'p' goes down to -5" in twin_misfit("p", "y", rising - 5.0, rising)
+
+
+def test_each_dead_zone_carries_the_rate_of_the_sweep_into_it(identified):
+    """The major loop and the first reversal curves run at 10 kPa/s, the second at 20 kPa/s: each reversal's
+    rate (the pressure's mean rate from the extreme before) is its segment's, within the pressure loop's
+    rounding of the turns."""
+    segment = pd.read_csv(identified.run_dir / "log.csv")["segment"].to_numpy()
+    rates = pd.read_csv(identified.run_dir / "deadzones.csv")["rate_kpa_s"].to_numpy()
+    protocol = {0: 10.0, 1: 10.0, 2: 20.0}
+    extremes = [0, *(zone.index for zone in identified.dead_zones)]
+    expected = [protocol[int(segment[(before + at) // 2])] for before, at in zip(extremes[:-1], extremes[1:])]
+    assert 20.0 in expected and 10.0 in expected
+    assert rates == pytest.approx(expected, rel=0.15)
+
+
+def test_the_printed_tables_name_every_unit(identified):
+    """Rich would take a bare ``[deg]`` in a heading for a style and drop it: every unit is printed."""
+    from rich.console import Console
+
+    from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table
+
+    console = Console(record=True, width=240)
+    console.print(dead_zone_console_table(identified.dead_zones, identified.dead_zone_threshold, identified.signals))
+    console.print(family_console_table(identified.fitting, identified.signals))
+    text = console.export_text()
+    for heading in ("angle [deg]", "pressure [kPa]", "width [kPa]", "rate [kPa/s]", "fit RMSE [deg]",
+                    "val. max [deg]"):  # fmt: skip
+        assert heading in text, heading
+
+
+def test_the_held_out_run_starts_at_rest_so_its_first_samples_set_no_error_peak(identified):
+    """The backend is reset before the reversal curves; smoothing the pressure across that reset blended the
+    major loop's last samples into the curves' first ones and started the model away from rest there, one
+    residual spike that alone set the held-out maximum. Smoothed within each run, the start is as good as
+    the rest."""
+    record = identified.record
+    start = int(record.run_starts[1])
+    from pneubend_cli.signals import moving_average
+
+    smoothed = record.smoothed_pressure_kpa(11)
+    assert np.array_equal(smoothed[start:], moving_average(np.asarray(record.pressure_kpa[start:], float), 11))
+    table = pd.read_csv(identified.run_dir / "fit.csv")
+    residual = (table["model_deg"] - table["angle_deg"]).abs().to_numpy()
+    assert residual[start : start + 50].max() <= residual[start + 50 :].max()

@@ -68,14 +68,25 @@ def test_a_repeated_method_keeps_its_colour_and_changes_its_line():
     assert lines[0].get_linestyle() != lines[1].get_linestyle()
 
 
-def test_pressure_figure_draws_pressure_and_its_reference_per_run():
-    fig = pressure_figure([Trace("PID", "PID", tracking_log()), Trace("2DoF", "2DoF", tracking_log())])
-    lines = data_lines(fig.axes[0])
-    assert len(lines) == 4 and [line.get_linestyle() for line in lines] == [":", "-", ":", "-"]
-    assert np.allclose(lines[0].get_ydata(), tracking_log()["pressure_ref_kpa"])
-    assert legend_texts(fig) == ["PID", "2DoF", "$P$ (measured)", "$P_d$ (reference)"]
-    assert fig.axes[0].get_ylabel() == "pressure [kPa]"
-    assert legend_texts(pressure_figure([Trace("PID", "PID", tracking_log())])) == ["PID $P_d$", "PID $P$"]
+def test_pressure_figure_draws_each_run_in_its_own_panel_on_shared_axes():
+    """Five methods' P and P_d overlaid would hide one another: each run gets a panel, in its colour, with
+    P solid and P_d dotted, and the key names the two line styles once."""
+    labels = ["PID", "FF-static", "FF-adaptive", "FB-adaptive", "2DoF"]
+    traces = [Trace(label, label, tracking_log(0.2 * k)) for k, label in enumerate(labels)]
+    fig = pressure_figure(traces)
+    assert len(fig.axes) == 5
+    for ax, trace in zip(fig.axes, traces):
+        lines = data_lines(ax)
+        assert [line.get_linestyle() for line in lines] == [":", "-"]
+        assert {line.get_color() for line in lines} == {METHOD_COLORS[trace.method]}
+        assert np.allclose(lines[0].get_ydata(), trace.log["pressure_ref_kpa"])
+        assert np.allclose(lines[1].get_ydata(), trace.log["pressure_kpa"])
+        assert ax.get_ylabel() == f"{trace.label}\n[kPa]"
+        assert ax.get_shared_y_axes().joined(ax, fig.axes[0]) and ax.get_shared_x_axes().joined(ax, fig.axes[0])
+    assert legend_texts(fig) == ["$P$ (measured)", "$P_d$ (reference)"]
+    single = pressure_figure([Trace("PID", "PID", tracking_log())])
+    assert len(single.axes) == 1 and single.axes[0].get_ylabel() == "pressure [kPa]"
+    assert legend_texts(single) == ["$P$ (measured)", "$P_d$ (reference)"]
 
 
 def test_gains_figure_draws_the_ratios_that_adapt_and_the_reference_on_a_second_axis():
@@ -93,7 +104,21 @@ def test_gains_figure_draws_the_ratios_that_adapt_and_the_reference_on_a_second_
     assert legend_texts(fig) == ["FB-adaptive FB $K_P/K_P(0)$", "FF-adaptive FF $K_{ff}/K_{ff}(0)$", "reference"]
     # With 2DoF in the group it is drawn alone (paper Fig. 8); a run without adaptation shows its flat ratios.
     assert legend_texts(gains_figure([pid, fb, two_dof])) == ["FB $K_P/K_P(0)$", "FF $K_{ff}/K_{ff}(0)$", "reference"]
-    assert len(data_lines(gains_figure([pid]).axes[0])) == 2
+    # PID has no feedforward: its K_ff is never drawn, only its (flat) K_P.
+    alone = gains_figure([pid])
+    assert len(data_lines(alone.axes[0])) == 1
+    assert legend_texts(alone) == ["FB $K_P/K_P(0)$", "reference"]
+    inverse = Trace("Inverse-FF", "Inverse-FF", tracking_log(adapt_kff=True))
+    assert legend_texts(gains_figure([inverse])) == ["FB $K_P/K_P(0)$", "reference"]
+
+
+def test_a_run_and_a_comparison_are_titled_the_same_by_run_compare_plot_and_the_api():
+    """One method's figures carry its label and the reference; several methods share the reference alone."""
+    from pneubend_cli.plots.tracking import figure_title
+
+    one = [Trace("2DoF", "2DoF", tracking_log())]
+    assert figure_title("short_30s", one) == "2DoF, short_30s"
+    assert figure_title("short_30s", [*one, Trace("PID", "PID", tracking_log())]) == "short_30s"
 
 
 def loop_log():
@@ -135,6 +160,7 @@ def test_deadzones_figure_has_a_marker_per_measured_reversal():
             "angle_deg": [60.0, 3.0, 30.0, 31.0],
             "pressure_kpa": [200.0, 5.0, 100.0, 50.0],
             "width_kpa": [33.0, 6.0, 24.0, np.nan],
+            "rate_kpa_s": [10.0, 10.0, 20.0, 20.0],
         }
     )
     ax = deadzones_figure(table).axes[0]
@@ -162,3 +188,31 @@ def test_csv_units_label_the_axes_with_the_column_names():
     ax = deadzones_figure(pd.DataFrame(columns=["direction", "angle_deg", "pressure_kpa", "width_kpa"]), None, labels)
     assert ax.axes[0].get_xlabel() == "angle at the reversal (tip_mm)"
     assert ax.axes[0].get_ylabel() == "dead-zone width (p_bar)"
+
+
+SHORT_SINE = "references=[{kind: sine, name: s2, duration_s: 2}]"
+
+
+def _pixels(path):
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)
+
+
+def test_plot_of_a_run_redraws_its_own_figures_identically_and_says_it_replaced_them(tmp_path):
+    """`plot` of a run's log draws the figures `run` wrote, pixel for pixel (the same title, "2DoF, s2");
+    drawn into the run directory itself it names every figure it replaced; into --out it replaces none."""
+    from conftest import PAPER_CONFIG, only_dir, pneubend
+
+    done = pneubend("run", PAPER_CONFIG, "-m", "two_dof", "--set", SHORT_SINE, "--out", tmp_path / "runs")
+    assert done.returncode == 0, done.stderr
+    run_dir = only_dir(tmp_path / "runs")
+    written = {name: _pixels(run_dir / name) for name in ("tracking.png", "pressure.png", "gains.png")}
+    redrawn = pneubend("plot", run_dir, "--out", tmp_path / "elsewhere")
+    assert redrawn.returncode == 0 and "replaced" not in redrawn.stderr, redrawn.stderr
+    for name, pixels in written.items():
+        assert np.array_equal(_pixels(tmp_path / "elsewhere" / name), pixels), name
+    in_place = pneubend("plot", run_dir)
+    assert in_place.returncode == 0, in_place.stderr
+    (notice,) = [line for line in in_place.stderr.splitlines() if "replaced" in line]
+    assert str(run_dir) in notice and all(name in notice for name in written)

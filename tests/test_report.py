@@ -64,7 +64,7 @@ def odd_dirs(tmp_path_factory, compare_dir, sweep_dir) -> dict[str, Path]:
     for kind, directory in (("compare", compare_dir), ("sweep", sweep_dir)):
         copy = shutil.copytree(directory, parent / directory.name)
         summary = pd.read_csv(copy / "summary.csv")
-        summary["trajectory"] = summary["trajectory"].replace("odd_name", ODD_NAME)
+        summary["reference"] = summary["reference"].replace("odd_name", ODD_NAME)
         summary.to_csv(copy / "summary.csv", index=False)
         for manifest_path in copy.glob("odd_name_*/manifest.json"):
             manifest = json.loads(manifest_path.read_text())
@@ -76,7 +76,7 @@ def odd_dirs(tmp_path_factory, compare_dir, sweep_dir) -> dict[str, Path]:
 
 def test_compare_report_tables_are_the_summary_beside_the_paper(odd_dirs):
     directory = odd_dirs["compare"]
-    summary = pd.read_csv(directory / "summary.csv", dtype={"trajectory": str})
+    summary = pd.read_csv(directory / "summary.csv", dtype={"reference": str})
     tables = parse_tables((directory / "report.html").read_text())
     assert [t.caption for t in tables] == ["Reference short_30s", f"Reference {ODD_NAME}"]
     for table in tables:
@@ -85,7 +85,7 @@ def test_compare_report_tables_are_the_summary_beside_the_paper(odd_dirs):
                                 "Var [deg^2]"]  # fmt: skip
         twin = [row for row in table.rows if row[1][0] == "twin (sim)"]
         paper = [row for row in table.rows if row[1][0] == PAPER_LABEL]
-        expected = summary[summary["trajectory"] == reference]
+        expected = summary[summary["reference"] == reference]
         assert [row[0][0] for row in twin] == [Method(m).label for m in expected["method"]]
         for row, values in zip(twin, expected[METRICS].itertuples(index=False)):
             assert [text for text, _ in row[2:]] == [format_value(v) for v in values]
@@ -168,7 +168,7 @@ def test_a_missing_or_broken_file_is_named(compare_dir, tmp_path):
     (moved / "summary.csv").unlink()
     with pytest.raises(InputError, match=re.escape(f"{moved / 'summary.csv'}: not found")):
         write_report(moved)
-    (moved / "summary.csv").write_text("trajectory,method,rmse_deg\nshort_30s,pid,1.0\n")
+    (moved / "summary.csv").write_text("reference,method,rmse_deg\nshort_30s,pid,1.0\n")
     with pytest.raises(InputError, match=r"missing column\(s\) e_max_deg, e_min_deg, e_abs_ave_pct, var_deg2"):
         write_report(moved)
     shutil.copy(compare_dir / "summary.csv", moved / "summary.csv")
@@ -307,7 +307,7 @@ def test_tune_report_sets_paper_and_tuned_gains_beside_the_paper(tune_dir):
 
 
 def test_robust_report_shows_the_medians_with_their_intervals(robust_dir):
-    summary = pd.read_csv(robust_dir / "summary.csv", dtype={"trajectory": str})
+    summary = pd.read_csv(robust_dir / "summary.csv", dtype={"reference": str})
     tables = parse_tables((robust_dir / "report.html").read_text())
     per_method = next(t for t in tables if t.caption == "Reference odd_name")
     assert [row[0][0] for row in per_method.rows] == ["PID", "2DoF"]
@@ -349,7 +349,7 @@ def _corrupt(directory: Path, tmp_path: Path, name: str, column: str, value: str
 @pytest.mark.parametrize(
     "kind, name, column, value, message",
     [("compare", "summary.csv", "rmse_deg", "abc", "summary.csv:2: rmse_deg='abc' is not a number"),
-     ("compare", "summary.csv", "trajectory", "", "summary.csv:2: no trajectory (an empty cell)"),
+     ("compare", "summary.csv", "reference", "", "summary.csv:2: no reference (an empty cell)"),
      ("sweep", "summary.csv", "var_deg2", "nanx", "summary.csv:2: var_deg2='nanx' is not a number"),
      ("robust", "summary.csv", "rmse_deg_median", "1.2.3", "summary.csv:2: rmse_deg_median='1.2.3' is not a number"),
      ("robust", "samples.csv", "rmse_deg", "x", "samples.csv:2: rmse_deg='x' is not a number"),

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from pneubend_cli.analysis.robustness import median_ci, paired_ratios, summary_table, win_rates
+from pneubend_cli.analysis.robustness import markdown_summary, median_ci, paired_ratios, summary_table, win_rates
 from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
@@ -163,7 +164,7 @@ def test_median_ci_is_seeded_and_as_wide_as_theory_says():
 
 
 def _frame(rows):
-    frame = pd.DataFrame(rows, columns=["sample", "trajectory", "method", "status", "rmse_deg"])
+    frame = pd.DataFrame(rows, columns=["sample", "reference", "method", "status", "rmse_deg"])
     frame["var_deg2"] = frame["rmse_deg"] ** 2
     frame["max_abs_e_deg"] = 3 * frame["rmse_deg"]
     return frame
@@ -195,7 +196,7 @@ def test_every_method_runs_on_the_same_sampled_plant_noise_and_reference(short_c
         parse_variation("plant.valve.neutral_v=uniform(4.9,5.2)"),
         parse_variation("plant.hysteresis.weights=+-20%"),
     ]
-    plan = robust_plan(short_config, [], [], variations, methods, None, 3, None)
+    plan = robust_plan(load_config(short_config), short_config.parent, variations, methods, None, 3, None)
     assert plan.seed == 3 and [name for name, _ in plan.references] == ["sine_4s"]
     with ThreadRunner(1) as runner:
         result = run_robust(plan, runner, short_config.parent, _NoProgress)
@@ -218,7 +219,9 @@ def test_every_method_runs_on_the_same_sampled_plant_noise_and_reference(short_c
 
 
 def test_the_process_pool_gives_the_threads_results_bit_for_bit(short_config, tmp_path):
-    plan = robust_plan(short_config, [], [], default_variations(), ["pid", "fb_adaptive"], None, 4, 11)
+    plan = robust_plan(
+        load_config(short_config), short_config.parent, default_variations(), ["pid", "fb_adaptive"], None, 4, 11
+    )
     (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
     with ThreadRunner(1) as runner:
         threads = run_robust(plan, runner, tmp_path / "a", _NoProgress)
@@ -238,7 +241,7 @@ def test_robust_command_writes_the_study(short_config, tmp_path):
     samples = pd.read_csv(study / "samples.csv")
     assert len(samples) == 15 and list(samples.columns[:6]) == [
         "sample",
-        "trajectory",
+        "reference",
         "method",
         "status",
         "noise_seed",
@@ -330,3 +333,18 @@ def _group_is_empty(group: int) -> bool:
     except ProcessLookupError:
         return True
     return False
+
+
+def test_the_markdown_summary_escapes_the_pipes_of_max_abs_e_so_every_row_has_the_headers_cells():
+    """``max |e| [deg]`` unescaped splits its cell in two: every row would have one cell fewer than the
+    header. Escaped, header, rule and rows have the same cells."""
+    rows = [
+        {"sample": k, "reference": "s", "method": m, "status": "completed", "rmse_deg": 1.0 + k + j,
+         "var_deg2": 0.5, "max_abs_e_deg": 3.0 + k}
+        for k in range(4) for j, m in enumerate(["pid", "two_dof"])
+    ]  # fmt: skip
+    text = markdown_summary(summary_table(pd.DataFrame(rows), 3), {"pid": "PID", "two_dof": "2DoF"})
+    table = [line for line in text.splitlines() if line.startswith("|")]
+    assert len(table) == 4 and "max \\|e\\| [deg]" in table[0]
+    cells = [len(re.split(r"(?<!\\)\|", line.strip().strip("|"))) for line in table]
+    assert len(set(cells)) == 1, table

@@ -70,7 +70,7 @@ def test_sweep_command_writes_summary_and_matches_a_single_run(tmp_path):
     (sweep_dir,) = (tmp_path / "sweep").iterdir()
     summary = pd.read_csv(sweep_dir / "summary.csv")
     assert list(summary.columns) == [
-        "plant.mechanics.damping_ratio", "trajectory", "method",
+        "plant.mechanics.damping_ratio", "reference", "method",
         "e_max_deg", "e_min_deg", "e_abs_ave_pct", "rmse_deg", "var_deg2",
     ]  # fmt: skip
     assert len(summary) == 4

@@ -1,6 +1,6 @@
 """Statistics of a robustness study: medians with bootstrap CIs, paired ratios to baselines, win rates.
 
-The input is the study's sample table: one row per (sample, trajectory, method), with
+The input is the study's sample table: one row per (sample, reference, method), with
 `status` (completed or diverged) and the metrics of the completed runs. Every method
 ran on the same sampled plant, reference and noise seed within a sample (a paired
 design), so a method is compared with a baseline sample by sample: the ratio of the
@@ -26,7 +26,7 @@ CONFIDENCE = 0.95
 METRICS = (("rmse_deg", "RMSE [deg]"), ("var_deg2", "Var [deg^2]"), ("max_abs_e_deg", "max |e| [deg]"))
 # Paired ratios are taken of RMSE against these methods, when they ran.
 BASELINES = ("pid", "two_dof")
-RATIO_COLUMNS = ["trajectory", "method", "baseline", "metric", "pairs", "median", "ci_low", "ci_high"]
+RATIO_COLUMNS = ["reference", "method", "baseline", "metric", "pairs", "median", "ci_low", "ci_high"]
 
 
 def median_ci(values: np.ndarray, seed: int, key: str) -> tuple[float, float, float]:
@@ -45,90 +45,95 @@ def median_ci(values: np.ndarray, seed: int, key: str) -> tuple[float, float, fl
 
 
 def paired_ratios(samples: pd.DataFrame, metric: str, baseline: str) -> pd.DataFrame:
-    """Per (trajectory, method, sample): metric / the baseline's metric on the same sample; both must have completed."""
-    wide = samples.pivot_table(index=["trajectory", "sample"], columns="method", values=metric, aggfunc="first")
+    """Per (reference, method, sample): metric / the baseline's metric on the same sample; both must have completed."""
+    wide = samples.pivot_table(index=["reference", "sample"], columns="method", values=metric, aggfunc="first")
     wide = wide.reindex(columns=list(dict.fromkeys(samples["method"])))  # the study's order of methods
     if baseline not in wide:
-        return pd.DataFrame(columns=["trajectory", "sample", "method", "ratio"])
+        return pd.DataFrame(columns=["reference", "sample", "method", "ratio"])
     ratios = wide.div(wide[baseline], axis=0)
     long = ratios.stack(future_stack=True).rename("ratio").reset_index()
     return long.dropna(subset=["ratio"])
 
 
 def win_rates(samples: pd.DataFrame) -> pd.Series:
-    """Per (trajectory, method): share of the samples where the method had the lowest RMSE (diverged: never)."""
-    rmse = samples.pivot_table(index=["trajectory", "sample"], columns="method", values="rmse_deg", aggfunc="first")
+    """Per (reference, method): share of the samples where the method had the lowest RMSE (diverged: never)."""
+    rmse = samples.pivot_table(index=["reference", "sample"], columns="method", values="rmse_deg", aggfunc="first")
     rmse = rmse.reindex(columns=list(dict.fromkeys(samples["method"])))
     decided = rmse.notna().any(axis=1)
     winners = rmse[decided].idxmin(axis=1)
-    counts = winners.groupby(level="trajectory").value_counts()
-    totals = rmse.groupby(level="trajectory").size()
+    counts = winners.groupby(level="reference").value_counts()
+    totals = rmse.groupby(level="reference").size()
     shares = {
-        (trajectory, method): counts.get((trajectory, method), 0) / totals[trajectory]
-        for trajectory in totals.index
+        (reference, method): counts.get((reference, method), 0) / totals[reference]
+        for reference in totals.index
         for method in rmse.columns
     }
     return pd.Series(shares, name="win_rate")
 
 
 def summary_table(samples: pd.DataFrame, seed: int) -> pd.DataFrame:
-    """One row per (trajectory, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, win rate."""
+    """One row per (reference, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, win rate."""
     wins = win_rates(samples)
     ratios = {b: paired_ratios(samples, "rmse_deg", b) for b in BASELINES}
     rows = []
-    for (trajectory, method), runs in samples.groupby(["trajectory", "method"], sort=False):
+    for (reference, method), runs in samples.groupby(["reference", "method"], sort=False):
         done = runs[runs["status"] == "completed"]
-        row = {"trajectory": trajectory, "method": method, "samples": len(runs), "failed": len(runs) - len(done)}
+        row = {"reference": reference, "method": method, "samples": len(runs), "failed": len(runs) - len(done)}
         for metric, _ in METRICS:
-            row.update(_ci_cells(metric, done[metric].to_numpy(), seed, f"{trajectory}/{method}/{metric}"))
+            row.update(_ci_cells(metric, done[metric].to_numpy(), seed, f"{reference}/{method}/{metric}"))
         for baseline, frame in ratios.items():
             if method == baseline or frame.empty:
                 continue
-            mine = frame[(frame["trajectory"] == trajectory) & (frame["method"] == method)]["ratio"].to_numpy()
-            row.update(_ci_cells(f"rmse_ratio_to_{baseline}", mine, seed, f"{trajectory}/{method}/ratio/{baseline}"))
-        row["win_rate"] = wins.get((trajectory, method), 0.0)
+            mine = frame[(frame["reference"] == reference) & (frame["method"] == method)]["ratio"].to_numpy()
+            row.update(_ci_cells(f"rmse_ratio_to_{baseline}", mine, seed, f"{reference}/{method}/ratio/{baseline}"))
+        row["win_rate"] = wins.get((reference, method), 0.0)
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def ratio_table(samples: pd.DataFrame, seed: int) -> pd.DataFrame:
-    """Paired ratios of every metric to every baseline that ran: median and CI per (trajectory, method)."""
+    """Paired ratios of every metric to every baseline that ran: median and CI per (reference, method)."""
     rows = []
     for baseline in BASELINES:
         for metric, _ in METRICS:
             frame = paired_ratios(samples, metric, baseline)
-            for (trajectory, method), group in frame.groupby(["trajectory", "method"], sort=False):
+            for (reference, method), group in frame.groupby(["reference", "method"], sort=False):
                 if method == baseline:
                     continue
-                key = f"{trajectory}/{method}/{metric}/{baseline}"
+                key = f"{reference}/{method}/{metric}/{baseline}"
                 median, low, high = median_ci(group["ratio"].to_numpy(), seed, key)
                 rows.append(
-                    {"trajectory": trajectory, "method": method, "baseline": baseline, "metric": metric,
+                    {"reference": reference, "method": method, "baseline": baseline, "metric": metric,
                      "pairs": len(group), "median": median, "ci_low": low, "ci_high": high}
                 )  # fmt: skip
     return pd.DataFrame(rows, columns=RATIO_COLUMNS)
 
 
 def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
-    """The summary as one Markdown table per trajectory: median [95 % CI] per cell."""
+    """The summary as one Markdown table per reference: median [95 % CI] per cell."""
     parts = []
     ratio_columns = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in summary]
-    for trajectory, rows in summary.groupby("trajectory", sort=False):
+    for reference, rows in summary.groupby("reference", sort=False):
         header = ["method", "failed", *(label for _, label in METRICS)]
         header += [f"RMSE / {labels.get(b, b)}" for b in ratio_columns] + ["wins"]
-        lines = [f"### {trajectory}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines = [f"### {reference}", "", _markdown_row(header), "|" + "---|" * len(header)]
         for row in rows.itertuples(index=False):
             cells = [labels.get(row.method, row.method), f"{row.failed}/{row.samples}"]
             cells += [_ci_text(row._asdict(), metric) for metric, _ in METRICS]
             cells += [_ci_text(row._asdict(), f"rmse_ratio_to_{b}") for b in ratio_columns]
             cells.append(f"{row.win_rate:.0%}")
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append(_markdown_row(cells))
         parts.append("\n".join(lines))
     note = (
         f"Median [{CONFIDENCE:.0%} bootstrap CI of the median]. Ratios are paired: per sample, the method's RMSE "
         "over the baseline's on the same plant, reference and noise. wins: share of samples with the lowest RMSE."
     )
     return "\n\n".join(parts) + "\n\n" + note + "\n"
+
+
+def _markdown_row(cells: list[str]) -> str:
+    """One row of a Markdown table, each pipe inside a cell escaped (``max |e|`` would split its cell)."""
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 def _ci_cells(name: str, values: np.ndarray, seed: int, key: str) -> dict[str, float]:

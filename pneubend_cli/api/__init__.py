@@ -2,6 +2,7 @@
 
 `configs` loads configs, `simulation` runs the twin in memory (`simulate`, `compare`),
 `results` holds what they return and reads saved directories back (`load_run`),
-`controller` is the cascade controller as an object for another control loop, and
-`studies` wraps identification, tuning and robustness studies.
+`controller` is the cascade controller as an object for another control loop,
+`studies` wraps identification, tuning and robustness studies and `study_results` holds
+what they return, shaped as the run's result.
 """

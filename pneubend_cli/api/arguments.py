@@ -60,7 +60,8 @@ def _matches(value: Any, expected: Any) -> bool:
     if origin in (Sequence, list, tuple):
         if isinstance(value, str | bytes) or not isinstance(value, Sequence):  # an array is named as such
             return False
-        return not args or all(_matches(item, args[0]) for item in value)
+        items = typing.cast(Sequence[object], value)
+        return not args or all(_matches(item, args[0]) for item in items)
     # numpy is looked up, not imported: if it is not loaded, no argument is a numpy object (and the
     # command line, which checks its configs here, starts without it).
     np = sys.modules.get("numpy")
@@ -90,7 +91,9 @@ def _described(expected: Any, article: bool = True) -> str:
     if origin in (Sequence, list, tuple):
         name = f"list of {_described(args[0], article=False)}" if args else "list"
     else:
-        name = _NAMES.get(getattr(expected, "__qualname__", None), getattr(expected, "__name__", str(expected)))
+        qualname = getattr(expected, "__qualname__", None)
+        fallback = str(getattr(expected, "__name__", expected))
+        name = _NAMES.get(qualname, fallback) if isinstance(qualname, str) else fallback
     return a_or_an(name) if article and name != "True or False" else name
 
 

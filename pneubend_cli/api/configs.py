@@ -4,7 +4,7 @@ from collections.abc import Sequence
 from numbers import Integral
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from pneubend_cli.backends.base import Backend
     from pneubend_cli.experiment.progress import Progress
 
-PlantSource = str | PathLike | Sequence[str | PathLike] | None
+PlantSource = str | PathLike[str] | Sequence[str | PathLike[str]] | None
 
 
 class LoadedConfig(NamedTuple):
@@ -33,7 +33,7 @@ class LoadedConfig(NamedTuple):
         return self.anchor.resolve().parent
 
 
-ConfigSource = str | PathLike | dict | ExperimentConfig | LoadedConfig | None
+ConfigSource = str | PathLike[str] | dict[str, Any] | ExperimentConfig | LoadedConfig | None
 
 
 @checked
@@ -118,7 +118,7 @@ def loaded_config(
         raw, source = config.model_dump(mode="json", by_alias=True), "config model"
     elif isinstance(config, dict):
         raw, source = config, "config mapping"
-    elif isinstance(config, str | PathLike):
+    elif isinstance(config, str | PathLike):  # pyright: ignore[reportUnnecessaryIsInstance]: untyped callers
         path = Path(config)
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
     else:

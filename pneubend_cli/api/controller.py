@@ -11,7 +11,13 @@ from collections.abc import Sequence
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.api.configs import ConfigSource, loaded_config, method_of
 from pneubend_cli.config.controller import Method
-from pneubend_cli.control.cascade import ControllerOutput, controller_params, controller_step, initial_controller_state
+from pneubend_cli.control.cascade import (
+    ControllerOutput,
+    ControllerState,
+    controller_params,
+    controller_step,
+    initial_controller_state,
+)
 from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
@@ -70,7 +76,7 @@ class Controller:
             )
         self._params = controller_params(controller_config, self.method)
         self.dt_s = self._params.dt_s
-        self._state = None
+        self._state: ControllerState | None = None
         self.last: ControllerOutput | None = None
 
     def reset(self, first_ref_deg: float | None = None) -> None:
@@ -124,7 +130,7 @@ class Controller:
         return f"<Controller {self.method.value} at {1.0 / self.dt_s:g} Hz>"
 
 
-def _check_inputs(values) -> None:
+def _check_inputs(values: Sequence[tuple[str, float, float]]) -> None:
     """Refuse a reading or reference that no sensor or actuator could give, before it reaches the state."""
     for name, value, bound in values:
         if not math.isfinite(value) or abs(value) > bound:

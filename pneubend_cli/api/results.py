@@ -8,7 +8,7 @@ through the same writers: `RunResult.save` then `load_run` gives the same log ba
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pandas as pd
@@ -48,6 +48,10 @@ LOG_UNITS = {
     "angle_true_deg": "deg",
     "pressure_true_kpa": "kPa (gauge)",
 }
+# The unit of each metric column of `RunResult.table` and `Comparison.table`.
+METRIC_UNITS = {"e_max_deg": "deg", "e_min_deg": "deg", "e_abs_ave_pct": "%", "rmse_deg": "deg", "var_deg2": "deg^2"}
+# The columns naming a run in the summary tables, before the metrics: as summary.csv.
+RUN_COLUMNS = ("reference", "method")
 # A reference given as an array is saved beside the run's config, which names it.
 ARRAY_REFERENCE_FILE = "reference.csv"
 
@@ -58,12 +62,17 @@ class RunResult:
     Attributes
     ----------
     log : pandas.DataFrame
-        One row per control tick, the columns of log.csv; ``log.attrs["units"]`` maps
-        each column to its unit. A run streamed to a directory reads it from there on
-        first use.
+        One row per control tick, the columns of log.csv, each unit in its name
+        (``units`` spells them out). A run streamed to a directory reads it from there
+        on first use. Also `to_pandas`.
     metrics : TrackingMetrics
         ``e_max_deg, e_min_deg, e_abs_ave_pct, rmse_deg, var_deg2`` on
         ``e = theta_d - theta_measured`` (the paper's Tables III and IV).
+    table : pandas.DataFrame
+        The metrics as one row of `Comparison.table`: ``reference``, ``method`` and the
+        metrics' columns.
+    units : dict
+        The unit of every column of ``log`` and ``table``.
     config : ExperimentConfig
         The config of exactly this run (its method, seed and reference).
     manifest : dict
@@ -75,8 +84,10 @@ class RunResult:
     --------
     >>> import numpy as np, pneubend_cli as pb
     >>> run = pb.simulate(method="pid", reference=np.full(1000, 20.0))
-    >>> run.method, run.reference, len(run.log), run.log.attrs["units"]["pressure_kpa"]
+    >>> run.method, run.reference, len(run.log), run.units["pressure_kpa"]
     ('pid', 'array', 1000, 'kPa (gauge)')
+    >>> run.table.columns.tolist()
+    ['reference', 'method', 'e_max_deg', 'e_min_deg', 'e_abs_ave_pct', 'rmse_deg', 'var_deg2']
     """
 
     def __init__(
@@ -84,7 +95,7 @@ class RunResult:
         log: pd.DataFrame | None,
         metrics: TrackingMetrics,
         config: ExperimentConfig,
-        manifest: dict,
+        manifest: dict[str, Any],
         directory: Path | None = None,
     ):
         if log is None and directory is None:
@@ -101,8 +112,21 @@ class RunResult:
     @property
     def log(self) -> pd.DataFrame:
         if self._log is None:
+            assert self.directory is not None  # a result without its log has its directory (`__init__`)
             self._log = _read_log(self.directory / "log.csv")
         return self._log
+
+    @property
+    def table(self) -> pd.DataFrame:
+        return metrics_table([self])
+
+    @property
+    def units(self) -> dict[str, str]:
+        return {**{column: LOG_UNITS.get(column, "") for column in self.log.columns}, **METRIC_UNITS}
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The log, one row per control tick (``log``)."""
+        return self.log
 
     @property
     def method(self) -> str:
@@ -115,7 +139,7 @@ class RunResult:
         return self.config.references[0].name
 
     @checked
-    def save(self, directory: str | PathLike, *, figures: bool = True) -> Path:
+    def save(self, directory: str | PathLike[str], *, figures: bool = True) -> Path:
         """Write the run directory `pneubend run` writes (config.yaml, manifest.json, log.csv, metrics.json,
         figures) into `directory`, which must not exist or be empty.
 
@@ -146,12 +170,12 @@ class RunResult:
         reference = config.references[0]
         if getattr(reference, "path", None) == Path(ARRAY_REFERENCE_FILE):
             reference_csv = directory / ARRAY_REFERENCE_FILE
-            write_reference_csv(reference_csv, self.log["t_s"].to_numpy(), self.log["ref_deg"], exact=True)
+            write_reference_csv(reference_csv, self.log["t_s"].to_numpy(), self.log["ref_deg"].to_numpy(), exact=True)
         sink = run_dir.DirectorySink(directory, figures)
         sink.start(config, self.manifest)
         with sink.log(tuple(self.log.columns)):
             sink.append(self.log.to_numpy())
-        sink.complete(self._saved_as(directory))
+        sink.complete(_saved_outcome(self, directory))
         return directory
 
     def plot(self, kind: str = "tracking") -> "Figure":
@@ -173,7 +197,7 @@ class RunResult:
         >>> fig.axes[0].get_ylabel()
         'pressure [kPa]'
         """
-        return trace_figure(kind, [self], f"{Method(self.method).label}, {self.reference}")
+        return trace_figure(kind, [self], self.reference)
 
     def _repr_html_(self) -> str:
         return _metrics_html([self], f"{Method(self.method).label} on {self.reference}")
@@ -181,11 +205,6 @@ class RunResult:
     def __repr__(self) -> str:
         m = self.metrics
         return f"<RunResult {self.method} on {self.reference}: {len(self.log)} ticks, RMSE {m.rmse_deg:.3g} deg>"
-
-    def _saved_as(self, directory: Path) -> run_dir.RunOutcome:
-        """The run as the experiment's writers know it, once saved in `directory`."""
-        columns = tuple(self.log.columns)
-        return run_dir.RunOutcome(self.config, self.metrics, self.manifest, len(self.log), columns, run_dir=directory)
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -203,6 +222,11 @@ class Comparison:
         What the compare directory's ``manifest.json`` holds.
     directory : pathlib.Path or None
         The compare directory it was streamed to or read from; None for a comparison in memory.
+    table : pandas.DataFrame
+        The summary: one row per run, as summary.csv (``reference``, ``method`` and the
+        metrics, each unit in its column's name).
+    units : dict
+        The unit of every column of ``table`` and of `to_pandas`.
 
     Examples
     --------
@@ -214,27 +238,35 @@ class Comparison:
 
     runs: dict[tuple[str, str], RunResult]
     config: ExperimentConfig
-    manifest: dict
+    manifest: dict[str, Any]
     directory: Path | None = None
 
     @property
     def table(self) -> pd.DataFrame:
-        """The summary: one row per run, columns as summary.csv (trajectory, method and the metrics).
+        """The summary: one row per run, columns as summary.csv (reference, method and the metrics).
 
         Examples
         --------
         >>> import numpy as np, pneubend_cli as pb
         >>> comparison = pb.compare(methods=["pid", "two_dof"], references=[np.full(1000, 20.0)])
         >>> list(comparison.table.columns)
-        ['trajectory', 'method', 'e_max_deg', 'e_min_deg', 'e_abs_ave_pct', 'rmse_deg', 'var_deg2']
+        ['reference', 'method', 'e_max_deg', 'e_min_deg', 'e_abs_ave_pct', 'rmse_deg', 'var_deg2']
         """
-        from pneubend_cli.experiment import compare as compare_dir  # with report.html's writers: on use
+        return metrics_table(list(self.runs.values()))
 
-        rows = [(reference, method, *run.metrics) for (reference, method), run in self.runs.items()]
-        return pd.DataFrame(rows, columns=compare_dir.SUMMARY_COLUMNS)
+    @property
+    def units(self) -> dict[str, str]:
+        return {column: unit for run in self.runs.values() for column, unit in run.units.items()}
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Every run's log, one after the other: ``reference`` and ``method`` columns, then the log's."""
+        return pd.concat(
+            [run.log.assign(reference=reference, method=method) for (reference, method), run in self.runs.items()],
+            ignore_index=True,
+        ).pipe(lambda logs: logs[[*RUN_COLUMNS, *[c for c in logs.columns if c not in RUN_COLUMNS]]])
 
     @checked
-    def save(self, directory: str | PathLike) -> Path:
+    def save(self, directory: str | PathLike[str]) -> Path:
         """Write the compare directory `pneubend compare` writes (one run directory per run, summary tables,
         figures, report.html) into `directory`, which must not exist or be empty.
 
@@ -261,9 +293,9 @@ class Comparison:
 
         directory = _empty_directory(directory)
         write_resolved_config(directory / "config.yaml", self.config)
-        saved = []
+        saved: list[run_dir.RunOutcome] = []
         for (reference, method), run in self.runs.items():
-            saved.append(run._saved_as(run.save(directory / f"{reference}_{method}", figures=False)))
+            saved.append(_saved_outcome(run, run.save(directory / f"{reference}_{method}", figures=False)))
         compare_dir.write_compare_outputs(compare_dir.CompareResult(directory, saved, self.manifest))
         write_json(directory / "manifest.json", self.manifest)
         write_report(directory)
@@ -304,7 +336,7 @@ class Comparison:
 
 
 @checked
-def load_run(directory: str | PathLike) -> RunResult | Comparison:
+def load_run(directory: str | PathLike[str]) -> RunResult | Comparison:
     """Read a saved run directory (`pneubend run`, `RunResult.save`) or compare directory back.
 
     Parameters
@@ -340,13 +372,15 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
         raise InputError(f"{directory}: its work ended with status {status!r}, not 'completed'; nothing to load")
     config = load_config(directory / "config.yaml")
     if manifest.get("kind") == "compare":
-        names = manifest.get("completed_runs")
-        if not isinstance(names, list) or not names or not all(is_run_name(name) for name in names):
+        listed: object = manifest.get("completed_runs")
+        entries = cast(list[object], listed) if isinstance(listed, list) else []
+        names = [name for name in entries if isinstance(name, str) and is_run_name(name)]
+        if not names or len(names) != len(entries):
             raise InputError(
                 f"{directory / 'manifest.json'}: completed_runs: expected the names of the run directories in it, "
-                f"at least one (got {names!r})"
+                f"at least one (got {listed!r})"
             )
-        runs = {}
+        runs: dict[tuple[str, str], RunResult] = {}
         for name in names:
             run = _load_single(directory / name)
             runs[run.reference, run.method] = run
@@ -374,6 +408,12 @@ def load_run(directory: str | PathLike) -> RunResult | Comparison:
     return RunResult(log, _read_metrics(directory), config, manifest, directory)
 
 
+def _saved_outcome(run: RunResult, directory: Path) -> run_dir.RunOutcome:
+    """`run` as the experiment's writers know it, once saved in `directory`."""
+    columns = tuple(run.log.columns)
+    return run_dir.RunOutcome(run.config, run.metrics, run.manifest, len(run.log), columns, run_dir=directory)
+
+
 def _load_single(directory: Path) -> RunResult:
     run = load_run(directory)
     if not isinstance(run, RunResult):
@@ -381,14 +421,22 @@ def _load_single(directory: Path) -> RunResult:
     return run
 
 
-def trace_figure(kind: str, runs: list[RunResult], title: str) -> "Figure":
-    from pneubend_cli.plots.kinds import TRACE_KINDS
+def trace_figure(kind: str, runs: list[RunResult], reference: str) -> "Figure":
+    """A figure of `kind` of `runs` on `reference`, titled as `run`, `compare` and `plot` title theirs."""
+    from pneubend_cli.plots.kinds import TRACE_KINDS  # matplotlib: on use
     from pneubend_cli.plots.style import PAPER_LABELS, Trace
+    from pneubend_cli.plots.tracking import figure_title
 
     if kind not in TRACE_KINDS:
         raise InputError(f"figure kind {kind!r}: expected one of {', '.join(TRACE_KINDS)}")
     traces = [Trace(Method(r.method).label, Method(r.method).label, r.log) for r in runs]
-    return TRACE_KINDS[kind].figure(traces, title, PAPER_LABELS)
+    return TRACE_KINDS[kind].figure(traces, figure_title(reference, traces), PAPER_LABELS)
+
+
+def metrics_table(runs: list[RunResult]) -> pd.DataFrame:
+    """One row per run: its reference, method and metrics, the columns of summary.csv."""
+    rows = [(run.reference, run.method, *run.metrics) for run in runs]
+    return pd.DataFrame(rows, columns=[*RUN_COLUMNS, *TrackingMetrics._fields])
 
 
 def with_units(log: pd.DataFrame) -> pd.DataFrame:
@@ -400,7 +448,7 @@ def _metrics_html(runs: list[RunResult], caption: str) -> str:
     from html import escape
 
     head = "".join(f"<th>{escape(label)}</th>" for label in METRIC_LABELS.values())
-    rows = []
+    rows: list[str] = []
     for run in runs:
         cells = "".join(f"<td>{'undefined' if value is None else f'{value:.3g}'}</td>" for value in run.metrics)
         rows.append(f"<tr><th>{escape(run.reference)}</th><th>{escape(Method(run.method).label)}</th>{cells}</tr>")
@@ -410,7 +458,7 @@ def _metrics_html(runs: list[RunResult], caption: str) -> str:
     )
 
 
-def _empty_directory(directory: str | PathLike) -> Path:
+def _empty_directory(directory: str | PathLike[str]) -> Path:
     directory = Path(directory)
     if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
         raise InputError(f"{directory}: exists and is not an empty directory; save into a new one")

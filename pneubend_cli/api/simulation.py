@@ -26,7 +26,7 @@ from pneubend_cli.output_dirs import output_parent
 from pneubend_cli.references.resolve import Reference, tracked_references
 
 # A reference is a name in the config, a CSV file (t_s,angle_deg), or angles (deg), one per control tick.
-ReferenceSource = str | PathLike | Sequence[float] | np.ndarray
+ReferenceSource = str | PathLike[str] | Sequence[float] | np.ndarray
 # The name of a reference given as an array.
 ARRAY_REFERENCE_NAME = "array"
 # Columns of a run's log, at most (LOG_COLUMNS and a backend's two): what a run directory's size is checked for.
@@ -44,7 +44,7 @@ def simulate(
     plant: PlantSource = None,
     params: PlantSource = None,
     backend: str | None = None,
-    out: str | PathLike | None = None,
+    out: str | PathLike[str] | None = None,
     progress: bool | Progress = False,
 ) -> RunResult:
     """Track one reference with one method on the config's backend (the twin by default), as `pneubend run`.
@@ -137,8 +137,8 @@ def compare(
     plant: PlantSource = None,
     params: PlantSource = None,
     backend: str | None = None,
-    model: str | PathLike | None = None,
-    out: str | PathLike | None = None,
+    model: str | PathLike[str] | None = None,
+    out: str | PathLike[str] | None = None,
     progress: bool | Progress = False,
 ) -> Comparison:
     """Each method on each reference, the same seed (the same sensor noise) for all, as `pneubend compare`.
@@ -171,7 +171,7 @@ def compare(
     --------
     >>> import numpy as np, pneubend_cli as pb
     >>> comparison = pb.compare(methods=["pid", "ff_static"], references=[np.full(1000, 20.0)])
-    >>> comparison.table[["trajectory", "method"]].values.tolist()
+    >>> comparison.table[["reference", "method"]].values.tolist()
     [['array', 'pid'], ['array', 'ff_static']]
     """
     from pneubend_cli.backends.factory import make_backend
@@ -211,7 +211,7 @@ def compare(
 
 
 def _inverse_model_ready(
-    config: ExperimentConfig, methods: list[Method], out: str | PathLike | None, shown: Progress
+    config: ExperimentConfig, methods: list[Method], out: str | PathLike[str] | None, shown: Progress
 ) -> ExperimentConfig:
     """`config` with a checked inverse model if a method needs one: its file, or (writing under `out`) the
     twin identified first or its cached model."""
@@ -222,7 +222,7 @@ def _inverse_model_ready(
     return ready_inverse_model(config, None if out is None else Path(out), shown.note)
 
 
-def _out_dir(out: str | PathLike | None, ticks: int, what: str) -> Path | None:
+def _out_dir(out: str | PathLike[str] | None, ticks: int, what: str) -> Path | None:
     """The parent directory to write under, its disk checked for a log of `ticks` rows; None: in memory."""
     from pneubend_cli.experiment.sizes import check_log_fits
 

@@ -2,8 +2,10 @@
 
 Each study writes its directory, as its command does (an identification's model file is
 what `--plant` and the inverse-model controllers read; a tuning study lives in its
-storage; a robustness study keeps what finished): `out` is its parent, "results" unless
-told. Each returns the library's result, which names that directory.
+storage; a robustness study keeps what finished): `out` is its parent, ``results`` in the
+working directory if None. Each returns its result (`study_results`), which names that
+directory. The arguments every API function shares (``config``, ``seed``, ``jobs``,
+``out``, ``progress``) mean the same everywhere and default the same.
 """
 
 from collections.abc import Sequence
@@ -21,29 +23,35 @@ from pneubend_cli.api.configs import (
     new_work_dir,
     with_seed,
 )
+from pneubend_cli.api.study_results import IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.config.controller import PAPER_METHODS, Method
+from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
+from pneubend_cli.experiment import identify as identify_study
 from pneubend_cli.experiment.progress import Progress, progress_of
 from pneubend_cli.output_dirs import output_parent
+
+# Where a study writes when `out` is None: a directory of the working directory, as the commands' --out.
+DEFAULT_OUT = "results"
 
 
 @checked
 def identify(
     config: ConfigSource = None,
     *,
-    out: str | PathLike = "results",
+    out: str | PathLike[str] | None = None,
     seed: int | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     backend: str | None = None,
-    from_csv: str | PathLike | None = None,
+    from_csv: str | PathLike[str] | None = None,
     input_col: str | None = None,
     output_col: str | None = None,
     time_col: str | None = None,
     time_unit: str = "s",
     held_out_from: float | None = None,
     progress: bool | Progress = False,
-):
+) -> IdentifyResult:
     """Identify the actuator's hysteresis on the config's backend, or in a CSV, as `pneubend identify` does.
 
     The pressure loop alone drives a slow triangle and first-order reversal curves; the
@@ -54,8 +62,8 @@ def identify(
     ----------
     config : str, path, dict, ExperimentConfig or None
         As `load_config` takes it (its ``identify`` section sets the waveform and the fit).
-    out : str or path
-        Parent of the new identification directory.
+    out : str or path, optional
+        Parent of the new identification directory; ``results`` if None.
     seed, overrides, plant, backend, progress
         As `simulate`'s (seed and backend drive a backend: not with ``from_csv``).
     from_csv : str or path, optional
@@ -66,8 +74,8 @@ def identify(
     Returns
     -------
     IdentifyResult
-        ``run_dir`` (holding hysteresis_model.json and, for the twin family,
-        plant_fit.yaml), ``dead_zones``, ``fitting`` (every family's fit).
+        ``directory`` (holding hysteresis_model.json and, for the twin family,
+        plant_fit.yaml), ``table`` (the dead zones), ``families`` (every family's fit).
 
     Examples
     --------
@@ -75,35 +83,47 @@ def identify(
     >>> quick = ["identify.max_pressure_kpa=120", "identify.rate_kpa_s=60", "identify.cycles=2",
     ...          "identify.reversal_curves.angles_deg=[]", "identify.model=pi"]
     >>> result = pb.identify(out=tempfile.mkdtemp(), overrides=quick)
-    >>> sorted(p.name for p in result.run_dir.glob("*.json"))
+    >>> sorted(p.name for p in result.directory.glob("*.json"))
     ['hysteresis_model.json', 'manifest.json']
     """
     from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.identify import check_identify_size, identify_on_backend
 
     shown = progress_of(progress)
-    out = output_parent(out, "out")
+    parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if from_csv is not None:
         if backend is not None or seed is not None:
             raise InputError("backend and seed drive a backend; from_csv fits recorded data instead")
-        return _identify_csv(
-            configured(config, overrides, plant, None, None).config, out, shown,
+        analysis = _identify_csv(
+            configured(config, overrides, plant, None, None).config, parent, shown,
             Path(from_csv), input_col, output_col, time_col, time_unit, held_out_from,
         )  # fmt: skip
+        return IdentifyResult(analysis.run_dir, analysis)
     identify_config = with_seed(configured(config, overrides, plant, None, backend).config, seed)
-    check_identify_size(identify_config, out)
+    identify_study.check_identify_size(identify_config, parent)
     identify_backend = make_backend(identify_config)
     try:
-        run_dir = new_work_dir(out, "identify", shown, identify_backend)
-        return identify_on_backend(identify_config, identify_backend, run_dir, show_progress=shown.bars)
+        run_dir = new_work_dir(parent, "identify", shown, identify_backend)
+        assert run_dir is not None  # a parent directory is always given
+        analysis = identify_study.identify_on_backend(
+            identify_config, identify_backend, run_dir, show_progress=shown.bars
+        )
     finally:
         identify_backend.close()
+    return IdentifyResult(analysis.run_dir, analysis)
 
 
-def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, output_col, time_col, time_unit,
-                  held_out_from):  # fmt: skip
+def _identify_csv(
+    config: ExperimentConfig,
+    out: Path,
+    shown: Progress,
+    path: Path,
+    input_col: str | None,
+    output_col: str | None,
+    time_col: str | None,
+    time_unit: str,
+    held_out_from: float | None,
+) -> identify_study.IdentifyResult:
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
-    from pneubend_cli.experiment.identify import CsvSource, identify_from_csv
     from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 
     if not input_col or not output_col:
@@ -117,8 +137,10 @@ def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, out
         misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])
         if misfit:
             raise InputError(f"--model twin: {misfit}")
-    source = CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
-    return identify_from_csv(config, record, source, new_work_dir(out, f"identify_{path.stem}", shown))
+    source = identify_study.CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
+    run_dir = new_work_dir(out, f"identify_{path.stem}", shown)
+    assert run_dir is not None  # a parent directory is always given
+    return identify_study.identify_from_csv(config, record, source, run_dir)
 
 
 @checked
@@ -132,16 +154,16 @@ def tune(
     test: Sequence[str] | None = None,
     storage: str | None = None,
     study: str | None = None,
-    jobs: int | None = 1,
+    jobs: int | None = None,
     seed: int | None = None,
-    out: str | PathLike = "results",
+    out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     params: PlantSource = None,
     backend: str | None = None,
     allow_rig: bool = False,
     progress: bool | Progress = False,
-):
+) -> TuneResult:
     """Tune each method's gains on the twin with the same budget (Optuna), as `pneubend tune` does.
 
     Parameters
@@ -158,12 +180,12 @@ def tune(
     storage, study : str, optional
         An Optuna storage URL (``sqlite:///FILE``, ``journal:FILE``, ``postgresql://...``) and
         a study name (the same name resumes it).
-    jobs : int or None
+    jobs : int, optional
         Threads; None: one per core (one on the rig).
     seed : int, optional
         Seeds the sampler and the noise.
-    out : str or path
-        Parent of the ``tune_<study>`` directory.
+    out : str or path, optional
+        Parent of the ``tune_<study>`` directory; ``results`` if None.
     overrides, plant, params, backend, progress
         As `simulate`'s; ``progress`` is also told each finished trial (`Progress.trial`).
     allow_rig : bool
@@ -173,8 +195,8 @@ def tune(
     Returns
     -------
     TuneResult
-        ``tune_dir``, ``table`` (paper and tuned gains on the held-out references),
-        ``ranking`` and ``best`` (each method's best settings).
+        ``directory`` (the ``tune_<study>`` directory), ``table`` (paper and tuned gains
+        on the held-out references), ``ranking`` and ``best`` (each method's best settings).
 
     Examples
     --------
@@ -191,7 +213,9 @@ def tune(
 
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, params, backend)
-    chosen = list(dict.fromkeys(method_of(m) for m in methods)) if methods is not None else list(PAPER_METHODS)
+    chosen: list[Method] = (
+        list(dict.fromkeys(method_of(m) for m in methods)) if methods is not None else list(PAPER_METHODS)
+    )
     untunable = [m.value for m in chosen if m.inverse_feedforward]
     if untunable:
         raise InputError(f"--method {untunable[0]}: tune searches the paper's five methods' gains only")
@@ -204,105 +228,106 @@ def tune(
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
     try:
-        tune_dir = tune_dir_for(output_parent(out, "out"), request.study)
+        tune_dir = tune_dir_for(output_parent(DEFAULT_OUT if out is None else out, "out"), request.study)
         shown.started(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}")
-        return run_tune(request, tune_dir, shown.trial, rig)
+        tuned = run_tune(request, tune_dir, shown.trial, rig)
     finally:
         if rig is not None:
             rig.close()
+    return TuneResult(tuned.tune_dir, tuned.table, tuned.ranking, tuned.best, tuned.ranked_on)
 
 
 @checked
 def robust(
-    config: str | PathLike,
+    config: ConfigSource = None,
     *,
     samples: int,
     vary: Sequence[str] | None = None,
-    methods: Sequence[str] | None = None,
+    methods: Sequence[Method | str] | None = None,
     references: Sequence[str] | None = None,
     jobs: int | None = None,
     scheduler: str | None = None,
     seed: int | None = None,
-    out: str | PathLike = "results",
+    out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     progress: bool | Progress = False,
-    yes: bool = False,
-):
+) -> RobustResult:
     """Monte Carlo over plant variation, as `pneubend robust` does: every method on the same sampled plants.
 
     Parameters
     ----------
-    config : str or path
-        The nominal config file.
+    config : str, path, dict, ExperimentConfig or None
+        As `load_config` takes it: the nominal config; None: the paper's.
     samples : int
         Plants to draw around the config's twin.
     vary : sequence of str, optional
         ``PATH=DIST`` on plant parameters, e.g. ``"plant.mechanics.damping_ratio=+-20%"``;
         the twin's documented variation if not given.
-    methods : sequence of str, optional
-        Methods by name; the paper's five if not given.
+    methods : sequence of str or Method, optional
+        The methods to run; the paper's five if not given.
     references : sequence of str, optional
         Reference names of the config or CSV files; the config's first if not given.
     jobs, scheduler : optional
-        Local worker processes (default: the cores), or a Dask scheduler's address instead.
+        Local worker processes (None: one per core), or a Dask scheduler's address instead.
     seed : int, optional
         Seeds the plants, their noise and the confidence intervals.
-    out : str or path
+    out : str or path, optional
         Parent of the new robust directory (and of the inverse-model methods' cached
-        identification of the nominal twin, if they need one).
+        identification of the nominal twin, if they need one); ``results`` if None.
     overrides, plant, progress
-        As `simulate`'s.
-    yes : bool
-        Run more than 2000 runs (samples x references x methods), as ``--yes``; past
-        100000 a study is refused.
+        As `simulate`'s. A study of more than 100000 runs (samples x references x
+        methods) is refused (the limit ``MAX_STUDY_RUNS``); ``progress`` is told the size
+        first (`Progress.planned`), and may refuse it.
 
     Returns
     -------
     RobustResult
-        ``samples`` (one row per plant, reference and method), ``summary`` (medians) and
-        ``ratios`` (paired ratios to each baseline, with confidence intervals).
+        ``directory``, ``table`` (medians per reference and method), ``samples`` (one row
+        per plant, reference and method) and ``ratios`` (paired ratios to each baseline,
+        with confidence intervals).
 
     Examples
     --------
     >>> import tempfile, pneubend_cli as pb
     >>> one_short = ["references=[{kind: sine, name: s2, duration_s: 2}]"]
-    >>> result = pb.robust("configs/paper.yaml", samples=2, methods=["pid", "two_dof"], jobs=1,
-    ...                    out=tempfile.mkdtemp(), overrides=one_short)
-    >>> result.summary[["trajectory", "method"]].values.tolist()
+    >>> result = pb.robust(samples=2, methods=["pid", "two_dof"], jobs=1, out=tempfile.mkdtemp(),
+    ...                    overrides=one_short)
+    >>> result.table[["reference", "method"]].values.tolist()
     [['s2', 'pid'], ['s2', 'two_dof']]
     """
     from pneubend_cli.experiment.inverse_model import ready_inverse_model
     from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
     from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.experiment.sizes import check_study_runs
+    from pneubend_cli.experiment.sizes import check_study_limit
     from pneubend_cli.experiment.variation import default_variations, parse_variation
     from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 
     shown = progress_of(progress)
-    if not isinstance(config, str | PathLike):
-        raise InputError("robust: config must be a config file (its sampled plants are rebuilt from it in workers)")
+    loaded = configured(config, overrides, plant, None, None)
     variations = [parse_variation(text) for text in vary] if vary else default_variations()
-    chosen = list(dict.fromkeys(methods or DEFAULT_METHODS))
+    names = [m.value if isinstance(m, Method) else m for m in methods] if methods else DEFAULT_METHODS
+    chosen = list(dict.fromkeys(names))
     local_jobs = check_local_jobs(jobs, scheduler)
-    fragments = [Path(p) for p in ([plant] if isinstance(plant, str | PathLike) else plant or [])]
     plan = robust_plan(
-        Path(config), list(overrides), fragments, variations, chosen, _listed(references), samples, checked_seed(seed)
+        loaded.config, loaded.base_dir, variations, chosen, _listed(references), samples, checked_seed(seed)
     )
-    parent = output_parent(out, "out")
+    parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
         plan = replace(plan, nominal=ready_inverse_model(plan.nominal, parent, shown.note))
     shown.note(
         f"robust: {samples} plants x {len(plan.references)} references x {len(chosen)} methods = {plan.runs} runs"
     )
-    check_study_runs(plan.runs, yes, "robust")
+    check_study_limit(plan.runs, "robust")
+    shown.planned("robust", plan.runs)
     runner = open_runner(scheduler, local_jobs, ProcessRunner)
     try:
         out_dir = new_run_dir(parent, f"{timestamp()}_robust")
         shown.started(out_dir, kept=f"finished runs are in {out_dir / 'partial_samples.csv'}")
-        return run_robust(plan, runner, out_dir, lambda total: shown.bar("robust", total))
+        study = run_robust(plan, runner, out_dir, lambda total: shown.bar("robust", total))
     finally:
         runner.close()
+    return RobustResult(out_dir, study.summary, study.samples, study.ratios)
 
 
 def _listed(names: Sequence[str] | None) -> list[str] | None:

@@ -35,6 +35,7 @@ from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
 from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.experiment.sizes import check_study_runs
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
 from pneubend_cli.output_dirs import output_parent
@@ -86,10 +87,13 @@ ConfigArgument = Annotated[Path, typer.Argument(help="Experiment config (YAML)."
 OptionalConfigArgument = Annotated[
     Path | None, typer.Argument(help=f"Experiment config (YAML), default {DEFAULT_CONFIG}.", show_default=False)
 ]
-TrajectoryOption = Annotated[
+ReferencesOption = Annotated[
     list[str] | None,
-    typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file (t_s,angle_deg)."),
-]
+    typer.Option(
+        "--reference", "--trajectory", "-t",
+        help="A reference name from the config, or a CSV file (t_s,angle_deg); --trajectory is the former name.",
+    ),
+]  # fmt: skip
 
 
 def output_dir(text: str | Path) -> Path:
@@ -168,8 +172,9 @@ class CommandProgress(Progress):
     """What a command shows of its work: bars and notes on stderr, trials on stdout; and where the work went,
     for `reported_ending`."""
 
-    def __init__(self) -> None:
+    def __init__(self, yes: bool = False) -> None:
         super().__init__(bars=True)
+        self.yes = yes
         self.directory: Path | None = None
         self.backend: Backend | None = None
         self.kept: str | None = None
@@ -180,9 +185,12 @@ class CommandProgress(Progress):
     def note(self, text: str) -> None:
         typer.echo(text, err=True)
 
-    def trial(self, method: Method, trial) -> None:
-        value = "pruned" if trial.value is None else f"{trial.value:.4g}"
-        console.print(f"  {method.label:12s} trial {trial.number:4d}: {value}", highlight=False)
+    def planned(self, what: str, runs: int) -> None:
+        check_study_runs(runs, self.yes, what)
+
+    def trial(self, method: Method, trial, objective: str) -> None:
+        value = "pruned" if trial.value is None else f"{objective} = {trial.value:.4g}"
+        console.print(f"  {method.label:12s} trial {trial.number:4d}: {value}", highlight=False, markup=False)
 
 
 @contextmanager

@@ -14,9 +14,9 @@ from pneubend_cli.cli.app import (
     OutOption,
     ParamsOption,
     PlantOption,
+    ReferencesOption,
     SeedOption,
     SetOption,
-    TrajectoryOption,
     app,
     console,
     default_config,
@@ -34,9 +34,15 @@ def run(
     method: Annotated[
         Method | None, typer.Option("--method", "-m", help="Control method (default: the config's).")
     ] = None,
-    trajectory: Annotated[
-        str | None, typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file.")
-    ] = None,
+    reference: Annotated[
+        str | None,
+        typer.Option(
+            "--reference",
+            "--trajectory",
+            "-t",
+            help="A reference name from the config, or a CSV file; --trajectory is the former name.",
+        ),
+    ] = None,  # fmt: skip
     seed: SeedOption = None,
     out: OutOption = Path("results"),
     backend_name: BackendOption = None,
@@ -50,7 +56,7 @@ def run(
         config = load(config_path, overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import simulate  # numpy, pandas and the rest: once the config is valid
 
-        result = simulate(config, method=method, reference=trajectory, out=out, progress=progress)
+        result = simulate(config, method=method, reference=reference, out=out, progress=progress)
     m = result.metrics
     abs_ave = "undefined" if m.e_abs_ave_pct is None else f"{m.e_abs_ave_pct:.3g} %"
     console.print(
@@ -64,7 +70,7 @@ def run(
 @app.command()
 def compare(
     config_path: OptionalConfigArgument = None,
-    trajectory: TrajectoryOption = None,
+    references: ReferencesOption = None,
     method: MethodsOption = None,
     model: Annotated[
         Path | None,
@@ -87,7 +93,7 @@ def compare(
         config = load(config_path or default_config(), overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import compare as compare_methods  # likewise
 
-        result = compare_methods(config, methods=method, references=trajectory, model=model, out=out, progress=progress)
+        result = compare_methods(config, methods=method, references=references, model=model, out=out, progress=progress)
     from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION
     from pneubend_cli.analysis.paper_tables import PAPER_TABLES
     from pneubend_cli.analysis.tables import console_table

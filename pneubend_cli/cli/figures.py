@@ -38,7 +38,26 @@ def plot(
     fitted hysteresis model driven by each log's measured input over its loop."""
     from pneubend_cli.plots.saved import regenerate_figures
 
+    target = out if out is not None or len(directories) != 1 else directories[0]
+    existing = _files_in(target)
     with reported_errors():
         paths = regenerate_figures(directories, [k.value for k in kind] if kind else ["all"], out, fmt, model)
     for path in paths:
         typer.echo(f"wrote {path}")
+    replaced = [path.name for path in paths if path in existing]
+    if replaced:
+        typer.echo(
+            f"replaced {len(replaced)} existing figure(s) in {target}: {', '.join(replaced)}"
+            " (pass --out DIR to keep them)",
+            err=True,
+        )
+
+
+def _files_in(directory: Path | None) -> set[Path]:
+    """The files in `directory` before any figure is drawn, to name those a figure replaces."""
+    if directory is None or not directory.is_dir():
+        return set()
+    try:
+        return {path for path in directory.iterdir() if path.is_file()}
+    except OSError:  # unreadable: regenerate_figures names the problem
+        return set()

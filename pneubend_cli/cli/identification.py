@@ -100,7 +100,7 @@ def identify(
             output_col=output_col, time_col=time_col, time_unit=time_unit or "s", held_out_from=held_out_from,
             progress=progress,
         )  # fmt: skip
-    _report(result)
+    _report(result.analysis)
 
 
 def _csv_only(input_col, output_col, time_col, time_unit, held_out_from) -> dict:

@@ -10,9 +10,9 @@ from pneubend_cli.cli.app import (
     ConfigArgument,
     OutOption,
     PlantOption,
+    ReferencesOption,
     SchedulerOption,
     SetOption,
-    TrajectoryOption,
     YesOption,
     app,
     reported,
@@ -34,7 +34,7 @@ def robust(
     method: Annotated[
         list[str] | None, typer.Option("--method", "-m", help="A method to run, by name (default: the paper's five).")
     ] = None,
-    trajectory: TrajectoryOption = None,
+    references: ReferencesOption = None,
     scheduler: SchedulerOption = None,
     jobs: Annotated[
         int | None, typer.Option("--jobs", "-j", help="Local worker processes, 1 up to the cores (default: the cores).")
@@ -48,17 +48,17 @@ def robust(
     yes: YesOption = False,
 ) -> None:
     """Monte Carlo over plant variation: every method on the same sampled plants, medians and paired ratios with CIs."""
-    progress = CommandProgress()
+    progress = CommandProgress(yes=yes)
     with reported(progress):
         from pneubend_cli.api.studies import robust as robust_study
 
         result = robust_study(
-            config_path, samples=samples, vary=vary, methods=method, references=trajectory, jobs=jobs,
-            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress, yes=yes,
+            config_path, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
+            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
         )  # fmt: skip
     from pneubend_cli.analysis.robustness import markdown_summary
     from pneubend_cli.experiment.robust import METHODS
 
-    labels = {name: METHODS[name].label for name in result.summary["method"].unique()}
-    typer.echo(markdown_summary(result.summary, labels))
+    labels = {name: METHODS[name].label for name in result.table["method"].unique()}
+    typer.echo(markdown_summary(result.table, labels))
     typer.echo(f"robust directory: {progress.directory}")

@@ -11,10 +11,10 @@ from pneubend_cli.cli.app import (
     MethodsOption,
     OutOption,
     PlantOption,
+    ReferencesOption,
     SchedulerOption,
     SeedOption,
     ThreadsOption,
-    TrajectoryOption,
     YesOption,
     app,
     reported_ending,
@@ -35,7 +35,7 @@ def sweep(
         ),
     ],
     method: MethodsOption = None,
-    trajectory: TrajectoryOption = None,
+    reference: ReferencesOption = None,
     jobs: ThreadsOption = None,
     seed: SeedOption = None,
     out: OutOption = Path("results"),
@@ -66,11 +66,11 @@ def sweep(
             raise InputError("--jobs sets this machine's threads; with --scheduler the cluster's workers run the tasks")
         jobs = check_jobs(default_jobs() if jobs is None else jobs)
         fixed = fixed or []
-        points, references, runs = sweep_size(config_path, fixed, plant or [], axes, methods, trajectory)
+        points, references, runs = sweep_size(config_path, fixed, plant or [], axes, methods, reference)
         typer.echo(f"sweep: {points} points x {references} references x {len(methods)} methods = {runs} runs", err=True)
         check_study_runs(runs, yes, "sweep")
         # Every point is validated here, before any directory is made.
-        first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, trajectory, seed)
+        first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, reference, seed)
         runner = DaskRunner(scheduler) if scheduler else None
         sweep_dir = new_run_dir(out, f"{timestamp()}_sweep")
     progress = CommandProgress()
@@ -87,8 +87,8 @@ def sweep(
         typer.echo(f"{len(failed)} of {len(tasks)} runs diverged; they are listed in {sweep_dir / 'failed.csv'}")
     typer.echo(f"{len(tasks)} runs; lowest RMSE per reference and method:")
     if not frame.empty:
-        best = frame.loc[frame.groupby(["trajectory", "method"], sort=False)["rmse_deg"].idxmin()]
+        best = frame.loc[frame.groupby(["reference", "method"], sort=False)["rmse_deg"].idxmin()]
         for row in best.itertuples(index=False):
             point = ", ".join(f"{a.path}={row[i]}" for i, a in enumerate(axes))
-            typer.echo(f"  {row.trajectory:>12s} {Method(row.method).label:12s} {row.rmse_deg:.3g} deg at {point}")
+            typer.echo(f"  {row.reference:>12s} {Method(row.method).label:12s} {row.rmse_deg:.3g} deg at {point}")
     typer.echo(f"sweep directory: {sweep_dir}")

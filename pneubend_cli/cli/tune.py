@@ -77,4 +77,4 @@ def tune(
     console.print(result.table.to_string(float_format=lambda v: f"{v:.3g}"), soft_wrap=True)
     console.print(UNITS)
     console.print(f"ranking on {SET_NAMES[result.ranked_on]} (tuned, mean RMSE): " + " < ".join(result.ranking))
-    console.print(f"tune directory: {result.tune_dir}")
+    console.print(f"tune directory: {result.directory}")

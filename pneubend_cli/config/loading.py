@@ -55,7 +55,7 @@ def load_config(
 
 
 def config_from_mapping(
-    raw: dict,
+    raw: dict[str, Any],
     overrides: Sequence[str] = (),
     plant_fragments: Sequence[Path] = (),
     source: str = "config mapping",

@@ -173,7 +173,7 @@ def controller_params(
 
 
 @njit(cache=True)
-def initial_controller_state(params, first_ref_deg):
+def initial_controller_state(params: ControllerParams, first_ref_deg: float) -> ControllerState:
     """At rest, with the differentiators primed on the first reference value (no start-up kick)."""
     return ControllerState(
         ref_previous_deg=first_ref_deg,
@@ -192,7 +192,9 @@ def initial_controller_state(params, first_ref_deg):
 
 # Inlined into the compiled loops that call it every tick (numba IR), as actuator.advance is.
 @njit(cache=True, inline="always")
-def controller_step(params, state, ref_deg, angle_deg, pressure_kpa):
+def controller_step(
+    params: ControllerParams, state: ControllerState, ref_deg: float, angle_deg: float, pressure_kpa: float
+) -> tuple[ControllerState, ControllerOutput]:
     """One control tick: measured angle and pressure in, valve voltage out. Returns (state, output)."""
     dt = params.dt_s
     scale = params.increment_scale

@@ -2,7 +2,7 @@
 
 `run_compare` is the one implementation, for `pneubend compare` and the API's `compare`.
 The compare directory holds one run directory per (reference, method), summary.csv
-(`trajectory,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2`), the tables
+(`reference,method,e_max_deg,e_min_deg,e_abs_ave_pct,rmse_deg,var_deg2`), the tables
 as Markdown (summary.md) and LaTeX (summary.tex), comparison figures, the resolved
 config (config.yaml), a manifest and, once every run completed, report.html.
 """
@@ -10,6 +10,7 @@ config (config.yaml), a manifest and, once every run completed, report.html.
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -36,14 +37,14 @@ from pneubend_cli.experiment.rundir import provenance, write_json, write_resolve
 from pneubend_cli.references.resolve import Reference
 from pneubend_cli.report import write_report
 
-SUMMARY_COLUMNS = ("trajectory", "method", *TrackingMetrics._fields)
+SUMMARY_COLUMNS = ("reference", "method", *TrackingMetrics._fields)
 
 
 @dataclass(frozen=True)
 class CompareResult:
     compare_dir: Path | None  # None: the runs' logs are kept in memory
     runs: list[RunOutcome]
-    manifest: dict
+    manifest: dict[str, Any]
 
     def table(self, reference: str) -> dict[Method, TrackingMetrics]:
         return {r.method: r.metrics for r in self.runs if r.reference == reference}
@@ -157,4 +158,5 @@ def _write_figures(result: CompareResult) -> None:
         traces = [
             plots.Trace(r.method.label, r.method.label, r.read_log()) for r in result.runs if r.reference == reference
         ]
-        plots.write_trace_figures(traces, RUN_FIGURES, result.compare_dir, suffix=f"_{reference}", title=reference)
+        title = plots.figure_title(reference, traces)
+        plots.write_trace_figures(traces, RUN_FIGURES, result.compare_dir, suffix=f"_{reference}", title=title)

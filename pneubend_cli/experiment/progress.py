@@ -99,8 +99,12 @@ class Progress:
     def note(self, text: str) -> None:
         """A line worth showing the user (an inverse model identified first, a study's size)."""
 
-    def trial(self, method: "Method", trial: "FrozenTrial") -> None:
-        """A tuning trial of `method` finished."""
+    def planned(self, what: str, runs: int) -> None:
+        """A study of `runs` runs is about to start; raising InputError here refuses it (the command line
+        asks for --yes past a size)."""
+
+    def trial(self, method: "Method", trial: "FrozenTrial", objective: str) -> None:
+        """A tuning trial of `method` finished; its value is `objective` (``"mean RMSE [deg] + penalties"``)."""
 
 
 def progress_of(progress: "bool | Progress") -> Progress:

@@ -29,7 +29,6 @@ import pandas as pd
 from pneubend_cli.analysis.robustness import ratio_table, summary_table
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.inverse_feedforward import configured_model, feedforward_pressure_kpa
 from pneubend_cli.errors import InputError
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task
@@ -126,9 +125,8 @@ class RobustPlan:
 
 
 def robust_plan(
-    config_path: Path,
-    overrides: list[str],
-    plant_fragments: list[Path],
+    nominal: ExperimentConfig,
+    base_dir: Path,
     variations: list[Variation],
     methods: list[str],
     reference_choices: list[str] | None,
@@ -141,12 +139,11 @@ def robust_plan(
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise InputError(f"--method {unknown[0]}: expected one of {', '.join(METHODS)}")
-    nominal = load_config(config_path, overrides, plant_fragments)
     if nominal.backend != "sim":
         raise InputError("robust runs on the sim backend only; set backend: sim")
     columns = check_variations(variations, nominal.plant)
     dt_s, theta_max_deg = nominal.controller.dt_s, nominal.controller.tuner.theta_max_deg
-    chosen = select_references(nominal.references, config_path.resolve().parent, reference_choices)
+    chosen = select_references(nominal.references, base_dir, reference_choices)
     if reference_choices is None:
         chosen = chosen[:1]  # like `run`: the config's first reference unless others are named
     references = [(r.name, build_reference(r, dt_s, theta_max_deg, Path.cwd()).angle_deg) for r in chosen]
@@ -157,8 +154,8 @@ def robust_plan(
 
 @dataclass(frozen=True)
 class RobustResult:
-    samples: pd.DataFrame  # one row per (sample, trajectory, method)
-    summary: pd.DataFrame  # one row per (trajectory, method)
+    samples: pd.DataFrame  # one row per (sample, reference, method)
+    summary: pd.DataFrame  # one row per (reference, method)
     ratios: pd.DataFrame  # paired ratios of every metric to each baseline
 
 
@@ -182,7 +179,7 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
         "status": "running",
         "samples": len(plan.samples),
         "methods": plan.methods,
-        "trajectories": [name for name, _ in plan.references],
+        "references": [name for name, _ in plan.references],
         "variations": {v.path: v.text for v in plan.variations},
         "seed": plan.seed,
         "runs": plan.runs,
@@ -224,14 +221,14 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
 
 
 def samples_frame(plan: RobustPlan, rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """The rows in (sample, trajectory, method) order, whatever order they arrived in."""
-    columns = ["sample", "trajectory", "method", "status", "noise_seed", "draws", *_METRIC_COLUMNS, *plan.columns]
+    """The rows in (sample, reference, method) order, whatever order they arrived in."""
+    columns = ["sample", "reference", "method", "status", "noise_seed", "draws", *_METRIC_COLUMNS, *plan.columns]
     frame = pd.DataFrame(rows, columns=columns)
     order = {m: i for i, m in enumerate(plan.methods)}
     refs = {name: i for i, (name, _) in enumerate(plan.references)}
-    keys = {"method": order, "trajectory": refs}
+    keys = {"method": order, "reference": refs}
     return frame.sort_values(
-        ["sample", "trajectory", "method"], key=lambda col: col.map(keys[col.name]) if col.name in keys else col
+        ["sample", "reference", "method"], key=lambda col: col.map(keys[col.name]) if col.name in keys else col
     ).reset_index(drop=True)
 
 
@@ -262,9 +259,9 @@ def _batch(plan: RobustPlan, group: list[PlantSample], prepared: dict[str, Any])
     return keys, tasks
 
 
-def _row(plan: RobustPlan, sample: PlantSample, trajectory: str, method: str, outcome: Outcome) -> dict[str, Any]:
+def _row(plan: RobustPlan, sample: PlantSample, reference: str, method: str, outcome: Outcome) -> dict[str, Any]:
     row: dict[str, Any] = {
-        "sample": sample.index, "trajectory": trajectory, "method": method, "noise_seed": sample.noise_seed,
+        "sample": sample.index, "reference": reference, "method": method, "noise_seed": sample.noise_seed,
         "draws": sample.draws,
     }  # fmt: skip
     if outcome.metrics is not None:

@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -52,7 +53,7 @@ class RunOutcome:
 
     config: ExperimentConfig
     metrics: TrackingMetrics
-    manifest: dict
+    manifest: dict[str, Any]
     ticks: int
     columns: tuple[str, ...]
     log: np.ndarray | None = None
@@ -158,7 +159,7 @@ class RunSink:
     manifest_path: Path | None = None  # where the manifest records the ending (None: in memory only)
     rows = 0
 
-    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+    def start(self, config: ExperimentConfig, manifest: dict[str, Any]) -> None:
         """The run starts: its resolved config and its manifest (status "running")."""
 
     @contextmanager
@@ -208,7 +209,7 @@ class DirectorySink(RunSink):
         self._csv: CsvLog | None = None
         self._dt_s = 0.0
 
-    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+    def start(self, config: ExperimentConfig, manifest: dict[str, Any]) -> None:
         write_resolved_config(self.run_dir / "config.yaml", config)
         write_json(self.manifest_path, manifest)
         self._dt_s = config.controller.dt_s
@@ -302,4 +303,5 @@ def write_run_figures(result: RunOutcome) -> None:
     from pneubend_cli import plots
 
     trace = plots.Trace(result.method.label, result.method.label, result.read_log())
-    plots.write_trace_figures([trace], RUN_FIGURES, result.run_dir, title=f"{result.method.label}, {result.reference}")
+    title = plots.figure_title(result.reference, [trace])
+    plots.write_trace_figures([trace], RUN_FIGURES, result.run_dir, title=title)

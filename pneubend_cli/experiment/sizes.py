@@ -30,12 +30,20 @@ def planned_ticks(duration_s: float, dt_s: float, what: str) -> int:
 
 
 def check_study_runs(runs: int, yes: bool, what: str) -> None:
-    """A study of `runs` runs (a sweep's grid, robust's samples): refused past MAX_STUDY_RUNS; above
-    CONFIRM_STUDY_RUNS only with --yes (``yes``), since it would run for a long time unasked."""
-    if runs > MAX_STUDY_RUNS:
-        raise InputError(f"{what} of {runs} runs exceeds the limit of {MAX_STUDY_RUNS}; run fewer or split it")
+    """A study of `runs` runs (a sweep's grid, robust's samples) from the command line: refused past
+    MAX_STUDY_RUNS; above CONFIRM_STUDY_RUNS only with --yes (``yes``), since it would run for a long time
+    unasked."""
+    check_study_limit(runs, what)
     if runs > CONFIRM_STUDY_RUNS and not yes:
         raise InputError(f"{what} of {runs} runs (more than {CONFIRM_STUDY_RUNS}): pass --yes to run it")
+
+
+def check_study_limit(runs: int, what: str) -> None:
+    """A study of `runs` runs refused past MAX_STUDY_RUNS, the limit named."""
+    if runs > MAX_STUDY_RUNS:
+        raise InputError(
+            f"{what} of {runs} runs exceeds the limit of {MAX_STUDY_RUNS} runs (MAX_STUDY_RUNS); run fewer or split it"
+        )
 
 
 def check_memory(bytes_needed: float, what: str) -> None:

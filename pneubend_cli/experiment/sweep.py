@@ -169,7 +169,7 @@ def run_tasks(
 
 
 def summary_frame(axes: list[SweepAxis], results: list[tuple[SweepTask, Outcome]]) -> pd.DataFrame:
-    """One row per completed run: the swept settings, then `trajectory, method` and the metric columns of compare."""
+    """One row per completed run: the swept settings, then `reference, method` and the metric columns of compare."""
     rows = [{**_grid_cells(axes, task), **outcome.metrics._asdict()} for task, outcome in results if outcome.metrics]
     return _sorted(pd.DataFrame(rows, columns=[*_grid_columns(axes), *TrackingMetrics._fields]), axes)
 
@@ -191,12 +191,12 @@ def default_jobs() -> int:
 
 
 def _grid_columns(axes: list[SweepAxis]) -> list[str]:
-    return [a.column for a in axes] + ["trajectory", "method"]
+    return [a.column for a in axes] + ["reference", "method"]
 
 
 def _grid_cells(axes: list[SweepAxis], task: SweepTask) -> dict[str, Any]:
     settings = {a.column: _cell(v) for a, v in zip(axes, task.point)}
-    return {**settings, "trajectory": _reference_name(task.reference), "method": task.method.value}
+    return {**settings, "reference": _reference_name(task.reference), "method": task.method.value}
 
 
 def _sorted(frame: pd.DataFrame, axes: list[SweepAxis]) -> pd.DataFrame:

@@ -29,7 +29,7 @@ REVERSAL_TOLERANCE = 0.01
 # The probe's 500 Hz loop: its dead zones are measured with this fixed width.
 SMOOTHING_TICKS = 11
 
-DEAD_ZONE_COLUMNS = ("direction", "angle_deg", "pressure_kpa", "width_kpa")
+DEAD_ZONE_COLUMNS = ("direction", "angle_deg", "pressure_kpa", "width_kpa", "rate_kpa_s")
 
 
 class DeadZone(NamedTuple):
@@ -37,6 +37,7 @@ class DeadZone(NamedTuple):
     angle_deg: float  # output at the reversal
     pressure_kpa: float  # input at the reversal
     width_kpa: float  # NaN if the output never moved before the next reversal
+    rate_kpa_s: float  # mean input rate of the sweep into the reversal; NaN without a time column
     index: int  # sample of the reversal
 
 
@@ -95,20 +96,32 @@ def dead_zones_at(
     turns: list[Turn],
     threshold: float,
     smoothing_samples: int,
+    time_s: np.ndarray | None = None,
 ) -> list[DeadZone]:
     """One DeadZone per turn (index, direction), e.g. from `reversals.measured_reversals` when no
-    clean reference exists; the reversal's extreme is sought between its neighbouring turns."""
+    clean reference exists; the reversal's extreme is sought between its neighbouring turns. Its rate is
+    the input's mean rate from the extreme before (or the first sample) to this one, over `time_s`."""
     if not threshold > 0:
         raise ValueError("the dead-zone threshold must be positive")
     pressure = moving_average(np.asarray(input_values, dtype=float), smoothing_samples)
     angle = moving_average(np.asarray(output_values, dtype=float), smoothing_samples)
     ends = [index for index, _ in turns[1:]] + [len(pressure)]
     zones = []
+    before = 0
     for ((_, direction), end), (window, sign) in zip(zip(turns, ends), _windows(turns, len(pressure))):
         extreme = window.start + int(np.argmax(sign * pressure[window]))
         after = angle[extreme : max(end, extreme + 1)]
         travelled = np.maximum.accumulate(sign * after) - sign * after  # motion back from the extreme
         moved = np.flatnonzero(travelled >= threshold)
         width = abs(pressure[extreme] - pressure[extreme + moved[0]]) if moved.size else float("nan")
-        zones.append(DeadZone(direction, float(angle[extreme]), float(pressure[extreme]), float(width), extreme))
+        rate = _mean_rate(pressure, time_s, before, extreme)
+        zones.append(DeadZone(direction, float(angle[extreme]), float(pressure[extreme]), float(width), rate, extreme))
+        before = extreme
     return zones
+
+
+def _mean_rate(values: np.ndarray, time_s: np.ndarray | None, start: int, stop: int) -> float:
+    """|values[stop] - values[start]| per second between the two samples; NaN without times or time between."""
+    if time_s is None or not time_s[stop] > time_s[start]:
+        return float("nan")
+    return float(abs(values[stop] - values[start]) / (time_s[stop] - time_s[start]))

@@ -21,7 +21,6 @@ from pneubend_cli.identification.models import FAMILIES, HYSTERESIS_FAMILIES, Fi
 from pneubend_cli.identification.models.twin import TwinModel
 from pneubend_cli.identification.record import IdentificationRecord, twin_misfit
 from pneubend_cli.identification.selection import FamilyResult, choose, compare_families, family_table
-from pneubend_cli.signals import moving_average
 
 
 class Signals(NamedTuple):
@@ -84,7 +83,7 @@ def fit_families(
 def fit_data(record: IdentificationRecord, smoothing: int) -> FitData:
     interval = None if record.time_s is None else np.append(np.diff(record.time_s), 0.0)
     return FitData(
-        moving_average(np.asarray(record.pressure_kpa, dtype=float), smoothing),
+        record.smoothed_pressure_kpa(smoothing),
         np.asarray(record.angle_deg, dtype=float),
         ~record.held_out,
         np.asarray(record.run_starts, dtype=np.int64),

@@ -26,7 +26,6 @@ from pneubend_cli.identification.model import max_lag_step_s, simulate_angle_deg
 from pneubend_cli.identification.record import IdentificationRecord
 from pneubend_cli.plant.hysteresis import HysteresisParams
 from pneubend_cli.plant.mechanics import MechanicsParams
-from pneubend_cli.signals import moving_average
 
 # Bounds of the fitted natural frequency; the lag's integration step follows the upper one.
 NATURAL_FREQUENCY_BOUNDS_HZ = (0.1, 20.0)
@@ -94,7 +93,7 @@ class _Problem:
     ):
         self.record = record
         self.n = config.operators
-        self.pressure = moving_average(np.asarray(record.pressure_kpa, dtype=float), smoothing)
+        self.pressure = record.smoothed_pressure_kpa(smoothing)
         self.fitted = ~record.held_out
         self.fitted_until = int(np.flatnonzero(self.fitted)[-1]) + 1
         self.target = record.angle_deg[: self.fitted_until][self.fitted[: self.fitted_until]]

@@ -14,6 +14,7 @@ from pneubend_cli.csv_columns import read_numeric_columns
 from pneubend_cli.errors import InputError
 from pneubend_cli.identification.deadzones import DeadZone, choose_smoothing, dead_zones_at
 from pneubend_cli.identification.reversals import Turn, measured_reversals, reversal_indices
+from pneubend_cli.signals import moving_average
 
 # Seconds per unit of a CSV's time column.
 TIME_UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
@@ -35,6 +36,12 @@ class IdentificationRecord(NamedTuple):
         bounds = [*self.run_starts.tolist(), self.pressure_kpa.size]
         return [slice(start, stop) for start, stop in zip(bounds[:-1], bounds[1:])]
 
+    def smoothed_pressure_kpa(self, smoothing_samples: int) -> np.ndarray:
+        """The input's moving average within each run: a window across a reset would blend the run before
+        into the first samples of the next, and start the model there away from rest."""
+        pressure = np.asarray(self.pressure_kpa, dtype=float)
+        return np.concatenate([moving_average(pressure[run], smoothing_samples) for run in self.runs()])
+
     def turns(self, min_swing_fraction: float) -> list[Turn]:
         """Reversals: the reference's where one exists, else the measured input's."""
         if self.pressure_ref_kpa is not None:
@@ -55,7 +62,10 @@ class IdentificationRecord(NamedTuple):
         for run in self.runs():
             part = self._part(run)
             turns = part.turns(min_swing_fraction)
-            for zone in dead_zones_at(part.pressure_kpa, part.angle_deg, turns, threshold, smoothing_samples):
+            zones_of_run = dead_zones_at(
+                part.pressure_kpa, part.angle_deg, turns, threshold, smoothing_samples, part.time_s
+            )
+            for zone in zones_of_run:
                 zones.append(zone._replace(index=zone.index + run.start))
         return zones
 

@@ -2,6 +2,7 @@
 
 import math
 
+from rich.markup import escape
 from rich.table import Table
 
 from pneubend_cli.config.plant import PlantConfig
@@ -11,26 +12,30 @@ from pneubend_cli.identification.fit import HysteresisFit
 
 
 def _with_unit(name: str, unit: str | None) -> str:
-    return f"{name} [{unit}]" if unit else name
+    """A column heading with its unit, escaped: rich would take a bare ``[deg]`` for a style and drop it."""
+    return escape(f"{name} [{unit}]") if unit else name
 
 
 def dead_zone_console_table(zones: list[DeadZone], threshold: float, signals: Signals) -> Table:
     out_unit = f" {signals.output_unit}" if signals.output_unit else ""
     title = f"dead zones ({signals.output_name} moved back {threshold:.3g}{out_unit})"
     table = Table(title=title, title_justify="left")
+    rate_unit = f"{signals.input_unit}/s" if signals.input_unit else "per s"
     names = ("direction", _with_unit(signals.output_name, signals.output_unit),
-             _with_unit(signals.input_name, signals.input_unit), _with_unit("width", signals.input_unit))  # fmt: skip
+             _with_unit(signals.input_name, signals.input_unit), _with_unit("width", signals.input_unit),
+             _with_unit("rate", rate_unit))  # fmt: skip
     for name in names:
         table.add_column(name, justify="left" if name == "direction" else "right")
     for zone in zones:
         width = "-" if math.isnan(zone.width_kpa) else f"{zone.width_kpa:.4g}"
-        table.add_row(zone.direction, f"{zone.angle_deg:.4g}", f"{zone.pressure_kpa:.4g}", width)
+        rate = "-" if math.isnan(zone.rate_kpa_s) else f"{zone.rate_kpa_s:.3g}"
+        table.add_row(zone.direction, f"{zone.angle_deg:.4g}", f"{zone.pressure_kpa:.4g}", width, rate)
     return table
 
 
 def family_console_table(fitting: FamilyFits, signals: Signals) -> Table:
     """Fitted and validation RMSE of every family, absolute and in % of the output's range."""
-    unit = f" [{signals.output_unit}]" if signals.output_unit else ""
+    unit = escape(f" [{signals.output_unit}]") if signals.output_unit else ""
     validation = fitting.chosen.validation
     title = f"model families (val.: {validation}; % of the output's range; * chosen)"
     table = Table(title=title, title_justify="left")

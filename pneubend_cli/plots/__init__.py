@@ -11,6 +11,7 @@ import importlib
 _SOURCES = {
     "AxisLabels": "style",
     "Trace": "style",
+    "figure_title": "tracking",
     "Identification": "kinds",
     "write_identify_figures": "kinds",
     "write_trace_figures": "kinds",

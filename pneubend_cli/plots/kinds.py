@@ -67,16 +67,16 @@ def write_identify_figures(
     identification: Identification, kinds: Sequence[str], out_dir: Path, suffix: str = "", fmt: str = "png"
 ) -> list[Path]:
     """The identification kinds (record, loop, pressure, dead zones, fit) of one identification."""
+    return [save_figure(identify_figure(identification, kind), out_dir / f"{kind}{suffix}.{fmt}") for kind in kinds]
+
+
+def identify_figure(identification: Identification, kind: str) -> Figure:
+    """One identification kind: the record, a trace kind of it, the dead zones or the fit."""
     labels = identification.labels
-    paths = []
-    for kind in kinds:
-        if kind == "hysteresis":
-            fig = hysteresis_figure(identification.trace, None, labels)
-        elif kind == "deadzones":
-            fig = deadzones_figure(identification.dead_zones, None, labels)
-        elif kind == "fit":
-            fig = fit_figure(identification.fit, None, labels)
-        else:
-            fig = TRACE_KINDS[kind].figure([identification.trace], None, labels)
-        paths.append(save_figure(fig, out_dir / f"{kind}{suffix}.{fmt}"))
-    return paths
+    if kind == "hysteresis":
+        return hysteresis_figure(identification.trace, None, labels)
+    if kind == "deadzones":
+        return deadzones_figure(identification.dead_zones, None, labels)
+    if kind == "fit":
+        return fit_figure(identification.fit, None, labels)
+    return TRACE_KINDS[kind].figure([identification.trace], None, labels)

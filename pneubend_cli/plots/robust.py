@@ -12,46 +12,46 @@ PANEL_HEIGHT_IN = 1.6
 
 
 def spread_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
-    """Violins of RMSE, Var and max |e| over the samples, one per method; a column per trajectory."""
+    """Violins of RMSE, Var and max |e| over the samples, one per method; a column per reference."""
     done = samples[samples["status"] == "completed"]
-    trajectories = list(dict.fromkeys(samples["trajectory"]))
+    references = list(dict.fromkeys(samples["reference"]))
     methods = list(dict.fromkeys(samples["method"]))
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
-            len(METRICS), len(trajectories), squeeze=False, layout="constrained",
-            figsize=(COLUMN_WIDTH_IN * len(trajectories), PANEL_HEIGHT_IN * len(METRICS)),
+            len(METRICS), len(references), squeeze=False, layout="constrained",
+            figsize=(COLUMN_WIDTH_IN * len(references), PANEL_HEIGHT_IN * len(METRICS)),
         )  # fmt: skip
-        for column, trajectory in enumerate(trajectories):
-            runs = done[done["trajectory"] == trajectory]
+        for column, reference in enumerate(references):
+            runs = done[done["reference"] == reference]
             for row, (metric, label) in enumerate(METRICS):
                 data = [runs.loc[runs["method"] == m, metric].to_numpy() for m in methods]
                 _violins(axes[row][column], data, [labels.get(m, m) for m in methods])
                 axes[row][column].set_ylabel(label)
-            axes[0][column].set_title(f"{trajectory}: {samples['sample'].nunique()} plants")
+            axes[0][column].set_title(f"{reference}: {samples['sample'].nunique()} plants")
     return fig
 
 
 def ratio_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:
     """Violins of the per-sample RMSE ratio of each method to each baseline, with the line of no change at 1."""
     baselines = [b for b in BASELINES if b in set(samples["method"])]
-    trajectories = list(dict.fromkeys(samples["trajectory"]))
+    references = list(dict.fromkeys(samples["reference"]))
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
-            len(baselines), len(trajectories), squeeze=False, layout="constrained",
-            figsize=(COLUMN_WIDTH_IN * len(trajectories), PANEL_HEIGHT_IN * len(baselines)),
+            len(baselines), len(references), squeeze=False, layout="constrained",
+            figsize=(COLUMN_WIDTH_IN * len(references), PANEL_HEIGHT_IN * len(baselines)),
         )  # fmt: skip
         for row, baseline in enumerate(baselines):
             ratios = paired_ratios(samples, "rmse_deg", baseline)
-            for column, trajectory in enumerate(trajectories):
+            for column, reference in enumerate(references):
                 ax = axes[row][column]
-                mine = ratios[(ratios["trajectory"] == trajectory) & (ratios["method"] != baseline)]
+                mine = ratios[(ratios["reference"] == reference) & (ratios["method"] != baseline)]
                 methods = list(dict.fromkeys(mine["method"]))
                 data = [mine.loc[mine["method"] == m, "ratio"].to_numpy() for m in methods]
                 _violins(ax, data, [labels.get(m, m) for m in methods])
                 ax.axhline(1.0, color="black", linewidth=0.6, linestyle="--")
                 ax.set_ylabel(f"RMSE / {labels.get(baseline, baseline)}")
                 if row == 0:
-                    ax.set_title(trajectory)
+                    ax.set_title(reference)
     return fig
 
 

@@ -14,6 +14,7 @@ from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 from pydantic import AfterValidator, Field, TypeAdapter, ValidationError
 
 from pneubend_cli.config.controller import Method
@@ -31,12 +32,14 @@ from pneubend_cli.plots.kinds import (
     HYSTERESIS_COLUMNS,
     TRACE_KINDS,
     Identification,
+    identify_figure,
     missing_columns,
     write_identify_figures,
     write_trace_figures,
 )
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
 from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure
+from pneubend_cli.plots.tracking import figure_title
 from pneubend_cli.text_files import read_text
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
@@ -90,6 +93,14 @@ def regenerate_figures(
     return [path for draw in plan for path in draw(out_dir, fmt)]
 
 
+def identification_figure(directory: Path, kind: str) -> Figure:
+    """One identification kind ("hysteresis", "deadzones", "fit") of an identify directory, from its files."""
+    saved = _read_directory(directory)[1]
+    if saved is None:
+        raise InputError(f"{directory}: not an identify directory")
+    return identify_figure(_identification(saved, [kind]), kind)
+
+
 def tracking_traces(directory: Path, kinds: Sequence[str]) -> dict[str, list[Trace]]:
     """The tracking runs of a run or compare directory as traces, grouped by reference in the order they
     ran, each log checked for the columns of `kinds`."""
@@ -127,7 +138,7 @@ def _plan(runs: list[SavedRun], identifies: list[SavedIdentify], kinds: Sequence
         suffix = "" if single else _file_suffix(reference, members[0].directory)
 
         def draw(out, fmt, traces=traces, chosen=chosen, suffix=suffix, reference=reference):
-            return write_trace_figures(traces, chosen, out, suffix, fmt, title=reference)
+            return write_trace_figures(traces, chosen, out, suffix, fmt, title=figure_title(reference, traces))
 
         plan.append(draw)
     for saved in identifies:

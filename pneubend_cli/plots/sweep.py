@@ -10,14 +10,14 @@ from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, lege
 
 def sweep_figure(summary: pd.DataFrame, setting: str) -> Figure:
     """With several swept settings, each point is the mean over the others (the marginal mean)."""
-    references = list(dict.fromkeys(summary["trajectory"]))
+    references = list(dict.fromkeys(summary["reference"]))
     numeric = pd.api.types.is_numeric_dtype(summary[setting])
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
             1, len(references), figsize=(COLUMN_WIDTH_IN * len(references), 2.6), squeeze=False, layout="constrained"
         )
         for ax, reference in zip(axes[0], references):
-            rows = summary[summary["trajectory"] == reference]
+            rows = summary[summary["reference"] == reference]
             for index, (method, by_method) in enumerate(rows.groupby("method", sort=False)):
                 label = Method(method).label
                 mean = by_method.groupby(setting, sort=numeric)["rmse_deg"].mean()

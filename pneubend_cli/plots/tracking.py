@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
+from pneubend_cli.config.controller import Method
 from pneubend_cli.plots.style import (
     PAPER_LABELS,
     REFERENCE_STYLE,
@@ -19,6 +20,14 @@ from pneubend_cli.plots.style import (
     line_styles,
     new_figure,
 )
+
+
+def figure_title(reference: str, traces: Sequence[Trace]) -> str:
+    """The title of a run's figures: ``"2DoF, short_30s"`` for one method's run, the reference alone when
+    several methods share the figure (their legend names them). `run`, `compare`, `plot` and the API's
+    ``plot`` title their figures so."""
+    methods = list(dict.fromkeys(trace.method for trace in traces))
+    return f"{methods[0]}, {reference}" if len(methods) == 1 and methods[0] else reference
 
 
 def tracking_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
@@ -53,29 +62,22 @@ def error_figure(traces: Sequence[Trace], title: str | None = None, labels: Axis
 def pressure_figure(traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS) -> Figure:
     """Internal pressure P (solid) and its reference P_d (dotted) over time (paper Fig. 6).
 
-    Several runs: one legend entry per run (its colour) and one per line style.
+    Several runs: one panel per run, on shared axes, each P and P_d in the run's colour; overlaid,
+    the pairs of five methods would hide one another and the solid/dotted key would name no run.
     """
-    single = len(traces) == 1
     with plt.rc_context(STYLE):
-        fig, (ax,) = new_figure(1, 2.4)
-        for trace, style in zip(traces, line_styles(traces)):
-            prefix = f"{trace.label} " if single else ""
+        fig, axes = new_figure(len(traces), 2.4 if len(traces) == 1 else 1.1 * len(traces) + 0.6, sharex=True,
+                               sharey=True)  # fmt: skip
+        for ax, trace, style in zip(axes, traces, line_styles(traces)):
             if "pressure_ref_kpa" in trace.log:
-                ax.plot(
-                    trace.log["t_s"],
-                    trace.log["pressure_ref_kpa"],
-                    label=f"{prefix}$P_d$" if single else None,
-                    **{**style, "linestyle": ":"},
-                )
-            ax.plot(
-                trace.log["t_s"], trace.log["pressure_kpa"], label=f"{prefix}$P$" if single else trace.label, **style
-            )
-        if not single:
-            ax.plot([], [], color="black", label="$P$ (measured)")
-            ax.plot([], [], color="black", linestyle=":", label="$P_d$ (reference)")
-        ax.set_xlabel(labels.time)
-        ax.set_ylabel(labels.pressure)
-        legend_above(fig, [ax], title, max_columns=2 if single else 3)
+                ax.plot(trace.log["t_s"], trace.log["pressure_ref_kpa"], **{**style, "linestyle": ":"})
+            ax.plot(trace.log["t_s"], trace.log["pressure_kpa"], **{**style, "linestyle": "-"})
+            ax.set_ylabel(labels.pressure if len(traces) == 1 else f"{trace.label}\n{_unit(labels.pressure)}")
+        axes[-1].set_xlabel(labels.time)
+        axes[0].plot([], [], color="black", label="$P$ (measured)")
+        if any("pressure_ref_kpa" in trace.log for trace in traces):
+            axes[0].plot([], [], color="black", linestyle=":", label="$P_d$ (reference)")
+        legend_above(fig, [axes[0]], title, max_columns=2)
     return fig
 
 
@@ -85,7 +87,9 @@ def gains_figure(traces: Sequence[Trace], title: str | None = None, labels: Axis
 
     Each run's ratios that adapt are drawn. Runs that adapt both gains (2DoF) are drawn
     alone, as in the paper: a run adapting one gain follows the same rule and would only
-    hide under it. When nothing adapts, every run's flat ratios are drawn.
+    hide under it. When nothing adapts, every run's flat ratios are drawn. A gain the
+    method does not have (K_ff without the feedforward D: PID, the inverse-model methods)
+    is never drawn.
     """
     shown = _adapting_runs(traces)
     with plt.rc_context(STYLE):
@@ -112,18 +116,28 @@ def gains_figure(traces: Sequence[Trace], title: str | None = None, labels: Axis
 
 
 _RATIO_LABELS = {"FB": "$K_P/K_P(0)$", "FF": "$K_{ff}/K_{ff}(0)$"}
+_METHODS_BY_LABEL = {method.label: method for method in Method}
+
+
+def _unit(label: str) -> str:
+    """The bracketed unit of an axis label ("[kPa]"), or the label in parentheses."""
+    return label[label.index("[") :] if "[" in label else f"({label})"
 
 
 def _adapting_runs(traces: Sequence[Trace]) -> list[tuple[Trace, dict, list]]:
     runs = [(trace, style, _gain_ratios(trace)) for trace, style in zip(traces, line_styles(traces))]
     adapting = [run for run in runs if any(moving for _, _, moving in run[2])]
-    both = [run for run in adapting if all(moving for _, _, moving in run[2])]
+    both = [run for run in adapting if len(run[2]) == 2 and all(moving for _, _, moving in run[2])]
     return both or adapting or runs
 
 
 def _gain_ratios(trace: Trace) -> list[tuple[str, object, bool]]:
+    """Each gain the trace's method has: its name, K(t)/K(0), and whether it moved."""
+    method = _METHODS_BY_LABEL.get(trace.method or "")
     gains = []
     for name, column in (("FB", "kp_fb"), ("FF", "kff")):
+        if name == "FF" and method is not None and not method.feedforward_on:
+            continue
         ratio = trace.log[column] / trace.log[column].iloc[0]
         gains.append((name, ratio, bool((ratio - 1.0).abs().max() > 1e-9)))
     return gains

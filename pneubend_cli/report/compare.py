@@ -31,9 +31,9 @@ FIGURES = {
 
 def compare_report(directory: Path, manifest: dict) -> Report:
     summary_path = directory / "summary.csv"
-    summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("trajectory", "method"))
+    summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("reference", "method"))
     tables = []
-    for reference, rows in summary.groupby("trajectory", sort=False):
+    for reference, rows in summary.groupby("reference", sort=False):
         metrics = {method_of(row.method, summary_path): metrics_of(row) for row in rows.itertuples()}
         tables.append(metric_table(f"Reference {reference}", metrics, reference))
     figure_sections = [
@@ -47,7 +47,7 @@ def compare_report(directory: Path, manifest: dict) -> Report:
         for reference, traces in tracking_traces(directory, list(FIGURES)).items()
     ]
     methods = list(dict.fromkeys(summary["method"]))
-    references = list(dict.fromkeys(summary["trajectory"]))
+    references = list(dict.fromkeys(summary["reference"]))
     subtitle = (
         f"pneubend compare: {len(methods)} method(s) on {len(references)} reference(s), "
         f"backend {manifest.get('backend', 'not recorded')}"

@@ -39,16 +39,14 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
 
     summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate"),
-                         texts=("trajectory", "method"), other_numbers=True)  # fmt: skip
+                         texts=("reference", "method"), other_numbers=True)  # fmt: skip
     samples = read_table(directory / "samples.csv", ["diverged_quantity"],
-                         numbers=("sample", *(metric for metric, _ in METRICS)), texts=("trajectory", "method"),
+                         numbers=("sample", *(metric for metric, _ in METRICS)), texts=("reference", "method"),
                          choices={"status": ("completed", "diverged")}, other_numbers=True)  # fmt: skip
     labels = {name: METHODS[name].label if name in METHODS else name for name in dict.fromkeys(summary["method"])}
-    tables = [
-        _summary_table(trajectory, rows, labels) for trajectory, rows in summary.groupby("trajectory", sort=False)
-    ]
+    tables = [_summary_table(reference, rows, labels) for reference, rows in summary.groupby("reference", sort=False)]
     figures = []
-    wide = samples["trajectory"].nunique() > 1  # a column of panels per reference
+    wide = samples["reference"].nunique() > 1  # a column of panels per reference
     if (samples["status"] == "completed").any():
         figures.append(Figure("RMSE, Var and max |e| over the sampled plants, one violin per method.",
                               svg_figure(spread_figure(samples, labels)), wide=wide))  # fmt: skip
@@ -79,7 +77,7 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     )
 
 
-def _summary_table(trajectory: str, rows: pd.DataFrame, labels: dict[str, str]) -> Table:
+def _summary_table(reference: str, rows: pd.DataFrame, labels: dict[str, str]) -> Table:
     ratio_names = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in rows]
     ratio_labels = [f"RMSE / {labels.get(b, b)}" for b in ratio_names]
     header = ["Method", "failed", *(label for _, label in METRICS), *ratio_labels, "wins"]
@@ -95,14 +93,14 @@ def _summary_table(trajectory: str, rows: pd.DataFrame, labels: dict[str, str]) 
         cells += [Cell(_ci_text(row, f"rmse_ratio_to_{b}"), numeric=True) for b in ratio_names]
         cells.append(Cell(f"{row['win_rate']:.0%}", numeric=True))
         body.append(cells)
-    return Table(f"Reference {trajectory}", header, body)
+    return Table(f"Reference {reference}", header, body)
 
 
 def _paper_tables(summary: pd.DataFrame, labels: dict[str, str]) -> list:
     """The paper's one-rig RMSE and Var beside the medians over the plants, for the references it published."""
     tables = []
-    for trajectory, rows in summary.groupby("trajectory", sort=False):
-        paper = PAPER_TABLES.get(trajectory)
+    for reference, rows in summary.groupby("reference", sort=False):
+        paper = PAPER_TABLES.get(reference)
         if not paper:
             continue
         body = []
@@ -119,7 +117,7 @@ def _paper_tables(summary: pd.DataFrame, labels: dict[str, str]) -> list:
             body.append(cells)
         header = ["Method", "RMSE [deg] median", "Var [deg^2] median", f"RMSE [deg] {PAPER_LABEL}",
                   f"Var [deg^2] {PAPER_LABEL}"]  # fmt: skip
-        tables.append(Table(f"Reference {trajectory}: the twin's plants beside the paper's rig", header, body))
+        tables.append(Table(f"Reference {reference}: the twin's plants beside the paper's rig", header, body))
     return tables
 
 

@@ -29,8 +29,8 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
     if not isinstance(axes, dict) or not axes:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
     summary_path = directory / "summary.csv"
-    summary = read_table(summary_path, list(axes), numbers=METRIC_FIELDS, texts=("trajectory", "method"))
-    references = list(dict.fromkeys(summary["trajectory"]))
+    summary = read_table(summary_path, list(axes), numbers=METRIC_FIELDS, texts=("reference", "method"))
+    references = list(dict.fromkeys(summary["reference"]))
     grid = Facts(
         [
             *((f"swept: {path}", ", ".join(map(str, values))) for path, values in axes.items()),
@@ -39,7 +39,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
         ]
     )
     best_tables = []
-    for reference, rows in summary.groupby("trajectory", sort=False):
+    for reference, rows in summary.groupby("reference", sort=False):
         best = rows.loc[rows.groupby("method", sort=False)["rmse_deg"].idxmin()]
         methods = [method_of(m, summary_path) for m in best["method"]]
         lead = [(path, {m: str(v) for m, v in zip(methods, best[path])}) for path in axes]
@@ -84,7 +84,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
 def _every_run(summary, axes: list[str], path: Path) -> Table:
     header = [*axes, "reference", "method", *(METRIC_LABELS[f] for f in METRIC_FIELDS)]
     rows = []
-    for row in summary[[*axes, "trajectory", "method", *METRIC_FIELDS]].itertuples(index=False):
+    for row in summary[[*axes, "reference", "method", *METRIC_FIELDS]].itertuples(index=False):
         settings, (reference, method), metrics = row[: len(axes)], row[len(axes) : len(axes) + 2], row[len(axes) + 2 :]
         rows.append(
             [

@@ -24,6 +24,7 @@ from pneubend_cli.errors import InputError
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.tuning import report
+from pneubend_cli.tuning.objective import objective_name
 from pneubend_cli.tuning.request import TuneRequest
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
 from pneubend_cli.tuning.space import check_paths, with_parameters, write_fragment
@@ -56,7 +57,7 @@ def check_request(request: TuneRequest) -> None:
 def run_tune(
     request: TuneRequest,
     tune_dir: Path,
-    on_trial: Callable[[Method, optuna.trial.FrozenTrial], None],
+    on_trial: Callable[[Method, optuna.trial.FrozenTrial, str], None],
     rig: Backend | None = None,
 ) -> TuneResult:
     """Tune every method of `request`: on the twin's evaluation path, or with `rig` (the opened daq backend)
@@ -96,13 +97,18 @@ def run_tune(
         # On the rig: the last run's timing, interlock and vent report (every trial keeps its own vents).
         return ended | ({"last_run": rig.run_report()} if rig is not None else {})
 
+    objective = objective_name(request.config.tune)
     with recorded(manifest, tune_dir / "manifest.json", final):
         for method in request.methods:
             space = request.config.tune.search_space[method]
             study = create_study(
                 f"{request.study}.{method.value}", storage, request.config.tune.sampler, seed, request.threads > 1
             )
-            train, report_trial = [r.angle_deg for r in request.train], lambda trial, m=method: on_trial(m, trial)
+            train = [r.angle_deg for r in request.train]
+
+            def report_trial(trial: optuna.trial.FrozenTrial, m: Method = method) -> None:
+                on_trial(m, trial, objective)
+
             if rig is None:
                 made[method.value] = optimise(
                     study, request.config, method, space, train, request.config.tune, request.budget,
