@@ -746,11 +746,10 @@ def test_an_empty_study_name_is_refused_not_taken_for_the_default():
 
 
 def test_a_robust_study_past_the_confirmation_size_needs_yes_as_a_sweep_does(tmp_path):
+    """The command line asks for --yes (the library asks nothing: it refuses only past its limit, test_api)."""
     done = pneubend("robust", PAPER_CONFIG, "--samples", "401", "-t", "short_30s", "--out", tmp_path)
     assert done.returncode == 2 and "robust of 2005 runs (more than 2000): pass --yes" in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not list(tmp_path.iterdir())
-    with pytest.raises(InputError, match="robust of 2005 runs"):
-        pb.robust(PAPER_CONFIG, samples=401, references=["short_30s"], out=tmp_path)
 
 
 def _model_with(path: Path, source: Path, **changes) -> Path:

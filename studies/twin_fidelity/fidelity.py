@@ -34,7 +34,7 @@ def point_fidelity(point: pd.DataFrame) -> dict[str, object]:
     out: dict[str, object] = {}
     distance_terms = []
     for reference in SHIPPED:
-        rows = point[point["trajectory"] == reference]
+        rows = point[point["reference"] == reference]
         rmse, var = by_method(rows, "rmse_deg"), by_method(rows, "var_deg2")
         paper = {m.value: PAPER_TABLES[reference][m] for m in PAPER_METHODS}
         out[f"{reference} order RMSE"] = paper_order(rmse)
@@ -47,8 +47,8 @@ def point_fidelity(point: pd.DataFrame) -> dict[str, object]:
             distance_terms.append(twin - math.log(paper[method].rmse_deg / paper[PID].rmse_deg))
         distance_terms.append(math.log(rmse[PID] / paper[PID].rmse_deg))
     for kind, prefix in KINDS.items():
-        fresh = point[point["trajectory"].str.startswith(prefix)]
-        counts = [paper_order(by_method(rows, "rmse_deg")) for _, rows in fresh.groupby("trajectory")]
+        fresh = point[point["reference"].str.startswith(prefix)]
+        counts = [paper_order(by_method(rows, "rmse_deg")) for _, rows in fresh.groupby("reference")]
         out[f"{kind} fresh order RMSE"] = f"{sum(counts)}/{len(counts)}"
     out["distance to paper"] = round(math.sqrt(sum(t * t for t in distance_terms) / len(distance_terms)), 3)
     return out
