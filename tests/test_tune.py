@@ -102,6 +102,10 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
     done = pneubend("tune", PAPER_CONFIG, "-m", "ff_static", "--trials", "12", "--study", "s1", "--out", tmp_path,
                     *SHORT_TRAIN)  # fmt: skip
     assert done.returncode == 0, done.stderr
+    # Each trial line names what its value is: the config's objective (tune.objective: rmse).
+    trial_lines = [line for line in done.stdout.splitlines() if " trial " in line]
+    assert len(trial_lines) == 12
+    assert all("mean RMSE [deg] + penalties = " in line for line in trial_lines if not line.endswith("pruned"))
     tune_dir = tmp_path / "tune_s1"
     manifest = json.loads((tune_dir / "manifest.json").read_text())
     comparison = pd.read_csv(tune_dir / "comparison.csv")
@@ -157,7 +161,7 @@ def test_a_small_budget_warns_and_keeps_the_papers_gains_as_trial_0(tmp_path):
     comparison = pd.read_csv(tune_dir / "comparison.csv")
     train = comparison[comparison["set"] == "train"].set_index("gains")["rmse_deg"]
     assert train["tuned"] <= train["paper"]
-    progress = re.compile(r"trial +(\d+): mean rmse \+ penalties (\S+); best (\S+) \(trial (\d+)\)")
+    progress = re.compile(r"trial +(\d+): mean RMSE \[deg\] \+ penalties (?:= )?(\S+); best (\S+) \(trial (\d+)\)")
     lines = [found for line in done.stdout.splitlines() if (found := progress.search(line))]
     assert [int(m.group(1)) for m in lines] == [0, 1, 2]
     values = [float(m.group(2)) for m in lines]

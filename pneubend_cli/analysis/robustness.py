@@ -1,6 +1,6 @@
 """Statistics of a robustness study: medians with order-statistic CIs, paired ratios to baselines, win rates.
 
-The input is the study's sample table: one row per (sample, trajectory, method), with
+The input is the study's sample table: one row per (sample, reference, method), with
 `status` (completed, or how it failed) and the metrics of the completed runs. Every
 method ran on the same sampled plant, reference and noise seed within a sample (a paired
 design), so a method is compared with a baseline sample by sample: the ratio of the two
@@ -33,7 +33,7 @@ CONFIDENCE = 0.95
 METRICS = (("rmse_deg", "RMSE [deg]"), ("var_deg2", "Var [deg^2]"), ("max_abs_e_deg", "max |e| [deg]"))
 # Paired ratios are taken of RMSE against these methods, when they ran.
 BASELINES = ("pid", "two_dof")
-RATIO_COLUMNS = ["trajectory", "method", "baseline", "metric", "pairs", "infinite", "median", "ci_low", "ci_high"]
+RATIO_COLUMNS = ["reference", "method", "baseline", "metric", "pairs", "infinite", "median", "ci_low", "ci_high"]
 
 
 def order_statistic_ranks(n: int, confidence: float = CONFIDENCE) -> tuple[int, int] | None:
@@ -77,13 +77,13 @@ def with_failures(samples: pd.DataFrame, metric: str) -> pd.Series:
 
 
 def paired_ratios(samples: pd.DataFrame, metric: str, baseline: str) -> pd.DataFrame:
-    """Per (trajectory, method, sample): metric / the baseline's metric on the same sample, failures included.
+    """Per (reference, method, sample): metric / the baseline's metric on the same sample, failures included.
 
     Only the method failed: inf; only the baseline: 0; both: 1.
     """
     wide = _wide(samples, metric)
     if baseline not in wide:
-        return pd.DataFrame(columns=["trajectory", "sample", "method", "ratio"])
+        return pd.DataFrame(columns=["reference", "sample", "method", "ratio"])
     base = wide[baseline].to_numpy()[:, None]
     mine = wide.to_numpy()
     with np.errstate(invalid="ignore"):
@@ -94,7 +94,7 @@ def paired_ratios(samples: pd.DataFrame, metric: str, baseline: str) -> pd.DataF
 
 
 def win_rates(samples: pd.DataFrame) -> pd.DataFrame:
-    """Per (trajectory, method): the share of samples won (lowest RMSE, a failure last; a tie split) and the ties.
+    """Per (reference, method): the share of samples won (lowest RMSE, a failure last; a tie split) and the ties.
 
     Columns `win_rate` and `tied` (samples whose lowest RMSE the method shared with others).
     """
@@ -104,52 +104,52 @@ def win_rates(samples: pd.DataFrame) -> pd.DataFrame:
     sharing = winners.sum(axis=1)
     share = winners.div(sharing, axis=0)
     tied = winners & (sharing > 1).to_numpy()[:, None]
-    by_trajectory = rmse.index.get_level_values("trajectory")
+    by_reference = rmse.index.get_level_values("reference")
     result = pd.DataFrame(
         {
-            "win_rate": share.groupby(by_trajectory, sort=False).mean().stack(),
-            "tied": tied.groupby(by_trajectory, sort=False).sum().stack().astype(int),
+            "win_rate": share.groupby(by_reference, sort=False).mean().stack(),
+            "tied": tied.groupby(by_reference, sort=False).sum().stack().astype(int),
         }
     )
-    result.index.names = ["trajectory", "method"]
+    result.index.names = ["reference", "method"]
     return result
 
 
 def summary_table(samples: pd.DataFrame) -> pd.DataFrame:
-    """One row per (trajectory, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, wins."""
+    """One row per (reference, method), in the order of `samples`: counts, medians with CIs, RMSE ratios, wins."""
     wins = win_rates(samples)
     ratios = {b: paired_ratios(samples, "rmse_deg", b) for b in BASELINES}
     values = {metric: with_failures(samples, metric) for metric, _ in METRICS}
     rows = []
-    for (trajectory, method), runs in samples.groupby(["trajectory", "method"], sort=False):
+    for (reference, method), runs in samples.groupby(["reference", "method"], sort=False):
         failed = int((runs["status"] != "completed").sum())
-        row = {"trajectory": trajectory, "method": method, "samples": len(runs), "failed": failed}
+        row = {"reference": reference, "method": method, "samples": len(runs), "failed": failed}
         for metric, _ in METRICS:
             row.update(_ci_cells(metric, values[metric].loc[runs.index].to_numpy()))
         for baseline, frame in ratios.items():
             if method == baseline or frame.empty:
                 continue
-            mine = frame[(frame["trajectory"] == trajectory) & (frame["method"] == method)]["ratio"].to_numpy()
+            mine = frame[(frame["reference"] == reference) & (frame["method"] == method)]["ratio"].to_numpy()
             row.update(_ci_cells(f"rmse_ratio_to_{baseline}", mine))
-        row["win_rate"] = float(wins["win_rate"].get((trajectory, method), 0.0))
-        row["tied"] = int(wins["tied"].get((trajectory, method), 0))
+        row["win_rate"] = float(wins["win_rate"].get((reference, method), 0.0))
+        row["tied"] = int(wins["tied"].get((reference, method), 0))
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def ratio_table(samples: pd.DataFrame) -> pd.DataFrame:
-    """Paired ratios of every metric to every baseline that ran: median and CI per (trajectory, method)."""
+    """Paired ratios of every metric to every baseline that ran: median and CI per (reference, method)."""
     rows = []
     for baseline in BASELINES:
         for metric, _ in METRICS:
             frame = paired_ratios(samples, metric, baseline)
-            for (trajectory, method), group in frame.groupby(["trajectory", "method"], sort=False):
+            for (reference, method), group in frame.groupby(["reference", "method"], sort=False):
                 if method == baseline:
                     continue
                 ratios = group["ratio"].to_numpy()
                 median, low, high = median_ci(ratios)
                 rows.append(
-                    {"trajectory": trajectory, "method": method, "baseline": baseline, "metric": metric,
+                    {"reference": reference, "method": method, "baseline": baseline, "metric": metric,
                      "pairs": len(group), "infinite": int(np.isinf(ratios).sum()), "median": median,
                      "ci_low": low, "ci_high": high}
                 )  # fmt: skip
@@ -166,13 +166,13 @@ NOTE = (
 
 
 def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
-    """The summary as one Markdown table per trajectory: median [95 % CI] per cell, failures beside them."""
+    """The summary as one Markdown table per reference: median [95 % CI] per cell, failures beside them."""
     parts = []
     ratio_columns = [b for b in BASELINES if f"rmse_ratio_to_{b}_median" in summary]
-    for trajectory, rows in summary.groupby("trajectory", sort=False):
+    for reference, rows in summary.groupby("reference", sort=False):
         header = ["method", "failed", *(label for _, label in METRICS)]
         header += [f"RMSE / {labels.get(b, b)}" for b in ratio_columns] + ["wins", "tied"]
-        lines = [f"### {trajectory}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines = [f"### {reference}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for row in rows.to_dict("records"):
             cells = [labels.get(row["method"], row["method"]), f"{row['failed']}/{row['samples']}"]
             cells += [ci_text(row, metric, _short) for metric, _ in METRICS]
@@ -184,7 +184,7 @@ def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
 
 
 def undefined_medians(summary: pd.DataFrame) -> dict[str, str]:
-    """'trajectory/method/statistic' -> why, for every median of the summary that is undefined."""
+    """'reference/method/statistic' -> why, for every median of the summary that is undefined."""
     reasons = {}
     for row in summary.to_dict("records"):
         for column in [c for c in row if c.endswith("_median") and np.isnan(row[c])]:
@@ -193,7 +193,7 @@ def undefined_medians(summary: pd.DataFrame) -> dict[str, str]:
                 continue  # not a statistic of this row (a baseline's ratio to itself)
             n, infinite = int(row[f"{name}_n"]), int(row[f"{name}_infinite"])
             why = f"{infinite} of {n} values failed; a median needs fewer than half" if n else "no values"
-            reasons[f"{row['trajectory']}/{row['method']}/{name}"] = why
+            reasons[f"{row['reference']}/{row['method']}/{name}"] = why
     return reasons
 
 
@@ -215,11 +215,11 @@ def _short(value: float) -> str:
 
 
 def _wide(samples: pd.DataFrame, metric: str) -> pd.DataFrame:
-    """(trajectory, sample) x method of the metric, +inf for failures, methods in the study's order."""
+    """(reference, sample) x method of the metric, +inf for failures, methods in the study's order."""
     frame = samples.assign(**{metric: with_failures(samples, metric)})
-    wide = frame.pivot_table(index=["trajectory", "sample"], columns="method", values=metric, aggfunc="first")
+    wide = frame.pivot_table(index=["reference", "sample"], columns="method", values=metric, aggfunc="first")
     wide = wide.reindex(columns=list(dict.fromkeys(samples["method"])))
-    order = list(dict.fromkeys(samples["trajectory"]))
+    order = list(dict.fromkeys(samples["reference"]))
     return wide.reindex(sorted(wide.index, key=lambda key: (order.index(key[0]), key[1])))
 
 

@@ -37,6 +37,7 @@ from pneubend_cli.errors import InputError
 from pneubend_cli.experiment.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
 from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
 from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.experiment.sizes import check_study_runs
 from pneubend_cli.experiment.stop_signals import exit_on_late_signals
 from pneubend_cli.number_text import holds_numbers, number_problem
 from pneubend_cli.output_dirs import output_parent
@@ -123,10 +124,13 @@ OptionalConfigArgument = Annotated[
     Path | None,
     typer.Argument(parser=config_argument, help=f"{_CONFIG_HELP} Default: {DEFAULT_CONFIG_NAME}.", show_default=False),
 ]
-TrajectoryOption = Annotated[
+ReferencesOption = Annotated[
     list[str] | None,
-    typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file (t_s,angle_deg)."),
-]
+    typer.Option(
+        "--reference", "--trajectory", "-t",
+        help="A reference name from the config, or a CSV file (t_s,angle_deg); --trajectory is the former name.",
+    ),
+]  # fmt: skip
 
 
 def output_dir(text: str | Path) -> Path:
@@ -209,8 +213,9 @@ class CommandProgress(Progress):
     """What a command shows of its work: bars and notes on stderr, trials on stdout; and where the work went,
     for `reported_ending`."""
 
-    def __init__(self) -> None:
+    def __init__(self, yes: bool = False) -> None:
         super().__init__(bars=True)
+        self.yes = yes
         self.directory: Path | None = None
         self.backend: Backend | None = None
         self.kept: str | None = None
@@ -221,12 +226,15 @@ class CommandProgress(Progress):
     def note(self, text: str) -> None:
         typer.echo(text, err=True)
 
+    def planned(self, what: str, runs: int) -> None:
+        check_study_runs(runs, self.yes, what)
+
     def trial(self, method: Method, repeat: int | None, objective: str, trial, best) -> None:
-        value = trial.state.name.lower() if trial.value is None else f"{trial.value:.4g}"
+        value = trial.state.name.lower() if trial.value is None else f"= {trial.value:.4g}"
         so_far = "none completed" if best is None else f"{best.value:.4g} (trial {best.number})"
         where = f"{method.label} r{repeat}" if repeat is not None else method.label
         console.print(f"  {where:15s} trial {trial.number:4d}: {objective} {value}; best {so_far}", highlight=False,
-                      soft_wrap=True)  # fmt: skip
+                      markup=False, soft_wrap=True)  # fmt: skip
 
 
 @contextmanager

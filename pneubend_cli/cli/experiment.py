@@ -14,9 +14,9 @@ from pneubend_cli.cli.app import (
     OutOption,
     ParamsOption,
     PlantOption,
+    ReferencesOption,
     SeedOption,
     SetOption,
-    TrajectoryOption,
     app,
     console,
     load,
@@ -43,9 +43,15 @@ def run(
     method: Annotated[
         Method | None, typer.Option("--method", "-m", help="Control method (default: the config's).")
     ] = None,
-    trajectory: Annotated[
-        str | None, typer.Option("--trajectory", "-t", help="A reference name from the config, or a CSV file.")
-    ] = None,
+    reference: Annotated[
+        str | None,
+        typer.Option(
+            "--reference",
+            "--trajectory",
+            "-t",
+            help="A reference name from the config, or a CSV file; --trajectory is the former name.",
+        ),
+    ] = None,  # fmt: skip
     seed: SeedOption = None,
     out: OutOption = Path("results"),
     backend_name: BackendOption = None,
@@ -60,7 +66,7 @@ def run(
         config = load(config_path, overrides, plant, backend_name, seed, params)
         from pneubend_cli.api.simulation import simulate  # numpy, pandas and the rest: once the config is valid
 
-        result = simulate(config, method=method, reference=trajectory, out=out, progress=progress, keep_log=not no_log)
+        result = simulate(config, method=method, reference=reference, out=out, progress=progress, keep_log=not no_log)
     m = result.metrics
     abs_ave = "undefined" if m.e_abs_ave_pct is None else f"{m.e_abs_ave_pct:.3g} %"
     console.print(
@@ -75,7 +81,7 @@ def run(
 @app.command()
 def compare(
     config_path: OptionalConfigArgument = None,
-    trajectory: TrajectoryOption = None,
+    references: ReferencesOption = None,
     method: MethodsOption = None,
     model: Annotated[
         Path | None,
@@ -100,13 +106,7 @@ def compare(
         from pneubend_cli.api.simulation import compare as compare_methods  # likewise
 
         result = compare_methods(
-            config,
-            methods=method,
-            references=trajectory,
-            model=model,
-            out=out,
-            progress=progress,
-            keep_log=not no_log,
+            config, methods=method, references=references, model=model, out=out, progress=progress, keep_log=not no_log
         )
     from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION
     from pneubend_cli.analysis.paper_tables import PAPER_TABLES

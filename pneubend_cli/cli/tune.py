@@ -84,4 +84,4 @@ def tune(
     console.print(UNITS, highlight=False, soft_wrap=True)
     for line in result.lines:
         console.print(line, soft_wrap=True, highlight=False)
-    console.print(f"tune directory: {result.tune_dir}")
+    console.print(f"tune directory: {result.directory}")

@@ -99,6 +99,10 @@ class Progress:
     def note(self, text: str) -> None:
         """A line worth showing the user (an inverse model identified first, a study's size)."""
 
+    def planned(self, what: str, runs: int) -> None:
+        """A study of `runs` runs is about to start; raising InputError here refuses it (the command line
+        asks for --yes past a size)."""
+
     def trial(
         self, method: "Method", repeat: int | None, objective: str, trial: "FrozenTrial", best: "FrozenTrial | None"
     ) -> None:

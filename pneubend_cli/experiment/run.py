@@ -20,6 +20,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -63,7 +64,7 @@ class RunOutcome:
 
     config: ExperimentConfig
     metrics: TrackingMetrics
-    manifest: dict
+    manifest: dict[str, Any]
     ticks: int
     columns: tuple[str, ...]
     log: np.ndarray | None = None
@@ -159,7 +160,7 @@ class RunSink:
     rows = 0  # ticks handed on (for a log file: those written)
     keeps_log = True
 
-    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+    def start(self, config: ExperimentConfig, manifest: dict[str, Any]) -> None:
         """The run starts: its resolved config and its manifest (status "running")."""
 
     @contextmanager
@@ -217,7 +218,7 @@ class DirectorySink(RunSink):
         self._format, self._every = "csv", 1
         self._ticks = 0
 
-    def start(self, config: ExperimentConfig, manifest: dict) -> None:
+    def start(self, config: ExperimentConfig, manifest: dict[str, Any]) -> None:
         write_resolved_config(self.run_dir / "config.yaml", config)
         write_json(self.manifest_path, manifest)
         self._format, self._every = config.log.format, config.log.every
@@ -325,4 +326,5 @@ def write_run_figures(result: RunOutcome) -> None:
     from pneubend_cli import plots
 
     trace = plots.Trace(result.method.label, result.method.label, result.read_log())
-    plots.write_trace_figures([trace], RUN_FIGURES, result.run_dir, title=f"{result.method.label}, {result.reference}")
+    title = plots.figure_title(result.reference, [trace])
+    plots.write_trace_figures([trace], RUN_FIGURES, result.run_dir, title=title)

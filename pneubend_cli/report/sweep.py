@@ -31,15 +31,15 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
     summary_path, failed_path = directory / "summary.csv", directory / "failed.csv"
     summary = read_table(
-        summary_path, list(axes), numbers=METRIC_FIELDS, texts=("trajectory", "method"), allow_empty=True
+        summary_path, list(axes), numbers=METRIC_FIELDS, texts=("reference", "method"), allow_empty=True
     )
     failed = read_table(
-        failed_path, list(axes), numbers=("tick", "time_s"), texts=("trajectory", "method", "status", "quantity"),
+        failed_path, list(axes), numbers=("tick", "time_s"), texts=("reference", "method", "status", "quantity"),
         allow_empty=True,
     )  # fmt: skip
     if summary.empty and failed.empty:
         raise InputError(f"{summary_path}: no rows, and none in {failed_path}: the sweep has no result")
-    references = list(dict.fromkeys([*summary["trajectory"], *failed["trajectory"]]))
+    references = list(dict.fromkeys([*summary["reference"], *failed["reference"]]))
     grid = Facts(
         [
             *((f"swept: {path}", ", ".join(map(str, values))) for path, values in axes.items()),
@@ -53,7 +53,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
         ]
     )
     best_tables = []
-    for reference, rows in summary.groupby("trajectory", sort=False):
+    for reference, rows in summary.groupby("reference", sort=False):
         best = rows.loc[rows.groupby("method", sort=False)["rmse_deg"].idxmin()]
         methods = [method_of(m, summary_path) for m in best["method"]]
         lead = [(path, {m: str(v) for m, v in zip(methods, best[path])}) for path in axes]
@@ -108,7 +108,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
 def _every_run(summary, axes: list[str], path: Path) -> Table:
     header = [*axes, "reference", "method", *(METRIC_LABELS[f] for f in METRIC_FIELDS)]
     rows = []
-    for row in summary[[*axes, "trajectory", "method", *METRIC_FIELDS]].itertuples(index=False):
+    for row in summary[[*axes, "reference", "method", *METRIC_FIELDS]].itertuples(index=False):
         settings, (reference, method), metrics = row[: len(axes)], row[len(axes) : len(axes) + 2], row[len(axes) + 2 :]
         rows.append(
             [
@@ -132,6 +132,6 @@ def _diverged_runs(failed, axes: list[str], path: Path) -> Table:
             Cell(format_value(float(row[len(axes) + 3])), numeric=True),
             Cell(str(row[len(axes) + 4])),
         ]
-        for row in failed[[*axes, "trajectory", "method", "tick", "time_s", "quantity"]].itertuples(index=False)
+        for row in failed[[*axes, "reference", "method", "tick", "time_s", "quantity"]].itertuples(index=False)
     ]
     return Table("Runs that diverged: where, and the first quantity that left physics", header, rows, css_class="runs")

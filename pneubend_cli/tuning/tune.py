@@ -34,6 +34,7 @@ from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.experiment.variation import PlantSample, default_variations, sample_plants
 from pneubend_cli.tuning import report
+from pneubend_cli.tuning.objective import objective_name
 from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.request import TuneRequest
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
@@ -124,6 +125,7 @@ def run_tune(
         # On the rig: the last run's timing, interlock and vent report (every trial keeps its own vents).
         return ended | ({"last_run": rig.run_report()} if rig is not None else {})
 
+    objective = objective_name(request.config.tune)
     with recorded(manifest, tune_dir / "manifest.json", final):
         for method in request.methods:
             space = request.config.tune.search_space[method]
@@ -188,12 +190,6 @@ BEST_FILES = (
     "best_<method>.yaml: each method's best trial on the training references over all repeats "
     "(the config's gains if no trial beat them), for run --params"
 )
-
-
-def objective_name(tune) -> str:
-    """What a trial minimises, in words short enough for a progress line."""
-    metric = "weighted " + "+".join(tune.weights) if tune.objective == "weighted" else tune.objective
-    return f"mean {metric} + penalties"
 
 
 def _warm_up(request: TuneRequest) -> None:
