@@ -28,7 +28,7 @@ import pandas as pd
 
 from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, TrackingMetrics, tracking_metrics
 from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.logfile import CsvLog
+from pneubend_cli.experiment.logfile import LogWriter
 from pneubend_cli.experiment.rundir import new_run_dir, provenance, timestamp, write_json
 
 ROLES = ("t", "reference", "angle", "pressure", "valve")
@@ -139,7 +139,7 @@ def write_imported(runs: list[ImportedRun], sources: list[Path], out_parent: Pat
     for run, source in zip(runs, sources):
         run_dir = directory / run.label
         run_dir.mkdir()
-        with CsvLog(run_dir / "log.csv", tuple(run.log.columns)) as log:
+        with LogWriter(run_dir / "log.csv", tuple(run.log.columns)) as log:
             log.append(run.log.to_numpy())
         write_json(run_dir / "metrics.json", {**run.metrics._asdict(), "undefined": run.metrics.undefined(),
                                               "e_definition": "e = theta_d - theta_measured",
