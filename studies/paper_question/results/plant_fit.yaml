@@ -1,4 +1,4 @@
-# Fitted twin, identified from the sim backend's pressure loop, run 20261221-114247_identify.
+# Fitted twin, identified from the sim backend's pressure loop, run 20261221-121218_identify.
 # Play bank and static map fitted by least squares: RMSE fitted 0.0514 deg, held out 0.0544 deg.
 # Mechanical lag: natural frequency fitted (4.3 Hz), damping 0.8 held.
 # Use it over a config: pneubend compare CONFIG --plant plant_fit.yaml
