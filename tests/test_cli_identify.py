@@ -152,6 +152,7 @@ def test_identify_from_csv_fits_a_recorded_pair(identify_dir, tmp_path):
             "rec.csv:4: t=1 is not after the previous 2",
         ),
         ("p,y\n0,0\n1,1\n2,2\n", ["--input-col", "p", "--output-col", "y"], "column 'p' never turns back"),
+        ("p,y\n0,0\n2,1\n4,2\n2,1\n0,0\n", ["--input-col", "p", "--output-col", "y"], "'p' turns back 1 time"),
         ("p,y\n0,0\n", ["--input-col", "p"], "--from-csv needs --input-col NAME and --output-col NAME"),
     ],
 )

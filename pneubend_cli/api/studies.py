@@ -109,7 +109,7 @@ def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, out
         check_identify_samples,
         identify_from_csv,
     )
-    from pneubend_cli.identification.record import read_identification_csv, twin_misfit
+    from pneubend_cli.identification.record import input_reversals, read_identification_csv, twin_misfit
 
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
@@ -119,6 +119,13 @@ def _identify_csv(config, out: Path, shown: Progress, path: Path, input_col, out
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )
     check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
+    if held_out_from is None:
+        reversals = len(input_reversals(record.pressure_kpa, settings.min_reversal_swing_fraction))
+        if reversals < 2:  # the families are then compared by cross-validation over branches
+            raise InputError(
+                f"{path}: column {input_col!r} turns back {reversals} time(s); choosing a family by "
+                "cross-validation needs at least two reversals (three branches), or give --held-out-from"
+            )
     if settings.model == "twin":
         fitted = ~record.held_out
         misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])
