@@ -138,6 +138,8 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
         (["--trials", "0"], "--trials 0: expected 1..100000"),
         (["--trials", "3", "--budget-s", "5"], "not both"),
         (["--storage", "nonsense"], "expected an RDB URL"),
+        (["--train", "short_30s", "--test", "short_30s"], "--test short_30s"),
+        (["--train", "short_30s", "--test", "trajectories/short_30s.csv"], "--test short_30s"),
         (["--study", "a b"], "--study 'a b'"),
         (["--jobs", "0"], "--jobs 0: expected 1.."),
         (["--set", "tune.search_space.pid=[{path: controller.outer.kp_typo, low: 1, high: 2}]"],

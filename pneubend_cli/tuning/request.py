@@ -4,6 +4,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.errors import InputError
@@ -64,15 +66,21 @@ def prepare_request(
     base_dir = config_path.resolve().parent
     names = {r.name for r in config.references}
     available = [*config.references, *[r for r in config.tune.train if r.name not in names]]
-    return TuneRequest(
-        config=config,
-        methods=methods,
-        train=_sampled(config, select_references(available, base_dir, train) if train else config.tune.train, base_dir),
-        test=_sampled(config, select_references(available, base_dir, test), base_dir)
+    trained = _sampled(config, select_references(available, base_dir, train) if train else config.tune.train, base_dir)
+    tested = (
+        _sampled(config, select_references(available, base_dir, test), base_dir)
         if test
         else []
         if rig
-        else _sampled(config, select_references(config.references, base_dir, None), base_dir),
+        else _sampled(config, select_references(config.references, base_dir, None), base_dir)
+    )
+    if train or test:  # the defaults (tune.train, the config's references) are the config's to keep apart
+        _check_held_out(trained, tested, bool(test))
+    return TuneRequest(
+        config=config,
+        methods=methods,
+        train=trained,
+        test=tested,
         budget=_rig_budget(config.tune.trials, trials, budget_s)
         if rig
         else Budget(trials=config.tune.trials if trials is None and budget_s is None else trials, seconds=budget_s),
@@ -121,6 +129,19 @@ def tune_dir_for(out: Path, study: str) -> Path:
     except OSError as exc:
         raise InputError(f"{path}: cannot create the tune directory ({exc.strerror})") from None
     return path
+
+
+def _check_held_out(train: list[Reference], test: list[Reference], named: bool) -> None:
+    """Refuse a held-out reference that is also a training one (by name, or tick for tick under another name or
+    spelling): a ranking "on the held-out references" would then be on the training data."""
+    for held_out in test:
+        for trained in train:
+            if held_out.name == trained.name or np.array_equal(held_out.angle_deg, trained.angle_deg):
+                option = "--test" if named else "the config's references (the default --test)"
+                raise InputError(
+                    f"{option} {held_out.name}: also a training reference ({trained.name}); the held-out "
+                    "references must differ from the ones tuned on"
+                )
 
 
 def _sampled(config: ExperimentConfig, references, base_dir: Path) -> list[Reference]:
