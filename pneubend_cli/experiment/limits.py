@@ -14,9 +14,10 @@ MIN_IDENTIFY_RAMP_TICKS = 50
 RUN_BYTES_PER_TICK = 8
 # An identification (of the twin or rig, or of a CSV) keeps its whole record and fits every family to it, with
 # cross-validation: measured, about 5.5 KiB per sample at the peak (100,000 CSV rows: 800 MB RSS, 250 MB of which
-# the interpreter). It takes at most this many samples (twice the default waveform's 250,003; 1000 s at 500 Hz).
+# the interpreter), so the memory check is what bounds most machines. It takes at most this many samples (4000 s
+# at 500 Hz: a major loop at 0.5 kPa/s; eight times the default waveform's 250,003).
 IDENTIFY_BYTES_PER_SAMPLE = 6 * 1024
-MAX_IDENTIFY_SAMPLES = 500_000
+MAX_IDENTIFY_SAMPLES = 2_000_000
 # An identification CSV larger than this is refused before it is read: MAX_IDENTIFY_SAMPLES rows of a few columns
 # of 17-digit numbers each stay well inside it.
 MAX_IDENTIFY_CSV_BYTES = MAX_IDENTIFY_SAMPLES * 200
