@@ -245,6 +245,8 @@ def test_the_importance_figure_is_drawn_from_the_stated_number_of_completed_tria
         (["--backend", "daq", "--allow-rig", "--train", "short_30s", "--set", "tune.test_plants=2"],
          "tune.test_plants"),
         (["--storage", "nonsense"], "expected an RDB URL"),
+        (["--train", "short_30s", "--test", "short_30s"], "--test short_30s"),
+        (["--train", "short_30s", "--test", "trajectories/short_30s.csv"], "--test short_30s"),
         (["--study", "a b"], "--study 'a b'"),
         (["--jobs", "0"], "--jobs 0: expected 1.."),
         (["--set", "tune.search_space.pid=[{path: controller.outer.kp_typo, low: 1, high: 2}]"],
