@@ -26,12 +26,12 @@ import yaml
 
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.config.references import SineReference
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.experiment.closed_loop import CHUNK_TICKS, prepare_loop, run_closed_loop
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.logfile import CSV_OPTIONS, GZIP_LEVEL, LogWriter, record_batch
-from pneubend_cli.log_formats import LOG_FILES
+from pneubend_cli.core.log_formats import LOG_FILES
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.logfile import CSV_OPTIONS, GZIP_LEVEL, LogWriter, record_batch
+from pneubend_cli.evaluation.closed_loop import CHUNK_TICKS, prepare_loop, run_closed_loop
+from pneubend_cli.references.config import SineReference
 from pneubend_cli.references.resolve import build_reference
 
 ROOT = Path(__file__).resolve().parents[1]

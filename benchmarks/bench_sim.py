@@ -18,7 +18,7 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import PAPER_METHODS
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.experiment.closed_loop import prepare_loop, run_closed_loop
+from pneubend_cli.evaluation.closed_loop import prepare_loop, run_closed_loop
 from pneubend_cli.references.resolve import build_reference
 
 ROOT = Path(__file__).resolve().parents[1]

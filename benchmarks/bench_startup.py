@@ -26,7 +26,7 @@ import time
 import timeit
 from pathlib import Path
 
-from pneubend_cli.compiled_cache import source_key
+from pneubend_cli.core.compiled_cache import source_key
 
 TARGET_S = 1.0
 

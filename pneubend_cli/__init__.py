@@ -35,9 +35,9 @@ if TYPE_CHECKING:
     from pneubend_cli.api.study_results import TuneResult as TuneResult
     from pneubend_cli.config.controller import Method as Method
     from pneubend_cli.config.experiment import ExperimentConfig as ExperimentConfig
-    from pneubend_cli.errors import Diverged as Diverged
-    from pneubend_cli.errors import InputError as InputError
-    from pneubend_cli.errors import RigFault as RigFault
+    from pneubend_cli.core.errors import Diverged as Diverged
+    from pneubend_cli.core.errors import InputError as InputError
+    from pneubend_cli.core.errors import RigFault as RigFault
 
     __version__: str
 
@@ -61,9 +61,9 @@ _SOURCES = {
     "TrackingMetrics": "pneubend_cli.analysis.metrics",
     "Method": "pneubend_cli.config.controller",
     "ExperimentConfig": "pneubend_cli.config.experiment",
-    "InputError": "pneubend_cli.errors",
-    "RigFault": "pneubend_cli.errors",
-    "Diverged": "pneubend_cli.errors",
+    "InputError": "pneubend_cli.core.errors",
+    "RigFault": "pneubend_cli.core.errors",
+    "Diverged": "pneubend_cli.core.errors",
 }
 __all__ = [
     "Comparison",

@@ -8,7 +8,7 @@ import sys
 
 
 def main() -> None:
-    from pneubend_cli.experiment.stop_signals import Terminated, raise_on_termination
+    from pneubend_cli.core.stop_signals import Terminated, raise_on_termination
 
     raise_on_termination()
     try:
@@ -16,7 +16,7 @@ def main() -> None:
     except KeyboardInterrupt:
         sys.exit(130)
     except Terminated as exc:
-        from pneubend_cli.experiment.endings import ending_of
+        from pneubend_cli.core.endings import ending_of
 
         sys.exit(ending_of(exc).exit_code)
     cli_main()

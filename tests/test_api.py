@@ -18,8 +18,8 @@ import yaml
 import pneubend_cli as pb
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import PAPER_METHODS
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.references.csv_io import write_reference_csv
 from pneubend_cli.references.generators import generate
 

@@ -13,7 +13,7 @@ import yaml
 from pneubend_cli.backends.conformance import check_backend
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.loading import config_from_mapping, load_config
-from pneubend_cli.plugins import BACKENDS_GROUP, registered
+from pneubend_cli.core.plugins import BACKENDS_GROUP, registered
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
 

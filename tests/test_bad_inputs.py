@@ -18,11 +18,11 @@ import pytest
 import pneubend_cli as pb
 from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.config.yaml_files import MAX_ALIASES, MAX_EXPANDED_NODES, MAX_YAML_BYTES, parse_yaml
-from pneubend_cli.csv_columns import read_numeric_columns, read_numeric_table
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.limits import MAX_IDENTIFY_CSV_BYTES, MAX_IDENTIFY_SAMPLES, MAX_RUN_TICKS
+from pneubend_cli.core.csv_columns import read_numeric_columns, read_numeric_table
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import MAX_IDENTIFY_CSV_BYTES, MAX_IDENTIFY_SAMPLES, MAX_RUN_TICKS
+from pneubend_cli.core.text_files import read_text
 from pneubend_cli.references.resolve import export_references, select_references
-from pneubend_cli.text_files import read_text
 
 from conftest import ROOT, pneubend
 
@@ -589,7 +589,7 @@ def test_plot_checks_what_it_reads_from_a_manifest(tmp_path, manifest, message):
 def test_a_home_relative_out_is_the_home_directory_for_every_writer(tmp_path, monkeypatch):
     """`~/x` quoted past the shell: expanded once, where the output directory is chosen (pandas, which writes
     the tables, would expand it while the log went to a directory named `~`)."""
-    from pneubend_cli.output_dirs import output_parent
+    from pneubend_cli.core.output_dirs import output_parent
 
     monkeypatch.setenv("HOME", str(tmp_path))
     assert output_parent("~/runs") == tmp_path / "runs"

@@ -16,7 +16,7 @@ import pytest
 from pneubend_cli.backends.caio import Caio, CaioError
 from pneubend_cli.backends.daq import DaqBackend
 from pneubend_cli.config.daq import DaqConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 
 STEP_PM10_V = 20.0 / 65535  # one code of a 16-bit converter over ±10 V

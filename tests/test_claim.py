@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from pneubend_cli.backends.claim import board_lock_path, claim
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 HOLD = (
     "import sys, time; from pneubend_cli.backends.claim import claim; "

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.core.log_schema import LOG_COLUMNS
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 

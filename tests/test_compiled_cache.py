@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pneubend_cli
-from pneubend_cli import compiled_cache
+from pneubend_cli.core import compiled_cache
 
 PACKAGE_DIR = Path(pneubend_cli.__file__).parent
 # One control tick of the cascade (which calls the tuner in control/tuner.py): K_P after it, and where things live.
@@ -115,7 +115,7 @@ def test_old_keyed_directories_are_pruned_when_a_new_key_is_used(tmp_path):
         os.utime(path, (1e9 - age, 1e9 - age))  # old[0] the most recently used
     mine = base / "not-ours"
     mine.mkdir()
-    probe = "import os, pneubend_cli.compiled; print(os.environ['NUMBA_CACHE_DIR'])"
+    probe = "import os, pneubend_cli.core.compiled; print(os.environ['NUMBA_CACHE_DIR'])"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(base)}
     done = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=60)
     keyed = Path(done.stdout.strip())

@@ -7,7 +7,7 @@ from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.loading import apply_override, load_config
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 from conftest import PAPER_CONFIG, ROOT
 

@@ -7,7 +7,7 @@ import pytest
 
 from pneubend_cli.backends.safety import SafetyMonitor
 from pneubend_cli.config.daq import DaqConfig
-from pneubend_cli.errors import RigFault
+from pneubend_cli.core.errors import RigFault
 
 DT = 0.002
 NEUTRAL_V = 5.0

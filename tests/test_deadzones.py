@@ -7,6 +7,7 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import ControllerConfig
 from pneubend_cli.config.plant import PlantConfig, SensorsConfig
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.core.smoothing import moving_average
 from pneubend_cli.identification.deadzones import dead_zones_at, measure_dead_zones
 from pneubend_cli.identification.probe import probe_dead_zones
 from pneubend_cli.identification.reversals import (
@@ -17,7 +18,6 @@ from pneubend_cli.identification.reversals import (
     reversal_indices,
 )
 from pneubend_cli.identification.waveforms import ramps_through
-from pneubend_cli.signals import moving_average
 
 
 def play(pressure, half_width):

@@ -20,20 +20,20 @@ import pneubend_cli as pb
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.control.inverse_feedforward import load_inverse_model
-from pneubend_cli.csv_columns import read_numeric_columns, read_numeric_table
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.endings import prune_unfinished_outputs, recorded
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.core.csv_columns import read_numeric_columns, read_numeric_table
+from pneubend_cli.core.endings import prune_unfinished_outputs, recorded
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.number_text import number_problem
+from pneubend_cli.core.progress import Progress
+from pneubend_cli.core.stop_signals import StopFlag, Terminated, signals_held
+from pneubend_cli.core.text_files import read_json_object, regular_file_size
 from pneubend_cli.experiment.run import DirectorySink, execute_run
-from pneubend_cli.experiment.stop_signals import StopFlag, Terminated, signals_held
+from pneubend_cli.identification.inverse import load_inverse_model
 from pneubend_cli.identification.modelfile import load_model
-from pneubend_cli.number_text import number_problem
 from pneubend_cli.references.csv_io import read_reference_csv
 from pneubend_cli.references.resolve import build_reference, csv_reference_config
 from pneubend_cli.report import write_report
-from pneubend_cli.text_files import read_json_object, regular_file_size
 
 from conftest import PAPER_CONFIG, pneubend
 
@@ -112,8 +112,8 @@ def test_a_seed_beyond_what_the_samplers_take_is_a_config_error():
 LATE_SIGNAL = """
 import atexit, os, signal, sys
 from pathlib import Path
-from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.stop_signals import exit_on_late_signals, raise_on_termination
+from pneubend_cli.core.endings import recorded
+from pneubend_cli.core.stop_signals import exit_on_late_signals, raise_on_termination
 
 raise_on_termination()
 exit_on_late_signals()

@@ -17,11 +17,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from pneubend_cli.compiled_cache import COMPILE_NOTICE
-from pneubend_cli.errors import Diverged
-from pneubend_cli.experiment.closed_loop import run_in_chunks
-from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA, MAX_RUN_TICKS
-from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.core.compiled_cache import COMPILE_NOTICE
+from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA, MAX_RUN_TICKS
+from pneubend_cli.core.rundir import write_json
+from pneubend_cli.evaluation.closed_loop import run_in_chunks
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 
@@ -148,7 +148,7 @@ def catches_sigterm(pid: int) -> bool:
 
 
 def test_stop_flag_raises_the_first_signal_at_the_safe_point():
-    from pneubend_cli.experiment.stop_signals import StopFlag, Terminated
+    from pneubend_cli.core.stop_signals import StopFlag, Terminated
 
     with StopFlag() as flag:
         os.kill(os.getpid(), signal.SIGHUP)
@@ -185,7 +185,7 @@ def test_a_diverging_twin_stops_at_the_chunk_and_exits_4(tmp_path):
      ("dp_fb_kpa", -1.5 * DIVERGED_ABS_KPA)],
 )  # fmt: skip
 def test_divergence_is_the_first_bad_value_of_any_kind(column, value):
-    from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+    from pneubend_cli.core.log_schema import LOG_COLUMNS
 
     bad_tick, chunk = 2345, 1000
     delivered, vented = [], []
@@ -206,7 +206,7 @@ def test_divergence_is_the_first_bad_value_of_any_kind(column, value):
 
 
 def test_in_bounds_values_are_not_divergence():
-    from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+    from pneubend_cli.core.log_schema import LOG_COLUMNS
 
     def run_chunk(buffer, start, stop):
         buffer[: stop - start] = 0.99 * DIVERGED_ABS_DEG  # deg columns just inside; rates have no bound
@@ -333,8 +333,8 @@ def test_a_csv_reaching_1e300_s_is_refused(tmp_path):
 def test_a_log_the_disk_cannot_hold_is_refused(tmp_path, monkeypatch):
     import shutil
 
-    from pneubend_cli.errors import InputError
-    from pneubend_cli.experiment.sizes import check_log_fits
+    from pneubend_cli.core.errors import InputError
+    from pneubend_cli.core.sizes import check_log_fits
 
     monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(10**9, 10**9 - 200 * 2**20,
                                                                                       200 * 2**20))  # fmt: skip

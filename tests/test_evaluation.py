@@ -7,14 +7,14 @@ from pneubend_cli.analysis.metrics import tracking_metrics
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.config.references import SineReference
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.control.inverse_feedforward import method_feedforward
-from pneubend_cli.errors import Diverged
+from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.evaluation import Evaluation, evaluate, evaluation_task
-from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
+from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.references import generators
+from pneubend_cli.references.config import SineReference
 
 from conftest import PAPER_CONFIG
 

@@ -12,7 +12,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.identify import HysteresisFitConfig
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig, PlantConfig, SensorsConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment.identify import identify_on_backend
 from pneubend_cli.identification.fit import fit_hysteresis
 from pneubend_cli.identification.record import read_identification_csv, twin_misfit
@@ -250,7 +250,7 @@ def test_the_held_out_run_starts_at_rest_so_its_first_samples_set_no_error_peak(
     Smoothed within each run, the start's error is of the order of the rest's."""
     record = identified.record
     start = int(record.run_starts[1])
-    from pneubend_cli.signals import moving_average
+    from pneubend_cli.core.smoothing import moving_average
 
     smoothed = record.smoothed_pressure_kpa(11)
     assert np.array_equal(smoothed[start:], moving_average(np.asarray(record.pressure_kpa[start:], float), 11))

@@ -11,19 +11,19 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.config.references import SineReference
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.control.inverse_feedforward import configured_model, feedforward_pressure_kpa
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.closed_loop import run_closed_loop
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.experiment.inverse_model import CACHE_DIR, identification_key, with_inverse_model
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa
 from pneubend_cli.identification.models import FAMILIES, FitData
 from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel
 from pneubend_cli.identification.models.prandtl_ishlinskii import fitted_radii
 from pneubend_cli.identification.models.twin import TwinModel
 from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references import generators
+from pneubend_cli.references.config import SineReference
 from pneubend_cli.references.resolve import build_reference
 
 from conftest import PAPER_CONFIG, only_dir, pneubend

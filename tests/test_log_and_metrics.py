@@ -11,14 +11,14 @@ import pneubend_cli as pb
 from pneubend_cli.analysis.metrics import RunningMetrics, tracking_metrics
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.config.references import SineReference
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.core.log_formats import LOG_FILES, LOG_FORMATS
+from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.saved_logs import read_log
 from pneubend_cli.evaluation.batch import evaluate, evaluation_task
-from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.logfile import LogWriter
-from pneubend_cli.log_formats import LOG_FILES, LOG_FORMATS
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
+from pneubend_cli.references.config import SineReference
 from pneubend_cli.references.resolve import build_reference
-from pneubend_cli.saved_logs import read_log
 
 from conftest import ROOT, only_dir, pneubend
 

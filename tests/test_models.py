@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.identification.modelfile import load_model, name_and_unit, write_model_file
 from pneubend_cli.identification.models import FAMILIES, FitData
 from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.config.references import (
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.references.config import (
     CsvReference,
     MultiSineReference,
     SineComponent,
@@ -12,7 +13,6 @@ from pneubend_cli.config.references import (
     TriangleReference,
     WaypointsReference,
 )
-from pneubend_cli.errors import InputError
 from pneubend_cli.references.generators import waypoint_schedule
 from pneubend_cli.references.resolve import build_reference, load_csv_reference, select_references
 

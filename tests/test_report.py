@@ -13,8 +13,8 @@ import pytest
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import write_json
 from pneubend_cli.plots.style import save_figure
 from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report import write_report

@@ -28,7 +28,7 @@ from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.robust import robust_plan, run_robust
 from pneubend_cli.experiment.variation import (

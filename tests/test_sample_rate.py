@@ -14,9 +14,9 @@ from pneubend_cli.config.controller import PAPER_METHODS, REFERENCE_SAMPLE_RATE_
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import ChamberConfig, PlantConfig
 from pneubend_cli.control.cascade import controller_params, controller_step, initial_controller_state
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.plant import actuator
 from pneubend_cli.references.resolve import build_reference
 

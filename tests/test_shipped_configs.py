@@ -13,7 +13,7 @@ import pytest
 from pneubend_cli.api.configs import loaded_config
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.shipped import config_file, shipped_config_names
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 from conftest import ROOT, only_dir, pneubend
 

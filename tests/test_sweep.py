@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment.sweep import SweepAxis, parse_axis, run_tasks, sweep_tasks
 
 from conftest import PAPER_CONFIG, ROOT, only_dir

@@ -30,9 +30,9 @@ from pneubend_cli.cli.app import load
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.tune import TuneConfig
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.evaluation import Divergence, Outcome, evaluate, evaluation_task
-from pneubend_cli.experiment.closed_loop import run_closed_loop
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.experiment.variation import default_variations, sample_plants
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.objective import objective_value

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 ABS_AVE_DEFINITION = "|e|_ave = mean(|e|) / mean(|theta_d|) * 100 %"
 # The actuator rests straight (0 deg) at atmosphere: a reference that starts farther than this from rest

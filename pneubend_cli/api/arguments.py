@@ -17,7 +17,7 @@ import typing
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-from pneubend_cli.errors import InputError, a_or_an
+from pneubend_cli.core.errors import InputError, a_or_an
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -12,12 +12,12 @@ from pneubend_cli.config.experiment import SEED_LIMIT, ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, config_from_mapping
 from pneubend_cli.config.loading import load_config as load_config_file
 from pneubend_cli.config.shipped import config_file
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.references.shipped import SHIPPED_REFERENCES
 
 if TYPE_CHECKING:
     from pneubend_cli.backends.base import Backend
-    from pneubend_cli.experiment.progress import Progress
+    from pneubend_cli.core.progress import Progress
 
 PlantSource = str | PathLike[str] | Sequence[str | PathLike[str]] | None
 
@@ -89,7 +89,7 @@ def load_config(
     >>> pb.load_config({"references": []})
     Traceback (most recent call last):
     ...
-    pneubend_cli.errors.InputError: invalid config:
+    pneubend_cli.core.errors.InputError: invalid config:
       config mapping: references: List should have at least 1 item after validation, not 0
     """
     return configured(config, overrides, plant, params, backend).config
@@ -158,7 +158,7 @@ def new_work_dir(
 ) -> Path | None:
     """A new directory `<timestamp>_<stem>` under `out_dir` for an API function's work, told to `progress`
     (`Progress.started`); None (in memory) for no `out_dir`."""
-    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
+    from pneubend_cli.core.rundir import new_run_dir, timestamp
 
     if out_dir is None:
         return None

@@ -22,8 +22,8 @@ from pneubend_cli.control.cascade import (
     controller_step,
     initial_controller_state,
 )
-from pneubend_cli.errors import InputError, a_or_an
-from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
+from pneubend_cli.core.errors import InputError, a_or_an
+from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
 
 class Controller:

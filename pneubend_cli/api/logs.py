@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.experiment.imported_log import ImportedRun, imported_run, parse_columns, write_imported
-from pneubend_cli.output_dirs import output_parent
 
 _LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 

@@ -18,13 +18,13 @@ from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.rundir import is_run_name, read_manifest, write_json, write_resolved_config
+from pneubend_cli.core.saved_logs import log_file, read_log
+from pneubend_cli.core.text_files import read_json_object
 from pneubend_cli.experiment import run as run_dir
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.rundir import is_run_name, read_manifest, write_json, write_resolved_config
 from pneubend_cli.references.csv_io import write_reference_csv
-from pneubend_cli.saved_logs import log_file, read_log
-from pneubend_cli.text_files import read_json_object
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -20,12 +20,12 @@ from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, meth
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.references import CsvReference, ReferenceConfig
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.limits import IN_MEMORY_RUN_BYTES_PER_TICK
-from pneubend_cli.experiment.progress import Progress, progress_of
-from pneubend_cli.experiment.sizes import check_log_fits, check_memory, check_ticks
-from pneubend_cli.output_dirs import output_parent
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import IN_MEMORY_RUN_BYTES_PER_TICK
+from pneubend_cli.core.output_dirs import output_parent
+from pneubend_cli.core.progress import Progress, progress_of
+from pneubend_cli.core.sizes import check_log_fits, check_memory, check_ticks
+from pneubend_cli.references.config import CsvReference, ReferenceConfig
 from pneubend_cli.references.resolve import Reference, tracked_references
 
 # A reference is a name in the config, a CSV file (t_s,angle_deg), or angles (deg), one per control tick.
@@ -95,7 +95,7 @@ def simulate(
     ------
     InputError
         A bad config, method, reference, seed or ``out``, named, before anything is written.
-    pneubend_cli.errors.Diverged
+    pneubend_cli.core.errors.Diverged
         The loop's state left physics (in memory the log up to it is lost; a run directory keeps it).
 
     Examples

@@ -26,10 +26,10 @@ from pneubend_cli.api.configs import (
 from pneubend_cli.api.study_results import IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.output_dirs import output_parent
+from pneubend_cli.core.progress import Progress, progress_of
 from pneubend_cli.experiment import identify as identify_study
-from pneubend_cli.experiment.progress import Progress, progress_of
-from pneubend_cli.output_dirs import output_parent
 
 # Where a study writes when `out` is None: a directory of the working directory, as the commands' --out.
 DEFAULT_OUT = "results"
@@ -231,8 +231,8 @@ def tune(
     """
     from pneubend_cli.backends.factory import make_backend
     from pneubend_cli.experiment.sweep import check_jobs, default_jobs
+    from pneubend_cli.experiment.tune import check_request, run_tune
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
-    from pneubend_cli.tuning.tune import check_request, run_tune
 
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, params, backend)
@@ -321,10 +321,10 @@ def robust(
     >>> result.table[["reference", "method"]].values.tolist()
     [['s2', 'pid'], ['s2', 'two_dof']]
     """
+    from pneubend_cli.core.rundir import new_run_dir, timestamp
+    from pneubend_cli.core.sizes import check_study_limit
     from pneubend_cli.experiment.inverse_model import ready_inverse_model
     from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
-    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.experiment.sizes import check_study_limit
     from pneubend_cli.experiment.variation import default_variations, parse_variation
     from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 

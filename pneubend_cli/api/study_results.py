@@ -17,7 +17,7 @@ import pandas as pd
 
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment import identify as identify_study
 from pneubend_cli.identification.modelfile import MODEL_FILE
 

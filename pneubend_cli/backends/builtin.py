@@ -4,7 +4,7 @@ from pneubend_cli.backends.plugin import BackendContext, BackendPlugin
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.config.serial import SerialConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 
 def _open_sim(plant: PlantConfig, context: BackendContext):

@@ -10,7 +10,7 @@ import ctypes
 import os
 from ctypes import POINTER, c_char_p, c_float, c_long, c_short
 
-from pneubend_cli.errors import RigFault
+from pneubend_cli.core.errors import RigFault
 
 # CAIO range constants (caio.h), by the config's names.
 RANGE_CODES = {"pm10": 0, "pm5": 1, "pm25": 2, "p10": 50, "p5": 51}

@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 # Every lock file a claim writes starts so; an existing file that does not is never written to.
 LOCK_FILE_HEADER = b"pneubend claim"

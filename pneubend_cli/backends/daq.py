@@ -39,7 +39,7 @@ from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slo
 from pneubend_cli.backends.realtime import RealtimeProcess, TickClock
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.daq import DaqConfig
-from pneubend_cli.errors import InputError, RigFault, VentUnconfirmed
+from pneubend_cli.core.errors import InputError, RigFault, VentUnconfirmed
 
 
 class ChannelReading(NamedTuple):

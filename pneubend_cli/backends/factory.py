@@ -3,8 +3,8 @@
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.backends.plugin import BackendContext, BackendPlugin
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.errors import InputError
-from pneubend_cli.plugins import BACKENDS_GROUP, registered
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.plugins import BACKENDS_GROUP, registered
 
 
 def make_backend(config: ExperimentConfig) -> Backend:

@@ -21,7 +21,7 @@ import math
 
 from pneubend_cli.backends.base import SensorReading
 from pneubend_cli.config.daq import DaqConfig, SensorInputConfig
-from pneubend_cli.errors import RigFault
+from pneubend_cli.core.errors import RigFault
 
 
 class SafetyMonitor:

@@ -32,7 +32,7 @@ from pneubend_cli.backends.base import SensorReading, VentOutcome
 from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.serial import SerialConfig
-from pneubend_cli.errors import InputError, RigFault
+from pneubend_cli.core.errors import InputError, RigFault
 
 
 class SerialBackend:

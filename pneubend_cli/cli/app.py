@@ -33,14 +33,14 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
-from pneubend_cli.experiment.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
-from pneubend_cli.experiment.progress import Progress
-from pneubend_cli.experiment.sizes import check_study_runs
-from pneubend_cli.experiment.stop_signals import exit_on_late_signals
-from pneubend_cli.number_text import holds_numbers, number_problem
-from pneubend_cli.output_dirs import output_parent
+from pneubend_cli.core.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
+from pneubend_cli.core.number_text import holds_numbers, number_problem
+from pneubend_cli.core.output_dirs import output_parent
+from pneubend_cli.core.progress import Progress
+from pneubend_cli.core.sizes import check_study_runs
+from pneubend_cli.core.stop_signals import exit_on_late_signals
 
 
 class _Command(TyperCommand):

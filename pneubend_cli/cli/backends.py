@@ -11,7 +11,7 @@ from pneubend_cli.cli.app import (
     load,
     reported_errors,
 )
-from pneubend_cli.plugins import BACKENDS_GROUP, registered
+from pneubend_cli.core.plugins import BACKENDS_GROUP, registered
 
 
 @app.command("check-backend")

@@ -22,7 +22,7 @@ from pneubend_cli.cli.app import (
     output_dir,
     reported_errors,
 )
-from pneubend_cli.errors import InputError, RigFault
+from pneubend_cli.core.errors import InputError, RigFault
 from pneubend_cli.hil.faults import DEFAULT_WATCHDOG_S, FaultDelay, SensorName, WatchdogTime
 from pneubend_cli.hil.link_faults import LINK_FAULTS, AnyFaultKind, EmulatorKind
 

@@ -22,8 +22,8 @@ from pneubend_cli.cli.app import (
     reported,
 )
 from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
-from pneubend_cli.errors import InputError
-from pneubend_cli.number_text import number_problem, parse_int
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.number_text import number_problem, parse_int
 
 
 @app.command()

@@ -21,7 +21,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.config.controller import PAPER_METHODS, Method
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 
 @app.command()
@@ -47,8 +47,8 @@ def sweep(
     scheduler: SchedulerOption = None,
 ) -> None:
     """Every method on every reference at each point of a grid of config settings, in parallel."""
-    from pneubend_cli.experiment.rundir import new_run_dir, timestamp
-    from pneubend_cli.experiment.sizes import check_study_runs
+    from pneubend_cli.core.rundir import new_run_dir, timestamp
+    from pneubend_cli.core.sizes import check_study_runs
     from pneubend_cli.experiment.sweep import (
         check_jobs,
         default_jobs,

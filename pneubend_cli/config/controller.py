@@ -8,7 +8,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import FieldsError, FilePath, StrictModel
+from pneubend_cli.core.models import FieldsError, FilePath, StrictModel
 
 
 class Method(str, Enum):

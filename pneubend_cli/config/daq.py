@@ -16,7 +16,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, FileName, StrictModel
+from pneubend_cli.core.models import FieldsError, FileName, StrictModel
 
 # Input and output ranges, by the names of CAIO's range constants (PM10 = ±10 V, P10 = 0-10 V, ...).
 BoardRange = Literal["pm10", "pm5", "pm25", "p10", "p5"]

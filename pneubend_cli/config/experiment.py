@@ -17,15 +17,15 @@ from pydantic import (
     model_validator,
 )
 
-from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.controller import ControllerConfig
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.config.tune import TuneConfig
-from pneubend_cli.log_formats import LOG_FORMATS
-from pneubend_cli.plugins import BACKENDS_GROUP, registered
+from pneubend_cli.core.log_formats import LOG_FORMATS
+from pneubend_cli.core.models import FieldsError, StrictModel
+from pneubend_cli.core.plugins import BACKENDS_GROUP, registered
+from pneubend_cli.references.config import ReferenceConfig
 
 
 def _inside_the_working_range(reference: ReferenceConfig, info: ValidationInfo) -> ReferenceConfig:

@@ -9,7 +9,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
+from pneubend_cli.core.models import FieldsError, StrictModel
 
 # A measured signal turns once it has come back this fraction of its range.
 DEFAULT_MIN_SWING_FRACTION = 0.02

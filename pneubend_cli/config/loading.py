@@ -17,10 +17,10 @@ from typing import Any, NamedTuple
 
 from pydantic import ValidationError
 
-from pneubend_cli.config.base import FieldsError
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.yaml_files import YamlDocument, parse_yaml, read_yaml
-from pneubend_cli.errors import InputError, printable
+from pneubend_cli.core.errors import InputError, printable
+from pneubend_cli.core.models import FieldsError
 
 ConfigPath = tuple[str, ...]
 

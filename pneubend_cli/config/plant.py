@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
+from pneubend_cli.core.models import FieldsError, StrictModel
 
 
 class ValveConfig(StrictModel):

@@ -8,8 +8,8 @@ for the `daq` backend (config/daq.py); the defaults describe the same sensors an
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.daq import AngleInputConfig, LimitsConfig, PressureInputConfig, SanityConfig, VentConfig
+from pneubend_cli.core.models import FieldsError, StrictModel
 
 
 class SerialInputConfig(StrictModel):

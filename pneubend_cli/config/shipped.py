@@ -11,7 +11,7 @@ import shutil
 from os import PathLike
 from pathlib import Path
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "shipped"
 DEFAULT_CONFIG_NAME = "paper"

@@ -11,9 +11,9 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from pneubend_cli.config.base import FieldsError, StrictModel
 from pneubend_cli.config.controller import Method
-from pneubend_cli.config.references import ReferenceConfig, WaypointsReference
+from pneubend_cli.core.models import FieldsError, StrictModel
+from pneubend_cli.references.config import ReferenceConfig, WaypointsReference
 
 
 class SearchParameter(StrictModel):

@@ -28,9 +28,9 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from pneubend_cli.errors import InputError
-from pneubend_cli.number_text import number_problem
-from pneubend_cli.text_files import line_and_column, read_text
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.number_text import number_problem
+from pneubend_cli.core.text_files import line_and_column, read_text
 
 # A config is a few KiB; this leaves room for any hand-written or generated one.
 MAX_YAML_BYTES = 4 * 2**20

@@ -56,7 +56,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.controller import ControllerConfig, Method
 from pneubend_cli.control.pseudo_differential import (
     DifferentiatorCoefficients,
@@ -64,6 +63,7 @@ from pneubend_cli.control.pseudo_differential import (
     differentiator_coefficients,
 )
 from pneubend_cli.control.tuner import AdaptationRule, adapt_feedback_gain, adapt_feedforward_gain, direction
+from pneubend_cli.core.compiled import njit
 
 
 class PidGains(NamedTuple):

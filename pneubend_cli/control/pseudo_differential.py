@@ -10,7 +10,7 @@ thd2 is the same filter applied to thd1.
 import math
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 
 
 class DifferentiatorCoefficients(NamedTuple):

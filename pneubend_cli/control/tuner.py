@@ -17,7 +17,7 @@ increment, and is not scaled.
 
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 
 
 class AdaptationRule(NamedTuple):

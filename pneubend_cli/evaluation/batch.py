@@ -30,8 +30,8 @@ from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, skip_tick
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
-from pneubend_cli.control.inverse_feedforward import method_feedforward
 from pneubend_cli.evaluation import kernel
+from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.plant import actuator
 
 # The unit in which processor cores share memory: two threads writing into one line take turns.

@@ -10,9 +10,9 @@ run best as a pair (`advance_pair`), their plants interleaved sub-step by sub-st
 
 import math
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.control.cascade import ControllerState, controller_step
-from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
+from pneubend_cli.core.compiled import njit
+from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import write_valve_v
 

@@ -21,9 +21,9 @@ from pneubend_cli.analysis.tables import latex_table, markdown_table
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.references import ReferenceConfig
-from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.progress import Progress
+from pneubend_cli.core.endings import recorded
+from pneubend_cli.core.progress import Progress
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.experiment.run import (
     RUN_FIGURES,
     DirectorySink,
@@ -33,7 +33,7 @@ from pneubend_cli.experiment.run import (
     execute_run,
     resolve_run_config,
 )
-from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import Reference
 from pneubend_cli.report import write_report
 

@@ -26,20 +26,21 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.limits import (
+from pneubend_cli.core.endings import recorded
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import (
     IDENTIFY_BYTES_PER_SAMPLE,
     MAX_IDENTIFY_CSV_BYTES,
     MAX_IDENTIFY_SAMPLES,
     MIN_IDENTIFY_RAMP_TICKS,
 )
-from pneubend_cli.experiment.logfile import LogWriter
-from pneubend_cli.experiment.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
-from pneubend_cli.experiment.progress import LazyProgress
-from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
-from pneubend_cli.experiment.sizes import check_log_fits, check_memory, planned_ticks
-from pneubend_cli.experiment.stop_signals import StopFlag
+from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.progress import LazyProgress
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
+from pneubend_cli.core.sizes import check_log_fits, check_memory, planned_ticks
+from pneubend_cli.core.stop_signals import StopFlag
+from pneubend_cli.core.text_files import regular_file_size
+from pneubend_cli.evaluation.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
 from pneubend_cli.identification import outputs
 from pneubend_cli.identification.deadzones import MAX_AUTO_SMOOTHING, DeadZone, threshold_from_range
 from pneubend_cli.identification.families import FamilyFits, fit_families
@@ -49,7 +50,6 @@ from pneubend_cli.identification.probe import major_loop, reversal_curve_turning
 from pneubend_cli.identification.record import TIME_UNITS_S, IdentificationRecord
 from pneubend_cli.identification.selection import table_records
 from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
-from pneubend_cli.text_files import regular_file_size
 
 IDENTIFY_FIGURES = ("hysteresis", "deadzones", "fit")
 # Columns a backend adds to the pressure loop's log, at most (both backends add two).

@@ -27,9 +27,9 @@ import numpy as np
 import pandas as pd
 
 from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, TrackingMetrics, tracking_metrics
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.logfile import LogWriter
-from pneubend_cli.experiment.rundir import new_run_dir, provenance, timestamp, write_json
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.rundir import new_run_dir, provenance, timestamp, write_json
 
 ROLES = ("t", "reference", "angle", "pressure", "valve")
 REQUIRED = ("t", "reference", "angle", "pressure")

@@ -24,7 +24,7 @@ def ready_inverse_model(
 ) -> ExperimentConfig:
     """`config` with a checked inverse model: its file, or (writing under `out_dir`) the twin's cached or newly
     identified model; a missing or unusable file is named before anything runs."""
-    from pneubend_cli.control.inverse_feedforward import configured_model
+    from pneubend_cli.identification.inverse import configured_model
 
     if out_dir is not None:
         config = with_inverse_model(config, out_dir, tell)

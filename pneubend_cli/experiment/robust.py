@@ -29,12 +29,12 @@ import pandas as pd
 from pneubend_cli.analysis.robustness import ratio_table, summary_table, undefined_medians
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.control.inverse_feedforward import configured_model, feedforward_pressure_kpa
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task
-from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.experiment.variation import PlantSample, Variation, check_variations, sample_plants
 from pneubend_cli.experiment.workers import Runner
+from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa
 from pneubend_cli.references.resolve import build_reference, select_references
 
 # More samples than this is refused (about an hour for the five methods on two cores).
@@ -166,8 +166,8 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
     partial_samples.csv (never samples.csv) and a manifest that says how it ended.
     """
     from pneubend_cli.analysis.robustness import markdown_summary
-    from pneubend_cli.experiment.endings import recorded
-    from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+    from pneubend_cli.core.endings import recorded
+    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
     from pneubend_cli.plots.style import save_figure
     from pneubend_cli.report import write_report

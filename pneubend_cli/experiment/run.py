@@ -36,19 +36,19 @@ from pneubend_cli.analysis.metrics import (
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.references import ReferenceConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
-from pneubend_cli.control.inverse_feedforward import method_feedforward
-from pneubend_cli.experiment.closed_loop import prepare_loop, run_closed_loop
-from pneubend_cli.experiment.endings import recorded
-from pneubend_cli.experiment.limits import FIGURE_MAX_POINTS
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.logfile import LogWriter
-from pneubend_cli.experiment.progress import LazyProgress
-from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
-from pneubend_cli.log_formats import LOG_FILES
+from pneubend_cli.core.endings import recorded
+from pneubend_cli.core.limits import FIGURE_MAX_POINTS
+from pneubend_cli.core.log_formats import LOG_FILES
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.progress import LazyProgress
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
+from pneubend_cli.core.saved_logs import log_file, read_log
+from pneubend_cli.evaluation.closed_loop import prepare_loop, run_closed_loop
+from pneubend_cli.identification.inverse import method_feedforward
+from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import Reference
-from pneubend_cli.saved_logs import log_file, read_log
 
 # Figures each run writes; `pneubend plot` draws these and more from the saved log.
 RUN_FIGURES = ("tracking", "pressure", "gains")

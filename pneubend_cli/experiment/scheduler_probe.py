@@ -14,7 +14,7 @@ import ssl
 import struct
 import time
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 # The whole look at one address: connect, TLS, the first message.
 PROBE_TIMEOUT_S = 10.0

@@ -34,7 +34,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from pneubend_cli.config.plant import PlantConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 # Draws a sample may take to find a valid plant before the command stops.
 MAX_DRAWS = 100

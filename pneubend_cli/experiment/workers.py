@@ -25,10 +25,10 @@ from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Protocol
 
-from pneubend_cli.errors import InputError, RigFault
+from pneubend_cli.core.errors import InputError, RigFault
+from pneubend_cli.core.stop_signals import STOP_SIGNALS, StopFlag
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluate
 from pneubend_cli.experiment.scheduler_probe import probe_scheduler
-from pneubend_cli.experiment.stop_signals import STOP_SIGNALS, StopFlag
 
 # How long to wait for a scheduler to answer (connecting, and every question asked of it) before giving up.
 CONNECT_TIMEOUT_S = 10.0

@@ -37,9 +37,9 @@ from typing import NamedTuple
 import numpy as np
 
 from pneubend_cli.backends.realtime import RealtimeProcess
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.hil.faults import FaultPlan
 from pneubend_cli.hil.library import RigSharedMemory
 from pneubend_cli.plant import actuator

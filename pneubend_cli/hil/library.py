@@ -19,7 +19,7 @@ from ctypes import POINTER, c_char_p, c_float, c_int, c_longlong, c_ulonglong
 from pathlib import Path
 
 from pneubend_cli.backends.claim import Claim, claim
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 SOURCE = Path(__file__).with_name("caio_emulator.c")
 # Both ends find the shared file through this variable (the library's default below when unset).

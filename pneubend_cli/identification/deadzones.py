@@ -17,8 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pneubend_cli.core.smoothing import moving_average
 from pneubend_cli.identification.reversals import UP_TO_DOWN, Turn, reversal_indices
-from pneubend_cli.signals import moving_average
 
 # The widest automatic smoothing, and the share of the shortest branch's samples it may span.
 MAX_AUTO_SMOOTHING = 11

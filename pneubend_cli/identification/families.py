@@ -15,7 +15,7 @@ from threadpoolctl import threadpool_limits
 
 from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.plant import MechanicsConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.identification.fit import HysteresisFit
 from pneubend_cli.identification.models import FAMILIES, HYSTERESIS_FAMILIES, FitData
 from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.plant.hysteresis import output_map_deg, update_play_bank
 from pneubend_cli.plant.mechanics import advance_mechanics
 

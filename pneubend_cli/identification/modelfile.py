@@ -17,10 +17,10 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import write_json
+from pneubend_cli.core.text_files import read_json_object
 from pneubend_cli.identification.models import FAMILIES, HysteresisModel
-from pneubend_cli.text_files import read_json_object
 
 MODEL_FILE = "hysteresis_model.json"
 # Units recognised at the end of a column name ("angle_deg", "voltage [V]", "disp (um)"), as printed.

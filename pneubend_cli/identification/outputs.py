@@ -12,8 +12,8 @@ import pandas as pd
 import yaml
 
 from pneubend_cli.config.plant import HysteresisConfig
-from pneubend_cli.experiment.logfile import LogWriter
-from pneubend_cli.experiment.rundir import write_json
+from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.rundir import write_json
 from pneubend_cli.identification.deadzones import DEAD_ZONE_COLUMNS, DeadZone
 from pneubend_cli.identification.families import FamilyFits, Signals
 from pneubend_cli.identification.fit import HysteresisFit

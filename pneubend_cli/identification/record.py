@@ -10,11 +10,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.csv_columns import read_numeric_columns
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.csv_columns import read_numeric_columns
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.smoothing import moving_average
 from pneubend_cli.identification.deadzones import DeadZone, choose_smoothing, dead_zones_at
 from pneubend_cli.identification.reversals import Turn, measured_reversals, reversal_indices
-from pneubend_cli.signals import moving_average
 
 # Seconds per unit of a CSV's time column.
 TIME_UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6}

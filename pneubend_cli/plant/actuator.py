@@ -10,8 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.plant.chamber import (
     ChamberParams,
     chamber_params,

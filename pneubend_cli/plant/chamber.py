@@ -9,8 +9,8 @@ the bladder's pressure then lags the valve's.
 
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import ChamberConfig
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.plant.valve import DM3_PER_S_BAR_TO_M3_PER_S_PA
 
 AIR_GAS_CONSTANT_J_KG_K = 287.05

@@ -19,8 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import HysteresisConfig
+from pneubend_cli.core.compiled import njit
 
 
 class HysteresisParams(NamedTuple):

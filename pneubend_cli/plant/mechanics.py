@@ -3,8 +3,8 @@
 import math
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import MechanicsConfig
+from pneubend_cli.core.compiled import njit
 
 
 class MechanicsParams(NamedTuple):

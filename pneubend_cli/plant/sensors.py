@@ -9,8 +9,8 @@ command goes through the output board's DAC.
 import math
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import SensorsConfig
+from pneubend_cli.core.compiled import njit
 
 
 class SensorParams(NamedTuple):

@@ -9,8 +9,8 @@ conductance scales with the opening.
 import math
 from typing import NamedTuple
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.plant import ValveConfig
+from pneubend_cli.core.compiled import njit
 
 # ISO 8778 standard reference atmosphere (ANR), the basis of the sonic conductance C.
 ANR_DENSITY_KG_M3 = 1.185

@@ -18,13 +18,14 @@ from matplotlib.figure import Figure
 from pydantic import AfterValidator, Field, TypeAdapter, ValidationError
 
 from pneubend_cli.config.controller import Method
-from pneubend_cli.config.references import REFERENCE_NAME_PATTERN
-from pneubend_cli.csv_columns import read_numeric_table
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.limits import FIGURE_MAX_ABS
-from pneubend_cli.experiment.rundir import is_run_name, read_manifest
+from pneubend_cli.core.csv_columns import read_numeric_table
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import FIGURE_MAX_ABS
+from pneubend_cli.core.output_dirs import output_directory
+from pneubend_cli.core.rundir import is_run_name, read_manifest
+from pneubend_cli.core.saved_logs import log_file, read_log
+from pneubend_cli.core.text_files import read_text
 from pneubend_cli.identification.modelfile import load_model
-from pneubend_cli.output_dirs import output_directory
 from pneubend_cli.plots.hysteresis import model_loop_figure
 from pneubend_cli.plots.kinds import (
     DEADZONE_TABLE_COLUMNS,
@@ -40,8 +41,7 @@ from pneubend_cli.plots.kinds import (
 from pneubend_cli.plots.names import IDENTIFY_ONLY_KINDS, IDENTIFY_RUN_KINDS, TRACKING_RUN_KINDS
 from pneubend_cli.plots.style import FORMATS, AxisLabels, Trace, save_figure, user_text
 from pneubend_cli.plots.tracking import figure_title
-from pneubend_cli.saved_logs import log_file, read_log
-from pneubend_cli.text_files import read_text
+from pneubend_cli.references.config import REFERENCE_NAME_PATTERN
 
 LOOP_COLUMNS = ("pressure_kpa", "angle_deg")
 # What `plot` reads, as its errors name it.

@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from pneubend_cli.config.controller import Method
-from pneubend_cli.output_dirs import create_output
+from pneubend_cli.core.output_dirs import create_output
 
 COLUMN_WIDTH_IN = 3.5
 STYLE = {

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneubend_cli.csv_columns import read_numeric_columns
+from pneubend_cli.core.csv_columns import read_numeric_columns
 
 COLUMNS = ("t_s", "angle_deg")
 

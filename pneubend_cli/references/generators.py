@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from pneubend_cli.config.references import (
+from pneubend_cli.core.smoothing import moving_average
+from pneubend_cli.references.config import (
     CsvReference,
     MultiSineReference,
     ReferenceConfig,
@@ -10,7 +11,6 @@ from pneubend_cli.config.references import (
     TriangleReference,
     WaypointsReference,
 )
-from pneubend_cli.signals import moving_average
 
 # Validation samples a generated reference to check its range only up to this many ticks;
 # a longer one is left to the run's own size limit, and checked when it is built.

@@ -6,13 +6,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.config.references import REFERENCE_NAME_PATTERN, CsvReference, ReferenceConfig
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.sizes import check_memory, check_ticks, planned_ticks
-from pneubend_cli.output_dirs import output_directory
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.output_dirs import output_directory
+from pneubend_cli.core.sizes import check_memory, check_ticks, planned_ticks
+from pneubend_cli.core.text_files import regular_file_size
 from pneubend_cli.references import generators
+from pneubend_cli.references.config import REFERENCE_NAME_PATTERN, CsvReference, ReferenceConfig
 from pneubend_cli.references.csv_io import read_reference_csv, write_reference_csv
-from pneubend_cli.text_files import regular_file_size
 
 # Two sample intervals agree when they differ by less than this fraction.
 RATE_TOLERANCE = 1e-6

@@ -5,7 +5,7 @@ written from them; a test checks that this module and that file agree. The Pytho
 tracks these when no config is given, so it needs no file outside the package.
 """
 
-from pneubend_cli.config.references import WaypointsReference
+from pneubend_cli.references.config import WaypointsReference
 
 
 def _waypoints(name: str, seconds: float, seed: int, segment_min_s: float, segment_max_s: float) -> WaypointsReference:

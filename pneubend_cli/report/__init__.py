@@ -27,10 +27,10 @@ runs would read as the whole result. `pneubend report` on one says so and exits 
 from collections.abc import Callable
 from pathlib import Path
 
-from pneubend_cli.errors import InputError, a_or_an
-from pneubend_cli.experiment.rundir import read_manifest
-from pneubend_cli.experiment.stop_signals import signals_held
-from pneubend_cli.output_dirs import replace_output
+from pneubend_cli.core.errors import InputError, a_or_an
+from pneubend_cli.core.output_dirs import replace_output
+from pneubend_cli.core.rundir import read_manifest
+from pneubend_cli.core.stop_signals import signals_held
 from pneubend_cli.report.compare import compare_report
 from pneubend_cli.report.imported import imported_report
 from pneubend_cli.report.page import Report, render

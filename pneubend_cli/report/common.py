@@ -18,10 +18,10 @@ from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import metric_cells
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.yaml_files import parse_yaml
-from pneubend_cli.errors import InputError
-from pneubend_cli.output_dirs import own_file
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.output_dirs import own_file
+from pneubend_cli.core.text_files import read_text
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Paragraph, Preformatted, Section, Table
-from pneubend_cli.text_files import read_text
 
 METRIC_FIELDS = TrackingMetrics._fields
 METRICS_NOTE = (

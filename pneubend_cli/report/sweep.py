@@ -10,7 +10,7 @@ from pathlib import Path
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS
 from pneubend_cli.analysis.tables import format_value
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report.common import (
     METRIC_FIELDS,

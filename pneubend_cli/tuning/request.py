@@ -8,7 +8,7 @@ import numpy as np
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.references.resolve import Reference, build_reference, select_references
 from pneubend_cli.tuning.study import Budget, open_storage
 
@@ -172,6 +172,6 @@ def _sampled(config: ExperimentConfig, references, base_dir: Path) -> list[Refer
 
 
 def _default_study_name() -> str:
-    from pneubend_cli.experiment.rundir import timestamp
+    from pneubend_cli.core.rundir import timestamp
 
     return timestamp()

@@ -28,12 +28,12 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.tune import SearchParameter, TuneConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
-from pneubend_cli.errors import Diverged
+from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import Outcome
 from pneubend_cli.evaluation.batch import Divergence
-from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
-from pneubend_cli.experiment.stop_signals import StopFlag
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
 from pneubend_cli.tuning.study import Budget, best_trial, budget_left, enqueue_initial, record_fractions

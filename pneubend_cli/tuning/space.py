@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from pneubend_cli.config.controller import ControllerConfig
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.tune import SearchParameter
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 
 def check_paths(config: ExperimentConfig, parameters: list[SearchParameter], where: str) -> None:

@@ -32,9 +32,9 @@ import sqlalchemy.exc
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.tune import SearchParameter, TuneConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import Evaluation, evaluation_task
-from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
 

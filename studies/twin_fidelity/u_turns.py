@@ -18,8 +18,8 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params
-from pneubend_cli.experiment.closed_loop import run_closed_loop
-from pneubend_cli.experiment.log_schema import LOG_COLUMNS
+from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.references.generators import waypoint_schedule
 from pneubend_cli.references.resolve import build_reference
 

@@ -14,7 +14,7 @@ vented and at rest.
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 
 
 @njit(cache=True)

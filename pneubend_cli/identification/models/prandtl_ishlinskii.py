@@ -30,7 +30,7 @@ applied to y - offset: `inverse` is exact (up to rounding) for outputs the model
 import numpy as np
 
 from pneubend_cli.config.identify import PlayRadiiConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.identification.diagnostics import conditioning_warning
 from pneubend_cli.identification.models.base import (
     FitData,

@@ -26,7 +26,7 @@ beyond what the model can reach, the input is clipped to the grid's end.
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.identification.diagnostics import conditioning_warning
 from pneubend_cli.identification.models.base import (
     FitData,

@@ -22,9 +22,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pneubend_cli.compiled import njit
 from pneubend_cli.config.identify import HysteresisFitConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
+from pneubend_cli.core.compiled import njit
 from pneubend_cli.identification.fit import HysteresisFit, fit_hysteresis
 from pneubend_cli.identification.model import max_lag_step_s, simulate_angle_deg
 from pneubend_cli.identification.models.base import FitData, Fitted, HysteresisModel, starts

@@ -4,7 +4,7 @@ Units: angles deg, rates deg/s and deg/s^2, pressures kPa gauge, valve V,
 kp_fb kPa/deg, kff kPa s/deg, direction is the tuner's D(t) in {-1, 0, +1}.
 """
 
-from pneubend_cli.compiled import njit
+from pneubend_cli.core.compiled import njit
 
 LOG_COLUMNS = (
     "t_s",

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pneubend_cli.errors import Diverged, InputError, RigFault, VentUnconfirmed
-from pneubend_cli.experiment.stop_signals import Terminated, ending_recorded
-from pneubend_cli.log_formats import LOG_FILES
+from pneubend_cli.core.errors import Diverged, InputError, RigFault, VentUnconfirmed
+from pneubend_cli.core.log_formats import LOG_FILES
+from pneubend_cli.core.stop_signals import Terminated, ending_recorded
 
 TRACEBACK_FILE = "traceback.txt"
 EXIT_CODES = {
@@ -97,7 +97,7 @@ def _vent_unconfirmed(exc: VentUnconfirmed) -> Ending:
 def record_ending(manifest: dict[str, Any], manifest_path: Path | None, exc: BaseException | None) -> Ending:
     """`manifest` with how the work ended, written to `manifest_path` (and, for a bug, its traceback beside
     it); with no path (work kept in memory) only the mapping is updated."""
-    from pneubend_cli.experiment.rundir import write_json
+    from pneubend_cli.core.rundir import write_json
 
     ending = ending_of(exc)
     manifest["status"] = ending.status

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pneubend_cli.errors import InputError
-from pneubend_cli.number_text import number_problem
-from pneubend_cli.text_files import read_text
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.number_text import number_problem
+from pneubend_cli.core.text_files import read_text
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -13,7 +13,7 @@ import numpy as np
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.identification.models import HysteresisModel
 
 

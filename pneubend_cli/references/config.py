@@ -4,7 +4,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.base import FieldsError, FilePath, StrictModel
+from pneubend_cli.core.models import FieldsError, FilePath, StrictModel
 
 # Names become file and directory names (`<name>.csv`, `<reference>_<method>/`).
 REFERENCE_NAME_PATTERN = r"[A-Za-z0-9_.-]+"

@@ -8,9 +8,9 @@ import numpy as np
 
 from pneubend_cli.backends.base import Backend, SensorReading
 from pneubend_cli.backends.sim import SimBackend
-from pneubend_cli.compiled import njit
 from pneubend_cli.control.cascade import ControllerParams, pressure_loop_step
-from pneubend_cli.experiment.closed_loop import (
+from pneubend_cli.core.compiled import njit
+from pneubend_cli.evaluation.closed_loop import (
     CHUNK_TICKS,
     ChunkCallback,
     realtime_chunk_ticks,

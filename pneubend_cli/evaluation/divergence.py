@@ -7,8 +7,8 @@ over the chunk's rows: microseconds against the milliseconds a chunk takes to co
 
 import numpy as np
 
-from pneubend_cli.errors import Diverged
-from pneubend_cli.experiment.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
+from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
 
 class DivergenceCheck:

@@ -29,7 +29,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from pneubend_cli.log_formats import LOG_FILES
+from pneubend_cli.core.log_formats import LOG_FILES
 
 # Chunks handed to the writer thread and not yet written, at most (bounds the memory).
 QUEUE_CHUNKS = 4

@@ -9,7 +9,7 @@ from functools import cache
 from importlib.metadata import entry_points
 from typing import Any
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 BACKENDS_GROUP = "pneubend.backends"
 

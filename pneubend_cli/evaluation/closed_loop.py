@@ -17,17 +17,17 @@ import numpy as np
 
 from pneubend_cli.backends.base import Backend, SensorReading
 from pneubend_cli.backends.sim import SimBackend
-from pneubend_cli.compiled import njit
 from pneubend_cli.control.cascade import (
     ControllerParams,
     controller_step,
     initial_controller_state,
     pressure_loop_step,
 )
-from pneubend_cli.errors import Diverged
-from pneubend_cli.experiment.divergence import DivergenceCheck
-from pneubend_cli.experiment.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
-from pneubend_cli.experiment.stop_signals import StopFlag
+from pneubend_cli.core.compiled import njit
+from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
+from pneubend_cli.core.stop_signals import StopFlag
+from pneubend_cli.evaluation.divergence import DivergenceCheck
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import write_valve_v
 

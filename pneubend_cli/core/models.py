@@ -5,7 +5,7 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, model_validator
 
-from pneubend_cli.number_text import boolean_problem, holds_numbers, number_problem
+from pneubend_cli.core.number_text import boolean_problem, holds_numbers, number_problem
 
 
 class StrictModel(BaseModel):

@@ -6,7 +6,7 @@ from os import PathLike
 from pathlib import Path
 from typing import BinaryIO
 
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
 
 # The longest file or directory name most file systems take; the outputs' own names stay well inside it.
 MAX_NAME_BYTES = 255

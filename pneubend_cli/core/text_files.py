@@ -20,7 +20,7 @@ import stat
 from pathlib import Path
 from typing import Any
 
-from pneubend_cli.errors import InputError, a_or_an, file_noun
+from pneubend_cli.core.errors import InputError, a_or_an, file_noun
 
 _BOMS_OF_OTHER_ENCODINGS = {
     codecs.BOM_UTF32_LE: "UTF-32",  # before UTF-16 LE: it starts with the same two bytes

@@ -5,7 +5,7 @@ source file only, never against the functions it calls in other modules, so afte
 edit to control/tuner.py the cached step of control/cascade.py would go on running the
 old tuner. The cache is therefore kept in a directory named by a hash of the kernel
 sources (`kernel_sources`): every module that defines kernels (it imports its `njit`
-from `pneubend_cli.compiled`), and every package module such a module imports a
+from `pneubend_cli.core.compiled`), and every package module such a module imports a
 constant (an UPPER_CASE name) or a whole module from, whose values compiled code
 freezes in. An edit to any of them compiles afresh and never runs stale code; an edit
 to any other module (a command, a report, a config reader) keeps the cache. Compiled
@@ -18,7 +18,7 @@ The directory is `pneubend-<key>` inside `$NUMBA_CACHE_DIR` if the user set it, 
 inside the user cache directory (`$XDG_CACHE_HOME/pneubend/numba`, by default
 `~/.cache/pneubend/numba`). When a new key is first used, all but the most recently
 used few of the other keyed directories there are removed. The key is computed once
-per process, before the first kernel is decorated (`pneubend_cli.compiled`, which every
+per process, before the first kernel is decorated (`pneubend_cli.core.compiled`, which every
 kernel module imports its `njit` from).
 """
 
@@ -94,7 +94,7 @@ def kernel_sources() -> list[Path]:
 
 
 # The module kernel modules take `njit` from.
-COMPILER_MODULE = "pneubend_cli.compiled"
+COMPILER_MODULE = "pneubend_cli.core.compiled"
 
 
 def _module_name(path: Path) -> str:

@@ -9,7 +9,7 @@ asking the command line for help, stays cheap and never hashes the source. A com
 
 from numba import njit, prange
 
-from pneubend_cli.compiled_cache import announce_compilation, use_keyed_cache
+from pneubend_cli.core.compiled_cache import announce_compilation, use_keyed_cache
 
 announce_compilation(use_keyed_cache())
 

@@ -26,10 +26,10 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pneubend_cli.csv_columns import read_numeric_table
-from pneubend_cli.errors import InputError
-from pneubend_cli.log_formats import LOG_FILES
-from pneubend_cli.text_files import decode_utf8, regular_file_size
+from pneubend_cli.core.csv_columns import read_numeric_table
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.log_formats import LOG_FILES
+from pneubend_cli.core.text_files import decode_utf8, regular_file_size
 
 
 def log_file(directory: Path) -> Path:

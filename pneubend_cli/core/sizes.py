@@ -7,8 +7,8 @@ InputError with the figure and the limit (limits in `limits`).
 import shutil
 from pathlib import Path
 
-from pneubend_cli.errors import InputError
-from pneubend_cli.experiment.limits import (
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import (
     CONFIRM_STUDY_RUNS,
     DISK_RESERVE_BYTES,
     LOG_BYTES_PER_VALUE,

@@ -14,9 +14,9 @@ import yaml
 
 from pneubend_cli import __version__
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.errors import InputError
-from pneubend_cli.output_dirs import output_directory, replace_output
-from pneubend_cli.text_files import read_json_object
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.output_dirs import output_directory, replace_output
+from pneubend_cli.core.text_files import read_json_object
 
 _SOURCE_DIR = Path(__file__).resolve().parents[2]
 

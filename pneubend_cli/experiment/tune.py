@@ -29,9 +29,9 @@ import pandas as pd
 
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
-from pneubend_cli.errors import InputError
+from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import evaluate, evaluation_task
-from pneubend_cli.experiment.stop_signals import StopFlag
 from pneubend_cli.experiment.variation import PlantSample, default_variations, sample_plants
 from pneubend_cli.tuning import report
 from pneubend_cli.tuning.objective import objective_name
@@ -78,8 +78,8 @@ def run_tune(
     """Tune every method of `request`: on the twin's evaluation path, or with `rig` (the opened daq backend)
     on the rig, one trial at a time (`rig.py`). `on_trial(method, repeat, objective, trial, best)` is told
     every ended trial (repeat None with one repeat), `note` each warning as it arises."""
-    from pneubend_cli.experiment.endings import recorded
-    from pneubend_cli.experiment.rundir import provenance, write_json, write_resolved_config
+    from pneubend_cli.core.endings import recorded
+    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
     from pneubend_cli.plots.style import save_figure
     from pneubend_cli.report import write_report
 
