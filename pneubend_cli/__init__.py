@@ -90,7 +90,9 @@ __all__ = [
 
 def __getattr__(name: str) -> object:
     if name == "__version__":
-        return _version()
+        from pneubend_cli.core.version import package_version
+
+        return package_version()
     if name not in _SOURCES:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(_SOURCES[name]), name)
@@ -100,13 +102,3 @@ def __getattr__(name: str) -> object:
 
 def __dir__() -> list[str]:
     return sorted([*globals(), *__all__, "__version__"])
-
-
-def _version() -> str:
-    # Looked up on first use: importlib.metadata costs a noticeable share of start-up.
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("pneubend")
-    except PackageNotFoundError:  # running from a source tree that was never installed
-        return "0+unknown"

@@ -37,7 +37,8 @@ def _logged(config, method, reference, seed):
 def test_metrics_equal_the_logged_closed_loop_bit_for_bit(inverse_config, method):
     reference = _sine()
     log = _logged(inverse_config, method, reference, 7)
-    (outcome,) = evaluate([evaluation_task(inverse_config, method, reference, 7)])
+    feedforward = method_feedforward(inverse_config, method, reference)
+    (outcome,) = evaluate([evaluation_task(inverse_config, method, reference, 7, feedforward)])
     assert outcome.diverged is None and outcome.ticks == reference.size
     assert outcome.metrics == tracking_metrics(log[:, COL["ref_deg"]], log[:, COL["angle_deg"]])
 

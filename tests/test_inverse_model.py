@@ -16,7 +16,7 @@ from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.experiment.inverse_model import CACHE_DIR, identification_key, with_inverse_model
-from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa
+from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa, method_feedforward
 from pneubend_cli.identification.models import FAMILIES, FitData
 from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel
 from pneubend_cli.identification.models.prandtl_ishlinskii import fitted_radii
@@ -233,7 +233,9 @@ def test_run_and_the_evaluation_path_agree_for_the_inverse_model(tmp_path, twin_
     assert done.returncode == 0, done.stderr
     metrics = json.loads((only_dir(tmp_path) / "metrics.json").read_text())
     config = load_config(PAPER_CONFIG, [f"controller.inverse_model.path={twin_model_file}"])
-    (outcome,) = evaluate([evaluation_task(config, Method.INVERSE_MODEL_FB_ADAPTIVE, _shipped("short_30s", config), 3)])
+    reference = _shipped("short_30s", config)
+    feedforward = method_feedforward(config, Method.INVERSE_MODEL_FB_ADAPTIVE, reference)
+    (outcome,) = evaluate([evaluation_task(config, Method.INVERSE_MODEL_FB_ADAPTIVE, reference, 3, feedforward)])
     # The run sums its metrics chunk by chunk, the evaluation path over the whole run: the sums group the same
     # ticks differently, so they agree to 1e-12 relative (design reference §7); a maximum is exact either way.
     assert metrics["rmse_deg"] == pytest.approx(outcome.metrics.rmse_deg, rel=1e-12)

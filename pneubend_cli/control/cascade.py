@@ -129,7 +129,7 @@ def controller_params(
     """Compile a validated config into the tuple the compiled step reads; `method` overrides config's.
 
     An inverse-model method needs `feedforward_pressure_kpa`, its P_inv for each tick of
-    the reference it will track (`control.inverse_feedforward.feedforward_pressure_kpa`).
+    the reference it will track (`identification.inverse.feedforward_pressure_kpa`).
     """
     method = Method(method or config.method)
     if method.inverse_feedforward and feedforward_pressure_kpa is None:

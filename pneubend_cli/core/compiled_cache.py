@@ -36,7 +36,7 @@ from pathlib import Path
 
 from numba.core import event
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
 KEYED_NAME = re.compile(r"pneubend-[0-9a-f]{16}")
 # Keyed directories kept besides the one in use (other checkouts, recent versions).
 KEEP_OTHERS = 4

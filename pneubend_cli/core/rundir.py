@@ -11,12 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import BaseModel
 
-from pneubend_cli import __version__
-from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_directory, replace_output
 from pneubend_cli.core.text_files import read_json_object
+from pneubend_cli.core.version import package_version
 
 _SOURCE_DIR = Path(__file__).resolve().parents[2]
 
@@ -44,7 +44,7 @@ def provenance() -> dict[str, Any]:
     """Package version, git revision and dirty flag of the source, Python, platform, start time."""
     return {
         "package": "pneubend",
-        "version": __version__,
+        "version": package_version(),
         **_git_state(),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
@@ -119,7 +119,7 @@ def _finite_or_null(value: Any, key: str, undefined: dict[str, str]) -> Any:
     return value
 
 
-def write_resolved_config(path: Path, config: ExperimentConfig) -> None:
+def write_resolved_config(path: Path, config: BaseModel) -> None:
     """The config with every default filled in; `pneubend run` accepts it as is."""
     data = config.model_dump(mode="json", by_alias=True)
     path.write_text(yaml.safe_dump(data, sort_keys=False))

@@ -31,7 +31,6 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
 from pneubend_cli.evaluation import kernel
-from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.plant import actuator
 
 # The unit in which processor cores share memory: two threads writing into one line take turns.
@@ -74,13 +73,12 @@ def evaluation_task(
     """The task of running `method` from a validated config on `reference_deg` with `seed`.
 
     An inverse-model method takes its P_inv on this reference as `feedforward_pressure_kpa`
-    (computed once where many tasks share a model and reference), or from the config's model file.
+    (`identification.inverse.method_feedforward`, computed once where many tasks share a model and
+    reference).
     """
     sensors = config.plant.sensors
     skip = skip_ticks(config.metrics.skip_s, config.controller.dt_s)
     check_skip(skip, len(reference_deg), "of this task", config.metrics.skip_s)
-    if feedforward_pressure_kpa is None:
-        feedforward_pressure_kpa = method_feedforward(config, method, reference_deg)
     return EvaluationTask(
         controller=controller_params(config.controller, method, feedforward_pressure_kpa),
         plant=actuator.plant_params(config.plant),

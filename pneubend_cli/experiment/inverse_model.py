@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.core.version import package_version
 
 CACHE_DIR = "model_cache"
 
@@ -58,15 +59,13 @@ def with_model_path(config: ExperimentConfig, path: Path) -> ExperimentConfig:
 
 def identification_key(config: ExperimentConfig) -> str:
     """Hash of what the identified model depends on (see the module docstring)."""
-    from pneubend_cli import __version__
-
     inputs = {
         "plant": config.plant.model_dump(mode="json"),
         "identify": config.identify.model_dump(mode="json"),
         "inner": config.controller.inner.model_dump(mode="json"),
         "sample_rate_hz": config.controller.sample_rate_hz,
         "seed": config.seed,
-        "version": __version__,
+        "version": package_version(),
     }
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()[:16]
 

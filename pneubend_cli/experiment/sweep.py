@@ -32,6 +32,7 @@ from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task, max_threads
 from pneubend_cli.experiment.workers import Runner, ThreadRunner
+from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import build_reference, select_references
 
@@ -142,7 +143,8 @@ def sweep_tasks(
                     reference.model_dump_json(), config.controller.dt_s, config.controller.tuner.theta_max_deg
                 )
                 for method in methods:
-                    run = evaluation_task(config, method, angle_deg, point_seed)
+                    feedforward = method_feedforward(config, method, angle_deg)
+                    run = evaluation_task(config, method, angle_deg, point_seed, feedforward)
                     tasks.append(SweepTask(_reference_key(reference), method, point_seed, point, run))
         except InputError as exc:
             raise InputError(f"sweep point {setting}: {exc}" if axes else str(exc)) from None

@@ -13,6 +13,7 @@ import pandas as pd
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.robustness import BASELINES, METRICS, NOTE, ci_text, markdown_summary
 from pneubend_cli.analysis.tables import format_value
+from pneubend_cli.config.controller import Method
 from pneubend_cli.report.common import config_section, provenance_section, read_table
 from pneubend_cli.report.page import (
     Cell,
@@ -29,7 +30,6 @@ from pneubend_cli.report.page import (
 
 
 def robust_report(directory: Path, manifest: dict) -> Report:
-    from pneubend_cli.experiment.robust import METHODS
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
 
     summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate", "tied"),
@@ -37,7 +37,10 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     samples = read_table(directory / "samples.csv", ["diverged_quantity"],
                          numbers=("sample", *(metric for metric, _ in METRICS)), texts=("reference", "method"),
                          choices={"status": ("completed", "diverged")}, other_numbers=True)  # fmt: skip
-    labels = {name: METHODS[name].label if name in METHODS else name for name in dict.fromkeys(summary["method"])}
+    labels = {
+        name: Method(name).label if name in Method._value2member_map_ else name
+        for name in dict.fromkeys(summary["method"])
+    }
     tables = [
         _summary_table(reference, rows, labels) for reference, rows in summary.groupby("reference", sort=False)
     ]
