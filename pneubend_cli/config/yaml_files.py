@@ -23,6 +23,8 @@ PyYAML's safe loader, with what it lets through closed:
 Parsing also gives the line of every key, by its path, for error messages.
 """
 
+import copy
+import functools
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -34,6 +36,8 @@ from pneubend_cli.core.text_files import line_and_column, read_text
 
 # A config is a few KiB; this leaves room for any hand-written or generated one.
 MAX_YAML_BYTES = 4 * 2**20
+# Parsed documents kept per process (configs, fragments and --params files of one command).
+PARSED_KEPT = 16
 MAX_ALIASES = 1_000
 MAX_EXPANDED_NODES = 200_000
 MAX_DEPTH = 64  # nesting levels; a config has fewer than ten
@@ -53,7 +57,18 @@ def read_yaml(path: Path, what: str) -> YamlDocument:
 
 
 def parse_yaml(text: str, source: str) -> YamlDocument:
-    """Parse one YAML document; `source` (a path, or an option) starts every error message."""
+    """Parse one YAML document; `source` (a path, or an option) starts every error message.
+
+    A study reads its config once per point (a sweep of 100 points, a robust study of many plants): the
+    pure-Python strict parse of a config takes about 50 ms, so each text is parsed once per process and
+    every caller gets its own copy to layer and change.
+    """
+    document = _parsed(text, source)
+    return YamlDocument(copy.deepcopy(document.data), dict(document.key_lines))
+
+
+@functools.lru_cache(maxsize=PARSED_KEPT)
+def _parsed(text: str, source: str) -> YamlDocument:
     try:
         loader = _StrictLoader(text)  # checks every character first
     except yaml.reader.ReaderError as exc:
