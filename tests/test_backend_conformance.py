@@ -15,6 +15,7 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.hil.library import SHM_ENV
+from pneubend_cli.plant.sensors import draw_noise
 
 DT = 0.002
 # Filling at 6 V for 0.1 s gives the twin about 130 kPa and 35 deg: inside a real rig's interlocks.
@@ -97,9 +98,8 @@ def test_sim_is_deterministic_per_seed():
 
 def test_sim_noise_is_one_pair_per_reading():
     """Drawing noise for n readings at once equals drawing it one reading at a time."""
-    a, b = sim_backend(None), sim_backend(None)
-    a.reset(11)
-    b.reset(11)
-    block = a.draw_noise(50)
-    singles = np.vstack([b.draw_noise(1) for _ in range(50)])
+    rms = np.array([0.05, 0.4])
+    a, b = np.random.default_rng(11), np.random.default_rng(11)
+    block = draw_noise(a, rms, 50)
+    singles = np.vstack([draw_noise(b, rms, 1) for _ in range(50)])
     np.testing.assert_array_equal(block, singles)

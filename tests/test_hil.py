@@ -28,10 +28,10 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params, controller_step, initial_controller_state
-from pneubend_cli.core.log_schema import LOG_COLUMNS
+from pneubend_cli.core.log_schema import LOG_COLUMNS, PRESSURE_LOG_COLUMNS
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.evaluation.closed_loop import run_closed_loop
-from pneubend_cli.evaluation.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
 from pneubend_cli.hil.emulator import FaultPlan, RigEmulator
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 from pneubend_cli.identification.waveforms import ramps_through

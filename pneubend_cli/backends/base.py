@@ -15,10 +15,16 @@ fault, Ctrl-C or error. A backend on hardware raises VentUnconfirmed from `vent`
 it could not confirm the vent in its timeout (the rig may be left pressurised: that
 ending overrides the one it interrupted). Every implementation passes the conformance
 test in tests/test_backend_conformance.py.
+
+A backend may also declare a fast path, `CompiledChunks`: it runs a chunk of ticks of a
+loop in compiled code (the twin does), doing what the loop would do tick by tick with
+`step`, in the same order, with the same readings. The loops use it where a backend has it.
 """
 
 import math
 from typing import Any, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
 
 
 class SensorReading(NamedTuple):
@@ -54,3 +60,26 @@ class Backend(Protocol):
     def run_report(self) -> dict[str, Any]: ...
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class CompiledChunks(Protocol):
+    """The optional fast path: chunks of a loop's ticks run in compiled code, tick for tick as `step` would.
+
+    Both take the loop's state and the reading it acts on next, fill `log[k - start]` for
+    ticks k in [start, stop) (the loop's standard columns, then `extra_columns`) and return
+    the state and the reading after the chunk.
+    """
+
+    def closed_loop_chunk(
+        self, params: Any, state: Any, reading: SensorReading, reference_deg: np.ndarray, log: np.ndarray,
+        start: int, stop: int,
+    ) -> tuple[Any, SensorReading]: ...  # fmt: skip
+
+    def pressure_loop_chunk(
+        self, params: Any, state: tuple[float, float], reading: SensorReading, pressure_ref_kpa: np.ndarray,
+        log: np.ndarray, start: int, stop: int,
+    ) -> tuple[tuple[float, float], SensorReading]: ...  # fmt: skip
+
+    def prepare_chunks(self, params: Any) -> None:
+        """Load (or compile) the chunks' code, so that a timed run does not wait for it."""

@@ -4,18 +4,21 @@ from typing import Any
 
 import numpy as np
 
+from pneubend_cli.backends import twin_ticks
 from pneubend_cli.backends.base import SensorReading, VentOutcome
 from pneubend_cli.config.plant import PlantConfig
+from pneubend_cli.control.cascade import initial_controller_state
+from pneubend_cli.core.log_schema import LOG_COLUMNS, PRESSURE_LOG_COLUMNS
 from pneubend_cli.plant import actuator
-from pneubend_cli.plant.sensors import write_valve_v
+from pneubend_cli.plant.sensors import draw_noise
 
 
 class SimBackend:
     """Simulated actuator. Sensor noise comes from a NumPy generator seeded in `reset`.
 
     Each reading draws one (angle, pressure) pair of standard normals, so stepping tick
-    by tick and running a compiled chunk (`draw_noise` then the experiment's compiled
-    loop) consume the same stream and give identical results.
+    by tick and running a compiled chunk (the `CompiledChunks` fast path, which draws a
+    chunk's noise at once) consume the same stream and give identical results.
     """
 
     name = "sim"
@@ -28,7 +31,7 @@ class SimBackend:
         self.config = config
         self.dt_s = dt_s
         self.params = actuator.plant_params(config)
-        self._noise_scale = np.array([config.sensors.angle_noise_rms_deg, config.sensors.pressure_noise_rms_kpa])
+        self._noise_rms = np.array([config.sensors.angle_noise_rms_deg, config.sensors.pressure_noise_rms_kpa])
         self.state = actuator.initial_state(self.params)
         self._rng = np.random.default_rng(0)
         self._truth = self._true_values()
@@ -37,12 +40,13 @@ class SimBackend:
         self.state = actuator.initial_state(self.params)
         self._rng = np.random.default_rng(seed)
         self._truth = self._true_values()
-        return self._read(self.draw_noise(1)[0])
+        noise = self._draw_noise(1)[0]
+        return SensorReading(*actuator.read_sensors(self.params, self.state, noise[0], noise[1]))
 
     def step(self, valve_v: float) -> SensorReading:
         self._truth = self._true_values()
-        actuator.advance(self.params, self.state, write_valve_v(self.params.sensors, valve_v), self.dt_s)
-        return self._read(self.draw_noise(1)[0])
+        noise = self._draw_noise(1)[0]
+        return SensorReading(*twin_ticks.plant_tick(self.params, self.state, valve_v, self.dt_s, noise[0], noise[1]))
 
     def extra_values(self) -> tuple[float, ...]:
         """The true angle and pressure behind the reading the stepped tick acted on."""
@@ -64,13 +68,39 @@ class SimBackend:
     def close(self) -> None:
         """Nothing to release."""
 
-    def draw_noise(self, ticks: int) -> np.ndarray:
-        """Sensor noise for the next `ticks` readings: columns angle (deg) and pressure (kPa)."""
-        return self._rng.standard_normal((ticks, 2)) * self._noise_scale
+    # ---- the CompiledChunks fast path ---------------------------------------------------
+
+    def closed_loop_chunk(self, params, state, reading, reference_deg, log, start, stop):
+        """Ticks [start, stop) of the closed loop in compiled code, as `step` would run them."""
+        noise = self._draw_noise(stop - start)
+        state, angle, pressure = twin_ticks.closed_loop_chunk(
+            params, state, self.params, self.state, *reading, reference_deg, noise, log, start, stop
+        )
+        return state, SensorReading(angle, pressure)
+
+    def pressure_loop_chunk(self, params, state, reading, pressure_ref_kpa, log, start, stop):
+        """Ticks [start, stop) of the pressure loop alone in compiled code; `state` is (integral, error)."""
+        noise = self._draw_noise(stop - start)
+        integral, error, angle, pressure = twin_ticks.pressure_loop_chunk(
+            params, *state, self.params, self.state, *reading, pressure_ref_kpa, noise, log, start, stop
+        )
+        return (integral, error), SensorReading(angle, pressure)
+
+    def prepare_chunks(self, params) -> None:
+        """Load both chunks' compiled code (or compile it), on a scratch plant state."""
+        scratch = self.state.copy()
+        width = len(self.extra_columns)
+        twin_ticks.closed_loop_chunk(
+            params, initial_controller_state(params, 0.0), self.params, scratch, 0.0, 0.0, np.zeros(1),
+            np.zeros((1, 2)), np.zeros((1, len(LOG_COLUMNS) + width)), 0, 1,
+        )  # fmt: skip
+        twin_ticks.pressure_loop_chunk(
+            params, 0.0, 0.0, self.params, scratch, 0.0, 0.0, np.zeros(1), np.zeros((1, 2)),
+            np.zeros((1, len(PRESSURE_LOG_COLUMNS) + width)), 0, 1,
+        )  # fmt: skip
+
+    def _draw_noise(self, ticks: int) -> np.ndarray:
+        return draw_noise(self._rng, self._noise_rms, ticks)
 
     def _true_values(self) -> tuple[float, float]:
         return (float(self.state[actuator.ANGLE_DEG]), float(self.state[actuator.PRESSURE_KPA]))
-
-    def _read(self, noise: np.ndarray) -> SensorReading:
-        angle, pressure = actuator.read_sensors(self.params, self.state, noise[0], noise[1])
-        return SensorReading(angle, pressure)

@@ -24,6 +24,9 @@ LOG_COLUMNS = (
 )
 # Backend-specific columns (the sim's true angle and pressure, say) follow these.
 EXTRA_START = len(LOG_COLUMNS)
+# The pressure loop's log (identification's probes), backend columns after them likewise.
+PRESSURE_LOG_COLUMNS = ("t_s", "pressure_ref_kpa", "pressure_kpa", "angle_deg", "valve_v")
+PRESSURE_EXTRA_START = len(PRESSURE_LOG_COLUMNS)
 
 
 @njit(cache=True)

@@ -32,6 +32,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
 from pneubend_cli.evaluation import kernel
 from pneubend_cli.plant import actuator
+from pneubend_cli.plant.sensors import draw_noise
 
 # The unit in which processor cores share memory: two threads writing into one line take turns.
 CACHE_LINE_BYTES = 64
@@ -177,11 +178,7 @@ class Evaluation:
                 self._controller_states[i], self._readings[i], self._angles[i], self._counters[i])  # fmt: skip
 
     def _draw_noise(self, i: int, ticks: int) -> np.ndarray:
-        # The same draw as SimBackend.draw_noise: a (ticks, 2) block of standard normals, scaled (in place:
-        # the same products, without a second block to allocate).
-        noise = self._rngs[i].standard_normal((ticks, 2))
-        noise *= self.tasks[i].noise_rms
-        return noise
+        return draw_noise(self._rngs[i], self.tasks[i].noise_rms, ticks)
 
 
 def _own_lines(values: np.ndarray) -> np.ndarray:

@@ -1,9 +1,10 @@
 """The closed loop: controller and backend, tick by tick, in chunks so progress, signals and divergence are seen.
 
 One tick: take the current reading, compute the valve voltage, log the row, hold the
-voltage for one tick, read again. On the sim backend a chunk runs compiled; on any
-other backend it runs tick by tick in Python. Both do the same thing in the same order,
-and a test checks that they agree bit for bit on the sim.
+voltage for one tick, read again. A backend with the compiled fast path
+(`backends.base.CompiledChunks`, the twin) runs a chunk in compiled code; any other runs
+tick by tick in Python. Both do the same thing in the same order, and a test checks that
+they agree bit for bit on the sim.
 
 A backend other than the sim may be hardware running in real time, so its chunks are
 short (REALTIME_CHUNK_S): a stop signal, a fault and the progress bar are all seen within
@@ -12,24 +13,21 @@ that. However the loop ends, the backend is vented before anything else happens.
 
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
-from pneubend_cli.backends.base import Backend, SensorReading
-from pneubend_cli.backends.sim import SimBackend
+from pneubend_cli.backends.base import Backend, CompiledChunks
 from pneubend_cli.control.cascade import (
     ControllerParams,
     controller_step,
     initial_controller_state,
     pressure_loop_step,
 )
-from pneubend_cli.core.compiled import njit
 from pneubend_cli.core.errors import Diverged
 from pneubend_cli.core.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation.divergence import DivergenceCheck
-from pneubend_cli.plant import actuator
-from pneubend_cli.plant.sensors import write_valve_v
 
 # Ticks per chunk: 5 s at 500 Hz, a few milliseconds of compiled work.
 CHUNK_TICKS = 2500
@@ -114,7 +112,8 @@ def run_closed_loop(
 ) -> np.ndarray | None:
     """Track `reference_deg` (one value per tick); returns the log (ticks x LOG_COLUMNS + extras),
     or None with `keep_log=False` (the log then only reaches `on_chunk`, in flat memory)."""
-    if not isinstance(backend, SimBackend):
+    compiled = isinstance(backend, CompiledChunks)
+    if not compiled:
         warm_up_tick_path(params)
         chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
     loop: dict = {}
@@ -122,25 +121,8 @@ def run_closed_loop(
     def run_chunk(buffer: np.ndarray, start: int, stop: int) -> None:
         if not loop:  # first chunk: inside the loop's signal guard, since this calls compiled code too
             loop.update(reading=backend.reset(seed), state=initial_controller_state(params, reference_deg[0]))
-        if isinstance(backend, SimBackend):
-            noise = backend.draw_noise(stop - start)
-            state, angle, pressure = _simulate_ticks(
-                params,
-                loop["state"],
-                backend.params,
-                backend.state,
-                *loop["reading"],
-                reference_deg,
-                noise,
-                buffer,
-                start,
-                stop,
-            )
-            loop["state"], loop["reading"] = state, SensorReading(angle, pressure)
-        else:
-            loop["state"], loop["reading"] = _step_ticks(
-                backend, params, loop["state"], loop["reading"], reference_deg, buffer, start, stop
-            )
+        run = backend.closed_loop_chunk if compiled else partial(_step_ticks, backend)
+        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], reference_deg, buffer, start, stop)
 
     columns = LOG_COLUMNS + backend.extra_columns
     return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent, keep_log)
@@ -153,15 +135,11 @@ def realtime_chunk_ticks(dt_s: float) -> int:
 def prepare_loop(backend: Backend, params: ControllerParams) -> float:
     """Compile (or load from the cache) the loop's code before a timed run; returns the seconds it took."""
     start = time.perf_counter()
-    if not isinstance(backend, SimBackend):
+    if not isinstance(backend, CompiledChunks):
         warm_up_tick_path(params)
         return time.perf_counter() - start
-    columns = len(LOG_COLUMNS) + len(backend.extra_columns)
     with StopFlag() as stop_flag:
-        _simulate_ticks(
-            params, initial_controller_state(params, 0.0), backend.params, backend.state.copy(), 0.0, 0.0,
-            np.zeros(1), np.zeros((1, 2)), np.zeros((1, columns)), 0, 1,
-        )  # fmt: skip
+        backend.prepare_chunks(params)
         stop_flag.check()
     return time.perf_counter() - start
 
@@ -176,6 +154,7 @@ def warm_up_tick_path(params: ControllerParams) -> None:
 
 
 def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop):
+    """Ticks [start, stop) through the backend's `step`, tick k logged in `log[k - start]`."""
     dt = params.dt_s
     for k in range(start, stop):
         state, out = controller_step(params, state, reference_deg[k], reading.angle_deg, reading.pressure_kpa)
@@ -184,21 +163,3 @@ def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop
         reading = backend.step(out.valve_v)
         row[EXTRA_START:] = backend.extra_values()
     return state, reading
-
-
-# Without the interpreter lock (the log's writer thread formats beside it) and without reference counts
-# (it allocates nothing; with the step and the plant inlined, counting slowed every tick).
-@njit(cache=True, nogil=True, _nrt=False)
-def _simulate_ticks(params, state, plant, plant_state, angle, pressure, reference_deg, noise, log, start, stop):
-    """Compiled twin of `_step_ticks` for the sim backend (same order, same noise stream); tick k fills
-    `log[k - start]`."""
-    dt = params.dt_s
-    for k in range(start, stop):
-        state, out = controller_step(params, state, reference_deg[k], angle, pressure)
-        row = log[k - start]
-        row[EXTRA_START] = plant_state[actuator.ANGLE_DEG]
-        row[EXTRA_START + 1] = plant_state[actuator.PRESSURE_KPA]
-        record_tick(row, k * dt, reference_deg[k], angle, pressure, out)
-        actuator.advance(plant, plant_state, write_valve_v(plant.sensors, out.valve_v), dt)
-        angle, pressure = actuator.read_sensors(plant, plant_state, noise[k - start, 0], noise[k - start, 1])
-    return state, angle, pressure

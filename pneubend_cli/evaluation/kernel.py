@@ -1,15 +1,16 @@
 """The compiled loop of the evaluation path: one closed loop's metrics' raw material, no log.
 
-Each task's tick is exactly the tick of `closed_loop._simulate_ticks` (the same
-controller step, plant step, DAC and sensors, in the same order, fed the same noise),
-so a task's measured angles are bit for bit those of `pneubend run`. Instead of a log
-row, a tick keeps the measured angle, counts the ticks at the pressure clamp and with
-the valve saturated, and checks that nothing diverged. Two tasks of one control period
-run best as a pair (`advance_pair`), their plants interleaved sub-step by sub-step.
+A single task runs the twin's one tick (`backends.twin_ticks.twin_tick`), as a logged run
+does, fed the same noise, so its measured angles are bit for bit those of `pneubend run`.
+Instead of a log row, a tick keeps the measured angle, counts the ticks at the pressure
+clamp and with the valve saturated, and checks that nothing diverged. Two tasks of one
+control period run best as a pair (`advance_pair`): the same controller step, and the two
+plants' sub-steps interleaved (`actuator.advance_pair`, each bit for bit as alone).
 """
 
 import math
 
+from pneubend_cli.backends.twin_ticks import twin_tick
 from pneubend_cli.control.cascade import ControllerState, controller_step
 from pneubend_cli.core.compiled import njit
 from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
@@ -46,9 +47,12 @@ def advance_task(lane, start, stop):
     state = _load_state(saved_state)
     angle, pressure = reading[0], reading[1]
     for k in range(start, stop):
-        state, out = _control_tick(params, state, reference_deg[k], angle, pressure, angles, counters, k)
-        actuator.advance(plant, plant_state, write_valve_v(plant.sensors, out.valve_v), params.dt_s)
-        angle, pressure = actuator.read_sensors(plant, plant_state, noise[k - start, 0], noise[k - start, 1])
+        angles[k] = angle
+        state, out, angle, pressure = twin_tick(
+            params, state, plant, plant_state, reference_deg[k], angle, pressure, noise[k - start, 0],
+            noise[k - start, 1],
+        )  # fmt: skip
+        _count(params, out, counters)
         if _diverged(plant_state, out, counters, k):
             break
     _store_state(state, saved_state)
@@ -96,14 +100,20 @@ def advance_pair(lane_a, lane_b, start, stop):
 
 @njit(cache=True, inline="always")
 def _control_tick(params, state, ref_deg, angle, pressure, angles, counters, k):
-    """Tick k's controller step on the current reading, the angle kept and the clamp and saturation counted."""
+    """A pair's tick k of one task: the controller step on the current reading, the angle kept, counted."""
     state, out = controller_step(params, state, ref_deg, angle, pressure)
     angles[k] = angle
+    _count(params, out, counters)
+    return state, out
+
+
+@njit(cache=True, inline="always")
+def _count(params, out, counters):
+    """The tick's pressure reference at its clamp, and its valve command at either end, counted."""
     if out.pressure_ref_kpa >= params.pressure_ref_max_kpa:
         counters[CLAMP_TICKS] += 1
     if out.valve_v <= params.valve_min_v or out.valve_v >= params.valve_max_v:
         counters[SATURATED_TICKS] += 1
-    return state, out
 
 
 @njit(cache=True, inline="always")

@@ -35,12 +35,13 @@ from pneubend_cli.core.limits import (
     MIN_IDENTIFY_RAMP_TICKS,
 )
 from pneubend_cli.core.logfile import LogWriter
+from pneubend_cli.core.log_schema import PRESSURE_LOG_COLUMNS
 from pneubend_cli.core.progress import LazyProgress
 from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.sizes import check_log_fits, check_memory, planned_ticks
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.core.text_files import regular_file_size
-from pneubend_cli.evaluation.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
 from pneubend_cli.identification import outputs
 from pneubend_cli.identification.deadzones import MAX_AUTO_SMOOTHING, DeadZone, threshold_from_range
 from pneubend_cli.identification.families import FamilyFits, fit_families

@@ -16,8 +16,9 @@ import numpy as np
 
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.control.cascade import ControllerParams
+from pneubend_cli.core.log_schema import PRESSURE_LOG_COLUMNS
 from pneubend_cli.core.smoothing import moving_average
-from pneubend_cli.evaluation.pressure_loop import PRESSURE_LOG_COLUMNS, run_pressure_loop
+from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
 from pneubend_cli.identification.deadzones import SMOOTHING_TICKS, DeadZone, measure_dead_zones
 from pneubend_cli.identification.reversals import DOWN_TO_UP, UP_TO_DOWN
 from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles

@@ -9,6 +9,8 @@ command goes through the output board's DAC.
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from pneubend_cli.config.plant import SensorsConfig
 from pneubend_cli.core.compiled import njit
 
@@ -90,3 +92,12 @@ def read_pressure_kpa(params, true_pressure_kpa, noise_kpa):
 def write_valve_v(params, command_v):
     """Voltage the output board actually produces for a command."""
     return quantise(command_v, params.dac_min_v, params.dac_max_v, params.dac_step_v)
+
+
+def draw_noise(rng: np.random.Generator, noise_rms: np.ndarray, ticks: int) -> np.ndarray:
+    """The sensors' noise for the next `ticks` readings: a (ticks, 2) block of standard normals, one (angle,
+    pressure) pair per reading, scaled by the (angle deg, pressure kPa) rms. Every path that simulates the
+    twin draws it here, so a seed gives the same noise whichever path runs it."""
+    noise = rng.standard_normal((ticks, 2))
+    noise *= noise_rms
+    return noise
