@@ -22,9 +22,10 @@ loop in compiled code (the twin does), doing what the loop would do tick by tick
 """
 
 import math
-from typing import Any, NamedTuple, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
 
-import numpy as np
+if TYPE_CHECKING:  # the command line loads this module at start-up, without numpy
+    import numpy as np
 
 
 class SensorReading(NamedTuple):
@@ -72,13 +73,13 @@ class CompiledChunks(Protocol):
     """
 
     def closed_loop_chunk(
-        self, params: Any, state: Any, reading: SensorReading, reference_deg: np.ndarray, log: np.ndarray,
+        self, params: Any, state: Any, reading: SensorReading, reference_deg: "np.ndarray", log: "np.ndarray",
         start: int, stop: int,
     ) -> tuple[Any, SensorReading]: ...  # fmt: skip
 
     def pressure_loop_chunk(
-        self, params: Any, state: tuple[float, float], reading: SensorReading, pressure_ref_kpa: np.ndarray,
-        log: np.ndarray, start: int, stop: int,
+        self, params: Any, state: tuple[float, float], reading: SensorReading, pressure_ref_kpa: "np.ndarray",
+        log: "np.ndarray", start: int, stop: int,
     ) -> tuple[tuple[float, float], SensorReading]: ...  # fmt: skip
 
     def prepare_chunks(self, params: Any) -> None:
