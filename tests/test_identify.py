@@ -215,6 +215,8 @@ def test_the_pi_radii_are_a_setting():
         PrandtlIshlinskiiModel.fit(data, PlayRadiiConfig(placement="even", spacing_input_units=0.1))
     with pytest.raises(InputError, match="identify.fit.pi_radii.spacing_input_units"):
         load_config(PAPER_CONFIG, ["identify.fit.pi_radii.spacing_input_units=0.5"])  # data placement: no spacing
+
+
 def test_each_dead_zone_carries_the_rate_of_the_sweep_into_it(identified):
     """The major loop and the first reversal curves run at 10 kPa/s, the second at 20 kPa/s: each reversal's
     rate (the pressure's mean rate from the extreme before) is its segment's, within the pressure loop's

@@ -213,6 +213,8 @@ def test_a_log_setting_out_of_its_range_is_refused_at_its_field(tmp_path, settin
     done = pneubend("run", ROOT / "configs" / "paper.yaml", "--set", setting, "--out", tmp_path / "out")
     assert done.returncode == 2 and setting.split("=")[0] in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists()
+
+
 def test_a_settling_window_leaves_the_first_ticks_out_in_any_chunking():
     rng = np.random.default_rng(4)
     reference = rng.uniform(0, 60, 20_011)

@@ -210,6 +210,8 @@ def test_a_thinned_logs_line_is_drawn_without_gaps(tmp_path):
     columns = np.flatnonzero(ink.any(axis=0))
     assert columns.size > 300
     assert np.setdiff1d(np.arange(columns[0], columns[-1]), columns).size == 0
+
+
 SHORT_SINE = "references=[{kind: sine, name: s2, duration_s: 2}]"
 
 

@@ -401,6 +401,8 @@ def test_processes_creating_one_new_sqlite_storage_at_once_all_open_it(tmp_path)
         assert process.exitcode == 0
     assert errors.empty()
     assert optuna.get_all_study_summaries(url) == []
+
+
 def test_held_out_plants_are_drawn_around_the_config_when_asked(tmp_path):
     """tune.test_plants: 2: each held-out reference runs on two plants drawn with robust's default variation
     from the held-out seed, each with its own noise seed: the same numbers as those runs made by hand."""

@@ -162,6 +162,8 @@ def emulate_rig(
 
 def _times(count: int) -> str:
     return "once" if count == 1 else f"{count} times"
+
+
 def _emulate_serial(config, plan) -> None:
     """`emulate-rig --kind serial`: the board emulator on a pseudo-terminal until Ctrl-C."""
     from pneubend_cli.hil.serial_emulator import SerialBoardEmulator

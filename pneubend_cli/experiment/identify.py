@@ -34,8 +34,8 @@ from pneubend_cli.core.limits import (
     MAX_IDENTIFY_SAMPLES,
     MIN_IDENTIFY_RAMP_TICKS,
 )
-from pneubend_cli.core.logfile import LogWriter
 from pneubend_cli.core.log_schema import PRESSURE_LOG_COLUMNS
+from pneubend_cli.core.logfile import LogWriter
 from pneubend_cli.core.progress import LazyProgress
 from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.sizes import check_log_fits, check_memory, planned_ticks

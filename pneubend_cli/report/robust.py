@@ -41,9 +41,7 @@ def robust_report(directory: Path, manifest: dict) -> Report:
         name: Method(name).label if name in Method._value2member_map_ else name
         for name in dict.fromkeys(summary["method"])
     }
-    tables = [
-        _summary_table(reference, rows, labels) for reference, rows in summary.groupby("reference", sort=False)
-    ]
+    tables = [_summary_table(reference, rows, labels) for reference, rows in summary.groupby("reference", sort=False)]
     figures = []
     wide = samples["reference"].nunique() > 1  # a column of panels per reference
     if (samples["status"] == "completed").any():
