@@ -52,17 +52,34 @@ nav:
       - 6. Reports and figures: tutorials/report.md
   - The method:
       - The controller: method.md
+      - Inverse-model feedforward: inverse-feedforward.md
       - The simulated actuator: twin.md
       - Identification: identification.md
-  - The rig:
+      - Identification in your units: identify-csv-units.md
+      - Settling window: settling-window.md
+  - Your rig:
       - The rig backend: rig.md
       - Rig safety: rig-safety.md
-  - Studies: studies.md
-  - Use from Python: python.md
-  - Outputs: outputs.md
-  - Input rules: input-rules.md
+      - Backends and plug-ins: backends.md
+      - A microcontroller over serial: serial-protocol.md
+      - Logs from other loops: imported-logs.md
+  - Studies:
+      - Sweeps, tuning and robustness: studies.md
+      - Tuning with repeats: tuning-repeats.md
+      - Robust statistics: robust-statistics.md
+  - Use from Python:
+      - Overview: python.md
+      - The library surface: python-api.md
+  - Outputs:
+      - Run directories: outputs.md
+      - Run logs: run-logs.md
+  - Input rules:
+      - Refusals: input-rules.md
+      - Limits and timeouts: limits-and-timeouts.md
   - Benchmarks: benchmarks.md
-  - Internals: internals.md
+  - Internals:
+      - Layout and layers: internals.md
+      - Compiled code: compiled-code.md
   - Reference:
       - Command line: reference/cli.md
       - Configuration: reference/config.md

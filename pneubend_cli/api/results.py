@@ -175,7 +175,7 @@ class RunResult:
         sink.start(config, self.manifest)
         with sink.log(tuple(self.log.columns)):
             sink.append(self.log.to_numpy())
-        write_json(sink.manifest_path, {**self.manifest, **sink.log_record()})
+        write_json(directory / "manifest.json", {**self.manifest, **sink.log_record()})
         sink.complete(_saved_outcome(self, directory))
         return directory
 

@@ -121,7 +121,7 @@ def _identify_csv(
     input_col: str | None,
     output_col: str | None,
     time_col: str | None,
-    time_unit: str,
+    time_unit: str | None,
     held_out_from: float | None,
 ) -> identify_study.IdentifyResult:
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
