@@ -454,7 +454,7 @@ def test_a_sweep_in_which_every_run_diverges_completes_and_its_page_lists_them(t
 def test_user_text_reaches_a_figure_as_text_never_as_mathtext(tmp_path, text):
     """A swept text value and a reference's name with `$` (matplotlib's mathtext) draw as written."""
     summary = pd.DataFrame(
-        {"setting": [text, "plain"], "trajectory": [text, text], "method": ["pid", "pid"], "rmse_deg": [1.0, 2.0]}
+        {"setting": [text, "plain"], "reference": [text, text], "method": ["pid", "pid"], "rmse_deg": [1.0, 2.0]}
     )
     save_figure(sweep_figure(summary, "setting"), tmp_path / "sweep.png")
     assert (tmp_path / "sweep.png").stat().st_size > 0

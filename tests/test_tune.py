@@ -178,12 +178,12 @@ def test_tuned_gains_worse_than_the_papers_on_held_out_references_are_reported(t
     train, test = result.table.loc[("PID", "train")], result.table.loc[("PID", "test")]
     assert train["RMSE tuned"] < train["RMSE paper"] and test["RMSE tuned"] > 1.1 * test["RMSE paper"]
     assert test["tuned worse"] == 1 and train["tuned worse"] == 0
-    manifest = json.loads((result.tune_dir / "manifest.json").read_text())
+    manifest = json.loads((result.directory / "manifest.json").read_text())
     assert manifest["worse_than_config"] == ["pid"]
     assert any(line.startswith("warning: PID") and "worse" in line for line in result.lines)
-    assert "| PID | test |" in (result.tune_dir / "comparison.md").read_text()
-    assert "1/1" in (result.tune_dir / "comparison.md").read_text().split("| PID | test |")[1].splitlines()[0]
-    best = (result.tune_dir / "best_pid.yaml").read_text()
+    assert "| PID | test |" in (result.directory / "comparison.md").read_text()
+    assert "1/1" in (result.directory / "comparison.md").read_text().split("| PID | test |")[1].splitlines()[0]
+    best = (result.directory / "best_pid.yaml").read_text()
     assert best.startswith("# PID: the best on the training references")
 
 
@@ -198,7 +198,7 @@ def test_repeats_give_the_t_interval_across_independent_studies(tmp_path):
     assert list(studies["sampler_seed"]) == repeat_seeds(7, 3) * 2 and repeat_seeds(7, 3)[0] == 7
     assert len(set(repeat_seeds(7, 3))) == 3 and repeat_seeds(7, 2) == repeat_seeds(7, 3)[:2]
     assert (studies["wall_s"] > 0).all() and (studies["trials"] == 4).all()
-    rows = pd.read_csv(result.tune_dir / "comparison.csv")
+    rows = pd.read_csv(result.directory / "comparison.csv")
     tuned = rows[(rows["gains"] == "tuned") & (rows["set"] == "test")]
     per_repeat = {
         m: tuned[tuned["method"] == m].sort_values("repeat")["rmse_deg"].to_numpy() for m in ("pid", "ff_static")
@@ -219,10 +219,14 @@ def test_repeats_give_the_t_interval_across_independent_studies(tmp_path):
 
 
 def test_the_importance_figure_is_drawn_from_the_stated_number_of_completed_trials(tmp_path):
-    overrides = ["tune.train=[{kind: sine, name: quick, duration_s: 0.5}]", "tune.pieces=1"]
-    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=IMPORTANCE_MIN_COMPLETE, test=["quick"], jobs=1,
+    overrides = [
+        "tune.train=[{kind: sine, name: quick, duration_s: 0.5}]",
+        "tune.pieces=1",
+        "references=[{kind: sine, name: held, duration_s: 0.6}]",
+    ]
+    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=IMPORTANCE_MIN_COMPLETE, test=["held"], jobs=1,
                      out=tmp_path, overrides=overrides)  # fmt: skip
-    assert (result.tune_dir / "importance_pid.png").is_file()
+    assert (result.directory / "importance_pid.png").is_file()
     assert not any("importance" in line for line in result.lines)
 
 
@@ -406,15 +410,20 @@ def test_processes_creating_one_new_sqlite_storage_at_once_all_open_it(tmp_path)
 def test_held_out_plants_are_drawn_around_the_config_when_asked(tmp_path):
     """tune.test_plants: 2: each held-out reference runs on two plants drawn with robust's default variation
     from the held-out seed, each with its own noise seed: the same numbers as those runs made by hand."""
-    overrides = ["tune.train=[{kind: sine, name: quick, duration_s: 1}]", "tune.pieces=1", "tune.test_plants=2"]
-    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=2, test=["quick"], jobs=1, out=tmp_path, overrides=overrides)
-    rows = pd.read_csv(result.tune_dir / "comparison.csv")
+    overrides = [
+        "tune.train=[{kind: sine, name: quick, duration_s: 1}]",
+        "tune.pieces=1",
+        "tune.test_plants=2",
+        "references=[{kind: sine, name: held, duration_s: 1.2}]",
+    ]
+    result = pb.tune(PAPER_CONFIG, methods=["pid"], trials=2, test=["held"], jobs=1, out=tmp_path, overrides=overrides)
+    rows = pd.read_csv(result.directory / "comparison.csv")
     test = rows[(rows["set"] == "test") & (rows["gains"] == "paper")].set_index("reference")["rmse_deg"]
-    assert list(test.index) == ["quick@plant0", "quick@plant1"]
+    assert list(test.index) == ["held@plant0", "held@plant1"]
     config = load(PAPER_CONFIG, overrides).config
-    manifest = json.loads((result.tune_dir / "manifest.json").read_text())
+    manifest = json.loads((result.directory / "manifest.json").read_text())
     plants = sample_plants(config.plant, default_variations(), manifest["test_noise_seed"], 2)
-    reference = build_reference(config.tune.train[0], config.controller.dt_s, 60.0, ROOT).angle_deg
+    reference = build_reference(config.references[0], config.controller.dt_s, 60.0, ROOT).angle_deg
     by_hand = evaluate([evaluation_task(config.model_copy(update={"plant": p.plant}), Method.PID, reference,
                                         p.noise_seed) for p in plants], 1)  # fmt: skip
     assert list(test) == [o.metrics.rmse_deg for o in by_hand]

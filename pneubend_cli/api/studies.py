@@ -224,8 +224,9 @@ def tune(
     Examples
     --------
     >>> import tempfile, pneubend_cli as pb
-    >>> short = ["tune.train=[{kind: sine, name: train, duration_s: 2}]", "tune.pieces=1"]
-    >>> result = pb.tune(methods=["pid"], trials=2, test=["train"], out=tempfile.mkdtemp(), overrides=short)
+    >>> short = ["tune.train=[{kind: sine, name: train, duration_s: 2}]", "tune.pieces=1",
+    ...          "references=[{kind: sine, name: held, duration_s: 3}]"]
+    >>> result = pb.tune(methods=["pid"], trials=2, test=["held"], out=tempfile.mkdtemp(), overrides=short)
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """

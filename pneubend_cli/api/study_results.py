@@ -157,8 +157,9 @@ class TuneResult:
     Examples
     --------
     >>> import tempfile, pneubend_cli as pb
-    >>> short = ["tune.train=[{kind: sine, name: train, duration_s: 2}]", "tune.pieces=1"]
-    >>> result = pb.tune(methods=["pid"], trials=2, test=["train"], out=tempfile.mkdtemp(), overrides=short)
+    >>> short = ["tune.train=[{kind: sine, name: train, duration_s: 2}]", "tune.pieces=1",
+    ...          "references=[{kind: sine, name: held, duration_s: 3}]"]
+    >>> result = pb.tune(methods=["pid"], trials=2, test=["held"], out=tempfile.mkdtemp(), overrides=short)
     >>> result.ranking, sorted(result.to_pandas()["method"].unique())
     (['PID'], ['pid'])
     """

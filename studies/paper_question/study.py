@@ -76,7 +76,7 @@ def main() -> None:
                                  plant=plant, **amount)  # fmt: skip
                 per_study_s = float(result.studies["wall_s"].mean())
                 label = f"{args.trials} trials" if budget == "trials" else f"{amount['budget_s']:.3g} s"
-                rows = pd.read_csv(result.tune_dir / "comparison.csv")
+                rows = pd.read_csv(result.directory / "comparison.csv")
                 tables.append(reference_table(rows).assign(twin=twin, equal=budget, budget=label))
                 studies = result.studies.groupby("method", sort=False)[["wall_s", "trials", "completed"]].mean()
                 runs[f"{twin}, {label}"] = {"wall_s": round(time.perf_counter() - began, 1), "lines": result.lines,
