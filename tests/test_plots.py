@@ -184,10 +184,10 @@ def test_fit_figure_shows_model_and_residual_with_their_rmse():
 def test_csv_units_label_the_axes_with_the_column_names():
     from pneubend_cli.plots.style import AxisLabels
 
-    labels = AxisLabels(pressure="p_bar", angle="tip_mm", time="sample")
+    labels = AxisLabels(pressure="p [bar]", angle="tip [mm]", time="sample [s]", input_name="p", output_name="tip")
     ax = deadzones_figure(pd.DataFrame(columns=["direction", "angle_deg", "pressure_kpa", "width_kpa"]), None, labels)
-    assert ax.axes[0].get_xlabel() == "angle at the reversal (tip_mm)"
-    assert ax.axes[0].get_ylabel() == "dead-zone width (p_bar)"
+    assert ax.axes[0].get_xlabel() == "tip at the reversal [mm]"
+    assert ax.axes[0].get_ylabel() == "dead-zone width [bar]"
 
 
 def test_a_thinned_logs_line_is_drawn_without_gaps(tmp_path):

@@ -433,7 +433,7 @@ def test_the_markdown_summary_escapes_the_pipes_of_max_abs_e_so_every_row_has_th
          "var_deg2": 0.5, "max_abs_e_deg": 3.0 + k}
         for k in range(4) for j, m in enumerate(["pid", "two_dof"])
     ]  # fmt: skip
-    text = markdown_summary(summary_table(pd.DataFrame(rows), 3), {"pid": "PID", "two_dof": "2DoF"})
+    text = markdown_summary(summary_table(pd.DataFrame(rows)), {"pid": "PID", "two_dof": "2DoF"})
     table = [line for line in text.splitlines() if line.startswith("|")]
     assert len(table) == 4 and "max \\|e\\| [deg]" in table[0]
     cells = [len(re.split(r"(?<!\\)\|", line.strip().strip("|"))) for line in table]

@@ -103,7 +103,7 @@ def test_tune_writes_gains_that_run_reproduces_and_a_study_that_resumes(tmp_path
                     *SHORT_TRAIN)  # fmt: skip
     assert done.returncode == 0, done.stderr
     # Each trial line names what its value is: the config's objective (tune.objective: rmse).
-    trial_lines = [line for line in done.stdout.splitlines() if " trial " in line]
+    trial_lines = [line for line in done.stdout.splitlines() if re.search(r" trial +\d+: ", line)]
     assert len(trial_lines) == 12
     assert all("mean RMSE [deg] + penalties = " in line for line in trial_lines if not line.endswith("pruned"))
     tune_dir = tmp_path / "tune_s1"

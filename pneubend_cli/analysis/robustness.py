@@ -172,15 +172,20 @@ def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
     for reference, rows in summary.groupby("reference", sort=False):
         header = ["method", "failed", *(label for _, label in METRICS)]
         header += [f"RMSE / {labels.get(b, b)}" for b in ratio_columns] + ["wins", "tied"]
-        lines = [f"### {reference}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines = [f"### {reference}", "", markdown_row(header), "|" + "---|" * len(header)]
         for row in rows.to_dict("records"):
             cells = [labels.get(row["method"], row["method"]), f"{row['failed']}/{row['samples']}"]
             cells += [ci_text(row, metric, _short) for metric, _ in METRICS]
             cells += [ci_text(row, f"rmse_ratio_to_{b}", _short) for b in ratio_columns]
             cells += [f"{row['win_rate']:.0%}", str(row["tied"])]
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append(markdown_row(cells))
         parts.append("\n".join(lines))
     return "\n\n".join(parts) + "\n\n" + NOTE + "\n"
+
+
+def markdown_row(cells: list[str]) -> str:
+    """One row of a Markdown table, each pipe inside a cell escaped (``max |e|`` would split its cell)."""
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 def undefined_medians(summary: pd.DataFrame) -> dict[str, str]:
