@@ -1,11 +1,14 @@
 """Backends registered through entry points: the example plug-in in examples/, its settings section, and
 `check-backend` (the conformance check) on the built-ins and on the plug-in.
 
-The example plug-in must be installed beside pneubend (`.ci/run` does:
-`pip install ./examples/pneubend-example-backend`); these tests fail, rather than skip, without it.
+The example plug-in is installed beside pneubend as a user installs one (`pip install
+./examples/pneubend-example-backend`, which `.ci/run` runs); where it is missing, these tests install it
+into the running environment first, and fail, rather than skip, if that fails.
 """
 
 import json
+import subprocess
+import sys
 
 import pytest
 import yaml
@@ -23,7 +26,11 @@ EXAMPLE = ROOT / "examples" / "pneubend-example-backend"
 @pytest.fixture(scope="module", autouse=True)
 def example_installed():
     if "example" not in registered(BACKENDS_GROUP):
-        pytest.fail(f"the example backend is not installed: pip install {EXAMPLE}")
+        installed = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet",
+                                    str(EXAMPLE)], capture_output=True, text=True)  # fmt: skip
+        registered.cache_clear()
+        if installed.returncode != 0 or "example" not in registered(BACKENDS_GROUP):
+            pytest.fail(f"the example backend could not be installed (pip install {EXAMPLE}): {installed.stderr}")
 
 
 def test_builtins_and_the_plug_in_are_one_registry():
