@@ -22,6 +22,8 @@ if TYPE_CHECKING:
     from pneubend_cli.analysis.metrics import TrackingMetrics as TrackingMetrics
     from pneubend_cli.api.configs import load_config as load_config
     from pneubend_cli.api.controller import Controller as Controller
+    from pneubend_cli.api.logs import import_logs as import_logs
+    from pneubend_cli.api.logs import load_log as load_log
     from pneubend_cli.api.results import Comparison as Comparison
     from pneubend_cli.api.results import RunResult as RunResult
     from pneubend_cli.api.results import load_run as load_run
@@ -80,7 +82,9 @@ __all__ = [
     "TuneResult",
     "compare",
     "identify",
+    "import_logs",
     "load_config",
+    "load_log",
     "load_run",
     "robust",
     "simulate",
