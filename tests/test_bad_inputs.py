@@ -512,7 +512,7 @@ def cli_cases(tmp: Path) -> list[tuple[list, str]]:
         ),
         (
             ["run", write(tmp / "esc.yaml", CONFIG + '"x\\nerror: fake\\e[31mRED": 1\n')],
-            "esc.yaml: x\\nerror: fake\\x1b[31mRED: Extra inputs are not permitted",
+            "esc.yaml:6: x\\nerror: fake\\x1b[31mRED: unknown section",
         ),
         (["run", write(tmp / "int.yaml", CONFIG.replace("seed: 0", "seed: !!int 0.6"))], "'0.6' is not a whole number"),
         (["run", write(tmp / "wseed.yaml", WAYPOINTS_SEED)], "references.0.seed: Input should be less than 4294967296"),

@@ -309,14 +309,14 @@ def _validated(raw: dict, path: Path, layers: list[_Layer]) -> ExperimentConfig:
     except ValidationError as exc:
         messages = []
         for error in exc.errors():
-            loc = tuple(printable(str(part)) for part in error["loc"] if part not in _REFERENCE_KINDS)
+            loc = tuple(str(part) for part in error["loc"] if part not in _REFERENCE_KINDS)
             cause = error.get("ctx", {}).get("error")
             if isinstance(cause, FieldsError):  # a rule across fields: the layer that set one of them last
                 loc = max((loc + field for field in cause.fields), key=lambda field: _where(layers, field)[0])
             shown = error["type"] not in ("missing", "extra_forbidden") and not isinstance(error["input"], dict | list)
             got = f" (got {error['input']!r})" if shown and not isinstance(cause, FieldsError) else ""
             message = str(cause) if error["type"] == "value_error" else error["msg"]
-            field = ".".join(loc) or "(top level)"
+            field = ".".join(printable(part) for part in loc) or "(top level)"  # a key may hold control characters
             messages.append(f"{_where(layers, loc, path)[1]}: {field}: {message}{got}")
         raise InputError("invalid config:\n  " + "\n  ".join(messages)) from None
 
