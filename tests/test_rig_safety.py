@@ -164,7 +164,9 @@ def test_the_boards_watchdog_vents_when_the_host_dies(tmp_path, start_rig, emula
     config = write_config(tmp_path, emulator_library, duration_s=30)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
-    while valve_command(rig, emulator_library)[0] < 5.5:  # filling
+    deadline = time.monotonic() + 20.0
+    while valve_command(rig, emulator_library)[0] < 5.2:  # filling: the valve open past its neutral
+        assert time.monotonic() < deadline, "the loop never opened the valve to fill"
         time.sleep(0.001)
     run.kill()
     run.communicate(timeout=60)
