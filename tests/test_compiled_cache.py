@@ -37,7 +37,7 @@ def test_an_edit_to_a_called_module_is_compiled_not_served_stale(tmp_path):
     """
     keyed = _copy_package(tmp_path / "keyed")
     unkeyed = _copy_package(tmp_path / "unkeyed")
-    compiled = unkeyed / "pneubend_cli" / "compiled.py"
+    compiled = unkeyed / "pneubend_cli" / "core" / "compiled.py"
     keying = "\nannounce_compilation(use_keyed_cache())\n"
     assert keying in compiled.read_text()
     compiled.write_text(compiled.read_text().replace(keying, "\n"))
@@ -67,13 +67,13 @@ def test_the_key_follows_the_kernel_sources_only_and_a_keyed_directory_is_not_ke
     key = compiled_cache.source_key()
     assert key == compiled_cache.source_key()
     sources = {path.relative_to(copy).as_posix() for path in compiled_cache.kernel_sources()}
-    assert {"plant/valve.py", "control/tuner.py", "experiment/closed_loop.py"} <= sources  # they define kernels
-    assert "experiment/limits.py" in sources  # its bounds are constants frozen into the evaluation kernel
-    assert not {"report/page.py", "config/controller.py", "cli/experiment.py", "compiled.py"} & sources
+    assert {"plant/valve.py", "control/tuner.py", "backends/twin_ticks.py"} <= sources  # they define kernels
+    assert "core/limits.py" in sources  # its bounds are constants frozen into the evaluation kernel
+    assert not {"report/page.py", "config/controller.py", "cli/experiment.py", "core/compiled.py"} & sources
     for edited in ("report/page.py", "config/controller.py", "cli/experiment.py"):  # no kernel: the cache stays
         _append(copy / edited, "\n# edited\n")
         assert compiled_cache.source_key() == key, edited
-    for edited in ("plant/valve.py", "experiment/limits.py"):  # compiled in: a new cache
+    for edited in ("plant/valve.py", "core/limits.py"):  # compiled in: a new cache
         _append(copy / edited, "\n# edited\n")
         assert compiled_cache.source_key() != key, edited
         key = compiled_cache.source_key()

@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from pneubend_cli.config.identify import PlayRadiiConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.identification.modelfile import load_model, name_and_unit, write_model_file
@@ -48,7 +49,7 @@ def test_pi_simulates_the_play_sum_and_recovers_its_weights():
     model = PrandtlIshlinskiiModel(radii, weights, offset=1.5)
     y = model.simulate(u)
     assert y == pytest.approx(plays_by_hand(u, radii, weights, 1.5), abs=1e-12)
-    fitted = PrandtlIshlinskiiModel.fit(all_fitted(u, y))
+    fitted = PrandtlIshlinskiiModel.fit(all_fitted(u, y), PlayRadiiConfig(placement="even", count=10))
     assert fitted.model.radii == pytest.approx(radii)
     assert fitted.model.weights == pytest.approx(weights, abs=1e-6)
     assert fitted.model.offset == pytest.approx(1.5, abs=1e-6)

@@ -1,4 +1,4 @@
-"""Command `report`: rebuild report.html in compare, sweep, tune and robust directories from their saved files."""
+"""Command `report`: rebuild report.html in compare, sweep, tune, robust and imported-log directories."""
 
 from pathlib import Path
 from typing import Annotated
@@ -11,7 +11,11 @@ from pneubend_cli.cli.app import app, reported_errors
 @app.command()
 def report(
     directories: Annotated[
-        list[Path], typer.Argument(help="Directories written by compare, sweep, tune or robust.", show_default=False)
+        list[Path],
+        typer.Argument(
+            help="Directories written by compare, sweep, tune, robust, or import-log (imported logs).",
+            show_default=False,
+        ),
     ],
 ) -> None:
     """Rebuild each directory's report.html (tables beside the paper's, figures, config, provenance) from its files
