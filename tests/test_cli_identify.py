@@ -192,7 +192,7 @@ def test_identify_bad_input_exits_2(tmp_path, args, message):
 
 def test_identify_ctrl_c_keeps_the_log_and_says_interrupted(tmp_path):
     process = subprocess.Popen(
-        [sys.executable, "-m", "pneubend_cli", "identify", str(PAPER_CONFIG), "--set", "identify.rate_kpa_s=0.05",
+        [sys.executable, "-m", "pneubend_cli", "identify", str(PAPER_CONFIG), "--set", "identify.rate_kpa_s=0.25",
          "--out", str(tmp_path)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip

@@ -296,8 +296,8 @@ def test_tune_report_sets_paper_and_tuned_gains_beside_the_paper(tune_dir):
     comparison = pd.read_csv(tune_dir / "comparison.csv")
     tables = parse_tables((tune_dir / "report.html").read_text())
     means = next(t for t in tables if t.caption.startswith("Paper gains against tuned gains"))
-    assert means.header[:2] == ["set", "Method"] and "RMSE [deg] tuned" in means.header
-    column = means.header.index("RMSE [deg] tuned")
+    assert means.header[:2] == ["set", "Method"] and "RMSE tuned" in means.header
+    column = means.header.index("RMSE tuned")
     for row in means.rows:
         split, label = row[0][0], row[1][0]
         method = next(m for m in Method if m.label == label)
@@ -341,11 +341,9 @@ def _corrupt(directory: Path, tmp_path: Path, name: str, column: str, value: str
     """A copy of `directory` whose table `name` has `value` in `column` of its first row."""
     moved = shutil.copytree(directory, tmp_path / "copy")
     (moved / "report.html").unlink(missing_ok=True)
-    lines = (moved / name).read_text().splitlines()
-    header = lines[0].split(",")
-    cells = lines[1].split(",")
-    cells[header.index(column)] = value
-    (moved / name).write_text("\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n")
+    table = pd.read_csv(moved / name, dtype=str, keep_default_na=False)
+    table.loc[0, column] = value
+    table.to_csv(moved / name, index=False)
     return moved
 
 
