@@ -322,7 +322,9 @@ def test_robust_report_shows_the_medians_with_their_intervals(robust_dir):
     assert bold == [v == summary["rmse_deg_median"].min() for v in summary["rmse_deg_median"]]
 
 
-@pytest.mark.parametrize("kind, tables, figures", [("tune", 2, 5), ("robust", 1, 2)])
+# The tune fixture's few trials draw no importance figure (it needs 50 completed trials): the comparison and each
+# method's trial history.
+@pytest.mark.parametrize("kind, tables, figures", [("tune", 2, 3), ("robust", 1, 2)])
 def test_tune_and_robust_reports_render_every_table_and_figure(chromium, tune_dir, robust_dir, kind, tables, figures):
     directory = tune_dir if kind == "tune" else robust_dir
     page = chromium.measure(directory / "report.html", 1366)
