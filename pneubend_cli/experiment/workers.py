@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import re
 import signal
+import threading
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -180,13 +181,19 @@ class DaskRunner(_ClosingRunner):
         from distributed.client import FutureCancelledError
         from distributed.scheduler import KilledWorker
 
+        finished = threading.Event()
+        future.add_done_callback(lambda _: finished.set())
         asked = without_workers = time.monotonic()
         while True:
             _check(stop)
+            # Polling the future's own status starts no gather on the client's loop: a timed-out
+            # `result(timeout=...)` leaves one behind, which prints a traceback when it fails later.
+            finished.wait(POLL_S)
             try:
-                return future.result(timeout=POLL_S)
+                if future.done():
+                    return future.result(timeout=CONNECT_TIMEOUT_S)
             except TimeoutError:
-                pass
+                pass  # its data was lost with a worker after it finished: the scheduler computes it again
             except ImportError as exc:
                 raise InputError(
                     f"--scheduler {self.address}: a worker cannot import pneubend ({exc}); "
