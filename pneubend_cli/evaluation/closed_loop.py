@@ -14,6 +14,7 @@ that. However the loop ends, the backend is vented before anything else happens.
 import time
 from collections.abc import Callable
 from functools import partial
+from operator import attrgetter
 
 import numpy as np
 
@@ -112,24 +113,36 @@ def run_closed_loop(
 ) -> np.ndarray | None:
     """Track `reference_deg` (one value per tick); returns the log (ticks x LOG_COLUMNS + extras),
     or None with `keep_log=False` (the log then only reaches `on_chunk`, in flat memory)."""
-    compiled = isinstance(backend, CompiledChunks)
-    if not compiled:
+    return run_on_backend(
+        backend, params, reference_deg, seed, lambda: initial_controller_state(params, reference_deg[0]),
+        attrgetter("closed_loop_chunk"), _step_ticks, LOG_COLUMNS, on_chunk, chunk_ticks, keep_log,
+    )  # fmt: skip
+
+
+def run_on_backend(backend: Backend, params: ControllerParams, targets: np.ndarray, seed: int,
+                   initial_state: Callable[[], object], fast_chunk: Callable[[CompiledChunks], Callable],
+                   step_ticks: Callable, columns: tuple[str, ...], on_chunk: ChunkCallback, chunk_ticks: int,
+                   keep_log: bool = True) -> np.ndarray | None:  # fmt: skip
+    """A loop on `backend` following `targets` (one per tick), logged in `columns` then the backend's extras: chunks
+    through `fast_chunk(backend)` on the compiled fast path, else `step_ticks(backend, ...)` in real-time chunks.
+
+    Reset and `initial_state()` come in the first chunk, inside the signal guard: they may vent, wait, compile.
+    """
+    if isinstance(backend, CompiledChunks):
+        run = fast_chunk(backend)
+    else:
         warm_up_tick_path(params)
-        chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
+        chunk_ticks = min(chunk_ticks, max(1, round(REALTIME_CHUNK_S / backend.dt_s)))
+        run = partial(step_ticks, backend)
     loop: dict = {}
 
     def run_chunk(buffer: np.ndarray, start: int, stop: int) -> None:
-        if not loop:  # first chunk: inside the loop's signal guard, since this calls compiled code too
-            loop.update(reading=backend.reset(seed), state=initial_controller_state(params, reference_deg[0]))
-        run = backend.closed_loop_chunk if compiled else partial(_step_ticks, backend)
-        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], reference_deg, buffer, start, stop)
+        if not loop:
+            loop.update(reading=backend.reset(seed), state=initial_state())
+        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], targets, buffer, start, stop)
 
-    columns = LOG_COLUMNS + backend.extra_columns
-    return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent, keep_log)
-
-
-def realtime_chunk_ticks(dt_s: float) -> int:
-    return max(1, round(REALTIME_CHUNK_S / dt_s))
+    columns = columns + backend.extra_columns
+    return run_in_chunks(targets.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent, keep_log)
 
 
 def prepare_loop(backend: Backend, params: ControllerParams) -> float:

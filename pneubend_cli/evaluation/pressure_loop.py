@@ -4,20 +4,14 @@ As the paper does (Sec. II.B), the outer angle loop is off; the inner PID drives
 valve to follow a pressure waveform while pressure and angle are recorded.
 """
 
-from functools import partial
+from operator import attrgetter
 
 import numpy as np
 
-from pneubend_cli.backends.base import Backend, CompiledChunks
+from pneubend_cli.backends.base import Backend
 from pneubend_cli.control.cascade import ControllerParams, pressure_loop_step
 from pneubend_cli.core.log_schema import PRESSURE_EXTRA_START, PRESSURE_LOG_COLUMNS
-from pneubend_cli.evaluation.closed_loop import (
-    CHUNK_TICKS,
-    ChunkCallback,
-    realtime_chunk_ticks,
-    run_in_chunks,
-    warm_up_tick_path,
-)
+from pneubend_cli.evaluation.closed_loop import CHUNK_TICKS, ChunkCallback, run_on_backend
 
 
 def run_pressure_loop(
@@ -33,20 +27,10 @@ def run_pressure_loop(
     As in the closed loop, a backend other than the sim gets short chunks, and the
     backend is vented however the loop ends.
     """
-    compiled = isinstance(backend, CompiledChunks)
-    if not compiled:
-        warm_up_tick_path(params)
-        chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
-    loop: dict = {}
-
-    def run_chunk(log: np.ndarray, start: int, stop: int) -> None:
-        if not loop:  # first chunk: inside the loop's signal guard, since resetting may vent and wait
-            loop.update(reading=backend.reset(seed), state=(0.0, 0.0))
-        run = backend.pressure_loop_chunk if compiled else partial(_step_ticks, backend)
-        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], pressure_ref_kpa, log, start, stop)
-
-    columns = PRESSURE_LOG_COLUMNS + backend.extra_columns
-    return run_in_chunks(pressure_ref_kpa.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent)
+    return run_on_backend(
+        backend, params, pressure_ref_kpa, seed, lambda: (0.0, 0.0), attrgetter("pressure_loop_chunk"), _step_ticks,
+        PRESSURE_LOG_COLUMNS, on_chunk, chunk_ticks,
+    )  # fmt: skip
 
 
 def _step_ticks(backend, params, state, reading, pressure_ref_kpa, log, start, stop):
