@@ -274,12 +274,11 @@ class RobustResult:
         -------
         matplotlib.figure.Figure
         """
-        from pneubend_cli.experiment.robust import METHODS
         from pneubend_cli.plots.robust import ratio_figure, spread_figure  # matplotlib: on use
 
         if kind not in ROBUST_KINDS:
             raise InputError(f"figure kind {kind!r}: expected one of {', '.join(ROBUST_KINDS)}")
-        labels = {name: METHODS[name].label for name in self.samples["method"].unique()}
+        labels = {name: Method(name).label for name in self.samples["method"].unique()}
         figure = spread_figure if kind == "metrics" else ratio_figure
         return figure(self.samples, labels)
 

@@ -17,6 +17,7 @@ from pneubend_cli.cli.app import (
     app,
     reported,
 )
+from pneubend_cli.config.controller import Method
 
 
 @app.command()
@@ -57,8 +58,7 @@ def robust(
             scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
         )  # fmt: skip
     from pneubend_cli.analysis.robustness import markdown_summary
-    from pneubend_cli.experiment.robust import METHODS
 
-    labels = {name: METHODS[name].label for name in result.table["method"].unique()}
+    labels = {name: Method(name).label for name in result.table["method"].unique()}
     typer.echo(markdown_summary(result.table, labels))
     typer.echo(f"robust directory: {progress.directory}")

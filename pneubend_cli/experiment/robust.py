@@ -7,11 +7,9 @@ reference and with the same noise seed (a paired design), on the evaluation path
 (`workers`): a local process pool, or a Dask cluster. Outcomes depend on the tasks
 alone, so the study is the same bit for bit on either for the same seed.
 
-Methods come from a registry. Each entry can prepare once on the nominal config (an
-inverse-model method loads the hysteresis model identified on the nominal plant, or
-given by the config, and inverts each reference once; so what the study measures is its
-robustness to the mismatch between that model and each sampled plant) and then builds
-the evaluation task of a sampled config.
+An inverse-model method runs on the hysteresis model identified on the nominal plant (or
+given by the config), loaded once and each reference inverted once: what the study
+measures is its robustness to the mismatch between that model and each sampled plant.
 """
 
 import hashlib
@@ -19,7 +17,6 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +28,7 @@ from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Metho
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.stop_signals import StopFlag
-from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task
+from pneubend_cli.evaluation import Outcome, evaluation_task
 from pneubend_cli.experiment.variation import PlantSample, Variation, check_variations, sample_plants
 from pneubend_cli.experiment.workers import Runner
 from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa
@@ -45,39 +42,8 @@ BATCHES_PER_WORKER = 4
 MAX_SAMPLES_PER_BATCH = 8
 
 
-@dataclass(frozen=True)
-class RobustMethod:
-    """A method `robust` can run: its name on the command line, its label, and how to build its task.
-
-    `prepare(nominal)` runs once on the nominal config and returns what `task` needs
-    besides the sampled config (an identified model, say; None for the cascade's
-    methods). `task(config, prepared, reference_deg, seed)` is one closed loop.
-    """
-
-    name: str
-    label: str
-    prepare: Callable[[ExperimentConfig], Any]
-    task: Callable[[ExperimentConfig, Any, np.ndarray, int], EvaluationTask]
-
-
-METHODS: dict[str, RobustMethod] = {}
 DEFAULT_METHODS = [m.value for m in PAPER_METHODS]
 INVERSE_METHOD_NAMES = [m.value for m in INVERSE_METHODS]  # these need the nominal config's model file
-
-
-def register(method: RobustMethod) -> None:
-    """Add a method to the ones `robust` offers (by name; a name is registered once)."""
-    if method.name in METHODS:
-        raise ValueError(f"robust method {method.name!r} is registered twice")
-    METHODS[method.name] = method
-
-
-def _nothing_to_prepare(_nominal: ExperimentConfig) -> None:
-    return None
-
-
-def _cascade_task(method: Method, config: ExperimentConfig, _prepared: None, reference_deg: np.ndarray, seed: int):
-    return evaluation_task(config, method, reference_deg, seed)
 
 
 class InverseFeedforward:
@@ -92,19 +58,6 @@ class InverseFeedforward:
         if key not in self._pressure_kpa:
             self._pressure_kpa[key] = feedforward_pressure_kpa(self.model, reference_deg)
         return self._pressure_kpa[key]
-
-
-def _inverse_task(
-    method: Method, config: ExperimentConfig, prepared: InverseFeedforward, reference_deg: np.ndarray, seed: int
-):
-    """The sampled plant under the nominal plant's model: the mismatch is what the study measures."""
-    return evaluation_task(config, method, reference_deg, seed, prepared.pressure_kpa(reference_deg))
-
-
-for _method in PAPER_METHODS:
-    register(RobustMethod(_method.value, _method.label, _nothing_to_prepare, partial(_cascade_task, _method)))
-for _method in INVERSE_METHODS:
-    register(RobustMethod(_method.value, _method.label, InverseFeedforward, partial(_inverse_task, _method)))
 
 
 @dataclass(frozen=True)
@@ -136,9 +89,10 @@ def robust_plan(
     """Validate everything (config, variations, methods, references, every sampled plant) before anything runs."""
     if not 1 <= samples <= MAX_SAMPLES:
         raise InputError(f"--samples {samples}: expected 1..{MAX_SAMPLES}")
-    unknown = [m for m in methods if m not in METHODS]
+    names = [m.value for m in Method]
+    unknown = [m for m in methods if m not in names]
     if unknown:
-        raise InputError(f"--method {unknown[0]}: expected one of {', '.join(METHODS)}")
+        raise InputError(f"--method {unknown[0]}: expected one of {', '.join(names)}")
     if nominal.backend != "sim":
         raise InputError("robust runs on the sim backend only; set backend: sim")
     columns = check_variations(variations, nominal.plant)
@@ -204,7 +158,7 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
                 progress.advance(len(batch_rows))
         frame = samples_frame(plan, rows)
         summary, ratios = summary_table(frame), ratio_table(frame)
-        labels = {name: METHODS[name].label for name in plan.methods}
+        labels = {name: Method(name).label for name in plan.methods}
         frame.to_csv(out_dir / "samples.csv", index=False)
         summary.to_csv(out_dir / "summary.csv", index=False)
         ratios.to_csv(out_dir / "ratios.csv", index=False)
@@ -240,24 +194,28 @@ _METRIC_COLUMNS = ["rmse_deg", "var_deg2", "max_abs_e_deg", "e_max_deg", "e_min_
 
 def _run_batches(plan: RobustPlan, runner: Runner) -> Iterator[list[dict[str, Any]]]:
     """Tasks of whole samples in batches on the runner; yields each batch's rows. Ctrl-C is taken between batches."""
-    prepared = {name: METHODS[name].prepare(plan.nominal) for name in plan.methods}
+    inverse = InverseFeedforward(plan.nominal) if set(plan.methods) & set(INVERSE_METHOD_NAMES) else None
     per_batch = max(1, min(MAX_SAMPLES_PER_BATCH, math.ceil(len(plan.samples) / (BATCHES_PER_WORKER * runner.workers))))
     groups = [plan.samples[i : i + per_batch] for i in range(0, len(plan.samples), per_batch)]
-    keyed = [_batch(plan, group, prepared) for group in groups]
+    keyed = [_batch(plan, group, inverse) for group in groups]
     with StopFlag() as interrupt:
         for (keys, _tasks), outcomes in zip(keyed, runner.outcomes((tasks for _keys, tasks in keyed), interrupt)):
             yield [_row(plan, *key, outcome) for key, outcome in zip(keys, outcomes)]
             interrupt.check()
 
 
-def _batch(plan: RobustPlan, group: list[PlantSample], prepared: dict[str, Any]):
+def _batch(plan: RobustPlan, group: list[PlantSample], inverse: InverseFeedforward | None):
     keys, tasks = [], []
     for sample in group:
         config = plan.nominal.model_copy(update={"plant": sample.plant})
         for name, reference_deg in plan.references:
             for method in plan.methods:
                 keys.append((sample, name, method))
-                tasks.append(METHODS[method].task(config, prepared[method], reference_deg, sample.noise_seed))
+                # The sampled plant under the nominal plant's model: the mismatch is what the study measures.
+                feedforward = None
+                if inverse is not None and method in INVERSE_METHOD_NAMES:
+                    feedforward = inverse.pressure_kpa(reference_deg)
+                tasks.append(evaluation_task(config, Method(method), reference_deg, sample.noise_seed, feedforward))
     return keys, tasks
 
 
