@@ -15,7 +15,7 @@ import yaml
 
 from pneubend_cli.backends.conformance import check_backend
 from pneubend_cli.backends.factory import make_backend
-from pneubend_cli.config.loading import config_from_mapping, load_config
+from pneubend_cli.config.loading import load_config
 from pneubend_cli.core.plugins import BACKENDS_GROUP, registered
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
@@ -50,14 +50,14 @@ def test_conformance_check_passes_on_a_simulated_backend(name):
 
 def test_plug_in_settings_are_validated_and_resolved_with_defaults():
     raw = yaml.safe_load(PAPER_CONFIG.read_text()) | {"backend": "example", "example": {"noise_deg": 0.0}}
-    config = config_from_mapping(raw)
+    config = load_config(raw)
     settings = config.backend_settings()
     assert type(settings).__name__ == "ToySettings" and settings.noise_deg == 0.0
     dumped = config.model_dump(mode="json", by_alias=True)
     assert dumped["example"]["angle_gain_deg_per_kpa"] == 0.25  # the default, filled in the resolved config
-    assert config_from_mapping(dumped) == config
+    assert load_config(dumped) == config
     # Without a section of its own, the chosen plug-in's defaults are filled in as well.
-    assert config_from_mapping(raw | {"example": {}}).backend_settings().noise_deg == 0.05
+    assert load_config(raw | {"example": {}}).backend_settings().noise_deg == 0.05
 
 
 def test_bad_plug_in_setting_is_refused_at_its_line(tmp_path):

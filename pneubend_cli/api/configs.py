@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from pneubend_cli.api.arguments import checked
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import SEED_LIMIT, ExperimentConfig
-from pneubend_cli.config.loading import OptionValue, config_from_mapping
+from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.config.loading import load_config as load_config_file
 from pneubend_cli.config.shipped import config_file
 from pneubend_cli.core.errors import InputError
@@ -124,9 +124,7 @@ def loaded_config(
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
     else:
         raise InputError(f"config: expected a path, a mapping or an ExperimentConfig, got {type(config).__name__}")
-    return LoadedConfig(
-        config_from_mapping(raw, overrides, fragments, source, options, params_files), Path.cwd() / source
-    )
+    return LoadedConfig(load_config_file(raw, overrides, fragments, options, params_files, source), Path.cwd() / source)
 
 
 def configured(

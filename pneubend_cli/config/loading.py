@@ -39,42 +39,28 @@ FRAGMENT_UNITS = {"input": "kPa", "output": "deg"}
 
 
 def load_config(
-    path: Path,
+    config: Path | dict[str, Any],
     overrides: Sequence[str] = (),
     plant_fragments: Sequence[Path] = (),
     options: Sequence[OptionValue] = (),
     params_files: Sequence[Path] = (),
+    source: str = "config mapping",
 ) -> ExperimentConfig:
-    """Read, layer and validate a config file.
+    """Read (a file) or take (a mapping, as a YAML file reads, named `source` in errors), layer and validate a config.
 
     Each plant fragment (a YAML file with a top-level `plant:` section, such as the
     `plant_fit.yaml` that `identify` writes) is merged over the config's plant section,
     key by key; then each settings file (`--params`, such as the `best_<method>.yaml` that
     `tune` writes: nested sections, or dotted paths as keys), then the `--set` overrides and
-    the options are applied, in that order.
+    the options are applied, in that order. A mapping given is not modified.
     """
-    document = read_yaml(path, "config")
-    raw = _top_mapping(path, document.data)
-    layers = [_Layer(str(path), document.key_lines)]
+    if isinstance(config, dict):
+        raw, path, layers = copy.deepcopy(config), Path(source), [_Layer(source, {})]
+    else:
+        path = Path(config)
+        document = read_yaml(path, "config")
+        raw, layers = _top_mapping(path, document.data), [_Layer(str(path), document.key_lines)]
     return _layered(raw, path, layers, overrides, plant_fragments, options, params_files)
-
-
-def config_from_mapping(
-    raw: dict[str, Any],
-    overrides: Sequence[str] = (),
-    plant_fragments: Sequence[Path] = (),
-    source: str = "config mapping",
-    options: Sequence[OptionValue] = (),
-    params_files: Sequence[Path] = (),
-) -> ExperimentConfig:
-    """Validate a config given as a mapping (as a YAML file reads), layered as `load_config` layers a file.
-
-    `raw` is not modified. An error names `source` and the field, or the layer that set it.
-    """
-    if not isinstance(raw, dict):
-        raise InputError(f"{source}: expected a mapping of sections at the top level, got {type(raw).__name__}")
-    layers = [_Layer(source, {})]
-    return _layered(copy.deepcopy(raw), Path(source), layers, overrides, plant_fragments, options, params_files)
 
 
 def _layered(
