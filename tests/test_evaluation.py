@@ -91,20 +91,28 @@ def test_only_active_tasks_advance(paper_config):
     assert first.ticks == reference.size // 2 and second.ticks == reference.size
 
 
-def test_a_diverging_twin_is_reported_with_its_tick_not_as_metrics(paper_config):
+@pytest.mark.parametrize(
+    "override, method, quantity",
+    [("plant.mechanics.natural_frequency_hz=900", Method.PID, "angle_deg"),  # the twin's mechanics
+     ("controller.tuner.feedback.m1_kpa_per_deg_s=1e12", Method.FB_ADAPTIVE, "dp_fb_kpa"),  # a controller output
+     ("controller.tuner.feedforward.m2_kpa_per_deg=1e12", Method.TWO_DOF, "dp_ff_kpa")],
+)  # fmt: skip
+def test_a_diverging_loop_is_reported_with_its_tick_not_as_metrics(paper_config, override, method, quantity):
     reference = _sine(4.0)
-    config = load_config(PAPER_CONFIG, ["plant.mechanics.natural_frequency_hz=900"])
+    config = load_config(PAPER_CONFIG, [override])
     fine, diverged = evaluate(
-        [evaluation_task(paper_config, Method.PID, reference, 0), evaluation_task(config, Method.PID, reference, 0)]
+        [evaluation_task(paper_config, method, reference, 0), evaluation_task(config, method, reference, 0)]
     )
     assert fine.metrics is not None and fine.diverged is None
-    assert diverged.metrics is None and diverged.diverged.quantity == "angle_deg"
-    # The logged loop stops at the same log row, naming the same quantity.
+    assert diverged.metrics is None and diverged.diverged.quantity == quantity
+    # One rule on both paths: the logged loop stops at the same log row, naming the same quantity.
     with pytest.raises(Diverged) as stopped:
-        _logged(config, Method.PID, reference, 0)
+        _logged(config, method, reference, 0)
     assert (stopped.value.tick, stopped.value.quantity) == (diverged.diverged.tick, diverged.diverged.quantity)
+    assert 0 < stopped.value.tick < reference.size
     assert stopped.value.time_s == pytest.approx(diverged.diverged.time_s)
-    assert diverged.ticks == diverged.diverged.tick  # the plant left physics in the tick before that row
+    assert diverged.ticks == diverged.diverged.tick  # the rows before the bad one, as the run's log keeps
+    assert evaluate([evaluation_task(config, method, reference, 0)], threads=1) == [diverged]  # alone as paired
 
 
 def test_a_pair_runs_each_task_as_alone_even_when_one_diverges(paper_config):

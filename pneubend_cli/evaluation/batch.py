@@ -31,6 +31,7 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
 from pneubend_cli.evaluation import kernel
+from pneubend_cli.evaluation.divergence import column_bounds
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import draw_noise
 
@@ -51,7 +52,7 @@ class EvaluationTask:
 class Divergence(NamedTuple):
     tick: int
     time_s: float
-    quantity: str  # the first non-finite or absurd quantity, a name of kernel.DIVERGED_QUANTITIES
+    quantity: str  # the column of the first non-finite or absurd value, of the log a run on the sim writes
 
 
 class Outcome(NamedTuple):
@@ -119,6 +120,8 @@ class Evaluation:
             noise = self._draw_noise(i, 1)[0]
             self._readings[i][:] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
         self._counters = [_own_lines(np.array([0, 0, -1, 0], dtype=np.int64)) for _ in self.tasks]  # DIVERGED_TICK -1
+        self._rows = [_own_lines(np.zeros(len(kernel.COLUMNS))) for _ in self.tasks]
+        self._bounds = column_bounds(kernel.COLUMNS)
         self._outcomes = [self._outcome(i) for i in range(n)]
 
     def advance(self, fraction: float, threads: int | None = None, active: Sequence[bool] | None = None) -> None:
@@ -142,7 +145,7 @@ class Evaluation:
                 if ran < stop and self._counters[i][kernel.DIVERGED_TICK] < 0:
                     kernel.advance_task(self._lane(i, noises[i][ran - start :]), ran, stop)
                 diverged_tick = self._counters[i][kernel.DIVERGED_TICK]
-                self._done[i] = diverged_tick + 1 if diverged_tick >= 0 else stop
+                self._done[i] = diverged_tick if diverged_tick >= 0 else stop  # a run's log keeps the rows before
                 self._outcomes[i] = self._outcome(i)
 
         workers = min(threads or max_threads(), max_threads(), max(len(groups), 1))
@@ -158,14 +161,12 @@ class Evaluation:
 
     def _outcome(self, i: int) -> Outcome:
         task, done = self.tasks[i], int(self._done[i])
-        clamp, saturated, tick, quantity = (int(c) for c in self._counters[i])
+        clamp, saturated, tick, column = (int(c) for c in self._counters[i])
         fractions = (clamp / done, saturated / done) if done else (0.0, 0.0)
         if tick >= 0:
-            # Named as a run's log names it: by the row where the bad value first shows. The plant's
-            # state after tick k is read at the start of tick k + 1; the controller's outputs in row k.
-            row = tick + 1 if quantity in kernel.PLANT_QUANTITIES else tick
-            divergence = Divergence(row, row * task.controller.dt_s, kernel.DIVERGED_QUANTITIES[quantity])
-            return Outcome(None, done, *fractions, divergence)
+            return Outcome(
+                None, done, *fractions, Divergence(tick, tick * task.controller.dt_s, kernel.COLUMNS[column])
+            )
         if done <= task.skip_ticks:  # nothing past the settling window yet
             return Outcome(None, done, *fractions, None)
         metrics = tracking_metrics(task.reference_deg[:done], self._angles[i][:done], task.skip_ticks)
@@ -175,7 +176,8 @@ class Evaluation:
         """Task i as the kernel takes it: its parameters, reference, noise and state arrays (updated in place)."""
         task = self.tasks[i]
         return (task.controller, task.plant, task.reference_deg, noise, self._plant_states[i],
-                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i])  # fmt: skip
+                self._controller_states[i], self._readings[i], self._angles[i], self._counters[i], self._rows[i],
+                self._bounds)  # fmt: skip
 
     def _draw_noise(self, i: int, ticks: int) -> np.ndarray:
         return draw_noise(self._rngs[i], self.tasks[i].noise_rms, ticks)

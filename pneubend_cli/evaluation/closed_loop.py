@@ -28,7 +28,7 @@ from pneubend_cli.control.cascade import (
 from pneubend_cli.core.errors import Diverged
 from pneubend_cli.core.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
 from pneubend_cli.core.stop_signals import StopFlag
-from pneubend_cli.evaluation.divergence import DivergenceCheck
+from pneubend_cli.evaluation.divergence import column_bounds, diverged, first_bad_row
 
 # Ticks per chunk: 5 s at 500 Hz, a few milliseconds of compiled work.
 CHUNK_TICKS = 2500
@@ -62,7 +62,7 @@ def run_in_chunks(
     that raises (VentUnconfirmed) replaces the exception, which it keeps as its context.
     """
     buffer = np.full((max(1, min(chunk_ticks, ticks)), len(columns)), np.nan)
-    check = DivergenceCheck(columns)
+    bounds = column_bounds(columns)
     kept: list[np.ndarray] = []
 
     def deliver(rows: np.ndarray, start: int) -> None:
@@ -80,11 +80,11 @@ def run_in_chunks(
                 in_hand = True
                 run_chunk(buffer, start, stop)
                 rows, in_hand = buffer[: stop - start], False
-                bad = check.first_bad_row(rows)
-                if bad is not None:
+                bad, column = first_bad_row(rows, bounds)
+                if bad >= 0:
                     deliver(rows[:bad], start)
                     start += bad
-                    raise check.diverged(rows[bad], start)
+                    raise diverged(columns, bounds, rows[bad], column, start)
                 deliver(rows, start)
                 start = stop
                 stop_flag.check()
@@ -153,6 +153,7 @@ def prepare_loop(backend: Backend, params: ControllerParams) -> float:
         return time.perf_counter() - start
     with StopFlag() as stop_flag:
         backend.prepare_chunks(params)
+        first_bad_row(np.zeros((1, 1)), np.zeros(1))
         stop_flag.check()
     return time.perf_counter() - start
 
@@ -162,6 +163,7 @@ def warm_up_tick_path(params: ControllerParams) -> None:
     with StopFlag() as stop_flag:
         _, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
         record_tick(np.zeros(len(LOG_COLUMNS)), 0.0, 0.0, 0.0, 0.0, out)
+        first_bad_row(np.zeros((1, 1)), np.zeros(1))
         pressure_loop_step(params, 0.0, 0.0, 0.0, 0.0)
         stop_flag.check()
 

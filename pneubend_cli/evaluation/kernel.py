@@ -2,31 +2,26 @@
 
 A single task runs the twin's one tick (`backends.twin_ticks.twin_tick`), as a logged run
 does, fed the same noise, so its measured angles are bit for bit those of `pneubend run`.
-Instead of a log row, a tick keeps the measured angle, counts the ticks at the pressure
-clamp and with the valve saturated, and checks that nothing diverged. Two tasks of one
+Instead of a log, a tick keeps the measured angle, counts the ticks at the pressure clamp
+and with the valve saturated, and checks its row (the log row a run on the sim writes,
+held in a scratch row) by the loops' one divergence rule. Two tasks of one
 control period run best as a pair (`advance_pair`): the same controller step, and the two
 plants' sub-steps interleaved (`actuator.advance_pair`, each bit for bit as alone).
 """
 
-import math
-
+from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.backends.twin_ticks import twin_tick
 from pneubend_cli.control.cascade import ControllerState, controller_step
 from pneubend_cli.core.compiled import njit
-from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
+from pneubend_cli.core.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
+from pneubend_cli.evaluation.divergence import first_bad_value
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import write_valve_v
 
-# What a diverged task names as the first bad quantity (codes stored by the kernel).
-DIVERGED_QUANTITIES = ("angle_deg", "pressure_kpa", "pressure_ref_kpa", "valve_v", "kp_fb", "kff")
-# Those of them that are the plant's state (the others are the controller's outputs).
-PLANT_QUANTITIES = (0, 1)
-# Beyond these magnitudes (the bounds a run's loop checks too) the twin has left physics by
-# orders of magnitude: the task is diverged, not just poor.
-ABSURD_ANGLE_DEG = DIVERGED_ABS_DEG
-ABSURD_PRESSURE_KPA = DIVERGED_ABS_KPA
-# Layout of a task's counters.
-CLAMP_TICKS, SATURATED_TICKS, DIVERGED_TICK, DIVERGED_QUANTITY = range(4)
+# A tick's row: the columns of a run's log on the sim, which a diverged task names its first bad value by.
+COLUMNS = LOG_COLUMNS + SimBackend.extra_columns
+# Layout of a task's counters; DIVERGED_TICK is the row of the first bad value (-1: none), DIVERGED_COLUMN its column.
+CLAMP_TICKS, SATURATED_TICKS, DIVERGED_TICK, DIVERGED_COLUMN = range(4)
 STATE_FIELDS = len(ControllerState._fields)
 
 
@@ -43,18 +38,21 @@ def advance_task(lane, start, stop):
     In place; the lane's `noise` holds its readings' noise for these ticks. A diverged task
     (counters[DIVERGED_TICK] >= 0) stops after the tick it diverged.
     """
-    params, plant, reference_deg, noise, plant_state, saved_state, reading, angles, counters = lane
+    params, plant, reference_deg, noise, plant_state, saved_state, reading, angles, counters, row, bounds = lane
     state = _load_state(saved_state)
     angle, pressure = reading[0], reading[1]
     for k in range(start, stop):
+        _keep_truth(plant_state, row)
         angles[k] = angle
-        state, out, angle, pressure = twin_tick(
+        state, out, next_angle, next_pressure = twin_tick(
             params, state, plant, plant_state, reference_deg[k], angle, pressure, noise[k - start, 0],
             noise[k - start, 1],
         )  # fmt: skip
+        record_tick(row, k * params.dt_s, reference_deg[k], angle, pressure, out)
         _count(params, out, counters)
-        if _diverged(plant_state, out, counters, k):
+        if _diverged(row, bounds, counters, k):
             break
+        angle, pressure = next_angle, next_pressure
     _store_state(state, saved_state)
     reading[0], reading[1] = angle, pressure
 
@@ -67,8 +65,10 @@ def advance_pair(lane_a, lane_b, start, stop):
     Both lanes run from `start` until `stop` or the tick either diverged at; returns the
     tick after the last one they ran, from which the other lane goes on alone.
     """
-    params_a, plant_a, reference_a_deg, noise_a, plant_state_a, saved_state_a, reading_a, angles_a, counters_a = lane_a
-    params_b, plant_b, reference_b_deg, noise_b, plant_state_b, saved_state_b, reading_b, angles_b, counters_b = lane_b
+    (params_a, plant_a, reference_a_deg, noise_a, plant_state_a, saved_state_a, reading_a, angles_a, counters_a, row_a,
+     bounds_a) = lane_a  # fmt: skip
+    (params_b, plant_b, reference_b_deg, noise_b, plant_state_b, saved_state_b, reading_b, angles_b, counters_b, row_b,
+     bounds_b) = lane_b  # fmt: skip
     if params_a.dt_s != params_b.dt_s:
         raise ValueError("advance_pair: the two tasks must share a control period")
     state_a, state_b = _load_state(saved_state_a), _load_state(saved_state_b)
@@ -76,10 +76,12 @@ def advance_pair(lane_a, lane_b, start, stop):
     angle_b, pressure_b = reading_b[0], reading_b[1]
     ran = start
     for k in range(start, stop):
+        _keep_truth(plant_state_a, row_a)
+        _keep_truth(plant_state_b, row_b)
         state_a, out_a = _control_tick(params_a, state_a, reference_a_deg[k], angle_a, pressure_a, angles_a,
-                                       counters_a, k)  # fmt: skip
+                                       counters_a, row_a, k)  # fmt: skip
         state_b, out_b = _control_tick(params_b, state_b, reference_b_deg[k], angle_b, pressure_b, angles_b,
-                                       counters_b, k)  # fmt: skip
+                                       counters_b, row_b, k)  # fmt: skip
         actuator.advance_pair(
             plant_a, plant_state_a, write_valve_v(plant_a.sensors, out_a.valve_v),
             plant_b, plant_state_b, write_valve_v(plant_b.sensors, out_b.valve_v), params_a.dt_s,
@@ -88,8 +90,8 @@ def advance_pair(lane_a, lane_b, start, stop):
         angle_a, pressure_a = actuator.read_sensors(plant_a, plant_state_a, noise_a[row, 0], noise_a[row, 1])
         angle_b, pressure_b = actuator.read_sensors(plant_b, plant_state_b, noise_b[row, 0], noise_b[row, 1])
         ran = k + 1
-        diverged_a = _diverged(plant_state_a, out_a, counters_a, k)
-        if _diverged(plant_state_b, out_b, counters_b, k) or diverged_a:
+        diverged_a = _diverged(row_a, bounds_a, counters_a, k)
+        if _diverged(row_b, bounds_b, counters_b, k) or diverged_a:
             break
     _store_state(state_a, saved_state_a)
     _store_state(state_b, saved_state_b)
@@ -99,10 +101,11 @@ def advance_pair(lane_a, lane_b, start, stop):
 
 
 @njit(cache=True, inline="always")
-def _control_tick(params, state, ref_deg, angle, pressure, angles, counters, k):
-    """A pair's tick k of one task: the controller step on the current reading, the angle kept, counted."""
+def _control_tick(params, state, ref_deg, angle, pressure, angles, counters, row, k):
+    """A pair's tick k of one task: the controller step on the current reading, the angle kept, its row, counted."""
     state, out = controller_step(params, state, ref_deg, angle, pressure)
     angles[k] = angle
+    record_tick(row, k * params.dt_s, ref_deg, angle, pressure, out)
     _count(params, out, counters)
     return state, out
 
@@ -117,35 +120,21 @@ def _count(params, out, counters):
 
 
 @njit(cache=True, inline="always")
-def _diverged(plant_state, out, counters, k):
-    """Whether tick k left a non-finite or absurd quantity, noted in the counters."""
-    bad = _first_bad_quantity(plant_state, out)
+def _keep_truth(plant_state, row):
+    """The true angle and pressure behind the reading a tick acts on, in its row (as the sim logs them)."""
+    row[EXTRA_START] = plant_state[actuator.ANGLE_DEG]
+    row[EXTRA_START + 1] = plant_state[actuator.PRESSURE_KPA]
+
+
+@njit(cache=True, inline="always")
+def _diverged(row, bounds, counters, k):
+    """Whether tick k's row holds a bad value (the loops' one rule), noted in the counters."""
+    bad = first_bad_value(row, bounds)
     if bad < 0:
         return False
     counters[DIVERGED_TICK] = k
-    counters[DIVERGED_QUANTITY] = bad
+    counters[DIVERGED_COLUMN] = bad
     return True
-
-
-@njit(cache=True)
-def _first_bad_quantity(plant_state, out):
-    """Index into DIVERGED_QUANTITIES of the first non-finite or absurd quantity of this tick, or -1."""
-    angle = plant_state[actuator.ANGLE_DEG]
-    if not math.isfinite(angle) or abs(angle) > ABSURD_ANGLE_DEG:
-        return 0
-    pressure = plant_state[actuator.PRESSURE_KPA]
-    line = plant_state[actuator.LINE_PRESSURE_KPA]
-    if not (math.isfinite(pressure) and math.isfinite(line)) or max(abs(pressure), abs(line)) > ABSURD_PRESSURE_KPA:
-        return 1
-    if not math.isfinite(out.pressure_ref_kpa):
-        return 2
-    if not math.isfinite(out.valve_v):
-        return 3
-    if not math.isfinite(out.kp_fb):
-        return 4
-    if not math.isfinite(out.kff):
-        return 5
-    return -1
 
 
 @njit(cache=True)
