@@ -28,6 +28,8 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binom
 
+from pneubend_cli.analysis.tables import markdown_row
+
 CONFIDENCE = 0.95
 # Metrics summarised, as (column, label with unit).
 METRICS = (("rmse_deg", "RMSE [deg]"), ("var_deg2", "Var [deg^2]"), ("max_abs_e_deg", "max |e| [deg]"))
@@ -181,11 +183,6 @@ def markdown_summary(summary: pd.DataFrame, labels: dict[str, str]) -> str:
             lines.append(markdown_row(cells))
         parts.append("\n".join(lines))
     return "\n\n".join(parts) + "\n\n" + NOTE + "\n"
-
-
-def markdown_row(cells: list[str]) -> str:
-    """One row of a Markdown table, each pipe inside a cell escaped (``max |e|`` would split its cell)."""
-    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 def undefined_medians(summary: pd.DataFrame) -> dict[str, str]:

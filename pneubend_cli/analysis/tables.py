@@ -45,8 +45,13 @@ def metric_cells(rows: MetricRows) -> list[tuple[str, list[tuple[str, bool]]]]:
     ]
 
 
+def markdown_row(cells: list[str]) -> str:
+    """One row of a Markdown table, each pipe inside a cell escaped (``max |e|`` would split its cell)."""
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
+
+
 def markdown_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> str:
-    header = "| Method | " + " | ".join(METRIC_LABELS[f].replace("|", r"\|") for f in FIELDS) + " |"
+    header = markdown_row(["Method", *(METRIC_LABELS[f] for f in FIELDS)])
     rule = "|---|" + "---:|" * len(FIELDS)
     blocks = [(f"twin (sim), reference `{reference}`", rows)]
     if published(rows, paper):
@@ -55,7 +60,7 @@ def markdown_table(reference: str, rows: MetricRows, paper: MetricRows | None) -
     for title, block in blocks:
         out += [f"**{title}**", "", header, rule]
         for label, cells in metric_cells(block):
-            out.append(f"| {label} | " + " | ".join(f"**{t}**" if b else t for t, b in cells) + " |")
+            out.append(markdown_row([label, *(f"**{t}**" if b else t for t, b in cells)]))
         out.append("")
     return "\n".join(out)
 
