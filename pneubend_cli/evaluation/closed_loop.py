@@ -148,24 +148,22 @@ def run_on_backend(backend: Backend, params: ControllerParams, targets: np.ndarr
 def prepare_loop(backend: Backend, params: ControllerParams) -> float:
     """Compile (or load from the cache) the loop's code before a timed run; returns the seconds it took."""
     start = time.perf_counter()
-    if not isinstance(backend, CompiledChunks):
-        warm_up_tick_path(params)
-        return time.perf_counter() - start
-    with StopFlag() as stop_flag:
-        backend.prepare_chunks(params)
-        first_bad_row(np.zeros((1, 1)), np.zeros(1))
-        stop_flag.check()
+    with StopFlag():  # a stop signal waits for the compiler, then is raised on leaving
+        if isinstance(backend, CompiledChunks):
+            backend.prepare_chunks(params)
+            first_bad_row(np.zeros((1, 1)), np.zeros(1))
+        else:
+            warm_up_tick_path(params)
     return time.perf_counter() - start
 
 
 def warm_up_tick_path(params: ControllerParams) -> None:
     """Load (or compile) every compiled function a tick-by-tick loop calls, so its first tick is on time."""
-    with StopFlag() as stop_flag:
+    with StopFlag():
         _, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
         record_tick(np.zeros(len(LOG_COLUMNS)), 0.0, 0.0, 0.0, 0.0, out)
         first_bad_row(np.zeros((1, 1)), np.zeros(1))
         pressure_loop_step(params, 0.0, 0.0, 0.0, 0.0)
-        stop_flag.check()
 
 
 def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop):
