@@ -14,6 +14,7 @@ that. However the loop ends, the backend is vented before anything else happens.
 import time
 from collections.abc import Callable
 from functools import partial
+from operator import attrgetter
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from pneubend_cli.control.cascade import (
 from pneubend_cli.core.errors import Diverged
 from pneubend_cli.core.log_schema import EXTRA_START, LOG_COLUMNS, record_tick
 from pneubend_cli.core.stop_signals import StopFlag
-from pneubend_cli.evaluation.divergence import DivergenceCheck
+from pneubend_cli.evaluation.divergence import column_bounds, diverged, first_bad_row
 
 # Ticks per chunk: 5 s at 500 Hz, a few milliseconds of compiled work.
 CHUNK_TICKS = 2500
@@ -61,7 +62,7 @@ def run_in_chunks(
     that raises (VentUnconfirmed) replaces the exception, which it keeps as its context.
     """
     buffer = np.full((max(1, min(chunk_ticks, ticks)), len(columns)), np.nan)
-    check = DivergenceCheck(columns)
+    bounds = column_bounds(columns)
     kept: list[np.ndarray] = []
 
     def deliver(rows: np.ndarray, start: int) -> None:
@@ -79,11 +80,11 @@ def run_in_chunks(
                 in_hand = True
                 run_chunk(buffer, start, stop)
                 rows, in_hand = buffer[: stop - start], False
-                bad = check.first_bad_row(rows)
-                if bad is not None:
+                bad, column = first_bad_row(rows, bounds)
+                if bad >= 0:
                     deliver(rows[:bad], start)
                     start += bad
-                    raise check.diverged(rows[bad], start)
+                    raise diverged(columns, bounds, rows[bad], column, start)
                 deliver(rows, start)
                 start = stop
                 stop_flag.check()
@@ -112,45 +113,57 @@ def run_closed_loop(
 ) -> np.ndarray | None:
     """Track `reference_deg` (one value per tick); returns the log (ticks x LOG_COLUMNS + extras),
     or None with `keep_log=False` (the log then only reaches `on_chunk`, in flat memory)."""
-    compiled = isinstance(backend, CompiledChunks)
-    if not compiled:
+    return run_on_backend(
+        backend, params, reference_deg, seed, lambda: initial_controller_state(params, reference_deg[0]),
+        attrgetter("closed_loop_chunk"), _step_ticks, LOG_COLUMNS, on_chunk, chunk_ticks, keep_log,
+    )  # fmt: skip
+
+
+def run_on_backend(backend: Backend, params: ControllerParams, targets: np.ndarray, seed: int,
+                   initial_state: Callable[[], object], fast_chunk: Callable[[CompiledChunks], Callable],
+                   step_ticks: Callable, columns: tuple[str, ...], on_chunk: ChunkCallback, chunk_ticks: int,
+                   keep_log: bool = True) -> np.ndarray | None:  # fmt: skip
+    """A loop on `backend` following `targets` (one per tick), logged in `columns` then the backend's extras: chunks
+    through `fast_chunk(backend)` on the compiled fast path, else `step_ticks(backend, ...)` in real-time chunks.
+
+    Reset and `initial_state()` come in the first chunk, inside the signal guard: they may vent, wait, compile.
+    """
+    if isinstance(backend, CompiledChunks):
+        run = fast_chunk(backend)
+    else:
         warm_up_tick_path(params)
-        chunk_ticks = min(chunk_ticks, realtime_chunk_ticks(backend.dt_s))
+        chunk_ticks = min(chunk_ticks, max(1, round(REALTIME_CHUNK_S / backend.dt_s)))
+        run = partial(step_ticks, backend)
     loop: dict = {}
 
     def run_chunk(buffer: np.ndarray, start: int, stop: int) -> None:
-        if not loop:  # first chunk: inside the loop's signal guard, since this calls compiled code too
-            loop.update(reading=backend.reset(seed), state=initial_controller_state(params, reference_deg[0]))
-        run = backend.closed_loop_chunk if compiled else partial(_step_ticks, backend)
-        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], reference_deg, buffer, start, stop)
+        if not loop:
+            loop.update(reading=backend.reset(seed), state=initial_state())
+        loop["state"], loop["reading"] = run(params, loop["state"], loop["reading"], targets, buffer, start, stop)
 
-    columns = LOG_COLUMNS + backend.extra_columns
-    return run_in_chunks(reference_deg.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent, keep_log)
-
-
-def realtime_chunk_ticks(dt_s: float) -> int:
-    return max(1, round(REALTIME_CHUNK_S / dt_s))
+    columns = columns + backend.extra_columns
+    return run_in_chunks(targets.size, columns, run_chunk, on_chunk, chunk_ticks, backend.vent, keep_log)
 
 
 def prepare_loop(backend: Backend, params: ControllerParams) -> float:
     """Compile (or load from the cache) the loop's code before a timed run; returns the seconds it took."""
     start = time.perf_counter()
-    if not isinstance(backend, CompiledChunks):
-        warm_up_tick_path(params)
-        return time.perf_counter() - start
-    with StopFlag() as stop_flag:
-        backend.prepare_chunks(params)
-        stop_flag.check()
+    with StopFlag():  # a stop signal waits for the compiler, then is raised on leaving
+        if isinstance(backend, CompiledChunks):
+            backend.prepare_chunks(params)
+            first_bad_row(np.zeros((1, 1)), np.zeros(1))
+        else:
+            warm_up_tick_path(params)
     return time.perf_counter() - start
 
 
 def warm_up_tick_path(params: ControllerParams) -> None:
     """Load (or compile) every compiled function a tick-by-tick loop calls, so its first tick is on time."""
-    with StopFlag() as stop_flag:
+    with StopFlag():
         _, out = controller_step(params, initial_controller_state(params, 0.0), 0.0, 0.0, 0.0)
         record_tick(np.zeros(len(LOG_COLUMNS)), 0.0, 0.0, 0.0, 0.0, out)
+        first_bad_row(np.zeros((1, 1)), np.zeros(1))
         pressure_loop_step(params, 0.0, 0.0, 0.0, 0.0)
-        stop_flag.check()
 
 
 def _step_ticks(backend, params, state, reading, reference_deg, log, start, stop):
