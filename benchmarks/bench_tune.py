@@ -55,7 +55,7 @@ def tuning(method: Method, trials: int = 200) -> None:
     ]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     with tempfile.TemporaryDirectory() as out:
-        study = create_study("bench", open_storage(None, Path(out)), "tpe", 0, parallel=True)
+        study, _ = create_study("bench", open_storage(None, Path(out)), "tpe", 0, parallel=True)
         space = config.tune.search_space[method]
         wall, cpu = _wall_and_cpu(
             lambda: optimise(
@@ -69,7 +69,7 @@ def tuning(method: Method, trials: int = 200) -> None:
                 2,
                 0,
                 False,
-                lambda _t: None,
+                lambda *_: None,
             )  # fmt: skip
         )
         pruned = sum(t.state == optuna.trial.TrialState.PRUNED for t in study.trials)

@@ -7,7 +7,8 @@ Finished, pruned and failed trials are in the storage as soon as they end, so Ct
 (taken between pieces) loses only the batch in flight, which is marked failed.
 
 A study that only this process uses (the default SQLite file) is worked in memory and
-each ended trial is copied to the file by a writer thread, while the next trials
+the ended trials are copied to the file by a writer thread (those ended together in one
+transaction, `stored_trials`), while the next trials
 simulate (the compiled loop releases the GIL): the sampler reads every trial at every
 ask, and from SQLite that costs more than a trial's simulation. A shared study (`--storage`) is
 worked in its storage directly, so that every worker sees the others' trials.
@@ -37,9 +38,12 @@ from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import Evaluation, evaluation_task
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
+from pneubend_cli.tuning.stored_trials import add_trials
 
 # Trials before the pruner may stop one.
 PRUNER_STARTUP_TRIALS = 10
+# Tasks one thread runs at once (`evaluation.batch`: a pair of tasks of one control period in one kernel call).
+PAIR_TASKS = 2
 # Tries to open an RDB storage whose tables another worker may be creating at the same moment.
 SCHEMA_ATTEMPTS = 4
 # How long a database server may take to accept a connection (libpq's connect_timeout, in whole seconds), unless
@@ -188,7 +192,7 @@ def optimise(
     Every trial uses the same noise seed (common random numbers), so two trials differ
     only by their parameters.
     """
-    per_batch = max(1, threads // len(train))
+    per_batch = batch_trials(threads, len(train))
     working = study if shared else _in_memory_copy(study)
     enqueue_initial(working, initial)
     start, made = time.perf_counter(), 0
@@ -209,6 +213,12 @@ def optimise(
             for trial in trials:
                 on_trial(told.trials[trial.number], best)
     return made
+
+
+def batch_trials(threads: int, references: int) -> int:
+    """Trials asked together: enough that each thread runs a pair of tasks (the kernel's fastest unit, one
+    trial on one reference each), as few as that so the sampler sees the most told trials at every ask."""
+    return max(1, -(-PAIR_TASKS * threads // references))
 
 
 def best_trial(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
@@ -233,7 +243,8 @@ class _Told:
 
 
 class _Copier:
-    """Adds ended trials to a stored study from a thread of its own; leaving the block waits until all are in."""
+    """Adds ended trials to a stored study from a thread of its own, those queued together in one transaction;
+    leaving the block waits until all are in."""
 
     def __init__(self, stored: optuna.Study | None):
         self.stored = stored
@@ -258,10 +269,16 @@ class _Copier:
                 raise self._error
 
     def _run(self) -> None:
-        while (trial := self._queue.get()) is not None:
-            if self._error is None:
+        ended = False
+        while not ended:
+            batch = [self._queue.get()]  # waits for the next trial, then takes every one queued behind it
+            while not self._queue.empty():
+                batch.append(self._queue.get())
+            ended = batch[-1] is None
+            trials = [trial for trial in batch if trial is not None]
+            if trials and self._error is None:
                 try:
-                    self.stored.add_trial(trial)
+                    add_trials(self.stored, trials)
                 except Exception as exc:  # reported by __exit__, in the main thread
                     self._error = exc
 
