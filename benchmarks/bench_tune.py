@@ -5,8 +5,10 @@
 Targets (issue: tune): the 5x5x5 sweep (5 x 5 points, five methods, 125 runs of 30 s,
 3750 simulated s) at >= 4000 simulated s per wall s on two cores, i.e. its evaluation
 in under 1 s; two threads >= 1.7x one; a 200-trial tuning of one method on two 30 s
-training references (the default SQLite storage, pruning on) in under 10 s. The figures are best of REPEATS, after a
-warm-up that loads the compiled code; the machine's other load shows in them.
+training references (the default SQLite storage, pruning on, the config's gains as trial 0) in under 6 s, its
+trials asked in batches (`study.batch_trials`) with the same best value over SEEDS sampler seeds as sequential
+TPE (a Mann-Whitney U test). The figures are best of REPEATS, after a warm-up that loads the compiled code; the
+machine's other load shows in them (and less in the CPU seconds).
 """
 
 import os
@@ -16,17 +18,21 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import optuna
+from scipy import stats
 
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.experiment.sweep import parse_axis, run_tasks, sweep_tasks
 from pneubend_cli.references.resolve import build_reference
-from pneubend_cli.tuning.study import Budget, create_study, open_storage, optimise
+from pneubend_cli.tuning.space import config_values
+from pneubend_cli.tuning.study import Budget, batch_trials, create_study, open_storage, optimise
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper.yaml"
 REPEATS = 3
+SEEDS = 5  # sampler seeds of the batched-against-sequential comparison
 GRID = ["plant.mechanics.damping_ratio=0.5,0.6,0.7,0.8,0.9", "controller.outer.kp_kpa_per_deg=0.06,0.08,0.1,0.12,0.14"]
 
 
@@ -47,16 +53,39 @@ def sweep_evaluation() -> None:
 
 
 def tuning(method: Method, trials: int = 200) -> None:
+    wall, cpu, best, pruned = _tuned(method, trials, threads=2, seed=0)
+    print(f"{trials}-trial tuning of {method.value} on two 30 s references, "
+          f"2 threads ({batch_trials(2, 2)} trials a batch): {wall:.1f} s (cpu {cpu:.1f} s, cores used "
+          f"{cpu / wall:.2f}), {pruned} pruned, best {best:.3g} (target < 6 s)")  # fmt: skip
+
+
+def batch_quality(method: Method, trials: int = 200, seeds: int = SEEDS) -> None:
+    """The best objective over `seeds` sampler seeds, batched (2 threads) against sequential TPE (one trial a
+    batch), and a two-sided Mann-Whitney U test of the two samples (same distribution unless p < 0.05)."""
+    best = {}
+    for threads in (1, 2):
+        best[threads] = [_tuned(method, trials, threads, seed)[2] for seed in range(seeds)]
+        print(f"{method.value}, {batch_trials(threads, 2)} trial(s) a batch, best over seeds 0-{seeds - 1}: "
+              f"{' '.join(f'{v:.4f}' for v in best[threads])}; mean {np.mean(best[threads]):.4f}, "
+              f"sd {np.std(best[threads], ddof=1):.4f}")  # fmt: skip
+    test = stats.mannwhitneyu(best[2], best[1], alternative="two-sided")
+    print(f"Mann-Whitney U, batched vs sequential: U = {test.statistic:.1f}, p = {test.pvalue:.3f}")
+
+
+def _tuned(method: Method, trials: int, threads: int, seed: int) -> tuple[float, float, float, int]:
+    """A tuning of `method` on two 30 s training references into an SQLite file, as `pneubend tune` runs one:
+    its wall and CPU seconds, the best objective and the number of pruned trials in the file."""
     config = load_config(CONFIG)
     train = config.tune.train[0]  # the 30 s training kind, with two other seeds
     references = [
-        build_reference(train.model_copy(update={"seed": seed}), config.controller.dt_s, 60.0, ROOT).angle_deg
-        for seed in (201, 202)
+        build_reference(train.model_copy(update={"seed": s}), config.controller.dt_s, 60.0, ROOT).angle_deg
+        for s in (201, 202)
     ]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    space = config.tune.search_space[method]
+    initial = config_values(config, space)
     with tempfile.TemporaryDirectory() as out:
-        study, _ = create_study("bench", open_storage(None, Path(out)), "tpe", 0, parallel=True)
-        space = config.tune.search_space[method]
+        study, _ = create_study("bench", open_storage(None, Path(out)), "tpe", seed, parallel=threads > 1)
         wall, cpu = _wall_and_cpu(
             lambda: optimise(
                 study,
@@ -66,16 +95,15 @@ def tuning(method: Method, trials: int = 200) -> None:
                 references,
                 config.tune,
                 Budget(trials=trials),
-                2,
+                threads,
                 0,
                 False,
                 lambda *_: None,
+                initial,
             )  # fmt: skip
         )
         pruned = sum(t.state == optuna.trial.TrialState.PRUNED for t in study.trials)
-        print(f"{trials}-trial tuning of {method.value} ({len(space)} parameters) on two 30 s references, "
-              f"2 threads: {wall:.1f} s (cpu {cpu:.1f} s), {pruned} pruned, best {study.best_value:.3g} "
-              f"(target < 10 s)")  # fmt: skip
+        return wall, cpu, study.best_value, pruned
 
 
 def sweep_command() -> None:
@@ -100,7 +128,9 @@ def _timed(action) -> float:
 
 
 if __name__ == "__main__":
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     sweep_evaluation()
     sweep_command()
     tuning(Method.PID)
     tuning(Method.TWO_DOF)
+    batch_quality(Method.TWO_DOF)

@@ -83,4 +83,4 @@ class CompiledChunks(Protocol):
     ) -> tuple[tuple[float, float], SensorReading]: ...  # fmt: skip
 
     def prepare_chunks(self, params: Any) -> None:
-        """Load (or compile) the chunks' code, so that a timed run does not wait for it."""
+        """Load (or compile) the closed loop chunk's code, so that a timed run does not wait for it."""

@@ -8,7 +8,7 @@ from pneubend_cli.backends import twin_ticks
 from pneubend_cli.backends.base import SensorReading, VentOutcome
 from pneubend_cli.config.plant import PlantConfig
 from pneubend_cli.control.cascade import initial_controller_state
-from pneubend_cli.core.log_schema import LOG_COLUMNS, PRESSURE_LOG_COLUMNS
+from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.plant import actuator
 from pneubend_cli.plant.sensors import draw_noise
 
@@ -87,16 +87,11 @@ class SimBackend:
         return (integral, error), SensorReading(angle, pressure)
 
     def prepare_chunks(self, params) -> None:
-        """Load both chunks' compiled code (or compile it), on a scratch plant state."""
-        scratch = self.state.copy()
-        width = len(self.extra_columns)
+        """Load the closed loop chunk's compiled code (or compile it), on a scratch plant state; the pressure
+        loop's (identify's) compiles at its first chunk, so that a run or a compare never waits for it."""
         twin_ticks.closed_loop_chunk(
-            params, initial_controller_state(params, 0.0), self.params, scratch, 0.0, 0.0, np.zeros(1),
-            np.zeros((1, 2)), np.zeros((1, len(LOG_COLUMNS) + width)), 0, 1,
-        )  # fmt: skip
-        twin_ticks.pressure_loop_chunk(
-            params, 0.0, 0.0, self.params, scratch, 0.0, 0.0, np.zeros(1), np.zeros((1, 2)),
-            np.zeros((1, len(PRESSURE_LOG_COLUMNS) + width)), 0, 1,
+            params, initial_controller_state(params, 0.0), self.params, self.state.copy(), 0.0, 0.0, np.zeros(1),
+            np.zeros((1, 2)), np.zeros((1, len(LOG_COLUMNS) + len(self.extra_columns))), 0, 1,
         )  # fmt: skip
 
     def _draw_noise(self, ticks: int) -> np.ndarray:
