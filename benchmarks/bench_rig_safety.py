@@ -32,12 +32,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from pneubend_cli.backends.caio import Caio, CaioError
-from pneubend_cli.hil.library import RigSharedMemory, build_library
+from pneubend_cli.hil import board
+from pneubend_cli.hil.library import build_library
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper.yaml"
-LOOPBACK, PRESSURE_CHANNEL, KPA_PER_V, ZERO_V = 15, 1, 250.0, 1.0
 # The valve's 0 V through the ±10 V, 16-bit output board.
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value
 # A valve command this far above the vent's 0 V: the loop is driving (it fills near 5 V, the valve's neutral).
@@ -83,35 +82,16 @@ class Emulator:
 
 
 def valve_command(library: Path, shm: Path) -> float:
-    shared = RigSharedMemory(library)
-    shared.attach(shm)
-    return shared.read_ao(1, 8)[0][0]
+    return board.valve_command(library, shm)[0]
 
 
 def board_after(library: Path, shm: Path, alive: bool) -> str:
     if not alive:
         return f"valve command {valve_command(library, shm):.4f} V; board dead, pressure unreadable"
-    os.environ["PNEUBEND_RIG_SHM"] = str(shm)
-    caio, volts = Caio(str(library)), (ctypes.c_float * 16)()
-    deadline = time.monotonic() + 20.0
-    while True:
-        try:
-            board = caio.init("AIO000")
-            break
-        except CaioError:
-            time.sleep(0.05)
-    try:
-        while True:
-            caio.multi_ai(board, 16, volts)
-            pressure_kpa = (volts[PRESSURE_CHANNEL] - ZERO_V) * KPA_PER_V
-            if pressure_kpa < 5.0 or time.monotonic() > deadline:
-                break
-            time.sleep(0.05)
-    finally:
-        caio.exit(board)
+    after = board.read_board(library, shm)
     return (
-        f"valve command {valve_command(library, shm):.4f} V, driven {volts[LOOPBACK]:.4f} V, "
-        f"chamber {pressure_kpa:.2f} kPa"
+        f"valve command {after.valve_command_v:.4f} V, driven {after.valve_driven_v:.4f} V, "
+        f"chamber {after.pressure_kpa:.2f} kPa"
     )
 
 
@@ -146,7 +126,12 @@ def run_case(name: str, work: Path, library: Path) -> str:
 
 
 def _run_case(when, action, stall_s, name, emulator, shm, out, library) -> str:
-    options = ["--set", f"daq.library_path={library}", "--set", f"daq.input.valve_readback_channel={LOOPBACK}"]
+    options = [
+        "--set",
+        f"daq.library_path={library}",
+        "--set",
+        f"daq.input.valve_readback_channel={board.LOOPBACK_CHANNEL}",
+    ]
     if when == "vent":  # to the pressure limit, however many deadlines this machine misses on the way
         options += ["--set", "daq.limits.pressure_max_kpa=60", "--set", "daq.pacing.max_overruns=1000000"]
     else:

@@ -7,7 +7,6 @@ command from the shared file, the voltage the valve is driven with (looped back 
 input 15) and the chamber pressure through the input board.
 """
 
-import ctypes
 import os
 import signal
 import subprocess
@@ -17,15 +16,12 @@ import time
 import pytest
 from test_hil import VENT_ON_BOARD_V, only_run_dir, pneubend, write_config
 
-from pneubend_cli.backends.caio import Caio, CaioError
-from pneubend_cli.hil.library import RigSharedMemory
+from pneubend_cli.hil import board
 
 from conftest import PAPER_CONFIG, ROOT, Rig, wait_for_log
 
-LOOPBACK_CHANNEL = 15  # the emulator's valve line, looped back onto this input
-PRESSURE_CHANNEL, KPA_PER_V, ZERO_V = 1, 250.0, 1.0  # the paper's pressure sensor
 VENT_TIMEOUT_S = 5.0  # daq.vent.timeout_s by default
-READ_BACK = {"input": {"valve_readback_channel": LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
+READ_BACK = {"input": {"valve_readback_channel": board.LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
 
 
 def start_run(config, out, rig, *options):
@@ -35,38 +31,12 @@ def start_run(config, out, rig, *options):
 
 def valve_command(rig, library) -> tuple[float, int]:
     """(the valve command the output board holds, writes so far), from the emulator's side of the shared file."""
-    shared = RigSharedMemory(library)
-    shared.attach(rig.shm_path)
-    outputs, _, writes = shared.read_ao(1, 8)
-    return outputs[0], writes
+    return board.valve_command(library, rig.shm_path)
 
 
-def board_after(rig, library, monkeypatch, within_s=20.0) -> dict:
-    """The board once it answers again: the valve command, the valve's driven voltage and the chamber pressure
-    read through the input board, polled until the chamber reads below 5 kPa (at most `within_s`)."""
-    monkeypatch.setenv("PNEUBEND_RIG_SHM", str(rig.shm_path))
-    caio = Caio(str(library))
-    volts = (ctypes.c_float * 16)()
-    deadline = time.monotonic() + within_s
-    while True:  # a resumed emulator catches up with the clock before it answers
-        try:
-            board = caio.init("AIO000")
-            break
-        except CaioError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.05)
-    try:
-        while True:
-            caio.multi_ai(board, 16, volts)
-            pressure_kpa = (volts[PRESSURE_CHANNEL] - ZERO_V) * KPA_PER_V
-            if pressure_kpa < 5.0 or time.monotonic() > deadline:
-                break
-            time.sleep(0.05)
-    finally:
-        caio.exit(board)
-    command_v, _ = valve_command(rig, library)
-    return {"valve_command_v": command_v, "valve_driven_v": volts[LOOPBACK_CHANNEL], "pressure_kpa": pressure_kpa}
+def board_after(rig, library) -> dict:
+    """The board once it answers again, polled until the chamber reads below 5 kPa (at most 20 s)."""
+    return board.read_board(library, rig.shm_path)._asdict()
 
 
 def stall(pid: int, seconds: float) -> None:
@@ -88,7 +58,7 @@ def wait_for_vent(rig, library, timeout_s=60.0) -> None:
 
 
 @pytest.mark.parametrize("stall_s", [0.5, 2.0, 10.0])
-def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, monkeypatch, stall_s):
+def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, stall_s):
     """The board (the emulator's process) stops mid-run with the valve open. The loop sees its readings frozen
     and vents; the vent is rewritten until the board answers and the pressure confirms it. Past the vent's
     timeout (5 s) the run ends unconfirmed (exit 5) -- and the board vents once it answers again all the same."""
@@ -108,15 +78,13 @@ def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulat
         assert run.returncode == 5 and not vent["reached"] and vent["reason"] == "board_not_answering", stderr
         assert manifest["ending"]["kind"] == "vent_unconfirmed" and "warning:" in stderr
     assert manifest["safety"]["fault"]["kind"] in ("readings_frozen", "driver_error"), manifest["safety"]
-    after = board_after(rig, emulator_library, monkeypatch)
+    after = board_after(rig, emulator_library)
     assert after["valve_command_v"] == VENT_ON_BOARD_V and after["valve_driven_v"] == VENT_ON_BOARD_V, after
     assert after["pressure_kpa"] < 5.0, after
 
 
 @pytest.mark.parametrize("stall_s", [0.5, 2.0])
-def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(
-    tmp_path, start_rig, emulator_library, monkeypatch, stall_s
-):
+def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(tmp_path, start_rig, emulator_library, stall_s):
     """The pressure interlock ends the run; the board stops the moment it is told the vent. The vent is
     confirmed only once the board answers again, by a fresh reading below 5 kPa."""
     rig = start_rig()
@@ -131,7 +99,7 @@ def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     vent = manifest["vent"]
     assert vent["reached"] and vent["pressure_kpa"] < 5.0 and vent["waited_s"] >= stall_s - 0.2, vent
-    after = board_after(rig, emulator_library, monkeypatch)
+    after = board_after(rig, emulator_library)
     assert after["valve_command_v"] == VENT_ON_BOARD_V and after["valve_driven_v"] == VENT_ON_BOARD_V, after
     assert after["pressure_kpa"] < 5.0, after
 
@@ -157,7 +125,7 @@ def test_a_board_killed_during_the_vent_is_recorded_unconfirmed(tmp_path, start_
     assert valve_command(rig, emulator_library)[0] == VENT_ON_BOARD_V  # what the dead board was last told
 
 
-def test_the_boards_watchdog_vents_when_the_host_dies(tmp_path, start_rig, emulator_library, monkeypatch):
+def test_the_boards_watchdog_vents_when_the_host_dies(tmp_path, start_rig, emulator_library):
     """The host killed mid-run with the valve open: nothing vents from the host side, and the valve command
     stays the loop's last. The output board's watchdog drives the valve at vent after 0.2 s without a write."""
     rig = start_rig()
@@ -170,7 +138,7 @@ def test_the_boards_watchdog_vents_when_the_host_dies(tmp_path, start_rig, emula
         time.sleep(0.001)
     run.kill()
     run.communicate(timeout=60)
-    after = board_after(rig, emulator_library, monkeypatch)
+    after = board_after(rig, emulator_library)
     assert after["valve_command_v"] > 5.0 and after["valve_driven_v"] == VENT_ON_BOARD_V, after
     assert after["pressure_kpa"] < 5.0, after
     assert "the watchdog vented" in rig.stop()[0]  # once at least: a loaded machine may stall the host too
