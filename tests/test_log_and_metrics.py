@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from test_backend_plugins import example_installed  # noqa: F401 (the example plug-in backend, installed)
 
 import pneubend_cli as pb
 from pneubend_cli.analysis.metrics import RunningMetrics, tracking_metrics
@@ -270,3 +271,35 @@ def test_a_settling_window_as_long_as_the_reference_is_refused(tmp_path):
     done = pneubend("run", config_path, "--set", "metrics.skip_s=5", "--out", tmp_path / "out")
     assert done.returncode == 2 and "metrics.skip_s" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_skip_s_is_honoured_by_a_tune_trial_on_a_rig(tmp_path):
+    """The rig path of tune (a backend the compiled loop cannot run: the example plug-in, in simulated time):
+    each trial's objective is the RMSE, past metrics.skip_s, of the samples its run logged through that backend."""
+    import optuna
+
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.config.controller import Method
+    from pneubend_cli.tuning.rig import optimise_on_rig
+    from pneubend_cli.tuning.space import with_parameters
+    from pneubend_cli.tuning.study import Budget
+
+    config_path = tmp_path / "bent.yaml"
+    config_path.write_text(yaml.safe_dump({"references": [BENT]}))
+    overrides = ["backend=example", "metrics.skip_s=1.5", "tune.objective=rmse", "tune.penalties.weight=0"]
+    config = load_config(config_path, overrides)
+    reference = build_reference(config.references[0], config.controller.dt_s, 60.0, ROOT).angle_deg
+    backend = make_backend(config)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    space = config.tune.search_space[Method.PID]
+    made = optimise_on_rig(study, backend, config, Method.PID, space, [reference], config.tune, Budget(trials=2),
+                           config.seed, lambda *_: None)  # fmt: skip
+    assert made == 2
+    for trial in study.trials:
+        # The trial's gains through the same loop on the same backend from the same seed: its samples, logged.
+        params = controller_params(with_parameters(config, trial.params).controller, Method.PID)
+        log = run_closed_loop(backend, params, reference, config.seed, lambda *_: None)
+        error = log[:, 1] - log[:, 4]  # ref_deg - angle_deg
+        assert trial.value == pytest.approx(np.sqrt(np.mean(error[750:] ** 2)), rel=1e-12)  # 1.5 s at 500 Hz
+        assert trial.value < np.sqrt(np.mean(error**2)) - 0.5  # the start-up transient, left out
+    backend.close()

@@ -362,7 +362,7 @@ def test_an_outcome_from_a_run_log_is_the_evaluation_paths(paper_config):
     angle_deg = reference.angle_deg[:5000]
     params = controller_params(config.controller, Method.TWO_DOF)
     log = run_closed_loop(SimBackend(config.plant, dt_s), params, angle_deg, 3, lambda *_: None)
-    from_log = log_outcome(log, params)
+    from_log = log_outcome(log, params, 0)
     (kernel,) = evaluate([evaluation_task(config, Method.TWO_DOF, angle_deg, 3)], 1)
     assert kernel.clamp_fraction > 0.05 and kernel.valve_saturated_fraction > 0.05  # both counted, not zero
     assert from_log.ticks == kernel.ticks == 5000

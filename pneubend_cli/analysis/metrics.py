@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 
 ABS_AVE_DEFINITION = "|e|_ave = mean(|e|) / mean(|theta_d|) * 100 %"
@@ -116,6 +117,12 @@ def tracking_metrics(reference_deg: np.ndarray, angle_deg: np.ndarray, skip_tick
 def skip_ticks(skip_s: float, dt_s: float) -> int:
     """Ticks in a settling window of `skip_s` seconds at period `dt_s` (rounded to the nearest tick)."""
     return int(round(skip_s / dt_s))
+
+
+def settling_ticks(config: ExperimentConfig) -> int:
+    """The settling window a config's runs leave out of every metric (`metrics.skip_s`), in ticks: the one
+    place each path that computes metrics (a run, the evaluation kernel, a trial on the rig) takes it from."""
+    return skip_ticks(config.metrics.skip_s, config.controller.dt_s)
 
 
 def start_warning(reference_name: str, reference_deg: np.ndarray, skip_s: float) -> str | None:

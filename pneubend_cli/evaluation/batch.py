@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, skip_ticks, tracking_metrics
+from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, settling_ticks, tracking_metrics
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
@@ -78,7 +78,7 @@ def evaluation_task(
     reference).
     """
     sensors = config.plant.sensors
-    skip = skip_ticks(config.metrics.skip_s, config.controller.dt_s)
+    skip = settling_ticks(config)
     check_skip(skip, len(reference_deg), "of this task", config.metrics.skip_s)
     return EvaluationTask(
         controller=controller_params(config.controller, method, feedforward_pressure_kpa),

@@ -30,7 +30,7 @@ from pneubend_cli.analysis.metrics import (
     RunningMetrics,
     TrackingMetrics,
     check_skip,
-    skip_ticks,
+    settling_ticks,
     start_warning,
 )
 from pneubend_cli.backends.base import Backend
@@ -107,7 +107,7 @@ def execute_run(
     """
     method = config.controller.method
     skip_s = config.metrics.skip_s
-    skip = skip_ticks(skip_s, config.controller.dt_s)
+    skip = settling_ticks(config)
     check_skip(skip, reference.angle_deg.size, reference.name, skip_s)
     manifest = run_manifest(config, reference)
     warning = start_warning(reference.name, reference.angle_deg, skip_s)

@@ -27,6 +27,7 @@ from pathlib import Path
 import optuna
 import pandas as pd
 
+from pneubend_cli.analysis.metrics import settling_ticks
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.errors import InputError
@@ -194,7 +195,7 @@ BEST_FILES = (
 
 def _warm_up(request: TuneRequest) -> None:
     """Load the compiled loop before any study's clock starts, so that no method's wall time includes it."""
-    reference = request.train[0].angle_deg[:2]
+    reference = request.train[0].angle_deg[: settling_ticks(request.config) + 2]  # two ticks past the window
     evaluate([evaluation_task(request.config, m, reference, request.seed) for m in request.methods], 1)
 
 

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import optuna
 
-from pneubend_cli.analysis.metrics import tracking_metrics
+from pneubend_cli.analysis.metrics import settling_ticks, tracking_metrics
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
@@ -41,17 +41,21 @@ from pneubend_cli.tuning.study import Budget, best_trial, budget_left, enqueue_i
 _COLUMN = {name: i for i, name in enumerate(LOG_COLUMNS)}
 
 
-def log_outcome(log: np.ndarray, params: ControllerParams, diverged: Divergence | None = None) -> Outcome:
-    """A run's log (ticks x LOG_COLUMNS and extras) as the evaluation path's Outcome: its metrics (None if
-    it diverged), and the fractions of ticks at the pressure clamp and with the valve saturated, counted as
-    the evaluation kernel counts them."""
+def log_outcome(
+    log: np.ndarray, params: ControllerParams, skip_ticks: int, diverged: Divergence | None = None
+) -> Outcome:
+    """A run's log (ticks x LOG_COLUMNS and extras) as the evaluation path's Outcome: its metrics past the
+    settling window of `skip_ticks` (None if it diverged), and the fractions of ticks at the pressure clamp
+    and with the valve saturated, counted as the evaluation kernel counts them."""
     ticks = len(log)
     if not ticks:
         return Outcome(None, 0, 0.0, 0.0, diverged)
     pressure_ref_kpa, valve_v = log[:, _COLUMN["pressure_ref_kpa"]], log[:, _COLUMN["valve_v"]]
     clamp = float(np.count_nonzero(pressure_ref_kpa >= params.pressure_ref_max_kpa) / ticks)
     saturated = float(np.count_nonzero((valve_v <= params.valve_min_v) | (valve_v >= params.valve_max_v)) / ticks)
-    metrics = None if diverged else tracking_metrics(log[:, _COLUMN["ref_deg"]], log[:, _COLUMN["angle_deg"]])
+    metrics = (
+        None if diverged else tracking_metrics(log[:, _COLUMN["ref_deg"]], log[:, _COLUMN["angle_deg"]], skip_ticks)
+    )
     return Outcome(metrics, ticks, clamp, saturated, diverged)
 
 
@@ -71,6 +75,7 @@ def rig_runs(
     """Run `method` of `config` on each reference in turn on `backend`, vented after each. A stop signal
     taken by `stop` (between runs) ends it before the next run; one during a run ends that run."""
     params = controller_params(config.controller, method)
+    skip = settling_ticks(config)
     runs = []
     for reference_deg in references:
         stop.check()
@@ -83,7 +88,7 @@ def rig_runs(
         except Diverged as exc:  # the rows before the bad tick reached `rows`
             diverged = Divergence(exc.tick, exc.time_s, exc.quantity)
         log = np.concatenate(rows) if rows else np.empty((0, len(LOG_COLUMNS)))
-        runs.append(RigRun(log_outcome(log, params, diverged), backend.run_report().get("vent")))
+        runs.append(RigRun(log_outcome(log, params, skip, diverged), backend.run_report().get("vent")))
     return runs
 
 
