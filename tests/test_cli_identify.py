@@ -160,6 +160,14 @@ def test_identify_from_csv_fits_a_recorded_pair(identify_dir, tmp_path):
         ),
         ("p,y\n0,0\n1,1\n2,2\n", ["--input-col", "p", "--output-col", "y"], "column 'p' never turns back"),
         ("p,y\n0,0\n2,1\n4,2\n2,1\n0,0\n", ["--input-col", "p", "--output-col", "y"], "'p' turns back 1 time"),
+        # Values past what the fits square without overflow, and below the resolution they work at: named by
+        # file and line, or file and column.
+        ("p,y\n0,0\n2,1\n4e300,2\n2,1\n0,0\n2,1\n", ["--input-col", "p", "--output-col", "y"], "rec.csv:4:"),
+        (
+            "p,y\n0,0\n2e-300,1e-300\n4e-300,2e-300\n2e-300,1e-300\n0,0\n2e-300,1e-300\n",
+            ["--input-col", "p", "--output-col", "y"],
+            "rec.csv: column 'p'",
+        ),
         ("p,y\n0,0\n", ["--input-col", "p"], "--from-csv needs --input-col NAME and --output-col NAME"),
     ],
 )
@@ -243,7 +251,7 @@ def test_identify_a_sparse_record_by_cross_validation_and_draw_its_model_over_ne
     assert f"chosen family: {model['family']}" in done.stdout and "dead zones (stroke moved back" in done.stdout
     # Dead zones at each reversal curve's own peak: the voltage levels, within 1 % of the range.
     zones = pd.read_csv(run_dir / "deadzones.csv")
-    tops = zones[zones["direction"] == "up_to_down"]["pressure_kpa"].to_numpy()
+    tops = zones[zones["direction"] == "up_to_down"]["voltage [V]"].to_numpy()
     assert tops == pytest.approx([4.0, 2.5, 3.0, 3.5, 4.0, 4.0], abs=0.04)  # the last rise ends the record
     # The model file alone, driven by another record's input, drawn over that record's loop.
     other = tmp_path / "other"
@@ -329,9 +337,19 @@ def test_a_voltage_and_stroke_record_keeps_its_units_and_writes_no_plant_fragmen
     assert "voltage [V]" in manifest["plant_fit_not_written"] and "stroke [mm]" in manifest["plant_fit_not_written"]
     assert "plant_fit.yaml not written" in done.stdout and "stroke [mm]" in done.stdout
     assert manifest["time_unit"] == "ms"  # from the column's name
-    # The time is read in ms: 20 ms a row.
-    log = pd.read_csv(run_dir / "log.csv")
-    assert log["t_s"].iloc[1] == pytest.approx(0.020, rel=1e-12)
+    # The tables keep the CSV's names, units and times: 20 ms a row, as the CSV gives it.
+    recorded = pd.read_csv(run_dir.parents[1] / "play.csv")
+    log, fit = pd.read_csv(run_dir / "log.csv"), pd.read_csv(run_dir / "fit.csv")
+    assert list(log.columns) == ["time [ms]", "voltage [V]", "stroke [mm]", "segment"]
+    assert list(fit.columns[:5]) == ["time [ms]", "voltage [V]", "stroke [mm]", "model stroke [mm]", "segment"]
+    assert {"model_pi [mm]", "model_linear [mm]"} <= set(fit.columns)
+    assert list(pd.read_csv(run_dir / "deadzones.csv").columns) == [
+        "direction", "stroke [mm]", "voltage [V]", "width [V]", "rate [V/s]"
+    ]  # fmt: skip
+    for table in (log, fit):
+        for header, given in (("time [ms]", "time_ms"), ("voltage [V]", "voltage_V"), ("stroke [mm]", "stroke_mm")):
+            assert np.array_equal(table[header].to_numpy(dtype=float), recorded[given].to_numpy()), header
+    assert pneubend("plot", run_dir, "--out", run_dir / "redrawn").returncode == 0  # plot reads these headers
 
 
 def _texts(fig) -> list[str]:
@@ -343,15 +361,18 @@ def _texts(fig) -> list[str]:
 
 def test_identify_figures_name_the_csv_units_and_its_time_in_ms(single_play_dir):
     """The figures as identify draws them from its tables and the manifest's labels."""
+    from pneubend_cli.identification.columns import TableColumns
     from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure
     from pneubend_cli.plots.style import AxisLabels, Trace
 
     run_dir, _ = single_play_dir
-    labels = AxisLabels(**json.loads((run_dir / "manifest.json").read_text())["axis_labels"])
-    log = pd.read_csv(run_dir / "log.csv")
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    labels = AxisLabels(**manifest["axis_labels"])
+    columns = TableColumns(**manifest["table_columns"])
+    log = columns.from_files(pd.read_csv(run_dir / "log.csv"))
     record = hysteresis_figure(Trace("identification", None, log), labels=labels)
-    zones = deadzones_figure(pd.read_csv(run_dir / "deadzones.csv"), labels=labels)
-    fit_table = pd.read_csv(run_dir / "fit.csv")
+    zones = deadzones_figure(columns.from_files(pd.read_csv(run_dir / "deadzones.csv")), labels=labels)
+    fit_table = columns.from_files(pd.read_csv(run_dir / "fit.csv"))
     fit = fit_figure(fit_table, labels=labels)
     texts = _texts(record) + _texts(zones) + _texts(fit)
     assert {"voltage", "stroke", "voltage [V]", "stroke [mm]", "time [ms]"} <= set(texts)
@@ -363,7 +384,7 @@ def test_identify_figures_name_the_csv_units_and_its_time_in_ms(single_play_dir)
     # Time drawn in ms: the axis spans the record's 134 s as 134000.
     assert record.axes[0].get_xlim()[1] == pytest.approx(log["t_s"].iloc[-1] * 1e3, rel=0.1)
     # No dead-zone marker sits on the frame (equal widths once gave no range above them).
-    widths = pd.read_csv(run_dir / "deadzones.csv")["width_kpa"].dropna()
+    widths = pd.read_csv(run_dir / "deadzones.csv")["width [V]"].dropna()
     bottom, top = zones.axes[0].get_ylim()
     assert bottom == 0.0 and top > 1.05 * widths.max()
 

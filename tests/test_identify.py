@@ -14,6 +14,8 @@ from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig, PlantConfig, SensorsConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment.identify import identify_on_backend
+from pneubend_cli.identification.columns import BACKEND_COLUMNS, csv_columns
+from pneubend_cli.identification.families import Signals
 from pneubend_cli.identification.fit import fit_hysteresis
 from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 from pneubend_cli.identification.waveforms import ramps_through
@@ -155,6 +157,16 @@ def test_a_csv_pair_without_time_is_fitted_rate_independently(tmp_path):
     assert 0.019 < fit.rmse_fitted_deg < 0.022 and 0.019 < fit.rmse_held_out_deg < 0.023
 
 
+ONE_TURN = "0,0\n2,1\n4,2\n2,1\n0,0\n"  # up, then down: a single reversal
+TWO_TURNS = "0,0\n2,1\n4,2\n2,1\n0,0\n2,1\n4,2\n"
+
+
+def _scaled(rows: str, input_scale: float, output_scale: float | None = None) -> str:
+    pairs = [line.split(",") for line in rows.split()]
+    scale_out = input_scale if output_scale is None else output_scale
+    return "".join(f"{float(p) * input_scale!r},{float(y) * scale_out!r}\n" for p, y in pairs)
+
+
 @pytest.mark.parametrize(
     "text, columns, message",
     [
@@ -165,6 +177,10 @@ def test_a_csv_pair_without_time_is_fitted_rate_independently(tmp_path):
         ("p,y\n0,0\n1,1\n2,2\n3,3\n", ("p", "y", None), r"rec.csv: column 'p' never turns back"),
         ("p,y\n0,1\n", ("p", "y", None), r"needs at least two data rows"),
         ("p,y\n0,1\n1,1\n", ("p", "p", None), r"must be different columns"),
+        (f"p,y\n{ONE_TURN}", ("p", "y", None), r"rec.csv: column 'p' turns back 1 time\(s\)"),
+        (f"p,y\n0,0\n{ONE_TURN}3e300,1\n", ("p", "y", None), r"rec.csv:8: p=3e\+300 is beyond 1e\+12"),
+        (f"p,y\n{_scaled(TWO_TURNS, 1e-300)}", ("p", "y", None), r"rec.csv: column 'p' spans 4e-300, below"),
+        (f"p,y\n{_scaled(TWO_TURNS, 1.0, 1e-300)}", ("p", "y", None), r"rec.csv: column 'y' spans 2e-300, below"),
     ],
 )
 def test_bad_csv_is_named_by_file_line_and_column(tmp_path, text, columns, message):
@@ -261,3 +277,26 @@ def test_the_held_out_run_starts_at_rest_so_its_first_samples_set_no_error_peak(
     # What is left at the start is the model centred on the first measured pressure (its noise and the
     # sensor's offset), not at rest: about 0.1 deg, of the order of the largest noise peak elsewhere.
     assert residual[start : start + 50].max() < 1.5 * residual[start + 50 :].max()
+
+
+def test_a_csvs_tables_are_headed_in_its_units_and_read_back_in_the_backends_names():
+    signals = Signals("voltage", "V", "stroke", "mm")
+    columns = csv_columns(signals, "time", "ms")
+    table = pd.DataFrame({"t_s": [0.0, 0.02, 4.02], "pressure_kpa": [0.0, 1.0, 2.0], "angle_deg": [0.0, 2.5, 5.0],
+                          "model_deg": [0.1, 2.4, 5.1], "segment": [0, 0, 1], "model_pi": [0.1, 2.4, 5.1]})  # fmt: skip
+    written = columns.to_files(table)
+    assert list(written.columns) == ["time [ms]", "voltage [V]", "stroke [mm]", "model stroke [mm]", "segment",
+                                     "model_pi [mm]"]  # fmt: skip
+    assert written["time [ms]"].tolist() == [0.0, 20.0, 4020.0]  # the CSV's own times, not 4020.0000000000005
+    back = columns.from_files(written)
+    assert list(back.columns) == list(table.columns)
+    np.testing.assert_allclose(back.to_numpy(dtype=float), table.to_numpy(dtype=float), rtol=1e-15)
+    assert BACKEND_COLUMNS.to_files(table).equals(table)  # a backend's tables keep the twin's names
+    exact = table.assign(t_s=[0.0, 0.1 + 0.2, 4.02])  # and its times, to the last digit
+    assert BACKEND_COLUMNS.to_files(exact)["t_s"].tolist() == [0.0, 0.30000000000000004, 4.02]
+    assert columns.units(signals)["rate [V/s]"] == "V/s"
+
+
+def test_two_quantities_headed_alike_are_refused():
+    with pytest.raises(InputError, match=r"would name two columns 'width \[V\]'"):
+        csv_columns(Signals("width", "V", "stroke", "mm"), None, "s")

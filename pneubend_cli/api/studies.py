@@ -23,7 +23,7 @@ from pneubend_cli.api.configs import (
     new_work_dir,
     with_seed,
 )
-from pneubend_cli.api.study_results import IdentifyResult, RobustResult, TuneResult
+from pneubend_cli.api.study_results import STUDY_UNITS, IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
@@ -98,7 +98,7 @@ def identify(
             configured(config, overrides, plant, None, None).config, parent, shown,
             Path(from_csv), input_col, output_col, time_col, time_unit, held_out_from,
         )  # fmt: skip
-        return IdentifyResult(analysis.run_dir, analysis)
+        return IdentifyResult(analysis.run_dir, analysis, analysis.columns.units(analysis.signals) | STUDY_UNITS)
     identify_config = with_seed(configured(config, overrides, plant, None, backend).config, seed)
     identify_study.check_identify_size(identify_config, parent)
     identify_backend = make_backend(identify_config)
@@ -130,7 +130,7 @@ def _identify_csv(
         check_identify_samples,
         time_unit_of,
     )
-    from pneubend_cli.identification.record import input_reversals, read_identification_csv, twin_misfit
+    from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
@@ -141,13 +141,6 @@ def _identify_csv(
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )
     check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
-    if held_out_from is None:
-        reversals = len(input_reversals(record.pressure_kpa, settings.min_reversal_swing_fraction))
-        if reversals < 2:  # the families are then compared by cross-validation over branches
-            raise InputError(
-                f"{path}: column {input_col!r} turns back {reversals} time(s); choosing a family by "
-                "cross-validation needs at least two reversals (three branches), or give --held-out-from"
-            )
     if settings.model == "twin":
         fitted = ~record.held_out
         misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])

@@ -14,6 +14,7 @@ As in `run`, the manifest is written first ("running") and last, with how it end
 loop and between evaluations of the fit, never inside compiled code.
 """
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,7 @@ from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.core.text_files import regular_file_size
 from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
 from pneubend_cli.identification import outputs
+from pneubend_cli.identification.columns import BACKEND_COLUMNS, SEGMENT, TableColumns, csv_columns
 from pneubend_cli.identification.deadzones import MAX_AUTO_SMOOTHING, DeadZone, threshold_from_range
 from pneubend_cli.identification.families import FamilyFits, fit_families
 from pneubend_cli.identification.fit import HysteresisFit
@@ -55,7 +57,6 @@ from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
 IDENTIFY_FIGURES = ("hysteresis", "deadzones", "fit")
 # Columns a backend adds to the pressure loop's log, at most (both backends add two).
 IDENTIFY_EXTRA_COLUMNS = 2
-SEGMENT_COLUMN = "segment"
 _PRESSURE_REF, _PRESSURE, _ANGLE = (
     PRESSURE_LOG_COLUMNS.index(c) for c in ("pressure_ref_kpa", "pressure_kpa", "angle_deg")
 )
@@ -71,6 +72,14 @@ class CsvSource:
     time_column: str | None
     held_out_from: float | None
     time_unit: str = "s"
+
+    # The tables' headers: the CSV's own names and units ("voltage [V]"), its time in its unit; two quantities
+    # the tables would head alike are refused here, before anything is written.
+    columns: TableColumns = dataclasses.field(init=False)
+
+    def __post_init__(self) -> None:
+        time_name = name_and_unit(self.time_column)[0] if self.time_column else None
+        object.__setattr__(self, "columns", csv_columns(csv_signals(self), time_name, self.time_unit))
 
 
 @dataclass(frozen=True)
@@ -88,6 +97,7 @@ class IdentifyResult:
     fit_wall_time_s: float
     signals: outputs.Signals
     plant_fit_not_written: str | None  # why plant_fit.yaml was not written; None when it was
+    columns: TableColumns  # the headers of its tables
 
 
 def identify_on_backend(
@@ -105,10 +115,11 @@ def identify_on_backend(
         "sample_rate_hz": config.controller.sample_rate_hz,
         "log_columns_units": "s, kPa (gauge), kPa, deg, V; segment 0 = major loop (fitted), k > 0 = reversal "
         "curves at identify.reversal_curves.rates_kpa_s[k-1] (held out)",
+        "table_columns": BACKEND_COLUMNS._asdict(),
     }
     write_json(run_dir / "manifest.json", manifest)
     wall_start = time.perf_counter()
-    columns = PRESSURE_LOG_COLUMNS + backend.extra_columns + (SEGMENT_COLUMN,)
+    columns = PRESSURE_LOG_COLUMNS + backend.extra_columns + (SEGMENT,)
     csv_log = LogWriter(run_dir / "log.csv", columns)
 
     def final() -> dict:
@@ -143,10 +154,9 @@ def identify_from_csv(
 ) -> IdentifyResult:
     """Analyse a record read from a CSV (already validated) as if the pressure loop had recorded it."""
     write_resolved_config(run_dir / "config.yaml", config)
+    columns = source.columns
     time_note = (
-        f"{source.time_column!r} in s (read in {source.time_unit})"
-        if source.time_column
-        else "the row index (no time column)"
+        f"{source.time_column!r} in {source.time_unit}" if source.time_column else "the row index (no time column)"
     )
     manifest = {
         **provenance(),
@@ -159,24 +169,25 @@ def identify_from_csv(
         "time_column": source.time_column,
         "time_unit": source.time_unit if source.time_column else None,
         "held_out_from": source.held_out_from,
-        "log_columns_units": f"t_s is {time_note}; pressure_kpa and angle_deg are the CSV's "
-        f"{source.input_column!r} and {source.output_column!r} in their own units; segment 1 is held out",
+        "log_columns_units": f"{columns.time!r} is {time_note}; {columns.input!r} and {columns.output!r} are the "
+        f"CSV's {source.input_column!r} and {source.output_column!r} in their own units; segment 1 is held out",
         "axis_labels": _csv_labels(source)._asdict(),
+        "table_columns": columns._asdict(),
     }
     write_json(run_dir / "manifest.json", manifest)
     wall_start = time.perf_counter()
-    time_column = record.time_s if record.time_s is not None else np.arange(record.pressure_kpa.size, dtype=float)
 
     def final() -> dict:
         return {"wall_time_s": time.perf_counter() - wall_start}
 
     with recorded(manifest, run_dir / "manifest.json", final, prune_unfinished=True):
-        with LogWriter(run_dir / "log.csv", ("t_s", "pressure_kpa", "angle_deg", SEGMENT_COLUMN)) as csv_log:
-            csv_log.append(np.column_stack([time_column, record.pressure_kpa, record.angle_deg, record.segment]))
+        log = columns.to_files(_log_frame(record).assign(segment=record.segment))
+        with LogWriter(run_dir / "log.csv", tuple(log.columns)) as csv_log:
+            csv_log.append(log.to_numpy(dtype=float))
         return _analyse(
             config, record, run_dir, manifest, wall_start,
             labels=_csv_labels(source), source=source.path.name, twin=None, skipped=[], show_progress=True,
-            signals=csv_signals(source), data_file=source.path,
+            signals=csv_signals(source), data_file=source.path, columns=columns,
         )  # fmt: skip
 
 
@@ -323,6 +334,7 @@ def _analyse(
     show_progress: bool,
     signals: outputs.Signals = outputs.BACKEND_SIGNALS,
     data_file: Path | None = None,
+    columns: TableColumns = BACKEND_COLUMNS,
 ) -> IdentifyResult:
     """Dead zones, every model family's fit and the choice among them, their files and figures, and what
     the manifest records of them."""
@@ -349,7 +361,7 @@ def _analyse(
     chosen, fit = fitting.chosen, fitting.twin_fit
     zone_table = outputs.dead_zone_table(zones)
     fits = outputs.fit_table(record, chosen, fitting.results)
-    outputs.write_tables(run_dir, zone_table, fits)
+    outputs.write_tables(run_dir, zone_table, fits, columns)
     fitting.table.to_csv(run_dir / outputs.FAMILIES_FILE, index=False, float_format="%.6g")
     plant_fit_note = outputs.plant_fit_refusal(signals) or (
         None if fit is not None else "plant_fit.yaml not written: the twin family was not fitted"
@@ -390,7 +402,7 @@ def _analyse(
     wall_s = time.perf_counter() - wall_start
     return IdentifyResult(
         run_dir, record, zones, fit, skipped, twin, wall_s, fitting, threshold, smoothing, fit_wall_s, signals,
-        plant_fit_note,
+        plant_fit_note, columns,
     )  # fmt: skip
 
 

@@ -14,6 +14,7 @@ import yaml
 from pneubend_cli.config.plant import HysteresisConfig
 from pneubend_cli.core.logfile import LogWriter
 from pneubend_cli.core.rundir import write_json
+from pneubend_cli.identification.columns import TableColumns
 from pneubend_cli.identification.deadzones import DEAD_ZONE_COLUMNS, DeadZone
 from pneubend_cli.identification.families import FamilyFits, Signals
 from pneubend_cli.identification.fit import HysteresisFit
@@ -27,13 +28,14 @@ BACKEND_SIGNALS = Signals("pressure", "kPa", "angle", "deg")
 
 
 def dead_zone_table(zones: list[DeadZone]) -> pd.DataFrame:
-    """One row per reversal: direction, angle and pressure at it, width (NaN: the angle never moved back)."""
+    """One row per reversal, in the backend's names (`columns`): direction, angle and pressure at it, width
+    (NaN: the angle never moved back)."""
     return pd.DataFrame([zone[: len(DEAD_ZONE_COLUMNS)] for zone in zones], columns=list(DEAD_ZONE_COLUMNS))
 
 
 def fit_table(record: IdentificationRecord, chosen: FamilyResult, results: list[FamilyResult]) -> pd.DataFrame:
-    """Measured output and the chosen model's (`model_deg`) at every sample, which segment (0 fitted,
-    > 0 held out), then every family's prediction (`model_<family>`)."""
+    """In the backend's names (`columns`): measured output and the chosen model's (`model_deg`) at every
+    sample, which segment (0 fitted, > 0 held out), then every family's prediction (`model_<family>`)."""
     time = record.time_s if record.time_s is not None else np.arange(record.pressure_kpa.size, dtype=float)
     table = {
         "t_s": time,
@@ -90,8 +92,10 @@ def write_hysteresis_model(
     )
 
 
-def write_tables(run_dir: Path, dead_zones: pd.DataFrame, fits: pd.DataFrame) -> None:
-    dead_zones.to_csv(run_dir / "deadzones.csv", index=False, float_format="%.6g")
+def write_tables(run_dir: Path, dead_zones: pd.DataFrame, fits: pd.DataFrame, columns: TableColumns) -> None:
+    """deadzones.csv and fit.csv, headed with `columns` (the data's own names and units)."""
+    columns.to_files(dead_zones).to_csv(run_dir / "deadzones.csv", index=False, float_format="%.6g")
+    fits = columns.to_files(fits)
     with LogWriter(run_dir / "fit.csv", tuple(fits.columns)) as fit_csv:  # as log.csv: exact, shortest text
         fit_csv.append(fits.to_numpy(dtype=float))
 

@@ -12,12 +12,18 @@ import numpy as np
 
 from pneubend_cli.core.csv_columns import read_numeric_columns
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.limits import FIGURE_MAX_ABS
 from pneubend_cli.core.smoothing import moving_average
 from pneubend_cli.identification.deadzones import DeadZone, choose_smoothing, dead_zones_at
 from pneubend_cli.identification.reversals import Turn, measured_reversals, reversal_indices
 
 # Seconds per unit of a CSV's time column.
 TIME_UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+# What a CSV's input and output may be: no value beyond what a saved table can be drawn with again, no range
+# below where the fits' errors lose their digits (the twin and GPI families were off by tens of percent on
+# a loop scaled to a range of 1e-12; the families' errors rounded to 0 at 1e-300).
+MAX_ABS_VALUE = FIGURE_MAX_ABS
+MIN_RANGE = 1e-9
 
 
 class IdentificationRecord(NamedTuple):
@@ -107,7 +113,15 @@ def read_identification_csv(
         raise InputError(f"{path}: input, output and time must be different columns, got {', '.join(names)}")
     if time_unit not in TIME_UNITS_S:
         raise InputError(f"--time-unit {time_unit!r}: expected one of {', '.join(TIME_UNITS_S)}")
-    columns, _lines = read_numeric_columns(path, names, increasing=time_column, what="identification CSV")
+    columns, lines = read_numeric_columns(path, names, increasing=time_column, what="identification CSV")
+    for name in (input_column, output_column):
+        beyond = np.flatnonzero(np.abs(columns[name]) > MAX_ABS_VALUE)
+        if beyond.size:
+            raise InputError(
+                f"{path}:{lines[beyond[0]]}: {name}={float(columns[name][beyond[0]])!r} is beyond {MAX_ABS_VALUE:g} in "
+                "magnitude, past what the fits (which square the values) and the figures hold; give the column "
+                "in a larger unit"
+            )
     pressure, angle = columns[input_column], columns[output_column]
     position = columns[time_column] if time_column else np.arange(pressure.size, dtype=float)
     time = position * TIME_UNITS_S[time_unit] if time_column else None
@@ -126,21 +140,34 @@ def read_identification_csv(
                 f"{path}: --held-out-from {held_out_from:g} holds nothing out ({where} ends at {position[-1]:g})"
             )
     check_fittable(path, input_column, output_column, pressure[segment == 0], angle[segment == 0], min_swing_fraction)
+    if held_out_from is None:
+        reversals = len(input_reversals(pressure, min_swing_fraction))
+        if reversals < 2:  # the families are then compared by cross-validation over branches
+            raise InputError(
+                f"{path}: column {input_column!r} turns back {reversals} time(s); choosing a family by "
+                "cross-validation needs at least two reversals (three branches), or give --held-out-from"
+            )
     return IdentificationRecord(time, pressure, angle, None, segment, np.zeros(1, dtype=np.int64))
 
 
 def check_fittable(path, input_column, output_column, values_in, values_out, min_swing_fraction) -> None:
-    """What every family needs: an input that varies and turns back, an output that varies."""
-    if float(np.ptp(values_in)) <= 0:
-        raise InputError(f"{path}: column {input_column!r} is constant; nothing to identify")
+    """What every family needs: an input that varies and turns back, an output that varies, both by more
+    than the resolution the fits work at."""
+    for name, values in ((input_column, values_in), (output_column, values_out)):
+        span = float(np.ptp(values))
+        if span <= 0:
+            raise InputError(f"{path}: column {name!r} is constant; nothing to identify")
+        if span < MIN_RANGE:
+            raise InputError(
+                f"{path}: column {name!r} spans {span:g}, below the resolution of {MIN_RANGE:g} the fits work at "
+                "(their errors would round to zero); give the column in a smaller unit"
+            )
     if not input_reversals(values_in, min_swing_fraction):
         raise InputError(
             f"{path}: column {input_column!r} never turns back (no reversal of at least "
             f"{min_swing_fraction:.0%} of its range in the data to fit); a hysteresis loop needs the input "
             "to rise and fall"
         )
-    if np.ptp(values_out) <= 0:
-        raise InputError(f"{path}: column {output_column!r} is constant; nothing to identify")
 
 
 def twin_misfit(input_name: str, output_name: str, values_in: np.ndarray, values_out: np.ndarray) -> str | None:

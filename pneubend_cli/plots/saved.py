@@ -25,6 +25,7 @@ from pneubend_cli.core.output_dirs import output_directory
 from pneubend_cli.core.rundir import is_run_name, read_manifest
 from pneubend_cli.core.saved_logs import log_file, read_log
 from pneubend_cli.core.text_files import read_text
+from pneubend_cli.identification.columns import TableColumns
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.plots.hysteresis import model_loop_figure
 from pneubend_cli.plots.kinds import (
@@ -60,9 +61,10 @@ class SavedRun(NamedTuple):
 
 class SavedIdentify(NamedTuple):
     directory: Path
-    log: pd.DataFrame
+    log: pd.DataFrame  # in the backend's names, whatever its file's headers (`columns`)
     labels: AxisLabels
     log_path: Path
+    columns: TableColumns
 
 
 def regenerate_figures(
@@ -206,12 +208,17 @@ def _identification(saved: SavedIdentify, kinds: Sequence[str]) -> Identificatio
             _require(saved.log, TRACE_KINDS[kind].columns, log_path, kind)
         elif kind == "hysteresis":
             _require(saved.log, HYSTERESIS_COLUMNS, log_path, kind)
+    columns = saved.columns
     dead_zones = (
-        _read_table(saved.directory / "deadzones.csv", DEADZONE_TABLE_COLUMNS, "deadzones", numeric=False)
+        _read_table(saved.directory / "deadzones.csv", DEADZONE_TABLE_COLUMNS, "deadzones", columns, numeric=False)
         if "deadzones" in kinds
         else None
     )
-    fits = _read_table(saved.directory / "fit.csv", FIT_TABLE_COLUMNS, "fit", numeric=True) if "fit" in kinds else None
+    fits = (
+        _read_table(saved.directory / "fit.csv", FIT_TABLE_COLUMNS, "fit", columns, numeric=True)
+        if "fit" in kinds
+        else None
+    )
     return Identification(Trace("identification", None, saved.log), dead_zones, fits, saved.labels)
 
 
@@ -219,8 +226,9 @@ def _read_directory(directory: Path) -> tuple[list[SavedRun], SavedIdentify | No
     manifest = read_manifest(directory, PLOTTED_DIRECTORIES)
     if manifest.get("kind") == "identify":
         labels = AxisLabels(**_manifest_field(directory, manifest, "axis_labels", _AxisLabelsField, {}))
+        columns = TableColumns(**_manifest_field(directory, manifest, "table_columns", _TableColumnsField, {}))
         path = log_file(directory)
-        return [], SavedIdentify(directory, _read_log(path), labels, path)
+        return [], SavedIdentify(directory, columns.from_files(_read_log(path)), labels, path, columns)
     if "method" in manifest:
         return [_saved_run(directory, manifest)], None
     if "methods" in manifest:  # a compare directory: its runs, in the order they ran
@@ -244,6 +252,7 @@ def _saved_run(directory: Path, manifest: dict) -> SavedRun:
 
 # What plot reads from a manifest, and of what type: a run directory's name is a plain name inside the directory.
 _AxisLabelsField = dict[Literal[AxisLabels._fields], str]
+_TableColumnsField = dict[Literal[TableColumns._fields], str]
 
 
 def _inside(name: str) -> str:
@@ -280,8 +289,9 @@ def _drawable(table: pd.DataFrame, path: Path) -> pd.DataFrame:
     return table
 
 
-def _read_table(path: Path, columns: Sequence[str], kind: str, numeric: bool) -> pd.DataFrame:
-    """A table an identification wrote: fit.csv is numeric like a log; deadzones.csv has a text column."""
+def _read_table(path: Path, columns: Sequence[str], kind: str, headers: TableColumns, numeric: bool) -> pd.DataFrame:
+    """A table an identification wrote, in the backend's names (its file headed with `headers`): fit.csv is
+    numeric like a log; deadzones.csv has a text column."""
     if not path.is_file():
         raise InputError(f"{path}: not found (needed for --kind {kind}); was the identification interrupted?")
     if numeric:
@@ -291,6 +301,7 @@ def _read_table(path: Path, columns: Sequence[str], kind: str, numeric: bool) ->
             table = pd.read_csv(io.StringIO(read_text(path, f"{kind} table")))
         except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
             raise InputError(f"{path}: cannot read ({exc})") from None
+    table = headers.from_files(table)
     _require(table, columns, path, kind)
     return table
 
