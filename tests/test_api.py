@@ -7,6 +7,7 @@ import importlib
 import inspect
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -148,21 +149,66 @@ def test_no_config_means_the_paper_defaults_and_the_shipped_references():
 
 
 @pytest.mark.parametrize(
-    ("call", "message"),
+    ("call", "where"),
     [
-        (lambda: pb.simulate(reference=np.array([10.0, 70.0])), r"reference\[1\] = 70: outside \[0, 60\] deg"),
-        (lambda: pb.simulate(reference="no_such"), "unknown reference 'no_such'"),
-        (lambda: pb.simulate(method="pd"), "method 'pd': expected one of pid, "),
-        (lambda: pb.simulate(seed=-1), "seed -1: expected a whole number from 0 to 4294967295"),
+        (lambda: pb.simulate(reference=np.array([10.0, 70.0])), r"reference\[1\]"),
+        (lambda: pb.simulate(reference="no_such"), "'no_such'"),
+        (lambda: pb.simulate(method="pd"), "method 'pd'"),
+        (lambda: pb.simulate(seed=-1), "seed=-1"),
         (lambda: pb.simulate(overrides=["controller.sample_rate_hz=abc"]), "controller.sample_rate_hz"),
         (lambda: pb.load_config("missing.yaml"), "missing.yaml"),
         (lambda: pb.Controller(method="nope"), "method 'nope'"),
-        (lambda: pb.compare(methods=[]), "methods: an empty list"),
+        (lambda: pb.compare(methods=[]), "methods"),
     ],
 )
-def test_bad_input_is_named(call, message):
-    with pytest.raises(InputError, match=message):
+def test_bad_input_is_named(call, where):
+    with pytest.raises(InputError, match=where):
         call()
+
+
+@pytest.mark.parametrize(
+    ("call", "where"),
+    [
+        (lambda out: pb.robust(PAPER_CONFIG, samples="3", out=out), "robust: samples='3'"),
+        (lambda out: pb.compare(methods="pid", out=out), "compare: methods='pid'"),  # a text is no list of names
+        (lambda out: pb.simulate(overrides={"seed": 3}, out=out), "simulate: overrides="),
+        (lambda out: pb.load_config(overrides="seed=3"), "load_config: overrides='seed=3'"),
+        (lambda out: pb.simulate(seed=True, out=out), "simulate: seed=True"),  # a bool is no number
+        (lambda out: pb.tune(trials=2.5, out=out), "tune: trials=2.5"),
+        (lambda out: pb.identify(plant=3, out=out), "identify: plant=3"),
+        (lambda out: pb.load_run(5), "load_run: directory=5"),  # by position, named
+        (lambda out: pb.Controller(method=5), "Controller: method=5"),
+        (lambda out: pb.simulate(reference=[1, "a"], out=out), "simulate: reference="),
+        (lambda out: pb.simulate(reference=[10**400, 1.0] * 10, out=out), "simulate: reference="),  # beyond a float
+        (lambda out: pb.simulate(nonsense=1, out=out), "simulate: nonsense=1"),
+        (lambda out: pb.robust(out=out), "robust: samples"),  # missing
+        (lambda out: pb.simulate(reference=np.ones(50, dtype=bool), out=out), "reference: an array of bool"),
+        (lambda out: pb.simulate(reference=np.ones(50, dtype=complex), out=out), "reference: an array of complex"),
+        (lambda out: pb.load_log(pd.DataFrame(), columns=3), "load_log: columns=3"),
+        (lambda out: pb.simulate(reference=np.ones(50, dtype=str), out=out), "reference: an array of <U"),
+        (lambda out: pb.simulate(reference=np.ones(50, dtype=object), out=out), "reference: an array of object"),
+    ],
+)
+def test_an_argument_of_the_wrong_kind_is_refused_naming_it_before_anything_is_written(call, where, tmp_path):
+    with pytest.raises(InputError, match=re.escape(where)):
+        call(tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_every_public_function_validates_its_arguments():
+    for name in ("simulate", "compare", "identify", "tune", "robust", "load_config", "load_run", "load_log",
+                 "import_logs"):  # fmt: skip
+        assert getattr(getattr(pb, name), "__wrapped__", None) is not None, name
+    for method in (pb.Controller.__init__, pb.Controller.step, pb.Controller.reset, pb.RunResult.save,
+                   pb.Comparison.save, pb.IdentifyResult.save, pb.TuneResult.save, pb.RobustResult.save):  # fmt: skip
+        assert method.__wrapped__, method
+
+
+def test_numpy_numbers_are_taken_as_the_numbers_they_hold():
+    run = pb.simulate(method="pid", reference=np.full(50, 10.0), seed=np.int64(2))
+    assert run.config.seed == 2 and len(run.log) == 50
+    controller, reference = pb.Controller(method="two_dof"), pb.Controller(method="two_dof")
+    assert controller.step(np.float32(10.0), np.int64(9), 30) == reference.step(10.0, 9.0, 30.0)
 
 
 def test_saving_into_a_non_empty_directory_is_refused(tmp_path):
@@ -275,6 +321,11 @@ def test_robust_takes_a_config_as_every_function_does_and_refuses_past_its_limit
     assert isinstance(result, pb.RobustResult) and result.directory.parent == tmp_path / "ok"
     assert result.table[["reference", "method"]].values.tolist() == [["s1", "pid"]]
     assert len(result.to_pandas()) == 2 and (result.directory / "summary.md").is_file()
+    copy = result.save(tmp_path / "copy")  # a study's directory, copied file for file
+    assert sorted(p.name for p in copy.iterdir()) == sorted(p.name for p in result.directory.iterdir())
+    assert (copy / "samples.csv").read_bytes() == (result.directory / "samples.csv").read_bytes()
+    with pytest.raises(InputError, match=str(copy)):
+        result.save(copy)
     references = [{"kind": "sine", "name": f"s{k}", "duration_s": 1} for k in range(30)]
     with pytest.raises(InputError, match="MAX_STUDY_RUNS"):
         pb.robust({"references": references}, samples=1000, references=[f"s{k}" for k in range(30)],

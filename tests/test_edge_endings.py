@@ -388,44 +388,6 @@ def test_every_command_refuses_a_repeated_single_valued_option():
     assert singles > 20
 
 
-# --- the API refuses arguments of the wrong kind as InputError -------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    "call, words",
-    [
-        (lambda: pb.robust("configs/paper.yaml", samples="3"), "robust: samples='3' is a str; expected a whole number"),
-        (lambda: pb.compare(methods="pid"), "compare: methods='pid' is a str; expected a list of"),
-        (
-            lambda: pb.simulate(overrides={"seed": 3}),
-            "simulate: overrides={'seed': 3} is a dict; expected a list of str",
-        ),
-        (lambda: pb.load_config(overrides="seed=3"), "load_config: overrides='seed=3' is a str"),
-        (lambda: pb.simulate(seed=True), "simulate: seed=True is a bool"),
-        (lambda: pb.tune(trials=2.5), "tune: trials=2.5 is a float"),
-        (lambda: pb.identify(plant=3), "identify: plant=3 is an int"),
-        (lambda: pb.load_run(5), "load_run: directory=5 is an int"),
-        (lambda: pb.Controller(method=5), "Controller: method=5 is an int"),
-        (lambda: pb.simulate(reference=[1, "a"]), "simulate: reference=[1, 'a'] is a list"),
-        (lambda: pb.simulate(nonsense=1), "simulate: got an unexpected keyword argument 'nonsense'"),
-    ],
-)
-def test_api_arguments_of_the_wrong_kind_are_input_errors(call, words):
-    with pytest.raises(InputError, match=re.escape(words)):
-        call()
-
-
-def test_every_public_api_function_checks_its_arguments():
-    for name in ("simulate", "compare", "identify", "tune", "robust", "load_config", "load_run"):
-        assert getattr(getattr(pb, name), "__wrapped__", None) is not None, name
-    assert pb.Controller.__init__.__wrapped__ and pb.RunResult.save.__wrapped__ and pb.Comparison.save.__wrapped__
-
-
-def test_the_api_takes_numpy_numbers_and_arrays():
-    run = pb.simulate(method="pid", reference=np.full(50, 10.0), seed=np.int64(2))
-    assert run.config.seed == 2 and len(run.log) == 50
-
-
 # --- references too short to track -----------------------------------------------------------------------------
 
 
@@ -634,12 +596,6 @@ def test_an_empty_out_is_refused_by_the_api_as_by_the_command_line(tmp_path, out
         with pytest.raises(InputError, match="out '.*': empty path"):
             call()
     assert list(tmp_path.iterdir()) == []
-
-
-@pytest.mark.parametrize("dtype", [bool, complex, object, str])
-def test_an_array_of_anything_but_real_numbers_is_refused(dtype):
-    with pytest.raises(InputError, match="expected .*an array of real numbers"):
-        pb.simulate(PAPER_CONFIG, method="pid", reference=np.ones(50).astype(dtype))
 
 
 @pytest.mark.parametrize("address", ["bogus", "tcp://node1", "tcp://node1:0", "tcp://node1:99999", "inproc://x", ""])

@@ -1,12 +1,13 @@
 """`load_config`: a validated experiment config from a file, a mapping, a model, or the built-in defaults."""
 
 from collections.abc import Sequence
-from numbers import Integral
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Annotated, Any, NamedTuple
 
-from pneubend_cli.api.arguments import checked
+from pydantic import Field
+
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import SEED_LIMIT, ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, config_from_mapping
@@ -20,6 +21,8 @@ if TYPE_CHECKING:
     from pneubend_cli.core.progress import Progress
 
 PlantSource = str | PathLike[str] | Sequence[str | PathLike[str]] | None
+# A ``seed`` argument, as the config's `seed` takes it (`--seed`).
+Seed = Annotated[int, Field(ge=0, lt=SEED_LIMIT)]
 
 
 class LoadedConfig(NamedTuple):
@@ -37,7 +40,7 @@ class LoadedConfig(NamedTuple):
 ConfigSource = str | PathLike[str] | dict[str, Any] | ExperimentConfig | LoadedConfig | None
 
 
-@checked
+@validated
 def load_config(
     config: ConfigSource = None,
     *,
@@ -105,7 +108,7 @@ def loaded_config(
     """`load_config`, with the directory that relative CSV paths in it are relative to; `options` are the
     command line's options that set a config field (`--seed 3`), applied last and named in errors."""
     fragments, params_files = _paths(plant), _paths(params)
-    overrides = _strings(overrides)
+    overrides = list(overrides or ())
     layered = bool(overrides or fragments or params_files or options)
     if isinstance(config, LoadedConfig):  # layered further as a config model, still anchored where it was read
         inner = loaded_config(config.config, overrides, fragments, params_files, options) if layered else config
@@ -119,11 +122,9 @@ def loaded_config(
         raw, source = config.model_dump(mode="json", by_alias=True), "config model"
     elif isinstance(config, dict):
         raw, source = config, "config mapping"
-    elif isinstance(config, str | PathLike):  # pyright: ignore[reportUnnecessaryIsInstance]: untyped callers
+    else:
         path = config_file(config)
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
-    else:
-        raise InputError(f"config: expected a path, a mapping or an ExperimentConfig, got {type(config).__name__}")
     return LoadedConfig(
         config_from_mapping(raw, overrides, fragments, source, options, params_files), Path.cwd() / source
     )
@@ -138,19 +139,8 @@ def configured(
 
 
 def with_seed(config: ExperimentConfig, seed: int | None) -> ExperimentConfig:
-    """`config` with the API functions' ``seed`` argument, if given (see `checked_seed`)."""
-    if seed is None:
-        return config
-    return config.model_copy(update={"seed": checked_seed(seed)})
-
-
-def checked_seed(seed: int | None) -> int | None:
-    """A ``seed`` argument (`--seed`) as the config's `seed` takes it: a whole number 0 to 2^32 - 1; None is kept."""
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or not 0 <= seed < SEED_LIMIT:
-        raise InputError(f"seed {seed!r}: expected a whole number from 0 to {SEED_LIMIT - 1}")
-    return int(seed)
+    """`config` with the API functions' ``seed`` argument (a `Seed`, validated), if given."""
+    return config if seed is None else config.model_copy(update={"seed": seed})
 
 
 def new_work_dir(
@@ -173,10 +163,6 @@ def _paths(plant: PlantSource) -> list[Path]:
     if isinstance(plant, str | PathLike):
         return [Path(plant)]
     return [Path(p) for p in plant]
-
-
-def _strings(overrides: Sequence[str] | None) -> list[str]:
-    return [] if overrides is None else list(overrides)
 
 
 def method_of(method: Method | str) -> Method:

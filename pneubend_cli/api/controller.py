@@ -6,13 +6,9 @@ threading state tuples by hand. It never reads a clock: call it once every `dt_s
 """
 
 import math
-import numbers
-import sys
 from collections.abc import Sequence
 
-import numpy as np
-
-from pneubend_cli.api.arguments import checked
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.api.configs import ConfigSource, loaded_config, method_of
 from pneubend_cli.config.controller import Method
 from pneubend_cli.control.cascade import (
@@ -22,7 +18,7 @@ from pneubend_cli.control.cascade import (
     controller_step,
     initial_controller_state,
 )
-from pneubend_cli.core.errors import InputError, a_or_an
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
 
@@ -66,7 +62,7 @@ class Controller:
     (1.0000002, 0.1, 0.005, 0.0)
     """
 
-    @checked
+    @validated
     def __init__(
         self, config: ConfigSource = None, *, method: Method | str | None = None, overrides: Sequence[str] = ()
     ):
@@ -83,6 +79,7 @@ class Controller:
         self._state: ControllerState | None = None
         self.last: ControllerOutput | None = None
 
+    @validated
     def reset(self, first_ref_deg: float | None = None) -> None:
         """Back to rest: pressure reference 0, the gains at their initial values, the differentiators primed.
 
@@ -95,8 +92,9 @@ class Controller:
         if first_ref_deg is not None:
             _check_inputs((("first_ref_deg", first_ref_deg, DIVERGED_ABS_DEG),))
         self.last = None
-        self._state = None if first_ref_deg is None else initial_controller_state(self._params, float(first_ref_deg))
+        self._state = None if first_ref_deg is None else initial_controller_state(self._params, first_ref_deg)
 
+    @validated
     def step(self, ref_deg: float, angle_deg: float, pressure_kpa: float) -> float:
         """One control tick: the reference and the measured angle and pressure in, the valve voltage out.
 
@@ -127,10 +125,8 @@ class Controller:
         _check_inputs((("ref_deg", ref_deg, DIVERGED_ABS_DEG), ("angle_deg", angle_deg, DIVERGED_ABS_DEG),
                        ("pressure_kpa", pressure_kpa, DIVERGED_ABS_KPA)))  # fmt: skip
         if self._state is None:
-            self._state = initial_controller_state(self._params, float(ref_deg))
-        self._state, self.last = controller_step(
-            self._params, self._state, float(ref_deg), float(angle_deg), float(pressure_kpa)
-        )
+            self._state = initial_controller_state(self._params, ref_deg)
+        self._state, self.last = controller_step(self._params, self._state, ref_deg, angle_deg, pressure_kpa)
         return self.last.valve_v
 
     def __repr__(self) -> str:
@@ -138,14 +134,9 @@ class Controller:
 
 
 def _check_inputs(values: Sequence[tuple[str, float, float]]) -> None:
-    """Refuse a reading or reference that no sensor or actuator could give, before it reaches the state: what is
-    no real number (True, a text) or none a float holds is InputError, as every API argument of the wrong kind."""
+    """Refuse a reading or reference that no sensor or actuator could give (its type is checked by
+    `validated`), before it reaches the state."""
     for name, value, bound in values:
-        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-            raise InputError(f"Controller.step: {name}={value!r} is {a_or_an(type(value).__name__)}; expected a number")
-        if isinstance(value, numbers.Integral) and abs(int(value)) > sys.float_info.max:
-            bits = int(value).bit_length()
-            raise InputError(f"Controller.step: {name} is an int of {bits} bits, too large for a float")
         if not math.isfinite(value) or abs(value) > bound:
             raise ValueError(
                 f"{name} = {value!r}: not a finite number within +-{bound:g}; the controller state is unchanged"

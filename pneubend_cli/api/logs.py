@@ -2,10 +2,12 @@
 
 import re
 from collections.abc import Mapping, Sequence
+from os import PathLike
 from pathlib import Path
 
 import pandas as pd
 
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.experiment.imported_log import ImportedRun, imported_run, parse_columns, write_imported
@@ -13,6 +15,7 @@ from pneubend_cli.experiment.imported_log import ImportedRun, imported_run, pars
 _LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
+@validated
 def load_log(data: pd.DataFrame, columns: str | Mapping[str, str], label: str = "log") -> ImportedRun:
     """A log recorded by any loop, in pneubend's columns and units, with its metrics.
 
@@ -50,14 +53,16 @@ def load_log(data: pd.DataFrame, columns: str | Mapping[str, str], label: str = 
     >>> round(run.metrics.rmse_deg, 6), round(run.sample_rate_hz, 6)
     (1.0, 500.0)
     """
-    if not isinstance(data, pd.DataFrame):
-        raise InputError(f"load_log: data must be a pandas DataFrame, got {type(data).__name__}")
     text = columns if isinstance(columns, str) else ",".join(f"{k}={v}" for k, v in columns.items())
     return imported_run(data, parse_columns(text), _checked_label(label), "dataframe")
 
 
+@validated
 def import_logs(
-    paths: Sequence[Path], columns: str, labels: Sequence[str] = (), out_dir: Path | str = "results"
+    paths: Sequence[str | PathLike[str]],
+    columns: str,
+    labels: Sequence[str] = (),
+    out_dir: str | PathLike[str] = "results",
 ) -> Path:
     """Import CSV logs into a new `imported` directory (`pneubend import-log`).
 
@@ -109,7 +114,7 @@ def _read_csv(path: Path) -> pd.DataFrame:
 
 
 def _checked_label(label: str) -> str:
-    if not isinstance(label, str) or not _LABEL.fullmatch(label):
+    if not _LABEL.fullmatch(label):
         raise InputError(
             f"label {label!r}: expected letters, digits, '_', '.', '-' (at most 64, starting with a letter or digit)"
         )

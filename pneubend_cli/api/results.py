@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS, TrackingMetrics
-from pneubend_cli.api.arguments import checked
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import load_config
@@ -138,7 +138,7 @@ class RunResult:
         """The reference's name (``"array"`` for one given as an array)."""
         return self.config.references[0].name
 
-    @checked
+    @validated
     def save(self, directory: str | PathLike[str], *, figures: bool = True) -> Path:
         """Write the run directory `pneubend run` writes (config.yaml, manifest.json, log.csv, metrics.json,
         figures) into `directory`, which must not exist or be empty.
@@ -165,7 +165,7 @@ class RunResult:
         >>> pb.load_run(saved).metrics == run.metrics
         True
         """
-        directory = _empty_directory(directory)
+        directory = empty_directory(directory)
         config = self.config
         reference = config.references[0]
         if getattr(reference, "path", None) == Path(ARRAY_REFERENCE_FILE):
@@ -266,7 +266,7 @@ class Comparison:
             ignore_index=True,
         ).pipe(lambda logs: logs[[*RUN_COLUMNS, *[c for c in logs.columns if c not in RUN_COLUMNS]]])
 
-    @checked
+    @validated
     def save(self, directory: str | PathLike[str]) -> Path:
         """Write the compare directory `pneubend compare` writes (one run directory per run, summary tables,
         figures, report.html) into `directory`, which must not exist or be empty.
@@ -292,7 +292,7 @@ class Comparison:
         from pneubend_cli.experiment import compare as compare_dir
         from pneubend_cli.report import write_report
 
-        directory = _empty_directory(directory)
+        directory = empty_directory(directory)
         write_resolved_config(directory / "config.yaml", self.config)
         saved: list[run_dir.RunOutcome] = []
         for (reference, method), run in self.runs.items():
@@ -336,7 +336,7 @@ class Comparison:
         return f"<Comparison of {len(self.runs)} runs: {', '.join(f'{r}/{m}' for r, m in self.runs)}>"
 
 
-@checked
+@validated
 def load_run(directory: str | PathLike[str]) -> RunResult | Comparison:
     """Read a saved run directory (`pneubend run`, `RunResult.save`) or compare directory back.
 
@@ -464,7 +464,8 @@ def _metrics_html(runs: list[RunResult], caption: str) -> str:
     )
 
 
-def _empty_directory(directory: str | PathLike[str]) -> Path:
+def empty_directory(directory: str | PathLike[str]) -> Path:
+    """`directory`, made if missing; refused (nothing written) if it exists and is not an empty directory."""
     directory = Path(directory)
     if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
         raise InputError(f"{directory}: exists and is not an empty directory; save into a new one")

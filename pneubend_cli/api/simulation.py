@@ -8,15 +8,15 @@ the manifest with how the run ended, metrics.json and figures. `compare` (and
 `pneubend compare`) runs `experiment.compare.run_compare` the same way.
 """
 
-from collections.abc import Sequence, Sized
+from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 
 from pneubend_cli.analysis.metrics import check_skip, skip_ticks
-from pneubend_cli.api.arguments import checked
-from pneubend_cli.api.configs import ConfigSource, PlantSource, configured, method_of, new_work_dir, with_seed
+from pneubend_cli.api.arguments import validated
+from pneubend_cli.api.configs import ConfigSource, PlantSource, Seed, configured, method_of, new_work_dir, with_seed
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
@@ -36,13 +36,13 @@ ARRAY_REFERENCE_NAME = "array"
 LOG_WIDTH = 16
 
 
-@checked
+@validated
 def simulate(
     config: ConfigSource = None,
     *,
     method: Method | str | None = None,
     reference: ReferenceSource | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     params: PlantSource = None,
@@ -134,13 +134,13 @@ def simulate(
     return RunResult.of(outcome)
 
 
-@checked
+@validated
 def compare(
     config: ConfigSource = None,
     *,
     methods: Sequence[Method | str] | None = None,
     references: Sequence[ReferenceSource] | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     params: PlantSource = None,
@@ -293,16 +293,11 @@ def _reference(
 
 
 def _angles(source: Sequence[float] | np.ndarray, dt_s: float, theta_max_deg: float) -> np.ndarray:
-    length = source.size if isinstance(source, np.ndarray) else len(source) if isinstance(source, Sized) else 0
-    check_ticks(length, dt_s, "reference (an array, one angle per tick)")
-    try:
-        angles = np.array(source, dtype=np.float64)
-    except OverflowError:
-        raise InputError("reference: a number too large for a float (beyond 1.8e308)") from None
-    except (TypeError, ValueError):
-        raise InputError(
-            f"reference: expected a name, a CSV path or angles in deg, got {type(source).__name__}"
-        ) from None
+    """A reference given tick by tick (its type validated: numbers, or an array), checked as angles."""
+    check_ticks(source.size if isinstance(source, np.ndarray) else len(source), dt_s, "reference (one angle per tick)")
+    if isinstance(source, np.ndarray) and source.dtype.kind not in "iuf":
+        raise InputError(f"reference: an array of {source.dtype}; expected an array of real numbers (deg)")
+    angles = np.array(source, dtype=np.float64)
     if angles.ndim != 1 or angles.size == 0:
         raise InputError(f"reference: expected a 1-D array of angles (deg), one per tick; got shape {angles.shape}")
     bad = np.flatnonzero(~np.isfinite(angles) | (angles < 0.0) | (angles > theta_max_deg))

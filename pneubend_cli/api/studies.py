@@ -13,11 +13,11 @@ from dataclasses import replace
 from os import PathLike
 from pathlib import Path
 
-from pneubend_cli.api.arguments import checked
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.api.configs import (
     ConfigSource,
     PlantSource,
-    checked_seed,
+    Seed,
     configured,
     method_of,
     new_work_dir,
@@ -35,12 +35,12 @@ from pneubend_cli.experiment import identify as identify_study
 DEFAULT_OUT = "results"
 
 
-@checked
+@validated
 def identify(
     config: ConfigSource = None,
     *,
     out: str | PathLike[str] | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     backend: str | None = None,
@@ -159,7 +159,7 @@ def _identify_csv(
     return identify_study.identify_from_csv(config, record, source, run_dir)
 
 
-@checked
+@validated
 def tune(
     config: ConfigSource = None,
     *,
@@ -171,7 +171,7 @@ def tune(
     storage: str | None = None,
     study: str | None = None,
     jobs: int | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
@@ -247,7 +247,7 @@ def tune(
     threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
-        threads, checked_seed(seed), allow_rig, repeats,
+        threads, seed, allow_rig, repeats,
     )  # fmt: skip
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
@@ -263,7 +263,7 @@ def tune(
     )
 
 
-@checked
+@validated
 def robust(
     config: ConfigSource = None,
     *,
@@ -273,7 +273,7 @@ def robust(
     references: Sequence[str] | None = None,
     jobs: int | None = None,
     scheduler: str | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
@@ -335,9 +335,7 @@ def robust(
     names = [m.value if isinstance(m, Method) else m for m in methods] if methods else DEFAULT_METHODS
     chosen = list(dict.fromkeys(names))
     local_jobs = check_local_jobs(jobs, scheduler)
-    plan = robust_plan(
-        loaded.config, loaded.base_dir, variations, chosen, _listed(references), samples, checked_seed(seed)
-    )
+    plan = robust_plan(loaded.config, loaded.base_dir, variations, chosen, _listed(references), samples, seed)
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
         plan = replace(plan, nominal=ready_inverse_model(plan.nominal, parent, shown.note))
@@ -357,4 +355,4 @@ def robust(
 
 
 def _listed(names: Sequence[str] | None) -> list[str] | None:
-    return None if names is None else [str(name) for name in names]
+    return None if names is None else list(names)

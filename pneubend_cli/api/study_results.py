@@ -8,14 +8,15 @@ always writes its directory while it runs, so ``save`` copies it.
 """
 
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from pneubend_cli.api.arguments import checked
+from pneubend_cli.api.arguments import validated
+from pneubend_cli.api.results import empty_directory
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment import identify as identify_study
@@ -44,8 +45,30 @@ IDENTIFY_KINDS = identify_study.IDENTIFY_FIGURES
 ROBUST_KINDS = ("metrics", "ratios")
 
 
+class _StudyResult:
+    """What every study's result shares: the directory the study wrote, its columns' units, and `save`."""
+
+    directory: Path
+
+    @property
+    def units(self) -> dict[str, str]:
+        """The unit of each column of the study's tables (a column not named has no unit)."""
+        return dict(STUDY_UNITS)
+
+    @validated
+    def save(self, directory: str | PathLike[str]) -> Path:
+        """Copy the study's directory to `directory`, which must not exist or be empty.
+
+        Returns
+        -------
+        pathlib.Path
+            `directory`.
+        """
+        return Path(shutil.copytree(self.directory, empty_directory(directory), dirs_exist_ok=True))
+
+
 @dataclass(frozen=True, repr=False, eq=False)
-class IdentifyResult:
+class IdentifyResult(_StudyResult):
     """An identification of the actuator's hysteresis (`identify`).
 
     Attributes
@@ -77,7 +100,6 @@ class IdentifyResult:
 
     directory: Path
     analysis: identify_study.IdentifyResult
-    units: dict[str, str] = field(default_factory=lambda: dict(STUDY_UNITS))
 
     @property
     def table(self) -> pd.DataFrame:
@@ -115,23 +137,12 @@ class IdentifyResult:
             raise InputError(f"figure kind {kind!r}: expected one of {', '.join(IDENTIFY_KINDS)}")
         return identification_figure(self.directory, kind)
 
-    @checked
-    def save(self, directory: str | PathLike[str]) -> Path:
-        """Copy the identification directory to `directory`, which must not exist or be empty.
-
-        Returns
-        -------
-        pathlib.Path
-            `directory`.
-        """
-        return _copied(self.directory, directory)
-
     def __repr__(self) -> str:
         return f"<IdentifyResult {self.analysis.fitting.chosen.family} in {self.directory}>"
 
 
 @dataclass(frozen=True, repr=False, eq=False)
-class TuneResult:
+class TuneResult(_StudyResult):
     """A tuning study of each method's gains (`tune`).
 
     Attributes
@@ -171,7 +182,6 @@ class TuneResult:
     ranked_on: str
     lines: list[str]
     studies: pd.DataFrame
-    units: dict[str, str] = field(default_factory=lambda: dict(STUDY_UNITS))
 
     def to_pandas(self) -> pd.DataFrame:
         """Every trial of every method (Optuna's trials table, with a ``method`` column first)."""
@@ -210,23 +220,12 @@ class TuneResult:
         trials = pd.read_csv(self.directory / f"trials_{chosen}.csv")
         return report.history_figure(trials, Method(chosen).label)
 
-    @checked
-    def save(self, directory: str | PathLike[str]) -> Path:
-        """Copy the tune directory to `directory`, which must not exist or be empty.
-
-        Returns
-        -------
-        pathlib.Path
-            `directory`.
-        """
-        return _copied(self.directory, directory)
-
     def __repr__(self) -> str:
         return f"<TuneResult {' < '.join(self.ranking)} in {self.directory}>"
 
 
 @dataclass(frozen=True, repr=False, eq=False)
-class RobustResult:
+class RobustResult(_StudyResult):
     """A Monte Carlo study over plant variation (`robust`).
 
     Attributes
@@ -255,7 +254,6 @@ class RobustResult:
     table: pd.DataFrame
     samples: pd.DataFrame
     ratios: pd.DataFrame
-    units: dict[str, str] = field(default_factory=lambda: dict(STUDY_UNITS))
 
     def to_pandas(self) -> pd.DataFrame:
         """Every run: one row per plant, reference and method, its status and metrics."""
@@ -283,25 +281,5 @@ class RobustResult:
         figure = spread_figure if kind == "metrics" else ratio_figure
         return figure(self.samples, labels)
 
-    @checked
-    def save(self, directory: str | PathLike[str]) -> Path:
-        """Copy the robust directory to `directory`, which must not exist or be empty.
-
-        Returns
-        -------
-        pathlib.Path
-            `directory`.
-        """
-        return _copied(self.directory, directory)
-
     def __repr__(self) -> str:
         return f"<RobustResult of {len(self.samples)} runs in {self.directory}>"
-
-
-def _copied(source: Path, directory: str | PathLike[str]) -> Path:
-    """`source` copied into `directory`, refused (nothing written) if that exists and is not empty."""
-    target = Path(directory)
-    if target.exists() and (not target.is_dir() or any(target.iterdir())):
-        raise InputError(f"{target}: exists and is not an empty directory; save into a new one")
-    shutil.copytree(source, target, dirs_exist_ok=True)
-    return target
