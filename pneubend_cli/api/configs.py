@@ -14,6 +14,7 @@ from pneubend_cli.config.loading import OptionValue, config_from_mapping
 from pneubend_cli.config.loading import load_config as load_config_file
 from pneubend_cli.config.shipped import config_file
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import new_run_dir, timestamp
 from pneubend_cli.references.shipped import SHIPPED_REFERENCES
 
 if TYPE_CHECKING:
@@ -148,8 +149,6 @@ def new_work_dir(
 ) -> Path | None:
     """A new directory `<timestamp>_<stem>` under `out_dir` for an API function's work, told to `progress`
     (`Progress.started`); None (in memory) for no `out_dir`."""
-    from pneubend_cli.core.rundir import new_run_dir, timestamp
-
     if out_dir is None:
         return None
     directory = new_run_dir(out_dir, f"{timestamp()}_{stem}")

@@ -6,6 +6,7 @@ through the same writers: `RunResult.save` then `load_run` gives the same log ba
 """
 
 from dataclasses import dataclass
+from html import escape
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -289,7 +290,7 @@ class Comparison:
         >>> (saved / "report.html").is_file(), pb.load_run(saved).table.equals(comparison.table)
         (True, True)
         """
-        from pneubend_cli.experiment import compare as compare_dir
+        from pneubend_cli.experiment import compare as compare_dir  # matplotlib: not for a run in memory
         from pneubend_cli.report import write_report
 
         directory = empty_directory(directory)
@@ -451,8 +452,6 @@ def with_units(log: pd.DataFrame) -> pd.DataFrame:
 
 
 def _metrics_html(runs: list[RunResult], caption: str) -> str:
-    from html import escape
-
     head = "".join(f"<th>{escape(label)}</th>" for label in METRIC_LABELS.values())
     rows: list[str] = []
     for run in runs:

@@ -18,6 +18,7 @@ from pneubend_cli.analysis.metrics import check_skip, skip_ticks
 from pneubend_cli.api.arguments import validated
 from pneubend_cli.api.configs import ConfigSource, PlantSource, Seed, configured, method_of, new_work_dir, with_seed
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
+from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
@@ -25,6 +26,8 @@ from pneubend_cli.core.limits import IN_MEMORY_RUN_BYTES_PER_TICK
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
 from pneubend_cli.core.sizes import check_log_fits, check_memory, check_ticks
+from pneubend_cli.experiment.inverse_model import ready_inverse_model, with_model_path
+from pneubend_cli.experiment.run import DirectorySink, MemorySink, execute_run, resolve_run_config
 from pneubend_cli.references.config import CsvReference, ReferenceConfig
 from pneubend_cli.references.resolve import Reference, tracked_references
 
@@ -32,6 +35,8 @@ from pneubend_cli.references.resolve import Reference, tracked_references
 ReferenceSource = str | PathLike[str] | Sequence[float] | np.ndarray
 # The name of a reference given as an array.
 ARRAY_REFERENCE_NAME = "array"
+# The config of a reference given as an array, saved beside the run's config (`RunResult.save`).
+_ARRAY_CONFIG = CsvReference(kind="csv", name=ARRAY_REFERENCE_NAME, path=Path(ARRAY_REFERENCE_FILE))
 # Columns of a run's log, at most (LOG_COLUMNS and a backend's two): what a run directory's size is checked for.
 LOG_WIDTH = 16
 
@@ -112,13 +117,12 @@ def simulate(
     >>> pid.log[["t_s", "ref_deg", "angle_deg", "pressure_kpa", "valve_v"]].iloc[500].round(2).tolist()
     [1.0, 25.0, 25.22, 85.36, 5.11]
     """
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.run import DirectorySink, MemorySink, execute_run, resolve_run_config
-
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, params, backend)
     base = with_seed(loaded.config, seed)
-    ref_config, built = _reference(base, loaded.base_dir, reference)
+    ((ref_config, built),) = _references(
+        base, loaded.base_dir, [base.references[0].name if reference is None else reference]
+    )
     chosen = _method(method, base)
     base = _inverse_model_ready(base, [chosen], out, shown)
     out_dir = _out_dir(out, built.angle_deg.size, f"run of {built.name!r}")
@@ -186,9 +190,7 @@ def compare(
     >>> comparison.table[["reference", "method"]].values.tolist()
     [['array', 'pid'], ['array', 'ff_static']]
     """
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.compare import run_compare  # loads report.html's writers
-    from pneubend_cli.experiment.inverse_model import with_model_path
+    from pneubend_cli.experiment.compare import run_compare  # matplotlib (report.html's figures): not for simulate
 
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, params, backend)
@@ -227,8 +229,6 @@ def _inverse_model_ready(
 ) -> ExperimentConfig:
     """`config` with a checked inverse model if a method needs one: its file, or (writing under `out`) the
     twin identified first or its cached model."""
-    from pneubend_cli.experiment.inverse_model import ready_inverse_model
-
     if not any(m.inverse_feedforward for m in methods):
         return config
     return ready_inverse_model(config, None if out is None else Path(out), shown.note)
@@ -252,43 +252,28 @@ def _method(method: Method | str | None, config: ExperimentConfig) -> Method:
 def _references(
     config: ExperimentConfig, base_dir: Path, sources: Sequence[ReferenceSource] | None
 ) -> list[tuple[ReferenceConfig, Reference]]:
-    """Each reference's config (for the run's resolved config) and its angles at the control rate: names and
-    CSV files selected together (a name given twice runs once), arrays each as its own reference."""
+    """Each reference's config (for the run's resolved config) and its angles at the control rate, each
+    checked to outlast the settling window (metrics.skip_s): names and CSV files selected together (a name
+    given twice runs once; None: all the config's), arrays each as its own reference."""
     dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
     if sources is None or all(isinstance(source, str | PathLike) for source in sources):
         choices = None if sources is None else [str(source) for source in sources]
-        return _measurable(config, tracked_references(config.references, base_dir, choices, dt_s, theta_max_deg))
-    tracked = [_reference(config, base_dir, source) for source in sources]
-    names = [built.name for _, built in tracked]
-    if len(set(names)) != len(names):
-        raise InputError(f"references: expected distinct names, got {names}")
-    return tracked
-
-
-def _measurable(
-    config: ExperimentConfig, tracked: list[tuple[ReferenceConfig, Reference]]
-) -> list[tuple[ReferenceConfig, Reference]]:
-    """The references, each checked to outlast the settling window (metrics.skip_s) before anything is written."""
-    skip_s = config.metrics.skip_s
+        tracked = tracked_references(config.references, base_dir, choices, dt_s, theta_max_deg)
+    else:
+        tracked = []
+        for source in sources:
+            if isinstance(source, str | PathLike):
+                tracked += tracked_references(config.references, base_dir, [str(source)], dt_s, theta_max_deg)
+            else:
+                angles = _angles(source, dt_s, theta_max_deg)
+                tracked.append(
+                    (_ARRAY_CONFIG, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles"))
+                )
+        names = [built.name for _, built in tracked]
+        if len(set(names)) != len(names):
+            raise InputError(f"references: expected distinct names, got {names}")
     for _, built in tracked:
-        check_skip(skip_ticks(skip_s, config.controller.dt_s), built.angle_deg.size, built.name, skip_s)
-    return tracked
-
-
-def _reference(
-    config: ExperimentConfig, base_dir: Path, source: ReferenceSource | None
-) -> tuple[ReferenceConfig, Reference]:
-    """One reference: a name or CSV file (the config's first reference if None), or an array of angles."""
-    if source is None or isinstance(source, str | PathLike):
-        choice = config.references[0].name if source is None else str(source)
-        dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
-        (tracked,) = _measurable(config, tracked_references(config.references, base_dir, [choice], dt_s, theta_max_deg))
-        return tracked
-    angles = _angles(source, config.controller.dt_s, config.controller.tuner.theta_max_deg)
-    ref_config = CsvReference(kind="csv", name=ARRAY_REFERENCE_NAME, path=Path(ARRAY_REFERENCE_FILE))
-    (tracked,) = _measurable(
-        config, [(ref_config, Reference(ARRAY_REFERENCE_NAME, angles, f"array of {angles.size} angles"))]
-    )
+        check_skip(skip_ticks(config.metrics.skip_s, dt_s), built.angle_deg.size, built.name, config.metrics.skip_s)
     return tracked
 
 

@@ -24,12 +24,21 @@ from pneubend_cli.api.configs import (
     with_seed,
 )
 from pneubend_cli.api.study_results import IdentifyResult, RobustResult, TuneResult
+from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
+from pneubend_cli.core.rundir import new_run_dir, timestamp
+from pneubend_cli.core.sizes import check_study_limit
 from pneubend_cli.experiment import identify as identify_study
+from pneubend_cli.experiment.inverse_model import ready_inverse_model
+from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
+from pneubend_cli.experiment.sweep import check_jobs, default_jobs
+from pneubend_cli.experiment.variation import default_variations, parse_variation
+from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
+from pneubend_cli.identification.record import input_reversals, read_identification_csv, twin_misfit
 
 # Where a study writes when `out` is None: a directory of the working directory, as the commands' --out.
 DEFAULT_OUT = "results"
@@ -87,8 +96,6 @@ def identify(
     >>> sorted(p.name for p in result.directory.glob("*.json"))
     ['hysteresis_model.json', 'manifest.json']
     """
-    from pneubend_cli.backends.factory import make_backend
-
     shown = progress_of(progress)
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if from_csv is not None:
@@ -125,22 +132,15 @@ def _identify_csv(
     held_out_from: float | None,
 ) -> identify_study.IdentifyResult:
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
-    from pneubend_cli.experiment.identify import (
-        check_identify_csv_file,
-        check_identify_samples,
-        time_unit_of,
-    )
-    from pneubend_cli.identification.record import input_reversals, read_identification_csv, twin_misfit
-
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
     settings = config.identify
-    check_identify_csv_file(path)
-    time_unit = time_unit_of(time_col, time_unit) if time_col else "s"
+    identify_study.check_identify_csv_file(path)
+    time_unit = identify_study.time_unit_of(time_col, time_unit) if time_col else "s"
     record = read_identification_csv(
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )
-    check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
+    identify_study.check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
     if held_out_from is None:
         reversals = len(input_reversals(record.pressure_kpa, settings.min_reversal_swing_fraction))
         if reversals < 2:  # the families are then compared by cross-validation over branches
@@ -230,9 +230,7 @@ def tune(
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.sweep import check_jobs, default_jobs
-    from pneubend_cli.experiment.tune import check_request, run_tune
+    from pneubend_cli.experiment.tune import check_request, run_tune  # Optuna (seconds): for tune alone
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
 
     shown = progress_of(progress)
@@ -322,12 +320,6 @@ def robust(
     >>> result.table[["reference", "method"]].values.tolist()
     [['s2', 'pid'], ['s2', 'two_dof']]
     """
-    from pneubend_cli.core.rundir import new_run_dir, timestamp
-    from pneubend_cli.core.sizes import check_study_limit
-    from pneubend_cli.experiment.inverse_model import ready_inverse_model
-    from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
-    from pneubend_cli.experiment.variation import default_variations, parse_variation
-    from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, None, None)

@@ -20,7 +20,10 @@ from pneubend_cli.api.results import empty_directory
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment import identify as identify_study
+from pneubend_cli.experiment.robust import METHODS
 from pneubend_cli.identification.modelfile import MODEL_FILE
+from pneubend_cli.plots.robust import ratio_figure, spread_figure
+from pneubend_cli.plots.saved import identification_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -131,8 +134,6 @@ class IdentifyResult(_StudyResult):
         -------
         matplotlib.figure.Figure
         """
-        from pneubend_cli.plots.saved import identification_figure  # matplotlib: on use
-
         if kind not in IDENTIFY_KINDS:
             raise InputError(f"figure kind {kind!r}: expected one of {', '.join(IDENTIFY_KINDS)}")
         return identification_figure(self.directory, kind)
@@ -207,7 +208,7 @@ class TuneResult(_StudyResult):
         -------
         matplotlib.figure.Figure
         """
-        from pneubend_cli.tuning import report  # matplotlib and Optuna: on use
+        from pneubend_cli.tuning import report  # Optuna (seconds): on use
 
         if kind == "comparison":
             return report.tuned_vs_paper_figure(pd.read_csv(self.directory / "comparison.csv"), self.ranked_on)
@@ -272,8 +273,6 @@ class RobustResult(_StudyResult):
         -------
         matplotlib.figure.Figure
         """
-        from pneubend_cli.experiment.robust import METHODS
-        from pneubend_cli.plots.robust import ratio_figure, spread_figure  # matplotlib: on use
 
         if kind not in ROBUST_KINDS:
             raise InputError(f"figure kind {kind!r}: expected one of {', '.join(ROBUST_KINDS)}")

@@ -28,7 +28,7 @@ from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
 from typer.core import TyperCommand, TyperGroup, TyperOption
 
-from pneubend_cli.api.configs import LoadedConfig
+from pneubend_cli.api.configs import LoadedConfig, loaded_config
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
@@ -288,8 +288,6 @@ def load(
     """The config as the API loads it (`loaded_config`) with the command line's plant fragments, --params
     files, --set overrides, --backend and --seed applied, in that order; each option is validated as the
     config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error."""
-    from pneubend_cli.api.configs import loaded_config
-
     options = [
         OptionValue(flag, field, value)
         for flag, field, value in (("--backend", "backend", backend), ("--seed", "seed", seed))

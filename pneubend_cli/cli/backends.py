@@ -2,6 +2,7 @@
 
 import typer
 
+from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.cli.app import (
     EXIT_FAULT,
     BackendOption,
@@ -22,8 +23,7 @@ def check_backend(config_path: ConfigArgument, backend: BackendOption = None, ov
     The fill is brief (1 V above the valve neutral for 0.1 s). Exits 0 when every check holds, 3 when one
     does not (the backend is vented and closed either way), 2 for a config or backend that cannot be opened.
     """
-    from pneubend_cli.backends.conformance import check_backend as run_checks
-    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.backends.conformance import check_backend as run_checks  # numpy: not for --help
 
     with reported_errors():
         config = load(config_path, overrides, backend=backend).config

@@ -108,7 +108,7 @@ def compare(
         result = compare_methods(
             config, methods=method, references=references, model=model, out=out, progress=progress, keep_log=not no_log
         )
-    from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION
+    from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION  # numpy: not for --help
     from pneubend_cli.analysis.paper_tables import PAPER_TABLES
     from pneubend_cli.analysis.tables import console_table
 
@@ -130,7 +130,7 @@ def references(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing CSV files.")] = False,
 ) -> None:
     """Write every reference of a config (generators included) as a `t_s,angle_deg` CSV at the control rate."""
-    from pneubend_cli.references.resolve import export_references, tracked_references
+    from pneubend_cli.references.resolve import export_references, tracked_references  # numpy: not for --help
 
     with reported_errors():
         config = load(config_path, None).config

@@ -36,7 +36,7 @@ def plot(
     """Regenerate figures from saved logs alone: tracking (Figs. 5, 7), error, pressure (Fig. 6), gains (Fig. 8),
     loop (Fig. 3b); for identify directories also hysteresis (Fig. 3), deadzones and fit; with --model, a
     fitted hysteresis model driven by each log's measured input over its loop."""
-    from pneubend_cli.plots.saved import regenerate_figures
+    from pneubend_cli.plots.saved import regenerate_figures  # matplotlib: not for --help
 
     target = out if out is not None or len(directories) != 1 else directories[0]
     existing = _files_in(target)

@@ -21,6 +21,7 @@ from pneubend_cli.cli.app import (
     only_with,
     reported,
 )
+from pneubend_cli.config.identify import IdentifyConfig
 from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.number_text import number_problem, parse_int
@@ -118,8 +119,6 @@ def _csv_only(input_col, output_col, time_col, time_unit, held_out_from) -> dict
 
 def _with_analysis_options(config, model, smoothing, threshold, threshold_fraction):
     """The config with identify's analysis options applied, validated as the config's own fields."""
-    from pneubend_cli.config.identify import IdentifyConfig
-
     update = {}
     if model is not None:
         update["model"] = model
@@ -157,6 +156,7 @@ def _unit_text(unit: str | None) -> str:
 
 
 def _report(result) -> None:
+    # numpy and pandas: not for --help
     from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table, fit_console_table
 
     if result.skipped_angles_deg:

@@ -28,7 +28,7 @@ def import_log(
     """Score logs from any loop with pneubend's metrics; write their figures, a summary.csv across them and
     report.html. The sample rate is inferred; irregular sampling (an interval more than 1 % off the mean)
     is refused at its row."""
-    from pneubend_cli.api.logs import import_logs
+    from pneubend_cli.api.logs import import_logs  # pandas: not for --help
 
     with reported_errors():
         directory = import_logs(files, columns, labels or (), out)

@@ -20,7 +20,7 @@ def report(
 ) -> None:
     """Rebuild each directory's report.html (tables beside the paper's, figures, config, provenance) from its files
     alone: one self-contained page to open in a browser or print."""
-    from pneubend_cli.report import write_report
+    from pneubend_cli.report import write_report  # matplotlib: not for --help
 
     with reported_errors():
         for directory in directories:

@@ -50,13 +50,13 @@ def robust(
     """Monte Carlo over plant variation: every method on the same sampled plants, medians and paired ratios with CIs."""
     progress = CommandProgress(yes=yes)
     with reported(progress):
-        from pneubend_cli.api.studies import robust as robust_study
+        from pneubend_cli.api.studies import robust as robust_study  # numba and the rest: once the config is valid
 
         result = robust_study(
             config_path, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
             scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
         )  # fmt: skip
-    from pneubend_cli.analysis.robustness import markdown_summary
+    from pneubend_cli.analysis.robustness import markdown_summary  # pandas: not for --help
     from pneubend_cli.experiment.robust import METHODS
 
     labels = {name: METHODS[name].label for name in result.table["method"].unique()}

@@ -22,6 +22,8 @@ from pneubend_cli.cli.app import (
 )
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import new_run_dir, timestamp
+from pneubend_cli.core.sizes import check_study_runs
 
 
 @app.command()
@@ -47,9 +49,7 @@ def sweep(
     scheduler: SchedulerOption = None,
 ) -> None:
     """Every method on every reference at each point of a grid of config settings, in parallel."""
-    from pneubend_cli.core.rundir import new_run_dir, timestamp
-    from pneubend_cli.core.sizes import check_study_runs
-    from pneubend_cli.experiment.sweep import (
+    from pneubend_cli.experiment.sweep import (  # numpy, pandas, numba: not for --help
         check_jobs,
         default_jobs,
         parse_axis,

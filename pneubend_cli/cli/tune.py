@@ -78,7 +78,7 @@ def tune(
             config, methods=method, trials=trials, budget_s=budget_s, train=train, test=test, storage=storage,
             study=study, jobs=jobs, seed=seed, out=out, allow_rig=allow_rig, repeats=repeats, progress=progress,
         )  # fmt: skip
-    from pneubend_cli.tuning.report import UNITS, formatted_table
+    from pneubend_cli.tuning.report import UNITS, formatted_table  # Optuna: not for --help
 
     console.print(formatted_table(result.table).to_string(), soft_wrap=True, highlight=False)
     console.print(UNITS, highlight=False, soft_wrap=True)
