@@ -13,34 +13,43 @@ from dataclasses import replace
 from os import PathLike
 from pathlib import Path
 
-from pneubend_cli.api.arguments import checked
+from pneubend_cli.api.arguments import validated
 from pneubend_cli.api.configs import (
     ConfigSource,
     PlantSource,
-    checked_seed,
+    Seed,
     configured,
     method_of,
     new_work_dir,
     with_seed,
 )
 from pneubend_cli.api.study_results import STUDY_UNITS, IdentifyResult, RobustResult, TuneResult
+from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
+from pneubend_cli.core.rundir import new_run_dir, timestamp
+from pneubend_cli.core.sizes import check_study_limit
 from pneubend_cli.experiment import identify as identify_study
+from pneubend_cli.experiment.inverse_model import ready_inverse_model
+from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
+from pneubend_cli.experiment.sweep import check_jobs, default_jobs
+from pneubend_cli.experiment.variation import default_variations, parse_variation
+from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
+from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 
 # Where a study writes when `out` is None: a directory of the working directory, as the commands' --out.
 DEFAULT_OUT = "results"
 
 
-@checked
+@validated
 def identify(
     config: ConfigSource = None,
     *,
     out: str | PathLike[str] | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
     backend: str | None = None,
@@ -87,8 +96,6 @@ def identify(
     >>> sorted(p.name for p in result.directory.glob("*.json"))
     ['hysteresis_model.json', 'manifest.json']
     """
-    from pneubend_cli.backends.factory import make_backend
-
     shown = progress_of(progress)
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if from_csv is not None:
@@ -125,22 +132,15 @@ def _identify_csv(
     held_out_from: float | None,
 ) -> identify_study.IdentifyResult:
     """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
-    from pneubend_cli.experiment.identify import (
-        check_identify_csv_file,
-        check_identify_samples,
-        time_unit_of,
-    )
-    from pneubend_cli.identification.record import read_identification_csv, twin_misfit
-
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
     settings = config.identify
-    check_identify_csv_file(path)
-    time_unit = time_unit_of(time_col, time_unit) if time_col else "s"
+    identify_study.check_identify_csv_file(path)
+    time_unit = identify_study.time_unit_of(time_col, time_unit) if time_col else "s"
     record = read_identification_csv(
         path, input_col, output_col, time_col, held_out_from, settings.min_reversal_swing_fraction, time_unit
     )
-    check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
+    identify_study.check_identify_samples(record.pressure_kpa.size, f"{path}: {record.pressure_kpa.size:,} rows")
     if settings.model == "twin":
         fitted = ~record.held_out
         misfit = twin_misfit(input_col, output_col, record.pressure_kpa[fitted], record.angle_deg[fitted])
@@ -152,7 +152,7 @@ def _identify_csv(
     return identify_study.identify_from_csv(config, record, source, run_dir)
 
 
-@checked
+@validated
 def tune(
     config: ConfigSource = None,
     *,
@@ -164,7 +164,7 @@ def tune(
     storage: str | None = None,
     study: str | None = None,
     jobs: int | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
@@ -223,9 +223,7 @@ def tune(
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.sweep import check_jobs, default_jobs
-    from pneubend_cli.experiment.tune import check_request, run_tune
+    from pneubend_cli.experiment.tune import check_request, run_tune  # Optuna (seconds): for tune alone
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
 
     shown = progress_of(progress)
@@ -240,7 +238,7 @@ def tune(
     threads = check_jobs(jobs if jobs is not None else 1 if on_rig else default_jobs())
     request = prepare_request(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
-        threads, checked_seed(seed), allow_rig, repeats,
+        threads, seed, allow_rig, repeats,
     )  # fmt: skip
     check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
@@ -256,7 +254,7 @@ def tune(
     )
 
 
-@checked
+@validated
 def robust(
     config: ConfigSource = None,
     *,
@@ -266,7 +264,7 @@ def robust(
     references: Sequence[str] | None = None,
     jobs: int | None = None,
     scheduler: str | None = None,
-    seed: int | None = None,
+    seed: Seed | None = None,
     out: str | PathLike[str] | None = None,
     overrides: Sequence[str] = (),
     plant: PlantSource = None,
@@ -315,12 +313,6 @@ def robust(
     >>> result.table[["reference", "method"]].values.tolist()
     [['s2', 'pid'], ['s2', 'two_dof']]
     """
-    from pneubend_cli.core.rundir import new_run_dir, timestamp
-    from pneubend_cli.core.sizes import check_study_limit
-    from pneubend_cli.experiment.inverse_model import ready_inverse_model
-    from pneubend_cli.experiment.robust import DEFAULT_METHODS, INVERSE_METHOD_NAMES, robust_plan, run_robust
-    from pneubend_cli.experiment.variation import default_variations, parse_variation
-    from pneubend_cli.experiment.workers import ProcessRunner, check_local_jobs, open_runner
 
     shown = progress_of(progress)
     loaded = configured(config, overrides, plant, None, None)
@@ -328,9 +320,7 @@ def robust(
     names = [m.value if isinstance(m, Method) else m for m in methods] if methods else DEFAULT_METHODS
     chosen = list(dict.fromkeys(names))
     local_jobs = check_local_jobs(jobs, scheduler)
-    plan = robust_plan(
-        loaded.config, loaded.base_dir, variations, chosen, _listed(references), samples, checked_seed(seed)
-    )
+    plan = robust_plan(loaded.config, loaded.base_dir, variations, chosen, _listed(references), samples, seed)
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if any(name in INVERSE_METHOD_NAMES for name in chosen):  # identified once, on the nominal plant
         plan = replace(plan, nominal=ready_inverse_model(plan.nominal, parent, shown.note))
@@ -350,4 +340,4 @@ def robust(
 
 
 def _listed(names: Sequence[str] | None) -> list[str] | None:
-    return None if names is None else [str(name) for name in names]
+    return None if names is None else list(names)
