@@ -1,8 +1,8 @@
 """Bad input, class by class: text encodings, YAML, options, output paths, and errors that name the right place.
 
 Each class is exercised through the function that handles it for every input of that
-kind (many cases, fast), and through the real command line for the exit code, the
-absence of a traceback and the absence of any output directory.
+kind (many cases, fast), and once per class through the real command line for the exit
+code, the location named and the absence of any output directory.
 """
 
 import codecs
@@ -416,130 +416,54 @@ def test_a_saved_log_keeps_nan_cells(tmp_path):
     assert frame["angle_deg"].isna().tolist() == [True, False]
 
 
-# --- Through the command line: exit 2, no traceback, nothing written ---------------------------------
+# --- Through the command line: one refusal of each class, by exit code, location and nothing written ---------------
 
 
 def cli_cases(tmp: Path) -> list[tuple[list, str]]:
+    """(arguments, the location the refusal must name): one case for each class of refusal; the rules of each
+    class are tested at their validators above and below."""
     good = write(tmp / "good.yaml", CONFIG)
     fifo = tmp / "fifo.yaml"
     os.mkfifo(fifo)
     afile = write(tmp / "afile.txt", "x")
-    run_dir = tmp / "saved_run"
-    run_dir.mkdir()
-    write(run_dir / "manifest.json", json.dumps({"method": "pid", "reference": "s5"}))
-    write(run_dir / "log.csv", LOG_HEADER + "0,1,1,0,5\n0.002,1,abc,0,5\n")
     return [
-        (["run", write(tmp / "u16.yaml", CONFIG.encode("utf-16"))], "u16.yaml:1: config is UTF-16 text"),
-        (
-            ["run", good, "--plant", write(tmp / "p.yaml", b"plant:\n  \xff: 1\n")],
-            "p.yaml:2:3: plant fragment is not UTF-8",
-        ),
-        (
-            ["run", good, "-t", write(tmp / "r.csv", "t_s,angle_deg\n0,1\n0.002,2\xe9\n".encode("latin-1"))],
-            "r.csv:3:8:",
-        ),
-        (["plot", run_dir], "log.csv:3: angle_deg='abc' is not a number"),
-        (
-            ["run", good, "--plant", write(tmp / "n.yaml", "plant:\n  null: 1\n")],
-            "n.yaml:2:3: invalid YAML: key 'null' at line 2 is read as null",
-        ),
-        (
-            ["run", write(tmp / "dup.yaml", CONFIG + "controller:\n  method: pid\n  method: ff_static\n")],
-            "dup.yaml:8:3:",
-        ),
-        (["run", write(tmp / "bl.yaml", nested_aliases(9) + CONFIG)], "aliases expand the document"),
-        (["run", "/dev/zero"], "/dev/zero: not a regular file"),
-        (["run", fifo], "fifo.yaml: not a regular file"),
-        (["run", good, "--seed", "-3"], "--seed -3: seed: Input should be greater than or equal to 0"),
-        (["compare", good, "-m", "pid", "--seed", "-1"], "--seed -1: seed"),
-        (
-            ["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "-5", "--shm", tmp / "shm"],
-            "--fault-after-s -5.0: Input should be greater",
-        ),
-        (
-            ["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "nan", "--shm", tmp / "shm"],
-            "--fault-after-s nan: Input should be a finite",
-        ),
-        (["run", good, "--out", ""], "Invalid value for '--out'"),
-        (["run", good, "--out", afile], "afile.txt: not a directory"),
-        (["references", good, "--out", afile / "sub"], "(" + str(afile) + " is a file)"),
-        (
-            ["compare", good, "-m", "pid", "-t", "s5", "-t", write(tmp / "s5.csv", REFERENCE_CSV)],
-            "two references named 's5'",
-        ),
-        (
-            ["run", good, "--plant", write(tmp / "bad.yaml", "plant:\n  valve:\n    bogus: 1\n")],
-            "bad.yaml:3: plant.valve.bogus",
-        ),
-        (
-            [
-                "run",
-                write(tmp / "range.yaml", "references:\n  - {kind: sine, name: s, duration_s: 1, offset_deg: 70}\n"),
-            ],
-            "range.yaml:2: references.0",
-        ),
-        (["plot", afile], "afile.txt: is a file; expected a run, compare or identify directory"),
-        (["run", good, "--out", tmp / ("d" * 300)], "cannot be a directory (File name too long)"),
-        (["robust", good, "-m", "pid", "--samples", "2", "--seed", "-1"], "seed -1: expected a whole number from 0"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--seed", str(2**32)], "seed 4294967296: expected a whole"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:"], "expected journal:FILE"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{tmp}"], "not a directory"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "sqlite:///"], "an in-memory study is lost"),
-        (["robust", good, "-n", "2", "--vary", "plant.valve.neutral_v=normal(\u0665,1)"], "is not a distribution"),
-        (["run", good, "--seed", "1", "--seed", "2"], "error: pneubend run: option --seed given more than once"),
-        (["run", good, "--bogus"], "error: pneubend run: No such option: --bogus"),
-        (["bogus"], "error: pneubend: No such command 'bogus'"),
-        (["run", good, "-t", ""], "reference '': empty; give a reference name from the config or a CSV file"),
-        (["run", good, "--out", "~no-such-user-here/x"], "no home directory for '~no-such-user-here'"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--storage", f"journal:{good}"], "is not an Optuna journal"),
-        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:/dev/null"], "is not an Optuna journal"),
-        (
-            [
-                "tune",
-                good,
-                "-m",
-                "pid",
-                "--trials",
-                "1",
-                "--storage",
-                "journal:" + str(write(tmp / "j.txt", JSON_TEXT)),
-            ],
-            "is not an Optuna journal",
-        ),
-        (
-            ["run", good, "--params", write(tmp / "pa.yaml", "seed: 5\n"), "--seed", "1"],
-            "seed is set by both " + str(tmp / "pa.yaml") + " and --seed 1",
-        ),
-        (
-            ["run", write(tmp / "esc.yaml", CONFIG + '"x\\nerror: fake\\e[31mRED": 1\n')],
-            "esc.yaml:6: x\\nerror: fake\\x1b[31mRED: unknown section",
-        ),
-        (["run", write(tmp / "int.yaml", CONFIG.replace("seed: 0", "seed: !!int 0.6"))], "'0.6' is not a whole number"),
-        (["run", write(tmp / "wseed.yaml", WAYPOINTS_SEED)], "references.0.seed: Input should be less than 4294967296"),
-        (
-            ["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
-            "wide.csv:3: not a CSV row the reader can take (field larger than field limit",
-        ),
-        (
-            ["run", write(tmp / "long.yaml", f"references:\n  - {{kind: sine, name: {'s' * 101}, duration_s: 1}}\n")],
-            "long.yaml:2: references.0.name: String should have at most 100 characters",
-        ),
-    ]
+        (["run", write(tmp / "u16.yaml", CONFIG.encode("utf-16"))], "u16.yaml:1"),  # encoding
+        (["run", write(tmp / "dup.yaml", CONFIG + "controller:\n  method: pid\n  method: ff_static\n")],
+         "dup.yaml:8:3"),  # YAML
+        (["run", fifo], "fifo.yaml:"),  # no regular file (opening it would block)
+        (["run", write(tmp / "esc.yaml", CONFIG + '"x\\nerror: fake\\e[31mRED": 1\n')], "esc.yaml:6"),
+        (["run", good, "--plant", write(tmp / "bad.yaml", "plant:\n  valve:\n    bogus: 1\n")],
+         "bad.yaml:3: plant.valve.bogus"),  # a config field
+        (["run", good, "--seed", "-3"], "--seed -3"),  # an option validated as the field it sets
+        (["emulate-rig", good, "--fault", "stuck", "--fault-after-s", "nan", "--shm", tmp / "shm"],
+         "--fault-after-s nan"),  # an option that sets no config field
+        (["run", good, "-t", write(tmp / "wide.csv", "t_s,angle_deg\n0,1\n0.002," + "1" * 200_000 + "\n")],
+         "wide.csv:3"),  # a CSV row
+        (["run", good, "-t", ""], "reference ''"),  # a reference chosen
+        (["run", good, "--out", afile], "afile.txt"),  # an output directory
+        (["plot", afile], "afile.txt"),  # a saved directory read back
+        (["tune", good, "-m", "pid", "--trials", "1", "--storage", "journal:" + str(write(tmp / "j.txt", JSON_TEXT))],
+         "--storage journal:"),  # a study's storage
+        (["robust", good, "-n", "2", "--vary", "plant.valve.neutral_v=normal(\u0665,1)"], "--vary"),  # a variation
+        (["run", good, "--bogus"], "--bogus"),  # the command line's own grammar
+        (["bogus"], "'bogus'"),
+    ]  # fmt: skip
 
 
 def test_bad_inputs_through_the_command_line(tmp_path):
-    """Every case: exit 2, the expected message, no traceback, no output directory, in the working directory."""
+    """Every case: exit 2 (bad input, which is never a traceback), the location named, no output directory in the
+    working directory."""
     work = tmp_path / "work"
     work.mkdir()
     cases = cli_cases(tmp_path)
     with ThreadPoolExecutor(2) as pool:  # each process mostly waits on imports
         results = list(pool.map(lambda case: pneubend(*case[0], cwd=work), cases))
-    for (args, message), done in zip(cases, results):
+    for (args, location), done in zip(cases, results):
         context = f"pneubend {' '.join(map(str, args))}:\n{done.stderr}"
         assert done.returncode == 2, context
-        assert "Traceback" not in done.stderr, context
-        assert message in flattened(done.stderr), context
+        assert location in flattened(done.stderr), context
     assert list(work.iterdir()) == []
+    assert "\x1b" not in results[3].stderr  # a control character in the file is shown escaped
 
 
 def flattened(text: str) -> str:
@@ -560,7 +484,7 @@ def test_an_unwritable_out_fails_before_running(tmp_path):
         for args in (["run", good], ["references", good]):
             done = pneubend(*args, "--out", target, cwd=tmp_path)
             assert done.returncode == 2, done.stderr
-            assert "Traceback" not in done.stderr and str(target) in done.stderr, done.stderr
+            assert str(target) in done.stderr, done.stderr
         assert not target.exists() or list(target.iterdir()) == []
 
 
@@ -625,13 +549,10 @@ def test_the_controller_refuses_what_is_no_real_number_as_bad_input_and_keeps_it
 
 
 def test_an_identification_csv_past_the_sample_limit_is_refused_before_any_fit(tmp_path):
-    rows = MAX_IDENTIFY_SAMPLES + 1
-    pressure = 100.0 * (1.0 - np.abs(np.linspace(-3.0, 3.0, rows) % 2.0 - 1.0))
-    csv = tmp_path / "long.csv"
-    np.savetxt(csv, np.column_stack([pressure, 0.2 * pressure]), fmt="%.3f", delimiter=",", header="p,a", comments="")
+    csv = write(tmp_path / "long.csv", "p,a\n" + "0,0\n50,10\n100,20\n50,10\n" * (MAX_IDENTIFY_SAMPLES // 4 + 1))
     done = pneubend("identify", "--from-csv", csv, "--input-col", "p", "--output-col", "a", "--out", tmp_path / "o")
     assert done.returncode == 2 and str(csv) in done.stderr and f"{MAX_IDENTIFY_SAMPLES:,}" in done.stderr
-    assert "Traceback" not in done.stderr and not (tmp_path / "o").exists()
+    assert not (tmp_path / "o").exists()
 
 
 def test_an_identification_csv_larger_than_any_within_the_limit_is_refused_unread(tmp_path):
@@ -641,3 +562,70 @@ def test_an_identification_csv_larger_than_any_within_the_limit_is_refused_unrea
     with pytest.raises(InputError, match=f"{MAX_IDENTIFY_CSV_BYTES:,} bytes"):
         pb.identify(from_csv=csv, input_col="p", output_col="a", out=tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "config, fragment, location",
+    [
+        (CONFIG, "plant:\n  \xff: 1\n".encode("latin-1"), "p.yaml:2:3"),
+        (CONFIG.replace("seed: 0", "seed: !!int 0.6"), None, "c.yaml:1:7"),
+        (WAYPOINTS_SEED, None, "c.yaml:2: references.0.seed"),
+        (f"references:\n  - {{kind: sine, name: {'s' * 101}, duration_s: 1}}\n", None, "c.yaml:2: references.0.name"),
+    ],
+    ids=["fragment-not-utf8", "int-tag-on-a-fraction", "waypoint-seed-past-2**32", "name-past-100-characters"],
+)
+def test_a_config_is_refused_at_the_file_line_and_field_at_fault(tmp_path, config, fragment, location):
+    fragments = [] if fragment is None else [write(tmp_path / "p.yaml", fragment)]
+    with pytest.raises(InputError, match=re.escape(location)):
+        load_config(write(tmp_path / "c.yaml", config), [], fragments)
+
+
+def test_a_setting_given_by_a_params_file_and_an_option_names_both(tmp_path):
+    params = write(tmp_path / "pa.yaml", "seed: 5\n")
+    with pytest.raises(InputError, match=re.escape(f"{params} and --seed 1")):
+        load_config(
+            write(tmp_path / "c.yaml", CONFIG), options=[OptionValue("--seed", "seed", 1)], params_files=[params]
+        )
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32])
+def test_a_seed_outside_what_the_samplers_take_is_refused_naming_it(seed):
+    from pneubend_cli.api.configs import checked_seed
+
+    with pytest.raises(InputError, match=f"seed {seed}:"):
+        checked_seed(seed)
+
+
+@pytest.mark.parametrize("kind", ["empty", "no-such-user", "through-a-file", "name-too-long"])
+def test_an_output_directory_that_cannot_be_one_is_refused_naming_it(tmp_path, kind):
+    from pneubend_cli.core.output_dirs import output_parent
+
+    afile = write(tmp_path / "afile.txt", "x")
+    text = {"empty": "", "no-such-user": "~no-such-user-here/x", "through-a-file": str(afile / "sub"),
+            "name-too-long": str(tmp_path / ("d" * 300))}[kind]  # fmt: skip
+    with pytest.raises(InputError, match=re.escape(f"--out {text!r}" if kind == "empty" else f"--out {text}")):
+        output_parent(text, "--out")
+    assert sorted(tmp_path.iterdir()) == [afile]
+
+
+@pytest.mark.parametrize("kind", ["journal-without-file", "journal-a-directory", "in-memory", "journal-a-config",
+                                  "journal-a-device"])  # fmt: skip
+def test_a_storage_that_cannot_keep_a_study_is_refused_naming_it(tmp_path, kind):
+    from pneubend_cli.tuning.study import open_storage
+
+    config = write(tmp_path / "c.yaml", CONFIG)
+    url = {"journal-without-file": "journal:", "journal-a-directory": f"journal:{tmp_path}", "in-memory": "sqlite:///",
+           "journal-a-config": f"journal:{config}", "journal-a-device": "journal:/dev/null"}[kind]  # fmt: skip
+    with pytest.raises(InputError, match=re.escape("--storage ")):
+        open_storage(url, tmp_path)
+    assert list(tmp_path.iterdir()) == [config] and config.read_text() == CONFIG
+
+
+def test_a_fault_delay_must_be_a_time_from_zero():
+    from pneubend_cli.cli.app import checked_option
+    from pneubend_cli.hil.faults import FaultDelay
+
+    assert checked_option("--fault-after-s", 1.5, FaultDelay) == 1.5
+    for value in (-5.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match=re.escape(f"--fault-after-s {value!r}")):
+            checked_option("--fault-after-s", value, FaultDelay)
