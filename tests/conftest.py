@@ -13,6 +13,25 @@ from pneubend_cli.hil.library import SHM_ENV, build_library
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
 
+# With the suite spread over processes (pytest-xdist, `--dist loadgroup`), the tests of one group run one after
+# another in one process: the tutorials are one workflow in order, and the tests that pace ticks on this machine's
+# clock (emulated rigs, the real-time clock) must not compete with each other for the CPU.
+XDIST_GROUPS = {
+    "test_tutorials.py": "tutorials",
+    **dict.fromkeys(
+        ["test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_backend_conformance.py",
+         "test_realtime.py", "test_host_timing.py"],
+        "realtime",
+    ),
+}  # fmt: skip
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if group := XDIST_GROUPS.get(item.path.name):
+            item.add_marker(pytest.mark.xdist_group(group))
+
 
 @pytest.fixture(scope="session")
 def paper_config():
@@ -38,6 +57,29 @@ def twin_model_file(tmp_path_factory):
 def inverse_config(twin_model_file):
     """The paper config with the twin's true hysteresis model as the inverse-model methods' model."""
     return load_config(PAPER_CONFIG, [f"controller.inverse_model.path={twin_model_file}"])
+
+
+@pytest.fixture(scope="session")
+def short_reference(tmp_path_factory) -> Path:
+    """The first 5 s of the shipped short reference, as a CSV reference (named after its file)."""
+    import pandas as pd
+
+    path = tmp_path_factory.mktemp("ref") / "odd_name.csv"
+    shipped = pd.read_csv(ROOT / "trajectories" / "short_30s.csv")
+    shipped[shipped["t_s"] <= 5.0].to_csv(path, index=False)
+    return path
+
+
+@pytest.fixture(scope="session")
+def compare_dir(tmp_path_factory, short_reference) -> Path:
+    """A directory `pneubend compare` wrote: PID and 2DoF on the shipped short reference and `short_reference`.
+    Tests that change it work on a copy."""
+    out = tmp_path_factory.mktemp("compare")
+    done = pneubend(
+        "compare", PAPER_CONFIG, "-t", "short_30s", "-t", short_reference, "-m", "pid", "-m", "two_dof", "--out", out
+    )
+    assert done.returncode == 0, done.stderr
+    return only_dir(out)
 
 
 def pneubend(*args, cwd=ROOT):

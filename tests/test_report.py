@@ -20,31 +20,12 @@ from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report import write_report
 
 from browser import Chromium, chromium_or_skip
-from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend
+from conftest import PAPER_CONFIG, only_dir, pneubend
 
 # Reference names from a config are plain, but files can be edited: a name that would break a page that did
 # not escape it is written into the saved files of a finished comparison and sweep.
 ODD_NAME = 'odd<b>&"name"'
 METRICS = ["e_max_deg", "e_min_deg", "e_abs_ave_pct", "rmse_deg", "var_deg2"]
-
-
-@pytest.fixture(scope="module")
-def short_reference(tmp_path_factory) -> Path:
-    """The first 5 s of the shipped short reference."""
-    path = tmp_path_factory.mktemp("ref") / "odd_name.csv"
-    shipped = pd.read_csv(ROOT / "trajectories" / "short_30s.csv")
-    shipped[shipped["t_s"] <= 5.0].to_csv(path, index=False)
-    return path
-
-
-@pytest.fixture(scope="module")
-def compare_dir(tmp_path_factory, short_reference) -> Path:
-    out = tmp_path_factory.mktemp("compare")
-    done = pneubend(
-        "compare", PAPER_CONFIG, "-t", "short_30s", "-t", short_reference, "-m", "pid", "-m", "two_dof", "--out", out
-    )
-    assert done.returncode == 0, done.stderr
-    return only_dir(out)
 
 
 @pytest.fixture(scope="module")
