@@ -13,24 +13,26 @@ from pneubend_cli.hil.library import SHM_ENV, build_library
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
 
-# With the suite spread over processes (pytest-xdist, `--dist loadgroup`), the tests of one group run one after
-# another in one process: the tutorials are one workflow in order, and the tests that pace ticks on this machine's
-# clock (emulated rigs, the real-time clock) must not compete with each other for the CPU.
-XDIST_GROUPS = {
-    "test_tutorials.py": "tutorials",
-    **dict.fromkeys(
-        ["test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_backend_conformance.py",
-         "test_realtime.py", "test_host_timing.py"],
-        "realtime",
-    ),
-}  # fmt: skip
+# The suite in processes (pytest-xdist, `--dist loadfile`): the tests of a module run one after another in one
+# process, so that its module-scoped set-ups (a study, a server, a cluster) are made once and the tutorials run in
+# order; the modules that pace ticks on this machine's clock (emulated rigs, the real-time clock) count as one, so
+# that they never compete with each other for the CPU.
+REALTIME_MODULES = {"test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_backend_conformance.py",
+                    "test_realtime.py", "test_host_timing.py"}  # fmt: skip
 
 
-@pytest.hookimpl(tryfirst=True)
-def pytest_collection_modifyitems(items):
-    for item in items:
-        if group := XDIST_GROUPS.get(item.path.name):
-            item.add_marker(pytest.mark.xdist_group(group))
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    if config.getvalue("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class ModuleScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            module = nodeid.split("::", 1)[0]
+            return "real-time modules" if Path(module).name in REALTIME_MODULES else module
+
+    return ModuleScheduling(config, log)
 
 
 @pytest.fixture(scope="session")
