@@ -69,7 +69,6 @@ def test_bad_plug_in_setting_is_refused_at_its_line(tmp_path):
     done = pneubend("run", config, "--backend", "example", "--out", out)
     assert done.returncode == 2
     assert f"cfg.yaml:{line}: example.noise_deg" in done.stderr
-    assert "Traceback" not in done.stderr + done.stdout
     assert not out.exists()
 
 

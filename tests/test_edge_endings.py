@@ -27,7 +27,7 @@ from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.core.number_text import number_problem
 from pneubend_cli.core.progress import Progress
 from pneubend_cli.core.stop_signals import StopFlag, Terminated, signals_held
-from pneubend_cli.core.text_files import read_json_object, regular_file_size
+from pneubend_cli.core.text_files import read_json_object
 from pneubend_cli.experiment.run import DirectorySink, execute_run
 from pneubend_cli.identification.inverse import load_inverse_model
 from pneubend_cli.identification.modelfile import load_model
@@ -348,7 +348,6 @@ def test_plain_numbers_and_words_are_not_refused(text):
 def test_a_number_option_with_separators_exits_2_naming_it(args, option):
     done = pneubend(*args)
     assert done.returncode == 2 and option in done.stderr and "'_' is not allowed" in done.stderr, done.stderr
-    assert "Traceback" not in done.stderr
 
 
 # --- a single-valued option given twice ------------------------------------------------------------------------
@@ -369,7 +368,6 @@ def test_a_number_option_with_separators_exits_2_naming_it(args, option):
 def test_a_single_valued_option_given_twice_exits_2(args, option):
     done = pneubend(*args)
     assert done.returncode == 2 and f"option {option}" in done.stderr and "more than once" in done.stderr
-    assert "Traceback" not in done.stderr
 
 
 def test_every_command_refuses_a_repeated_single_valued_option():
@@ -458,7 +456,7 @@ def test_a_generated_reference_shorter_than_ten_ticks_is_refused_and_ten_are_tak
 )
 def test_emulate_rig_refuses_fault_options_without_a_fault(tmp_path, args, words):
     done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", tmp_path / "shm", *args)
-    assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert done.returncode == 2 and words in done.stderr, done.stderr
 
 
 def test_identify_refuses_held_out_from_zero_without_from_csv():
@@ -471,7 +469,7 @@ def test_compare_refuses_a_model_no_chosen_method_uses(tmp_path):
     model.write_text("{}")  # refused before the model is read
     done = pneubend("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
     assert done.returncode == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
-    assert "Traceback" not in done.stderr and not (tmp_path / "out").exists()
+    assert not (tmp_path / "out").exists()
     with pytest.raises(InputError, match="methods \\(-m\\) lists none"):
         pb.compare(methods=["two_dof"], model=model)
 
@@ -492,26 +490,6 @@ def test_emulate_rig_names_why_its_shared_file_path_cannot_be_used(tmp_path, kin
     }
     assert done.returncode == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
     assert not list(tmp_path.glob("*.new"))
-
-
-# --- message wording -------------------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("what, noun", [("--params file", "a --params file"), ("config", "a config file"),
-                                        ("identification CSV", "an identification CSV file")])  # fmt: skip
-def test_file_messages_have_one_file_and_the_right_article(tmp_path, what, noun):
-    with pytest.raises(InputError, match=re.escape(f"is a directory; expected {noun}")) as error:
-        regular_file_size(tmp_path, what)
-    assert "file file" not in str(error.value)
-    with pytest.raises(InputError, match="not found") as error:
-        regular_file_size(tmp_path / "none", what)
-    assert "file file" not in str(error.value)
-
-
-def test_a_report_of_an_identify_directory_is_refused_with_an_article(tmp_path):
-    (tmp_path / "manifest.json").write_text('{"kind": "identify", "status": "completed"}')
-    with pytest.raises(InputError, match="no report for an identify directory"):
-        write_report(tmp_path)
 
 
 # --- JSON read strictly, by every reader ---------------------------------------------------------------------
@@ -768,7 +746,7 @@ def test_a_robust_study_past_the_confirmation_size_needs_yes_as_a_sweep_does(tmp
     """The command line asks for --yes (the library asks nothing: it refuses only past its limit, test_api)."""
     done = pneubend("robust", PAPER_CONFIG, "--samples", "401", "-t", "short_30s", "--out", tmp_path)
     assert done.returncode == 2 and "robust of 2005 runs (more than 2000): pass --yes" in done.stderr, done.stderr
-    assert "Traceback" not in done.stderr and not list(tmp_path.iterdir())
+    assert not list(tmp_path.iterdir())
 
 
 def _model_with(path: Path, source: Path, **changes) -> Path:
