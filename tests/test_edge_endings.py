@@ -7,6 +7,7 @@ wrong kind, references too short to track, and options that mean something only 
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,9 +16,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
 import pneubend_cli as pb
 from pneubend_cli.backends.factory import make_backend
+from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.core.csv_columns import read_numeric_columns, read_numeric_table
@@ -36,6 +39,12 @@ from pneubend_cli.references.resolve import build_reference, csv_reference_confi
 from pneubend_cli.report import write_report
 
 from conftest import PAPER_CONFIG, pneubend
+
+
+def invoke(*args):
+    """The command line in this process, for a refusal that comes before anything runs (the refusals of each
+    class in a process of their own: test_bad_inputs)."""
+    return CliRunner().invoke(app, [str(arg) for arg in args])
 
 
 def test_a_signal_noted_inside_the_guard_is_raised_when_the_guarded_work_ends():
@@ -315,9 +324,9 @@ def test_a_number_in_another_notation_is_refused_everywhere(tmp_path, text, word
 
 
 def test_a_number_option_in_another_notation_exits_2_naming_it():
-    done = pneubend("run", PAPER_CONFIG, "--seed", "010")
+    done = invoke("run", PAPER_CONFIG, "--seed", "010")
     shown = " ".join(re.sub("[│╭╮╰╯─]", " ", done.stderr).split())  # without the usage-error box
-    assert done.returncode == 2 and "--seed '010': a whole number with a leading zero" in shown, done.stderr
+    assert done.exit_code == 2 and "--seed '010': a whole number with a leading zero" in shown, done.stderr
 
 
 @pytest.mark.parametrize("text", ["yes", "no", "on", "off", "true", "False"])
@@ -346,28 +355,11 @@ def test_plain_numbers_and_words_are_not_refused(text):
     ],
 )
 def test_a_number_option_with_separators_exits_2_naming_it(args, option):
-    done = pneubend(*args)
-    assert done.returncode == 2 and option in done.stderr and "'_' is not allowed" in done.stderr, done.stderr
+    done = invoke(*args)
+    assert done.exit_code == 2 and option in done.stderr and "'_' is not allowed" in done.stderr, done.stderr
 
 
 # --- a single-valued option given twice ------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    "args, option",
-    [
-        (["run", PAPER_CONFIG, "-t", "short_30s", "-t", "long_120s"], "--reference"),
-        (["run", PAPER_CONFIG, "-m", "pid", "--method", "two_dof"], "--method"),
-        (["run", PAPER_CONFIG, "--seed", "1", "--seed", "2"], "--seed"),
-        (["compare", PAPER_CONFIG, "--out", "a", "-o", "b"], "--out"),
-        (["identify", PAPER_CONFIG, "--backend", "sim", "--backend", "daq"], "--backend"),
-        (["robust", PAPER_CONFIG, "-n", "2", "--samples", "3"], "--samples"),
-        (["emulate-rig", PAPER_CONFIG, "--fault", "stuck", "--fault", "over-range"], "--fault"),
-    ],
-)
-def test_a_single_valued_option_given_twice_exits_2(args, option):
-    done = pneubend(*args)
-    assert done.returncode == 2 and f"option {option}" in done.stderr and "more than once" in done.stderr
 
 
 def test_every_command_refuses_a_repeated_single_valued_option():
@@ -455,20 +447,20 @@ def test_a_generated_reference_shorter_than_ten_ticks_is_refused_and_ten_are_tak
     ],
 )
 def test_emulate_rig_refuses_fault_options_without_a_fault(tmp_path, args, words):
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", tmp_path / "shm", *args)
-    assert done.returncode == 2 and words in done.stderr, done.stderr
+    done = invoke("emulate-rig", PAPER_CONFIG, "--shm", tmp_path / "shm", *args)
+    assert done.exit_code == 2 and words in done.stderr, done.stderr
 
 
 def test_identify_refuses_held_out_from_zero_without_from_csv():
-    done = pneubend("identify", PAPER_CONFIG, "--held-out-from", "0")
-    assert done.returncode == 2 and "--held-out-from: only with --from-csv FILE" in done.stderr
+    done = invoke("identify", PAPER_CONFIG, "--held-out-from", "0")
+    assert done.exit_code == 2 and "--held-out-from: only with --from-csv FILE" in done.stderr
 
 
 def test_compare_refuses_a_model_no_chosen_method_uses(tmp_path):
     model = tmp_path / "hysteresis_model.json"
     model.write_text("{}")  # refused before the model is read
-    done = pneubend("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
-    assert done.returncode == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
+    done = invoke("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
+    assert done.exit_code == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()
     with pytest.raises(InputError, match="methods \\(-m\\) lists none"):
         pb.compare(methods=["two_dof"], model=model)
@@ -482,13 +474,13 @@ def test_emulate_rig_names_why_its_shared_file_path_cannot_be_used(tmp_path, kin
         "missing parent": tmp_path / "no" / "shm",
         "parent is a file": tmp_path / "afile" / "shm",
     }
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm[kind])
+    done = invoke("emulate-rig", PAPER_CONFIG, "--shm", shm[kind])
     reason = {
         "directory": "is not a regular file",
         "missing parent": "does not exist",
         "parent is a file": "does not exist",
     }
-    assert done.returncode == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
+    assert done.exit_code == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
     assert not list(tmp_path.glob("*.new"))
 
 
@@ -556,13 +548,9 @@ def test_every_json_reader_reads_through_the_strict_reader(tmp_path, reader, mak
 
 
 @pytest.mark.parametrize("name", ["summary.csv", "config.yaml"])
-def test_a_report_reads_its_tables_and_config_through_the_one_reader(tmp_path, name):
+def test_a_report_reads_its_tables_and_config_through_the_one_reader(compare_dir, tmp_path, name):
     """A FIFO in place of a compare's summary or config is refused (it would block), not opened."""
-    config = tmp_path / "c.yaml"
-    config.write_text("references:\n  - {kind: sine, name: s5, duration_s: 0.2}\n")
-    done = pneubend("compare", config, "-m", "pid", "--out", tmp_path / "out")
-    assert done.returncode == 0, done.stderr
-    (directory,) = (tmp_path / "out").iterdir()
+    directory = shutil.copytree(compare_dir, tmp_path / compare_dir.name)
     (directory / name).unlink()
     os.mkfifo(directory / name)
     with pytest.raises(InputError, match=f"{name}: not a regular file"):
