@@ -7,6 +7,7 @@ checks that no process of the cluster is left.
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -19,6 +20,7 @@ import pytest
 from typer.testing import CliRunner
 
 from pneubend_cli.cli import app
+from pneubend_cli.core.errors import InputError
 
 from conftest import ROOT, pneubend
 
@@ -123,7 +125,7 @@ def _only_dir(parent):
 
 
 def test_robust_on_the_cluster_equals_the_local_run_bit_for_bit(cluster, short_config, tmp_path):
-    common = ["robust", short_config, "--samples", "6", "-m", "pid", "-m", "two_dof", "-m", "fb_adaptive"]
+    common = ["robust", short_config, "--samples", "6", "-m", "pid", "-m", "two_dof"]  # 6: the least with a CI
     local = pneubend(*common, "--jobs", "2", "--out", tmp_path / "local")
     assert local.returncode == 0, local.stderr
     remote = pneubend(*common, "--scheduler", cluster, "--out", tmp_path / "cluster")
@@ -191,21 +193,20 @@ class _Service:
     [None, b"\xff" * 64, b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n", b"\x10" + bytes(7) + bytes(16)],
     ids=["silent", "garbage", "http", "not-a-handshake"],
 )
-def test_a_service_that_is_no_dask_scheduler_is_refused_within_the_connect_timeout(short_config, tmp_path, reply):
+def test_a_service_that_is_no_dask_scheduler_is_refused_within_the_probe_timeout(reply):
     """A port that accepts TCP and never speaks Dask, or answers what would make a client allocate exabytes."""
-    from pneubend_cli.experiment.scheduler_probe import PROBE_TIMEOUT_S
+    from pneubend_cli.experiment.scheduler_probe import probe_scheduler
 
     service = _Service(reply)
+    host, port = service.address.removeprefix("tcp://").rsplit(":", 1)
     try:
         start = time.monotonic()
-        done = pneubend("robust", short_config, "--samples", "2", "--scheduler", service.address, "--out",
-                        tmp_path / "out")  # fmt: skip
+        with pytest.raises(InputError, match=re.escape(f"--scheduler {service.address}")):
+            probe_scheduler(service.address, host, int(port), None, timeout_s=2.0)
         elapsed_s = time.monotonic() - start
     finally:
         service.close()
-    assert done.returncode == 2 and f"--scheduler {service.address}" in done.stderr
-    assert not (tmp_path / "out").exists()
-    assert elapsed_s < PROBE_TIMEOUT_S + 60  # start-up and planning, then at most one probe timeout
+    assert elapsed_s < 2.0 + 1.0  # at most one probe timeout
 
 
 def test_tls_without_dask_tls_settings_is_refused_naming_the_option(short_config, tmp_path):

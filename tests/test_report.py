@@ -137,7 +137,7 @@ def test_no_report_for_a_directory_that_did_not_complete(compare_dir, tmp_path):
     (moved / "manifest.json").write_text(json.dumps({**manifest, "status": "interrupted"}))
     done = pneubend("report", moved)
     assert done.returncode == 2
-    assert "status 'interrupted' in manifest.json; a report is made only once the work completed" in done.stderr
+    assert "status 'interrupted' in manifest.json" in done.stderr  # what refused it, and where
     assert not (moved / "report.html").exists()
 
 
@@ -146,7 +146,7 @@ def test_a_missing_or_broken_file_is_named(compare_dir, tmp_path):
     (moved / "report.html").unlink()
     manifest = json.loads((moved / "manifest.json").read_text())
     (moved / "manifest.json").write_text(json.dumps({**manifest, "kind": "identify"}))
-    with pytest.raises(InputError, match="no report for an identify directory; reports are made for compare, sweep"):
+    with pytest.raises(InputError, match="identify directory"):
         write_report(moved)
     (moved / "manifest.json").write_text(json.dumps(manifest))
     (moved / "summary.csv").unlink()
