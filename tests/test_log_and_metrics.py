@@ -1,6 +1,7 @@
 """A run's log holds exactly what the loop computed, in every format and thinning; metrics see every tick."""
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -12,6 +13,7 @@ from pneubend_cli.analysis.metrics import RunningMetrics, tracking_metrics
 from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.log_formats import LOG_FILES, LOG_FORMATS
 from pneubend_cli.core.logfile import LogWriter
 from pneubend_cli.core.saved_logs import read_log
@@ -209,10 +211,9 @@ def test_a_compare_without_logs_keeps_its_tables_and_report(tmp_path):
 
 
 @pytest.mark.parametrize("setting", ["log.format=xml", "log.every=0", "log.every=1.5"])
-def test_a_log_setting_out_of_its_range_is_refused_at_its_field(tmp_path, setting):
-    done = pneubend("run", ROOT / "configs" / "paper.yaml", "--set", setting, "--out", tmp_path / "out")
-    assert done.returncode == 2 and setting.split("=")[0] in done.stderr
-    assert not (tmp_path / "out").exists()
+def test_a_log_setting_out_of_its_range_is_refused_at_its_field(setting):
+    with pytest.raises(InputError, match=re.escape(f"--set {setting}: {setting.split('=')[0]}")):
+        load_config(ROOT / "configs" / "paper.yaml", [setting])
 
 
 def test_a_settling_window_leaves_the_first_ticks_out_in_any_chunking():
