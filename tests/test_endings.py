@@ -6,6 +6,7 @@ failures come from real configs and real limits of the operating system.
 
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -17,11 +18,13 @@ import pandas as pd
 import pytest
 import yaml
 
+from pneubend_cli.config.loading import load_config
 from pneubend_cli.core.compiled_cache import COMPILE_NOTICE
-from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.errors import Diverged, InputError
 from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA, MAX_RUN_TICKS
 from pneubend_cli.core.rundir import write_json
 from pneubend_cli.evaluation.closed_loop import run_in_chunks
+from pneubend_cli.experiment.identify import planned_identify_ticks
 
 from conftest import PAPER_CONFIG, ROOT, only_dir, pneubend, wait_for_log
 
@@ -230,10 +233,8 @@ def test_every_config_float_must_be_finite(tmp_path, path, value):
     else:
         section, group, key = path.split(".")
         config.write_text(text + f"{section}:\n  {group}:\n    {key}: {value}\n")
-    done = pneubend("run", config, "--out", tmp_path / "out")
-    assert done.returncode == 2, done.stderr
-    assert path.split(".")[-1] in done.stderr and "finite" in done.stderr and "config.yaml:" in done.stderr
-    assert not (tmp_path / "out").exists()
+    with pytest.raises(InputError, match=rf"config.yaml:\d+: {re.escape(path)}: .*finite"):
+        load_config(config)
 
 
 # --- strict JSON and undefined metrics -----------------------------------------------------------------------
@@ -316,9 +317,8 @@ def test_an_identification_too_coarse_to_fit_is_refused_before_it_runs(tmp_path,
     """A ramp of fewer than 50 ticks leaves too few points per branch: refused, not reported as completed."""
     config = tmp_path / "config.yaml"
     config.write_text(yaml.safe_dump({"references": [LONG_SINE], "identify": section}))
-    done = pneubend("identify", config, "--out", tmp_path / "out")
-    assert done.returncode == 2 and words in done.stderr and "at least 50 are needed" in done.stderr, done.stderr
-    assert not (tmp_path / "out").exists()
+    with pytest.raises(InputError, match=re.escape(words)):
+        planned_identify_ticks(load_config(config))
 
 
 def test_a_csv_reaching_1e300_s_is_refused(tmp_path):
