@@ -7,18 +7,15 @@ silently. Voltages travel as C floats (the `...Ex` functions).
 """
 
 import ctypes
-import os
 from ctypes import POINTER, c_char_p, c_float, c_long, c_short
 
+from pneubend_cli.backends.claim import RIG_NAME_FUNCTION, emulated_rig_name
 from pneubend_cli.core.errors import RigFault
 
 # CAIO range constants (caio.h), by the config's names.
 RANGE_CODES = {"pm10": 0, "pm5": 1, "pm25": 2, "p10": 50, "p5": 51}
 # AioGetErrorString writes at most this many bytes, terminator included.
 ERROR_STRING_BYTES = 256
-# The rig emulator's library names the rig it serves through this function (not part of CAIO).
-RIG_NAME_FUNCTION = "RigEmuClientPath"
-RIG_NAME_BYTES = 4096
 
 _PROTOTYPES = {
     "AioInit": [c_char_p, POINTER(c_short)],
@@ -56,23 +53,19 @@ class Caio:
         self._message = ctypes.create_string_buffer(ERROR_STRING_BYTES)
         self._value = c_float()
         self._rig_name = getattr(self._lib, RIG_NAME_FUNCTION, None)
-        if self._rig_name is not None:
-            self._rig_name.argtypes, self._rig_name.restype = [ctypes.c_char_p, c_long], c_long
 
     def rig_name(self) -> str:
         """Which rig this library's boards belong to, for claiming them (`backends.claim`).
 
-        CONTEC's driver serves the boards of this host: "" (a device name is unique on a
-        host). The rig emulator's library may serve one of several emulated rigs on one
-        host, all with the same device names, and names it by its shared file (the
-        library's own `RigEmuClientPath`, no CAIO function).
+        CONTEC's driver serves the boards of this host: "". The rig emulator's library
+        names the rig it serves (`claim.emulated_rig_name`).
         """
         if self._rig_name is None:
             return ""
-        buffer = ctypes.create_string_buffer(RIG_NAME_BYTES)
-        if self._rig_name(buffer, RIG_NAME_BYTES) != 0:
-            raise OSError(f"{self.path}: {RIG_NAME_FUNCTION} failed (a path longer than {RIG_NAME_BYTES} bytes?)")
-        return os.path.realpath(buffer.value.decode(errors="surrogateescape"))
+        try:
+            return emulated_rig_name(self._rig_name)
+        except OSError as exc:
+            raise OSError(f"{self.path}: {exc}") from None
 
     def init(self, device_name: str) -> int:
         """Open a device by its CAIO name; returns its id."""

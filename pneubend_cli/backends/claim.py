@@ -11,6 +11,7 @@ Board locks live in /run/lock (shared by every user and service of the host; /tm
 a service may have a private one, only if /run/lock is not writable).
 """
 
+import ctypes
 import fcntl
 import hashlib
 import os
@@ -69,8 +70,27 @@ def claim(path: Path, what: str) -> Claim:
 
 
 def board_lock_path(device: str, rig: str) -> Path:
-    """The lock file of board `device` of rig `rig` ("" for the boards of this host, see `Caio.rig_name`)."""
+    """The lock file of board `device` of rig `rig` ("" for the boards of this host, see `emulated_rig_name`)."""
     lock_dir = _SHARED_LOCK_DIR if os.access(_SHARED_LOCK_DIR, os.W_OK | os.X_OK) else Path(tempfile.gettempdir())
     readable = re.sub(r"[^A-Za-z0-9_.-]", "_", device)
     digest = hashlib.sha256(f"{rig}\0{device}".encode()).hexdigest()[:12]
     return lock_dir / f"pneubend-daq-{readable}-{digest}.lock"
+
+
+# The rig emulator's driver libraries name the rig they serve through this function (no driver's own).
+RIG_NAME_FUNCTION = "RigEmuClientPath"
+_RIG_NAME_BYTES = 4096
+
+
+def emulated_rig_name(function) -> str:
+    """The rig an emulated driver library serves, by its `RigEmuClientPath` (a ctypes function): its shared file.
+
+    A vendor's driver serves the boards of its host, whose device names are unique there
+    (rig ""). The rig emulator may serve several emulated rigs on one host, all with the
+    same device names, so their boards are claimed by device name and shared file.
+    """
+    function.argtypes, function.restype = [ctypes.c_char_p, ctypes.c_long], ctypes.c_long
+    buffer = ctypes.create_string_buffer(_RIG_NAME_BYTES)
+    if function(buffer, _RIG_NAME_BYTES) != 0:
+        raise OSError(f"{RIG_NAME_FUNCTION} failed (a path longer than {_RIG_NAME_BYTES} bytes?)")
+    return os.path.realpath(buffer.value.decode(errors="surrogateescape"))

@@ -86,13 +86,13 @@ class TickClock:
             "ticks": ticks,
             "period_us": self.period_ns * 1e-3,
             "spin_us": self.spin_ns * 1e-3,
-            "lateness_us": _percentiles(lateness),
-            "compute_us": {**_percentiles(compute), "mean": float(compute.mean()) if ticks else None},
+            "lateness_us": percentiles(lateness),
+            "compute_us": {**percentiles(compute), "mean": float(compute.mean()) if ticks else None},
             "missed_deadlines": self.missed_deadlines,
         }
 
 
-def _percentiles(values_us: np.ndarray) -> dict[str, float | None]:
+def percentiles(values_us: np.ndarray) -> dict[str, float | None]:
     if not values_us.size:
         return {"p50": None, "p99": None, "max": None}
     p50, p99 = np.percentile(values_us, [50, 99])

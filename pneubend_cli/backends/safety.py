@@ -20,12 +20,13 @@ Valve commands are clamped to their limits; a command that is not a number is a 
 import math
 
 from pneubend_cli.backends.base import SensorReading
-from pneubend_cli.config.daq import DaqConfig, SensorInputConfig
+from pneubend_cli.config.rig import BoardRigConfig, SensorInputConfig
+from pneubend_cli.config.serial import SerialConfig
 from pneubend_cli.core.errors import RigFault
 
 
 class SafetyMonitor:
-    def __init__(self, config: DaqConfig, dt_s: float, valve_neutral_v: float):
+    def __init__(self, config: BoardRigConfig | SerialConfig, dt_s: float, valve_neutral_v: float):
         self.config = config
         self.dt_s = dt_s
         self.valve_neutral_v = valve_neutral_v
@@ -117,7 +118,7 @@ class SafetyMonitor:
             )
 
 
-def scale(config: DaqConfig, angle_v: float, pressure_v: float) -> SensorReading:
+def scale(config: BoardRigConfig | SerialConfig, angle_v: float, pressure_v: float) -> SensorReading:
     """The sensors' linear scaling, volts to deg and kPa gauge."""
     angle, pressure = config.input.angle, config.input.pressure
     return SensorReading(

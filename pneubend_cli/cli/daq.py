@@ -1,9 +1,10 @@
-"""Commands `check-daq` (pre-flight on the rig) and `emulate-rig` (the twin behind a CAIO library, to rehearse)."""
+"""Commands `check-daq` (pre-flight on the rig) and `emulate-rig` (the twin behind a rig's client library)."""
 
 import signal
 import threading
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -78,7 +79,11 @@ def emulate_rig(
     ] = None,
     seed: SeedOption = None,
     kind: Annotated[
-        EmulatorKind, typer.Option(help="The rig to emulate: caio (the CAIO library) or serial (a board on a pty).")
+        EmulatorKind,
+        typer.Option(
+            help="The rig to emulate: caio (the CAIO library), nidaqmx (NI-DAQmx's C library) or serial (a board on "
+            "a pty)."
+        ),
     ] = "caio",
     fault: Annotated[
         AnyFaultKind,
@@ -104,7 +109,7 @@ def emulate_rig(
     library_dir: Annotated[
         Path | None,
         typer.Option(
-            parser=output_dir, help="Where to build the emulator's CAIO library (default: ~/.cache/pneubend)."
+            parser=output_dir, help="Where to build the emulator's driver library (default: ~/.cache/pneubend)."
         ),
     ] = None,
     plant: PlantOption = None,
@@ -112,13 +117,21 @@ def emulate_rig(
 ) -> None:
     """Run the twin at real time behind a rig's real client library, to rehearse an experiment without the rig.
 
-    --kind caio builds a CAIO-compatible library with the C compiler (backend daq); --kind serial opens a
+    --kind caio builds a CAIO-compatible library with the C compiler (backend daq); --kind nidaqmx builds an
+    NI-DAQmx-compatible libnidaqmx.so that NI's nidaqmx package loads (backend nidaqmx); --kind serial opens a
     pseudo-terminal that speaks the serial board's protocol (backend serial). Runs until Ctrl-C; meanwhile,
     the printed command drives the twin.
     """
     from pneubend_cli.hil.emulator import RigEmulator
     from pneubend_cli.hil.faults import FaultPlan
-    from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory, build_library, default_library_dir, shm_path
+    from pneubend_cli.hil.library import (
+        SHM_ENV,
+        RigSharedMemory,
+        build_library,
+        build_nidaqmx_library,
+        default_library_dir,
+        shm_path,
+    )
 
     with reported_errors():
         only_with("--fault KIND", fault != "none", {"--fault-sensor": fault_sensor, "--fault-after-s": fault_after_s})
@@ -128,40 +141,35 @@ def emulate_rig(
         if fault in LINK_FAULTS and kind != "serial":
             raise InputError(f"--fault {fault}: a fault of the serial link; give it with --kind serial")
         if kind == "serial":
-            only_with("--kind caio", False, {"--shm": shm, "--library-dir": library_dir})
+            only_with("--kind caio or nidaqmx", False, {"--shm": shm, "--library-dir": library_dir})
             config = load(config_path, overrides, plant, seed=seed).config
             return _emulate_serial(config, plan)
         path = new_file_path("--shm", shm or shm_path())
         config = load(config_path, overrides, plant, seed=seed).config
-        library = build_library(library_dir or default_library_dir())
-        emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan, watchdog_s)
+        if kind == "nidaqmx":
+            library = build_nidaqmx_library(library_dir or default_library_dir())
+            rig = config.backend_settings("nidaqmx")
+            rehearse = f"LD_LIBRARY_PATH={library.parent} {SHM_ENV}={path} pneubend run CONFIG --backend nidaqmx"
+        else:
+            library = build_library(library_dir or default_library_dir())
+            rig = config.daq
+            rehearse = f"{SHM_ENV}={path} pneubend run CONFIG --backend daq --set daq.library_path={library}"
+        emulator = RigEmulator(config, RigSharedMemory(library), config.seed, plan, watchdog_s, rig)
         emulator.open(path)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    daq = config.daq
-    typer.echo(
-        f"rig emulator running at {config.controller.sample_rate_hz:g} Hz: input board {daq.input.device}, "
-        f"output board {daq.output.device}, shared file {path}; watchdog vents after {watchdog_s:g} s "
-        "without a write"
-        + ("" if plan.kind == "none" else f"; {plan.kind} fault on the {plan.sensor} sensor {plan.after_s:g} s in")
+    boards = (
+        f"input board {rig.input.device}"
+        if rig.input.device == rig.output.device
+        else f"input board {rig.input.device}, output board {rig.output.device}"
     )
-    typer.echo(f"rehearse with:\n  {SHM_ENV}={path} pneubend run CONFIG --backend daq --set daq.library_path={library}")
-    typer.echo("Ctrl-C stops the emulator.")
-    try:
-        summary = emulator.run(stop.is_set)
-    finally:
-        emulator.close()
-    typer.echo(
-        f"rig emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
-        f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
-        + ("; the fault was injected" if summary.fault_injected else "")
-        + (f"; the watchdog vented {_times(summary.watchdog_trips)}" if summary.watchdog_trips else "")
+    _serve(
+        emulator,
+        "rig emulator",
+        f"at {config.controller.sample_rate_hz:g} Hz: {boards}, shared file {path}; watchdog vents after "
+        f"{watchdog_s:g} s without a write"
+        + ("" if plan.kind == "none" else f"; {plan.kind} fault on the {plan.sensor} sensor {plan.after_s:g} s in"),
+        rehearse,
+        lambda summary: f"the watchdog vented {_times(summary.watchdog_trips)}" if summary.watchdog_trips else "",
     )
-
-
-def _times(count: int) -> str:
-    return "once" if count == 1 else f"{count} times"
 
 
 def _emulate_serial(config, plan) -> None:
@@ -170,22 +178,36 @@ def _emulate_serial(config, plan) -> None:
 
     emulator = SerialBoardEmulator(config, config.backend_settings("serial"), config.seed, plan, typer.echo)
     port = emulator.open()
+    _serve(
+        emulator,
+        "serial board emulator",
+        f"at {config.controller.sample_rate_hz:g} Hz on {port}"
+        + ("" if plan.kind == "none" else f"; {plan.kind} fault {plan.after_s:g} s in"),
+        f"pneubend run CONFIG --backend serial --set serial.port={port}",
+        lambda summary: f"{summary.late_commands} late commands, {summary.rx_errors} frames from the host dropped",
+    )
+
+
+def _serve(emulator, what: str, running: str, rehearse: str, details: Callable[[Any], str]) -> None:
+    """Run an opened emulator until SIGINT or SIGTERM, saying how to rehearse against it, then how it ended."""
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    typer.echo(
-        f"serial board emulator running at {config.controller.sample_rate_hz:g} Hz on {port}"
-        + ("" if plan.kind == "none" else f"; {plan.kind} fault {plan.after_s:g} s in")
-    )
-    typer.echo(f"rehearse with:\n  pneubend run CONFIG --backend serial --set serial.port={port}")
+    typer.echo(f"{what} running {running}")
+    typer.echo(f"rehearse with:\n  {rehearse}")
     typer.echo("Ctrl-C stops the emulator.")
     try:
         summary = emulator.run(stop.is_set)
     finally:
         emulator.close()
+    said = details(summary)
     typer.echo(
-        f"serial board emulator stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after "
-        f"stalls); {summary.late_commands} late commands, {summary.rx_errors} frames from the host dropped; valve "
-        f"at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
+        f"{what} stopped after {summary.ticks} ticks ({summary.catch_up_ticks} caught up after stalls); "
+        + (f"{said}; " if said else "")
+        + f"valve at {summary.valve_v:.3f} V, chamber at {summary.pressure_kpa:.1f} kPa"
         + ("; the fault was injected" if summary.fault_injected else "")
     )
+
+
+def _times(count: int) -> str:
+    return "once" if count == 1 else f"{count} times"

@@ -3,12 +3,12 @@
 The board streams one sample per tick from its own timer (the board keeps the period) and
 applies the valve command the host sends in answer; it vents by itself when the host goes
 silent for `watchdog_ms`. Scaling, limits, sensor sanity and venting mean what they mean
-for the `daq` backend (config/daq.py); the defaults describe the same sensors and valve.
+for every rig (config/rig.py); the defaults describe the same sensors and valve.
 """
 
 from pydantic import Field, model_validator
 
-from pneubend_cli.config.daq import AngleInputConfig, LimitsConfig, PressureInputConfig, SanityConfig, VentConfig
+from pneubend_cli.config.rig import AngleInputConfig, PressureInputConfig, RigSafetyConfig
 from pneubend_cli.core.models import FieldsError, StrictModel
 
 
@@ -33,14 +33,11 @@ class SerialLinkConfig(StrictModel):
     )
 
 
-class SerialConfig(StrictModel):
+class SerialConfig(RigSafetyConfig):
     port: str = Field("/dev/ttyACM0", min_length=1, description="The board's serial device")
     link: SerialLinkConfig = SerialLinkConfig()
     input: SerialInputConfig = SerialInputConfig()
     vent_v: float = Field(0.0, description="Valve voltage that exhausts the chamber (MPYE-5: 0 V)")
-    limits: LimitsConfig = LimitsConfig()
-    sanity: SanityConfig = SanityConfig()
-    vent: VentConfig = VentConfig()
     max_late_ticks: int = Field(
         10, ge=0, description="Ticks that began on the board before their command arrived, tolerated in one run"
     )
@@ -51,8 +48,6 @@ class SerialConfig(StrictModel):
             raise FieldsError("angle and pressure are on the same pin", "input.angle.channel", "input.pressure.channel")
         if not self.limits.valve_min_v <= self.vent_v <= self.limits.valve_max_v:
             raise FieldsError("vent_v must lie within the valve limits", "vent_v", "limits.valve_min_v")
-        if self.vent.below_kpa >= self.limits.pressure_max_kpa:
-            raise FieldsError("vent.below_kpa must be below limits.pressure_max_kpa", "vent.below_kpa")
         if not (0 <= self.limits.valve_min_v and self.limits.valve_max_v <= 65.535):
             raise FieldsError("the valve's limits must lie within 0-65.535 V (millivolts, 16 bits)", "limits")
         return self

@@ -1,7 +1,8 @@
-"""The rig emulator: the project's twin, at real time, behind the CAIO library's shared file.
+"""The rig emulator: the project's twin, at real time, behind the emulated driver libraries' shared file.
 
 `pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick (the
-config's control period) it reads the valve voltage a client last wrote, advances the
+config's control period) it reads the valve voltage a client (through the CAIO or the
+NI-DAQmx library) last wrote, advances the
 twin one tick with it, and publishes the sensors' output voltages, noise included, for
 the library to convert as the input board would. The twin follows the wall clock:
 after a stall it catches up tick by tick, as a real actuator does not wait.
@@ -14,7 +15,7 @@ not by an extra sample of delay.
 
 Sensor voltages: the pressure sensor is the twin's (`plant.sensors`, zero error
 included); the bend sensor, which has no voltage model in the twin, follows the rig's
-configured calibration (`daq.input.angle`).
+configured calibration (`input.angle` of the rig's section: `daq`, or `nidaqmx`).
 
 Faults can be injected for rehearsal and tests: a sensor jumping over its electrical
 range, or freezing, `after_s` seconds after the valve first leaves vent (the loop has
@@ -25,7 +26,7 @@ written nothing for that long, the valve is driven at the vent voltage, whatever
 last command was; the host's next write takes the valve again. It runs in emulated
 time, so a stalled emulator that catches up vents from the moment the watchdog ran
 out. The voltage the valve is driven with is looped back onto an input channel
-(`daq.input.valve_readback_channel`, else LOOPBACK_CHANNEL), as a wire from the valve's
+(`input.valve_readback_channel`, else LOOPBACK_CHANNEL), as a wire from the valve's
 command line to a spare input would be, so a client can read the vent back.
 """
 
@@ -39,6 +40,7 @@ import numpy as np
 from pneubend_cli.backends.realtime import RealtimeProcess
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.config.rig import BoardRigConfig
 from pneubend_cli.core.compiled import njit
 from pneubend_cli.hil.faults import FaultPlan
 from pneubend_cli.hil.library import RigSharedMemory
@@ -69,7 +71,8 @@ class EmulatorSummary(NamedTuple):
 
 
 class RigEmulator:
-    """The twin behind the shared file; `watchdog_s` None: no watchdog (a test stepping it by hand)."""
+    """The twin behind the shared file, wired as `rig` says (default: the config's `daq` section); `watchdog_s`
+    None: no watchdog (a test stepping it by hand)."""
 
     def __init__(
         self,
@@ -78,8 +81,9 @@ class RigEmulator:
         seed: int,
         fault: FaultPlan,
         watchdog_s: float | None = None,
+        rig: BoardRigConfig | None = None,
     ):
-        self.daq = config.daq
+        self.rig = config.daq if rig is None else rig
         self.dt_s = config.controller.dt_s
         self.plant = actuator.plant_params(config.plant)
         self.state = actuator.initial_state(self.plant)
@@ -91,13 +95,13 @@ class RigEmulator:
         self._noise = np.empty((0, 2))
         self._inputs = (ctypes.c_float * AI_CHANNELS)()
         self._ai_device = self._ao_device = -1
-        self.valve_v = self.daq.output.vent_v  # the latest command written
+        self.valve_v = self.rig.output.vent_v  # the latest command written
         self.driven_v = self.valve_v  # what the valve is driven with (the watchdog's vent once it ran out)
         self.watchdog_ns = None if watchdog_s is None else round(watchdog_s * 1e9)
         self.watchdog_trips = 0
-        readback = self.daq.input.valve_readback_channel
+        readback = self.rig.input.valve_readback_channel
         self._loopback = LOOPBACK_CHANNEL if readback is None else readback
-        if self._loopback in (self.daq.input.angle.channel, self.daq.input.pressure.channel):
+        if self._loopback in (self.rig.input.angle.channel, self.rig.input.pressure.channel):
             self._loopback = None  # a sensor is wired there
         self._written_ns = self._writes = 0
         self._left_vent_ns: int | None = None
@@ -110,9 +114,9 @@ class RigEmulator:
         shared file meanwhile, with no heartbeat yet, would be told the rig is not running.
         """
         scratch = self.state.copy()
-        actuator.advance(self.plant, scratch, self.daq.output.vent_v, self.dt_s)
+        actuator.advance(self.plant, scratch, self.rig.output.vent_v, self.dt_s)
         sensor_voltages(self.plant, scratch, 0.0, 1.0, 0.0, 0.0)
-        inputs, output = self.daq.input, self.daq.output
+        inputs, output = self.rig.input, self.rig.output
         self.shared.create(path, STALE_AFTER_S)
         if inputs.device == output.device:
             self._ai_device = self._ao_device = self.shared.add_device(inputs.device, AI_CHANNELS, AO_CHANNELS)
@@ -167,8 +171,8 @@ class RigEmulator:
         latest = self.shared.read_ao(self._ao_device, AO_CHANNELS)
         if latest is not None:  # None: a client died mid-write, and the board holds what it held
             outputs, self._written_ns, self._writes = latest
-            self.valve_v = outputs[self.daq.output.valve_channel]
-        if self._writes and self._left_vent_ns is None and abs(self.valve_v - self.daq.output.vent_v) > LEFT_VENT_V:
+            self.valve_v = outputs[self.rig.output.valve_channel]
+        if self._writes and self._left_vent_ns is None and abs(self.valve_v - self.rig.output.vent_v) > LEFT_VENT_V:
             self._left_vent_ns = now_ns
         first = now_ns if first_tick_ns is None else first_tick_ns
         for i in range(ticks):
@@ -186,7 +190,7 @@ class RigEmulator:
     def _watched(self, valve_v: float, silent_ns: int) -> float:
         """The voltage the valve is driven with when the host has been silent for `silent_ns`."""
         expired = self.watchdog_ns is not None and silent_ns > self.watchdog_ns
-        driven_v = self.daq.output.vent_v if expired else valve_v
+        driven_v = self.rig.output.vent_v if expired else valve_v
         if expired and self.driven_v != driven_v:
             self.watchdog_trips += 1
         self.driven_v = driven_v
@@ -200,7 +204,7 @@ class RigEmulator:
         if not len(self._noise):
             self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_scale
         noise, self._noise = self._noise[0], self._noise[1:]
-        angle = self.daq.input.angle
+        angle = self.rig.input.angle
         angle_v, pressure_v = sensor_voltages(
             self.plant, self.state, angle.zero_v, angle.deg_per_v, float(noise[0]), float(noise[1])
         )
@@ -210,7 +214,7 @@ class RigEmulator:
                 self._frozen_v = voltages[self.fault.sensor]
             voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
         self._inputs[angle.channel] = voltages["angle"]
-        self._inputs[self.daq.input.pressure.channel] = voltages["pressure"]
+        self._inputs[self.rig.input.pressure.channel] = voltages["pressure"]
         if self._loopback is not None:
             self._inputs[self._loopback] = self.driven_v
         self.shared.publish_ai(self._ai_device, self._inputs, now_ns)

@@ -1,8 +1,12 @@
-"""The rig emulator's CAIO library: built from the shipped C source, and its emulator side through ctypes.
+"""The rig emulator's driver libraries: built from the shipped C sources, and their emulator side through ctypes.
 
 `build_library` compiles `caio_emulator.c` with the machine's C compiler (`$CC`, else
-`cc`) into a file named after the source's hash, so a build is reused until the source
+`cc`) into a file named after the sources' hash, so a build is reused until a source
 changes. The result stands in for CONTEC's libcaio.so: point `daq.library_path` at it.
+`build_nidaqmx_library` compiles `nidaqmx_emulator.c` likewise into a directory of its
+own, as `libnidaqmx.so`, the name NI's `nidaqmx` package looks for on the loader's path
+(put the directory on LD_LIBRARY_PATH). Both libraries share `rig_shared.h`, the
+protocol of the shared file, and either serves as the emulator's side of it.
 
 `RigSharedMemory` is the other end of that library: the emulator process creates the
 shared file and publishes connector voltages through it; a test attaches to it to see
@@ -22,6 +26,10 @@ from pneubend_cli.backends.claim import Claim, claim
 from pneubend_cli.core.errors import InputError
 
 SOURCE = Path(__file__).with_name("caio_emulator.c")
+NIDAQMX_SOURCE = Path(__file__).with_name("nidaqmx_emulator.c")
+_HEADER = Path(__file__).with_name("rig_shared.h")
+# The name NI's package finds the driver by (`ctypes.util.find_library("nidaqmx")`).
+NIDAQMX_LIBRARY_NAME = "libnidaqmx.so"
 # Both ends find the shared file through this variable (the library's default below when unset).
 SHM_ENV = "PNEUBEND_RIG_SHM"
 DEFAULT_SHM_PATH = Path("/dev/shm/pneubend-rig")
@@ -47,18 +55,32 @@ def shm_path() -> Path:
 
 
 def build_library(out_dir: Path) -> Path:
-    """The emulator library in `out_dir`, compiled now unless this source was built there before."""
-    source = SOURCE.read_bytes()
-    target = out_dir / f"libcaio-emulator-{hashlib.sha256(source).hexdigest()[:12]}.so"
+    """The emulator's CAIO library in `out_dir`, compiled now unless these sources were built there before."""
+    return _build(SOURCE, out_dir, lambda digest: out_dir / f"libcaio-emulator-{digest}.so")
+
+
+def build_nidaqmx_library(out_dir: Path) -> Path:
+    """The emulator's NI-DAQmx library, `<out_dir>/nidaqmx-<hash>/libnidaqmx.so`, compiled unless built before.
+
+    Its soname is its own absolute path: `ctypes.util.find_library` answers with the soname
+    of the library it finds on LD_LIBRARY_PATH, and the package loads what it answers.
+    """
+    return _build(NIDAQMX_SOURCE, out_dir, lambda digest: out_dir / f"nidaqmx-{digest}" / NIDAQMX_LIBRARY_NAME)
+
+
+def _build(source: Path, out_dir: Path, target_of) -> Path:
+    digest = hashlib.sha256(source.read_bytes() + _HEADER.read_bytes()).hexdigest()[:12]
+    target = target_of(digest).absolute()
     if target.is_file():
         return target
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{out_dir}: cannot create the library directory ({exc.strerror})") from None
     compiler = os.environ.get("CC", "cc")
     staging = target.with_suffix(f".{os.getpid()}.tmp")
-    command = [compiler, "-O2", "-Wall", "-shared", "-fPIC", "-o", str(staging), str(SOURCE), "-lm"]
+    command = [compiler, "-O2", "-Wall", "-shared", "-fPIC", f"-Wl,-soname,{target}", "-o", str(staging)]
+    command += [str(source), "-lm"]
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=120)
     except OSError as exc:
@@ -69,7 +91,7 @@ def build_library(out_dir: Path) -> Path:
     return target
 
 
-# The shared file's first four bytes (caio_emulator.c: RIG_MAGIC, little-endian).
+# The shared file's first four bytes (rig_shared.h: RIG_MAGIC, little-endian).
 RIG_FILE_MAGIC = b"NRIG"
 
 
@@ -90,7 +112,7 @@ def is_rig_file(path: Path) -> bool:
 
 
 class RigSharedMemory:
-    """The emulator side of the library. Methods mirror the RigEmu* functions of caio_emulator.c."""
+    """The emulator side of either library. Methods mirror the RigEmu* functions of rig_shared.h."""
 
     def __init__(self, library: Path):
         self._lib = ctypes.CDLL(str(library), use_errno=True)

@@ -8,4 +8,4 @@ LinkFaultKind = Literal["drop-byte", "corrupt-frame", "board-reset"]
 LINK_FAULTS = get_args(LinkFaultKind)
 # Every fault `emulate-rig --fault` can name; the link's only with --kind serial.
 AnyFaultKind = Literal[get_args(FaultKind) + LINK_FAULTS]  # type: ignore[valid-type]
-EmulatorKind = Literal["caio", "serial"]
+EmulatorKind = Literal["caio", "nidaqmx", "serial"]
