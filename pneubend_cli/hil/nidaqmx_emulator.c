@@ -53,6 +53,7 @@ typedef void *TaskHandle;
 #define DAQmx_Task_NumDevices 0x29BA
 #define DAQmx_Task_Complete 0x1274
 #define DAQmx_Read_NumChans 0x217B
+#define DAQmx_Read_ChannelsToRead 0x1823
 #define DAQmx_Write_NumChans 0x217E
 #define DAQmx_SampTimingType 0x1347
 #define DAQmx_SampQuant_SampMode 0x1300
@@ -506,6 +507,13 @@ static int32 channel_count_attribute(TaskHandle taskHandle, int32 attribute, int
 
 int32 DAQmxGetReadAttribute(TaskHandle taskHandle, int32 attribute, void *value, ...)
 {
+    if (attribute == DAQmx_Read_ChannelsToRead) { /* all of the task's */
+        va_list args;
+        va_start(args, value);
+        uInt32 size = va_arg(args, uInt32);
+        va_end(args);
+        return DAQmxGetTaskAttribute(taskHandle, DAQmx_Task_Channels, value, size);
+    }
     return channel_count_attribute(taskHandle, attribute, DAQmx_Read_NumChans, value);
 }
 
