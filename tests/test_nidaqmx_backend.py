@@ -170,8 +170,8 @@ def test_late_ticks_are_the_drivers_report_and_past_the_limit_a_fault_that_vents
     tmp_path, start_ni_rig, ni_library, monkeypatch
 ):
     """The backend never sleeps to a deadline of its own: it waits on the board's sample clock. A host held up
-    for 5 periods before a step comes late to the clock it waits for, and the driver says so (isLate): each such
-    step adds at least one late tick (more only if this machine held the host up elsewhere too). Past
+    for 5 periods before a step missed clocks since its previous wait, and the driver says so (isLate): each such
+    step adds one late tick at least (more only if this machine held the host up elsewhere too). Past
     `max_late_ticks` the step raises `overruns`, and the vent that follows is confirmed by the board, the valve
     line read back at the vent voltage."""
     rig = start_ni_rig(write_config(tmp_path))

@@ -7,9 +7,10 @@
 Everything else (reset, the confirmed vent, the interlocks, close) is the boards' common
 part (backends/board.py). The board keeps the period: its sample clock ticks at 1/dt_s
 whatever the host does, and the host waits on it (DAQmxWaitForNextSampleClock) instead
-of sleeping to deadlines of its own. The wait reports whether the host came late, after
-the clock it waited for had passed (`isLate`); those late ticks are counted from the
-driver's own report, and past `max_late_ticks` of them the run stops safely (fault).
+of sleeping to deadlines of its own: it returns on the next clock after the call, and
+reports whether a clock passed since the previous wait, missed by the host (`isLate`);
+those late ticks are counted from the driver's own report, and past `max_late_ticks` of
+them the run stops safely (fault).
 Late ticks are warnings, not errors, to the driver (DAQmx_RealTime_ConvLateErrsToWarn),
 so one late tick does not end the run.
 
@@ -45,7 +46,7 @@ from pneubend_cli.config.nidaqmx import NidaqmxConfig
 from pneubend_cli.config.rig import RANGE_LIMITS_V
 from pneubend_cli.core.errors import InputError, RigFault
 
-# DAQmxWaitForNextSampleClock's warning when the host came late (its error, once converted; NIDAQmx.h).
+# DAQmxWaitForNextSampleClock's warning when the host missed a sample clock (its error, converted; NIDAQmx.h).
 LATE_WARNING = 209802
 # Writes and reads of one sample wait at most this long for the board (s).
 IO_TIMEOUT_S = 0.1
@@ -159,10 +160,8 @@ class NidaqmxBackend(BoardBackend):
         return float(self._volts[2]) if self._readback else math.nan
 
     def _start_clock(self) -> None:
-        """Tick 0 begins at a sample clock: one wait to catch up with the clock (late, after the vent's wait), one
-        for the next clock."""
+        """Tick 0 begins on a sample clock (the wait is late after the vent's: not counted)."""
         self._late_ticks, self._compute_ns = 0, []
-        self._driver.wait_for_next_sample_clock(self._clock_task, self.config.sample_clock_timeout_s)
         self._driver.wait_for_next_sample_clock(self._clock_task, self.config.sample_clock_timeout_s)
         self._clock_ns = time.perf_counter_ns()
 
@@ -174,7 +173,7 @@ class NidaqmxBackend(BoardBackend):
         if self._late_ticks > self.config.max_late_ticks:
             raise RigFault(
                 "overruns",
-                f"the host came late to {self._late_ticks} sample clocks of the board (more than "
+                f"the host missed sample clocks of the board {self._late_ticks} times (more than "
                 f"nidaqmx.max_late_ticks = {self.config.max_late_ticks}) by t = {self._tick * self.dt_s:.3f} s",
             )
 
@@ -213,7 +212,7 @@ class _DriverCalls:
         self._check("DAQmxSetRealTimeConvLateErrsToWarn", self._late_to_warning(task._handle, 1))
 
     def wait_for_next_sample_clock(self, task: "nidaqmx.Task", timeout_s: float) -> bool:
-        """Wait for the task's next sample clock; True if the host came after it had passed (isLate)."""
+        """Wait for the task's next sample clock; True if one passed since the previous wait (isLate)."""
         code = self._wait(task._handle, timeout_s, ctypes.byref(self._late))
         if code != LATE_WARNING:
             self._check("DAQmxWaitForNextSampleClock", code)

@@ -13,10 +13,10 @@
  *
  * The board lives here. Its sample clock starts with DAQmxStartTask and ticks every
  * 1/rate s against absolute deadlines on CLOCK_MONOTONIC, whatever the host does:
- * DAQmxWaitForNextSampleClock sleeps (clock_nanosleep, absolute) until the next tick,
- * or, when the host calls after that tick has passed, returns at once with isLate set
- * -- as an error (-209802), or as a warning (209802) once the task converts late errors
- * to warnings (DAQmxSetRealTimeConvLateErrsToWarn). Reads clip each connector voltage
+ * DAQmxWaitForNextSampleClock sleeps (clock_nanosleep, absolute) until the next tick
+ * after the call, and sets isLate when a tick passed since the previous wait (the host
+ * missed it) -- reported as an error (-209802), or as a warning (209802) once the task
+ * converts late errors to warnings (DAQmxSetRealTimeConvLateErrsToWarn). Reads clip each connector voltage
  * to the channel's [min, max] and quantise it to 16 bits; writes clip and quantise
  * likewise and reach the connector when written (the emulator's next tick takes them,
  * as the board's next sample clock would). Physical channels are named as NI MAX names
@@ -304,25 +304,22 @@ int32 DAQmxWaitForNextSampleClock(TaskHandle taskHandle, float64 timeout, bool32
     int64_t period = period_ns(task);
     int64_t now = monotonic_ns();
     int64_t occurred = (now - task->start_ns) / period; /* sample clocks since the start */
-    if (occurred > task->last_clock) { /* the clock waited for has already passed: late */
-        task->last_clock = occurred;
-        if (isLate)
-            *isLate = 1;
-        if (task->late_is_warning)
-            return DAQmxWarningWaitForNextSampClkDetectedMissedSampClk;
-        return fail(DAQmxErrorWaitForNextSampClkDetectedMissedSampClk, "Wait For Next Sample Clock detected one or "
-                    "more missed sample clocks since the last call");
-    }
-    int64_t due = task->start_ns + (task->last_clock + 1) * period;
-    if (timeout >= 0 && due - now > (int64_t)(timeout * 1e9)) {
+    int late = occurred > task->last_clock;            /* one passed since the last wait: the host missed it */
+    int64_t due = task->start_ns + (occurred + 1) * period;
+    if (timeout >= 0 && due - now > (int64_t)(timeout * 1e9))
         return fail(DAQmxErrorOperationTimedOut, "Wait For Next Sample Clock timed out after %g s", timeout);
-    }
     struct timespec until = {(time_t)(due / 1000000000LL), (long)(due % 1000000000LL)};
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, NULL) == EINTR)
         ;
-    task->last_clock += 1;
+    task->last_clock = occurred + 1;
+    if (isLate)
+        *isLate = late;
     if (client_shared == NULL || !rig_alive())
         return fail(DAQmxErrorDevCannotBeAccessed, "Device cannot be accessed: the rig emulator stopped responding");
+    if (late)
+        return task->late_is_warning ? DAQmxWarningWaitForNextSampClkDetectedMissedSampClk
+                                     : fail(DAQmxErrorWaitForNextSampClkDetectedMissedSampClk, "Wait For Next "
+                                            "Sample Clock detected one or more missed sample clocks since the last call");
     return 0;
 }
 
