@@ -9,8 +9,10 @@ How it is built, so that a new kind of directory is one small module:
 - `common` reads a directory's files with clear errors and builds what kinds share: the
   metric table beside the paper's published values (`metric_table`), the resolved
   config (`config_section`) and the provenance from the manifest (`provenance_section`).
-- A kind is a function `(directory, manifest) -> Report` in its own module (`compare`,
-  `sweep`, `tune`, `robust`), registered in `KINDS` under the manifest's `kind`. It reads its tables from
+- A kind is a function `<kind>_report(directory, manifest) -> Report` in its own module
+  `report/<kind>.py` (`compare`, `sweep`, `tune`, `robust`, `imported`), named in `KINDS`
+  after the manifest's `kind` and imported only when its page is built (a robust report's
+  statistics load nothing for a compare's page). It reads its tables from
   the directory's CSV files and draws its figures with the project's plotting functions
   (`pneubend_cli.plots`), which build figures from saved data.
 
@@ -24,28 +26,17 @@ a directory that did not complete has no summary to stand on, and a page of half
 runs would read as the whole result. `pneubend report` on one says so and exits 2.
 """
 
-from collections.abc import Callable
+import importlib
 from pathlib import Path
 
 from pneubend_cli.core.errors import InputError, a_or_an
 from pneubend_cli.core.output_dirs import replace_output
 from pneubend_cli.core.rundir import read_manifest
 from pneubend_cli.core.stop_signals import signals_held
-from pneubend_cli.report.compare import compare_report
-from pneubend_cli.report.imported import imported_report
-from pneubend_cli.report.page import Report, render
-from pneubend_cli.report.robust import robust_report
-from pneubend_cli.report.sweep import sweep_report
-from pneubend_cli.report.tune import tune_report
+from pneubend_cli.report.page import render
 
 REPORT_NAME = "report.html"
-KINDS: dict[str, Callable[[Path, dict], Report]] = {
-    "compare": compare_report,
-    "sweep": sweep_report,
-    "tune": tune_report,
-    "robust": robust_report,
-    "imported": imported_report,
-}
+KINDS = ("compare", "sweep", "tune", "robust", "imported")
 
 
 def write_report(directory: Path) -> Path:
@@ -63,7 +54,8 @@ def write_report(directory: Path) -> Path:
         )
     path = directory / REPORT_NAME
     with signals_held():  # a command's report follows its recorded ending: a stop signal waits for the page
-        page = render(KINDS[kind](directory, manifest))
+        build = getattr(importlib.import_module(f"{__name__}.{kind}"), f"{kind}_report")
+        page = render(build(directory, manifest))
         replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
     return path
 

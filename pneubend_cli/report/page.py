@@ -13,17 +13,16 @@ import io
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import matplotlib.pyplot as plt
-from matplotlib.figure import Figure as MplFigure
-
-from pneubend_cli.plots.style import STYLE
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as MplFigure
 
 # Text stays text in the SVG (smaller, searchable, crisp); ids are deterministic, so one directory
 # always gives the same page. A 500 Hz log has 15,000-60,000 points per line: vertices closer than
 # 0.5 pt to the drawn line are merged (about a screen pixel at the page's figure width), which keeps a
 # comparison's page under a megabyte instead of several.
-SVG_STYLE = {**STYLE, "svg.fonttype": "none", "svg.hashsalt": "pneubend-report", "path.simplify_threshold": 0.5}
+SVG_STYLE = {"svg.fonttype": "none", "svg.hashsalt": "pneubend-report", "path.simplify_threshold": 0.5}
 
 
 @dataclass(frozen=True)
@@ -92,10 +91,14 @@ class Report:
     sections: Sequence[Section] = field(default_factory=list)
 
 
-def svg_figure(fig: MplFigure) -> str:
+def svg_figure(fig: "MplFigure") -> str:
     """The figure as an <svg> element (no XML prolog) and release it. Dated nothing: the page is reproducible."""
+    import matplotlib.pyplot as plt  # a page of tables alone loads no plotting library
+
+    from pneubend_cli.plots.style import STYLE
+
     buffer = io.StringIO()
-    with plt.rc_context(SVG_STYLE):
+    with plt.rc_context({**STYLE, **SVG_STYLE}):
         fig.savefig(buffer, format="svg", metadata={"Date": None})
     plt.close(fig)
     text = buffer.getvalue()
