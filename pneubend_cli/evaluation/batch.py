@@ -120,7 +120,7 @@ class Evaluation:
             noise = self._draw_noise(i, 1)[0]
             self._readings[i][:] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
         self._counters = [_own_lines(np.array([0, 0, -1, 0], dtype=np.int64)) for _ in self.tasks]  # DIVERGED_TICK -1
-        self._rows = [_own_lines(np.zeros(len(kernel.COLUMNS))) for _ in self.tasks]
+        self._rows = [_own_lines(np.zeros(len(kernel.COLUMNS))).reshape(1, -1) for _ in self.tasks]  # scratch rows
         self._bounds = column_bounds(kernel.COLUMNS)
         self._outcomes = [self._outcome(i) for i in range(n)]
 
