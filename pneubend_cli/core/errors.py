@@ -11,6 +11,7 @@ orders of magnitude (exit code 4); the log up to the tick before is kept.
 """
 
 import math
+from typing import NamedTuple
 
 
 class InputError(Exception):
@@ -52,23 +53,29 @@ class VentUnconfirmed(RigFault):
         self.reason, self.note, self.pressure_kpa = reason, note, pressure_kpa
 
 
-class Diverged(Exception):
-    """The loop left physics at `tick` (time `time_s`): `quantity` (a log column) read `value`."""
+class Divergence(NamedTuple):
+    """Where a loop left physics: the tick (and time) of the first bad value in its log, and that value's column."""
 
-    def __init__(self, tick: int, time_s: float, quantity: str, value: float, bound: float):
+    tick: int
+    time_s: float
+    quantity: str
+
+
+class Diverged(Exception):
+    """The loop left physics `where`: its quantity read `value` (not finite, or past +-`bound`)."""
+
+    def __init__(self, where: Divergence, value: float, bound: float):
         what = "is not finite" if not math.isfinite(value) else f"exceeds +-{bound:g}"
-        super().__init__(f"at tick {tick} (t = {time_s:.3f} s) {quantity} = {value!r} {what}")
-        self.tick, self.time_s, self.quantity, self.value, self.bound = tick, time_s, quantity, value, bound
+        super().__init__(f"at tick {where.tick} (t = {where.time_s:.3f} s) {where.quantity} = {value!r} {what}")
+        self.where, self.value, self.bound = where, value, bound
+
+    tick = property(lambda self: self.where.tick, doc="The tick of the first bad value.")
+    time_s = property(lambda self: self.where.time_s, doc="Its time, in s.")
+    quantity = property(lambda self: self.where.quantity, doc="Its log column.")
 
     def details(self) -> dict:
         finite = math.isfinite(self.value)
-        return {
-            "tick": self.tick,
-            "time_s": self.time_s,
-            "quantity": self.quantity,
-            "value": self.value if finite else repr(self.value),
-            "bound": self.bound,
-        }
+        return {**self.where._asdict(), "value": self.value if finite else repr(self.value), "bound": self.bound}
 
 
 def a_or_an(noun: str) -> str:

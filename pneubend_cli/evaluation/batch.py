@@ -30,6 +30,7 @@ from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, skip_tick
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
+from pneubend_cli.core.errors import Divergence
 from pneubend_cli.evaluation import kernel
 from pneubend_cli.evaluation.divergence import column_bounds
 from pneubend_cli.plant import actuator
@@ -47,12 +48,6 @@ class EvaluationTask:
     reference_deg: np.ndarray  # one value per control tick
     seed: int
     skip_ticks: int = 0  # the settling window left out of the metrics (config metrics.skip_s)
-
-
-class Divergence(NamedTuple):
-    tick: int
-    time_s: float
-    quantity: str  # the column of the first non-finite or absurd value, of the log a run on the sim writes
 
 
 class Outcome(NamedTuple):

@@ -11,7 +11,7 @@ import numpy as np
 
 from pneubend_cli.backends.twin_ticks import first_bad_value
 from pneubend_cli.core.compiled import njit
-from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.errors import Diverged, Divergence
 from pneubend_cli.core.limits import DIVERGED_ABS_DEG, DIVERGED_ABS_KPA
 
 
@@ -34,4 +34,4 @@ def first_bad_row(rows, bounds):
 def diverged(columns: tuple[str, ...], bounds: np.ndarray, row: np.ndarray, column: int, tick: int) -> Diverged:
     """The error for the bad value in `column` of the log `row` of `tick`."""
     time_s = float(row[columns.index("t_s")]) if "t_s" in columns else float("nan")
-    return Diverged(tick, time_s, columns[column], float(row[column]), float(bounds[column]))
+    return Diverged(Divergence(tick, time_s, columns[column]), float(row[column]), float(bounds[column]))

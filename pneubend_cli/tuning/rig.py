@@ -28,11 +28,10 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.tune import SearchParameter, TuneConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params
-from pneubend_cli.core.errors import Diverged
+from pneubend_cli.core.errors import Diverged, Divergence
 from pneubend_cli.core.log_schema import LOG_COLUMNS
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import Outcome
-from pneubend_cli.evaluation.batch import Divergence
 from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
@@ -81,7 +80,7 @@ def rig_runs(
             run_closed_loop(backend, params, reference_deg, seed, lambda chunk, *_, keep=keep: keep(chunk.copy()),
                             keep_log=False)  # fmt: skip
         except Diverged as exc:  # the rows before the bad tick reached `rows`
-            diverged = Divergence(exc.tick, exc.time_s, exc.quantity)
+            diverged = exc.where
         log = np.concatenate(rows) if rows else np.empty((0, len(LOG_COLUMNS)))
         runs.append(RigRun(log_outcome(log, params, diverged), backend.run_report().get("vent")))
     return runs
