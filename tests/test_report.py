@@ -373,7 +373,7 @@ def test_a_table_cell_a_report_cannot_use_is_named_at_its_line(request, tmp_path
 
 def test_a_column_of_true_and_false_is_not_a_number_column(tmp_path):
     """pandas reads such a column as booleans; the first cell is named, as for any other non-number."""
-    from pneubend_cli.report.common import read_table
+    from pneubend_cli.core.csv_columns import read_table
 
     path = tmp_path / "t.csv"
     path.write_text("method,rmse_deg\npid,True\nff_static,False\n")

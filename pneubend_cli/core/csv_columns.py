@@ -1,4 +1,5 @@
-"""Numeric columns of a CSV file, chosen by header name and checked line by line.
+"""Reading the CSV tables the project takes in and writes: numeric columns chosen by header name and
+checked line by line, a saved log's all-numeric table, and a command's typed table (`read_table`).
 
 Every problem is an InputError naming the file, the line and the column: a file that
 is not UTF-8 text (see text_files), an empty first line, a column named twice in the
@@ -10,6 +11,7 @@ increase and does not.
 import csv
 import io
 import math
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,6 +19,7 @@ import numpy as np
 
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.number_text import number_problem
+from pneubend_cli.core.output_dirs import own_file
 from pneubend_cli.core.text_files import read_text
 
 if TYPE_CHECKING:
@@ -47,6 +50,65 @@ def read_numeric_table(path: Path, what: str, text: str | None = None) -> "pd.Da
             return frame.astype(float)  # a column of whole numbers (direction, a zero increment) is still float64
     columns, _lines = read_numeric_columns(path, header, what=what, finite=False, text=text)
     return pd.DataFrame(columns)
+
+
+def read_table(
+    path: Path,
+    columns: Sequence[str] = (),
+    *,
+    numbers: Sequence[str] = (),
+    texts: Sequence[str] = (),
+    choices: Mapping[str, Collection[str]] | None = None,
+    other_numbers: bool = False,
+    allow_empty: bool = False,
+) -> "pd.DataFrame":
+    """A table (CSV) a command wrote, with at least one row and the named columns, each checked to be what the
+    report reads it as.
+
+    `columns` may hold anything; `numbers` (and, with `other_numbers`, every column not named) are numbers,
+    an empty cell for an undefined one; `texts` stay text (a reference named 1 stays "1"), never empty;
+    `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
+    `allow_empty` takes a header without rows (a list of what diverged, when nothing did).
+    """
+    import pandas as pd
+
+    choices = dict(choices or {})
+    own_file(path.parent, path.name, "table")
+    if not path.exists():
+        raise InputError(f"{path}: not found")
+    text = read_text(path, "table")
+    as_text = [*texts, *choices]
+    try:
+        table = pd.read_csv(io.StringIO(text), dtype=dict.fromkeys(as_text, str), keep_default_na=False, na_values=[""])
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{path}: cannot read the table ({exc})") from None
+    missing = [c for c in (*columns, *numbers, *as_text) if c not in table.columns]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
+    if table.empty:
+        if not allow_empty:
+            raise InputError(f"{path}: no rows")
+        return table
+    named = {*columns, *as_text}
+    for column in [c for c in table.columns if c in numbers or (other_numbers and c not in named)]:
+        if not pd.api.types.is_numeric_dtype(table[column]) or pd.api.types.is_bool_dtype(table[column]):
+            not_numbers = table[column].notna()  # every cell of a True/False column
+            if not pd.api.types.is_bool_dtype(table[column]):
+                not_numbers &= pd.to_numeric(table[column], errors="coerce").isna()
+            row = int(np.flatnonzero(not_numbers.to_numpy())[0])
+            raise InputError(f"{path}:{row + 2}: {column}={table[column].iloc[row]!r} is not a number")
+    for column in as_text:
+        empty = np.flatnonzero(table[column].isna().to_numpy())
+        if empty.size:
+            raise InputError(f"{path}:{int(empty[0]) + 2}: no {column} (an empty cell)")
+    for column, allowed in choices.items():
+        wrong = np.flatnonzero(~table[column].isin(list(allowed)))
+        if wrong.size:
+            row = int(wrong[0])
+            raise InputError(
+                f"{path}:{row + 2}: {column}={table[column].iloc[row]!r}; expected one of {', '.join(allowed)}"
+            )
+    return table
 
 
 def read_numeric_columns(

@@ -6,7 +6,6 @@ one colour per method. Each identify directory is drawn on its own. A figure is
 `<kind>_<reference or directory>.<format>`, as `run`, `compare` and `identify` name theirs.
 """
 
-import io
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,13 +17,12 @@ from matplotlib.figure import Figure
 from pydantic import AfterValidator, Field, TypeAdapter, ValidationError
 
 from pneubend_cli.config.controller import Method
-from pneubend_cli.core.csv_columns import read_numeric_table
+from pneubend_cli.core.csv_columns import read_numeric_table, read_table
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.limits import FIGURE_MAX_ABS
 from pneubend_cli.core.output_dirs import output_directory
 from pneubend_cli.core.rundir import is_run_name, read_manifest
 from pneubend_cli.core.saved_logs import log_file, read_log
-from pneubend_cli.core.text_files import read_text
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.plots.hysteresis import model_loop_figure
 from pneubend_cli.plots.kinds import (
@@ -287,10 +285,7 @@ def _read_table(path: Path, columns: Sequence[str], kind: str, numeric: bool) ->
     if numeric:
         table = _drawable(read_numeric_table(path, f"{kind} table"), path)
     else:
-        try:
-            table = pd.read_csv(io.StringIO(read_text(path, f"{kind} table")))
-        except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-            raise InputError(f"{path}: cannot read ({exc})") from None
+        table = read_table(path, allow_empty=True)
     _require(table, columns, path, kind)
     return table
 

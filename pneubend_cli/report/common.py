@@ -5,13 +5,9 @@ and what was expected, so `pneubend report` fails with a clear message, never a
 traceback and never a page with a hole in it.
 """
 
-import io
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
-
-import numpy as np
-import pandas as pd
 
 from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, METRIC_LABELS, TrackingMetrics
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
@@ -29,63 +25,6 @@ METRICS_NOTE = (
     "Var is the variance of e. Best of each source in bold: e_max and e_min closest to 0, the rest smallest. "
     f"Rows marked {PAPER_LABEL} are the paper's published Tables III/IV, measured on its rig."
 )
-
-
-def read_table(
-    path: Path,
-    columns: Sequence[str] = (),
-    *,
-    numbers: Sequence[str] = (),
-    texts: Sequence[str] = (),
-    choices: Mapping[str, Collection[str]] | None = None,
-    other_numbers: bool = False,
-    allow_empty: bool = False,
-) -> pd.DataFrame:
-    """A CSV a command wrote, with at least one row and the named columns, each checked to be what the
-    report reads it as.
-
-    `columns` may hold anything; `numbers` (and, with `other_numbers`, every column not named) are numbers,
-    an empty cell for an undefined one; `texts` stay text (a reference named 1 stays "1"), never empty;
-    `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
-    `allow_empty` takes a header without rows (a list of what diverged, when nothing did).
-    """
-    choices = dict(choices or {})
-    own_file(path.parent, path.name, "table")
-    if not path.exists():
-        raise InputError(f"{path}: not found")
-    text = read_text(path, "table")
-    as_text = [*texts, *choices]
-    try:
-        table = pd.read_csv(io.StringIO(text), dtype=dict.fromkeys(as_text, str), keep_default_na=False, na_values=[""])
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"{path}: cannot read the table ({exc})") from None
-    missing = [c for c in (*columns, *numbers, *as_text) if c not in table.columns]
-    if missing:
-        raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
-    if table.empty:
-        if not allow_empty:
-            raise InputError(f"{path}: no rows")
-        return table
-    named = {*columns, *as_text}
-    for column in [c for c in table.columns if c in numbers or (other_numbers and c not in named)]:
-        if not pd.api.types.is_numeric_dtype(table[column]) or pd.api.types.is_bool_dtype(table[column]):
-            not_numbers = table[column].notna()  # every cell of a True/False column
-            if not pd.api.types.is_bool_dtype(table[column]):
-                not_numbers &= pd.to_numeric(table[column], errors="coerce").isna()
-            row = int(np.flatnonzero(not_numbers.to_numpy())[0])
-            raise InputError(f"{path}:{row + 2}: {column}={table[column].iloc[row]!r} is not a number")
-    for column in as_text:
-        empty = np.flatnonzero(table[column].isna().to_numpy())
-        if empty.size:
-            raise InputError(f"{path}:{int(empty[0]) + 2}: no {column} (an empty cell)")
-    for column, allowed in choices.items():
-        wrong = np.flatnonzero(~table[column].isin(list(allowed)))
-        if wrong.size:
-            row = int(wrong[0])
-            raise InputError(
-                f"{path}:{row + 2}: {column}={table[column].iloc[row]!r}; expected one of {', '.join(allowed)}"
-            )
-    return table
 
 
 def method_of(value: str, path: Path) -> Method:

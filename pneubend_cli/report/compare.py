@@ -7,6 +7,7 @@ manifest.json.
 from pathlib import Path
 
 from pneubend_cli.config.controller import Method
+from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.plots.kinds import TRACE_KINDS
 from pneubend_cli.plots.saved import tracking_traces
 from pneubend_cli.report.common import (
@@ -17,7 +18,6 @@ from pneubend_cli.report.common import (
     metric_table,
     metrics_of,
     provenance_section,
-    read_table,
 )
 from pneubend_cli.report.page import Figure, Paragraph, Report, Section, svg_figure
 

@@ -4,9 +4,10 @@ from pathlib import Path
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS, TrackingMetrics, best_values
 from pneubend_cli.analysis.tables import format_value
+from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.plots.kinds import TRACE_KINDS
 from pneubend_cli.plots.style import Trace
-from pneubend_cli.report.common import METRIC_FIELDS, provenance_section, read_table
+from pneubend_cli.report.common import METRIC_FIELDS, provenance_section
 from pneubend_cli.report.page import Cell, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
 
 FIGURES = {

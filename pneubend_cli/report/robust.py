@@ -14,7 +14,8 @@ from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.robustness import BASELINES, METRICS, NOTE, ci_text, markdown_summary
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
-from pneubend_cli.report.common import config_section, provenance_section, read_table
+from pneubend_cli.core.csv_columns import read_table
+from pneubend_cli.report.common import config_section, provenance_section
 from pneubend_cli.report.page import (
     Cell,
     Collapsible,

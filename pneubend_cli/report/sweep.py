@@ -10,6 +10,7 @@ from pathlib import Path
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS
 from pneubend_cli.analysis.tables import format_value
+from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report.common import (
@@ -20,7 +21,6 @@ from pneubend_cli.report.common import (
     metric_table,
     metrics_of,
     provenance_section,
-    read_table,
 )
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
 

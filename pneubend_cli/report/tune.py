@@ -15,7 +15,8 @@ import pandas as pd
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
-from pneubend_cli.report.common import config_section, method_of, provenance_section, read_table
+from pneubend_cli.core.csv_columns import read_table
+from pneubend_cli.report.common import config_section, method_of, provenance_section
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
 
 METRICS = {"rmse_deg": "RMSE [deg]", "var_deg2": "Var [deg^2]", "max_abs_e_deg": "max |e| [deg]"}
