@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from pneubend_cli.analysis.tables import markdown_row
 from pneubend_cli.config.controller import Method
 from pneubend_cli.evaluation import Outcome
 from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, legend_above
@@ -152,10 +153,8 @@ def _number(value: float) -> str:
 
 def markdown_table(table: pd.DataFrame, lines_after: list[str]) -> str:
     shown = formatted_table(table)
-    columns = [c.replace("|", "\\|") for c in shown.columns]
-    lines = ["| method | set | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 2)]
-    for (label, split), row in shown.iterrows():
-        lines.append(f"| {label} | {split} | " + " | ".join(row) + " |")
+    lines = [markdown_row(["method", "set", *shown.columns]), "|" + "---|" * (len(shown.columns) + 2)]
+    lines += [markdown_row([label, split, *row]) for (label, split), row in shown.iterrows()]
     lines += ["", UNITS + ".", "", *(line for text in lines_after for line in (text, ""))]
     return "\n".join(lines).rstrip("\n") + "\n"
 
