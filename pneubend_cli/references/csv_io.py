@@ -16,8 +16,9 @@ def read_reference_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def write_reference_csv(path: Path, times_s: np.ndarray, angles_deg: np.ndarray, exact: bool = False) -> None:
-    """Angles to 6 decimals (a micro-degree), or `exact`: the shortest text that reads back as the same float."""
-    with path.open("w", newline="") as handle:
-        handle.write("t_s,angle_deg\n")
-        for t, a in zip(times_s, angles_deg):
-            handle.write(f"{t:.3f},{float(a)!r}\n" if exact else f"{t:.3f},{a:.6f}\n")
+    """Times to the millisecond; angles to 6 decimals (a micro-degree), or `exact`: the shortest text that reads
+    back as the same float."""
+    import pandas as pd  # only the commands that write a reference need it
+
+    frame = pd.DataFrame({"t_s": np.char.mod("%.3f", times_s), "angle_deg": np.asarray(angles_deg, dtype=float)})
+    frame.to_csv(path, index=False, float_format=None if exact else "%.6f", lineterminator="\n")
