@@ -56,7 +56,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pneubend_cli.config.controller import ControllerConfig, Method
+from pneubend_cli.config.controller import ControllerConfig, FeedbackTunerConfig, FeedforwardTunerConfig, Method
 from pneubend_cli.control.pseudo_differential import (
     DifferentiatorCoefficients,
     differentiate,
@@ -151,26 +151,10 @@ def controller_params(
         differentiator=differentiator_coefficients(
             config.pseudo_differential.cutoff_hz, dt_s, config.pseudo_differential.discretisation
         ),
-        feedback_rule=AdaptationRule(
-            fb.m1_kpa_per_deg_s,
-            fb.m2_kpa_per_deg_s,
-            fb.b1_deg_s,
-            fb.b2_deg_s,
-            fb.c1_deg_s2,
-            fb.c2_deg_s2,
-            tuner.theta_max_deg,
-        ),
+        feedback_rule=_rule(fb, fb.m1_kpa_per_deg_s, fb.m2_kpa_per_deg_s, tuner.theta_max_deg),
         kappa=fb.kappa,
         lam=fb.lambda_,
-        feedforward_rule=AdaptationRule(
-            ff.m1_kpa_per_deg,
-            ff.m2_kpa_per_deg,
-            ff.b1_deg_s,
-            ff.b2_deg_s,
-            ff.c1_deg_s2,
-            ff.c2_deg_s2,
-            tuner.theta_max_deg,
-        ),
+        feedforward_rule=_rule(ff, ff.m1_kpa_per_deg, ff.m2_kpa_per_deg, tuner.theta_max_deg),
         mu=ff.mu,
         feedforward_on=method.feedforward_on,
         feedforward_adaptive=method.feedforward_adaptive,
@@ -178,6 +162,11 @@ def controller_params(
         inverse_feedforward=method.inverse_feedforward,
         feedforward_pressure_kpa=np.ascontiguousarray(pressure_ff, dtype=np.float64),
     )
+
+
+def _rule(rule: FeedbackTunerConfig | FeedforwardTunerConfig, m1: float, m2: float, theta_max_deg: float):
+    """A tuner config's adaptation rule: its M_1, M_2 (in the gain's units), then the offsets both rules share."""
+    return AdaptationRule(m1, m2, rule.b1_deg_s, rule.b2_deg_s, rule.c1_deg_s2, rule.c2_deg_s2, theta_max_deg)
 
 
 @njit(cache=True)
