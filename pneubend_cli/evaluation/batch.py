@@ -30,6 +30,7 @@ from pneubend_cli.analysis.metrics import TrackingMetrics, check_skip, settling_
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.control.cascade import ControllerParams, controller_params, initial_controller_state
+from pneubend_cli.core.errors import Divergence
 from pneubend_cli.evaluation import kernel
 from pneubend_cli.evaluation.divergence import column_bounds
 from pneubend_cli.plant import actuator
@@ -47,12 +48,6 @@ class EvaluationTask:
     reference_deg: np.ndarray  # one value per control tick
     seed: int
     skip_ticks: int = 0  # the settling window left out of the metrics (config metrics.skip_s)
-
-
-class Divergence(NamedTuple):
-    tick: int
-    time_s: float
-    quantity: str  # the column of the first non-finite or absurd value, of the log a run on the sim writes
 
 
 class Outcome(NamedTuple):
@@ -120,7 +115,7 @@ class Evaluation:
             noise = self._draw_noise(i, 1)[0]
             self._readings[i][:] = actuator.read_sensors(task.plant, self._plant_states[i], noise[0], noise[1])
         self._counters = [_own_lines(np.array([0, 0, -1, 0], dtype=np.int64)) for _ in self.tasks]  # DIVERGED_TICK -1
-        self._rows = [_own_lines(np.zeros(len(kernel.COLUMNS))) for _ in self.tasks]
+        self._rows = [_own_lines(np.zeros(len(kernel.COLUMNS))).reshape(1, -1) for _ in self.tasks]  # scratch rows
         self._bounds = column_bounds(kernel.COLUMNS)
         self._outcomes = [self._outcome(i) for i in range(n)]
 
