@@ -201,3 +201,17 @@ def test_a_host_that_stops_mid_run_is_vented_by_the_board(board, tmp_path):
     assert "watchdog: no frame from the host" in lines
     assert "watchdog: chamber below 5 kPa" in lines
     assert "chamber at" in lines.splitlines()[-1] and log.exists()
+
+
+def test_a_second_run_on_a_board_in_use_is_refused_and_leaves_the_first_alone(board, tmp_path):
+    made = board()
+    first = run_against(made, tmp_path / "first")
+    wait_for_log(tmp_path / "first", 500)
+    second = run_against(made, tmp_path / "second")
+    _, err = second.communicate(timeout=120)
+    assert second.returncode == 2, err
+    assert f"serial.port '{made.port}'" in err and f"process {first.pid}" in err
+    assert not (tmp_path / "second").exists() or not any((tmp_path / "second").iterdir())
+    _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err + made.stop()
+    assert manifest_of(tmp_path / "first")["status"] == "completed"

@@ -29,6 +29,7 @@ import serial
 
 from pneubend_cli.backends import serial_protocol as proto
 from pneubend_cli.backends.base import SensorReading, VentOutcome
+from pneubend_cli.backends.claim import board_lock_path, claim
 from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.serial import SerialConfig
@@ -50,14 +51,18 @@ class SerialBackend:
         self._counts = {"samples": 0, "lost_samples": 0, "stale_samples": 0}
         self._fault: dict[str, Any] | None = None
         self._vent_outcome: VentOutcome | None = None
+        # One run on a board at a time: the port is claimed before it is opened, so a refusal writes nothing to it.
+        self._claim = claim(board_lock_path(os.path.realpath(config.port), ""), f"serial.port {config.port!r}")
         try:
             self._port = serial.Serial(config.port, config.link.baud_rate, timeout=0)
         except (serial.SerialException, ValueError) as exc:
+            self._claim.release()
             raise InputError(f"serial.port {config.port!r}: cannot open it ({exc})") from None
         try:
             self.hello = self._handshake()
         except InputError:
             self._port.close()
+            self._claim.release()
             raise
 
     # ---- the Backend protocol -----------------------------------------------------------
@@ -148,6 +153,7 @@ class SerialBackend:
             except (serial.SerialException, OSError):
                 pass  # the board is gone; its watchdog vents
             self._port.close()
+        self._claim.release()
 
     def host_check(self, run_ticks: int) -> dict[str, Any]:
         """Before a run: the board keeps the period, but the host must answer every tick; warn if it cannot."""
