@@ -284,10 +284,14 @@ def load(
     backend: str | None = None,
     seed: int | None = None,
     params_files: list[Path] | None = None,
+    methods: list[Method] | list[str] | None = None,
 ) -> LoadedConfig:
     """The config as the API loads it (`loaded_config`) with the command line's plant fragments, --params
     files, --set overrides, --backend and --seed applied, in that order; each option is validated as the
-    config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error."""
+    config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error.
+
+    `methods` (`-m`) name the method in place of `controller.method`: one a --params file or --set sets
+    too is refused, naming both (`-m` would win silently); the command runs the methods it names."""
     from pneubend_cli.api.configs import loaded_config
 
     options = [
@@ -295,6 +299,9 @@ def load(
         for flag, field, value in (("--backend", "backend", backend), ("--seed", "seed", seed))
         if value is not None
     ]
+    if methods:
+        named = ", ".join(dict.fromkeys(getattr(m, "value", m) for m in methods))
+        options.append(OptionValue("--method", "controller.method", named, sets=False))
     return loaded_config(config_path, overrides, plant_fragments, params_files, options)
 
 

@@ -63,7 +63,7 @@ def run(
     """Track one reference with one method; writes a new run directory under --out."""
     progress = CommandProgress()
     with reported(progress):
-        config = load(config_path, overrides, plant, backend_name, seed, params)
+        config = load(config_path, overrides, plant, backend_name, seed, params, [method] if method else None)
         from pneubend_cli.api.simulation import simulate  # numpy, pandas and the rest: once the config is valid
 
         result = simulate(config, method=method, reference=reference, out=out, progress=progress, keep_log=not no_log)
@@ -102,7 +102,9 @@ def compare(
     inverse-model methods beside the paper's five."""
     progress = CommandProgress()
     with reported(progress):
-        config = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed, params)
+        config = load(
+            config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed, params, method
+        )
         from pneubend_cli.api.simulation import compare as compare_methods  # likewise
 
         result = compare_methods(

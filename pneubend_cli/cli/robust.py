@@ -15,6 +15,7 @@ from pneubend_cli.cli.app import (
     SetOption,
     YesOption,
     app,
+    load,
     reported,
 )
 
@@ -52,9 +53,10 @@ def robust(
     with reported(progress):
         from pneubend_cli.api.studies import robust as robust_study
 
+        config = load(config_path, overrides, plant, methods=method)
         result = robust_study(
-            config_path, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
-            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
+            config, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
+            scheduler=scheduler, seed=seed, out=out, progress=progress,
         )  # fmt: skip
     from pneubend_cli.analysis.robustness import markdown_summary
     from pneubend_cli.experiment.robust import METHODS

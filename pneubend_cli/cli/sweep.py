@@ -51,6 +51,7 @@ def sweep(
     from pneubend_cli.core.sizes import check_study_runs
     from pneubend_cli.experiment.sweep import (
         check_jobs,
+        check_method_not_set,
         default_jobs,
         parse_axis,
         run_sweep,
@@ -61,6 +62,7 @@ def sweep(
 
     with reported_errors():
         axes = [parse_axis(text) for text in settings]
+        check_method_not_set(axes, fixed or [], method)
         methods = list(dict.fromkeys(method or PAPER_METHODS))
         if scheduler is not None and jobs is not None:
             raise InputError("--jobs sets this machine's threads; with --scheduler the cluster's workers run the tasks")

@@ -71,7 +71,7 @@ def tune(
     """
     progress = CommandProgress()
     with reported(progress):
-        config = load(config_path, overrides, plant, backend_name, params_files=params)
+        config = load(config_path, overrides, plant, backend_name, params_files=params, methods=method)
         from pneubend_cli.api.studies import tune as tune_methods  # Optuna and the rest: once the config is valid
 
         result = tune_methods(

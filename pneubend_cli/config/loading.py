@@ -31,6 +31,7 @@ class OptionValue(NamedTuple):
     flag: str  # "--seed"
     field: str  # dotted config path, "seed"
     value: Any
+    sets: bool = True  # False: the option stands in for the field (`-m` for controller.method) without setting it
 
 
 # The key under which `identify` records the units a plant fragment was identified in, and what they must be.
@@ -124,7 +125,7 @@ def _layered(
         raise InputError(f"{path_text} is set {len(given)} times by the options ({', '.join(given)}); set it once")
     for override in overrides:
         layers.append(apply_override(raw, override))
-    for option in options:
+    for option in (option for option in options if option.sets):
         keys = tuple(option.field.split("."))
         _set_path(raw, keys, option.value, f"{option.flag} {option.value}")
         layers.append(_Layer(f"{option.flag} {option.value}", _option_paths(keys, {})))

@@ -72,6 +72,20 @@ def parse_axis(text: str) -> SweepAxis:
     return SweepAxis(path, tuple(values))
 
 
+def check_method_not_set(axes: list[SweepAxis], fixed: list[str], methods: list[Method] | None) -> None:
+    """Refuse a sweep or `--fix` of the method (`controller.method`, or a `controller` mapping that holds it):
+    the sweep runs each method `-m` names (the paper's five without it) at every point, so a method set beside
+    it would run silently as another."""
+    named = f"-m {', '.join(m.value for m in methods)}" if methods else "-m (default: the paper's five)"
+    settings = [(f"--set {a.path}", a.path, list(a.values)) for a in axes]
+    settings += [(f"--fix {t}", override_path(t), [parse_yaml(t.partition("=")[2], f"--fix {t}").data]) for t in fixed]
+    for flag, path, values in settings:
+        if path == "controller.method" or (
+            path == "controller" and any(isinstance(v, dict) and "method" in v for v in values)
+        ):
+            raise InputError(f"{flag} sets the method, which {named} names; give the methods once, with -m")
+
+
 def check_jobs(jobs: int) -> int:
     """Threads for the sweep: 1 up to the cores numba may use (more would only queue)."""
     limit = max_threads()
