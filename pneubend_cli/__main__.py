@@ -13,9 +13,7 @@ def main() -> None:
     raise_on_termination()
     try:
         from pneubend_cli.cli import main as cli_main
-    except KeyboardInterrupt:
-        sys.exit(130)
-    except Terminated as exc:
+    except (KeyboardInterrupt, Terminated) as exc:
         from pneubend_cli.core.endings import ending_of
 
         sys.exit(ending_of(exc).exit_code)

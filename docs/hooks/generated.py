@@ -4,6 +4,8 @@ Each page holds a marker that this hook replaces, so neither page can drift from
 
 - `reference/cli.md`: every command's usage, arguments and options, from the Typer app,
   by Typer's own generator (what `typer pneubend_cli.cli utils docs` prints);
+- any page holding `<!-- generated: exit codes -->`: the exit-code table every command
+  exits through (`EXIT_TABLE`);
 - `reference/config.md`: one table per config section (every field: its type, unit,
   default, allowed range and description), from `ExperimentConfig` and the models it
   holds. Units are read from the field names (the project's rule: the unit is in the name).
@@ -23,11 +25,13 @@ from typer.cli import get_docs_for_click
 
 from pneubend_cli.cli import app
 from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.core.endings import exit_code_table
 
 MARKERS = {
     "reference/cli.md": "<!-- generated: command line -->",
     "reference/config.md": "<!-- generated: config fields -->",
 }
+EXIT_CODES_MARKER = "<!-- generated: exit codes -->"
 
 # A field name's unit suffix -> the unit it stands for; the longest matching suffix wins.
 UNITS = {
@@ -59,6 +63,7 @@ UNITS = {
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
     """Replace a generated page's marker by what it stands for."""
+    markdown = markdown.replace(EXIT_CODES_MARKER, exit_code_table())
     marker = MARKERS.get(page.file.src_uri)
     if marker is None:
         return markdown

@@ -33,7 +33,7 @@ from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
-from pneubend_cli.core.endings import EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
+from pneubend_cli.core.endings import EXIT_CODES, EXIT_VENT_UNCONFIRMED, ending_of, save_traceback
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.limits import CONFIRM_STUDY_RUNS, MAX_STUDY_RUNS
 from pneubend_cli.core.number_text import holds_numbers, number_problem
@@ -101,8 +101,8 @@ app = _Typer(
 )
 console = Console(highlight=False)
 
-EXIT_INPUT_ERROR = 2
-EXIT_FAULT = 3
+EXIT_INPUT_ERROR = EXIT_CODES["bad_input"]
+EXIT_FAULT = EXIT_CODES["fault"]
 VENT_UNCONFIRMED_WARNING = (
     "warning: the vent was NOT confirmed: the chamber may still be under pressure. Check the rig by hand "
     "(valve at exhaust, supply shut off, pressure gauge at zero) before anyone goes near the actuator."
@@ -353,7 +353,7 @@ def main() -> None:
         sys.exit(getattr(exc, "exit_code", EXIT_INPUT_ERROR))
     except typer.Abort:
         typer.echo("aborted", err=True)
-        sys.exit(1)
+        sys.exit(EXIT_CODES["failed"])
     except SystemExit:
         raise
     except BaseException as exc:

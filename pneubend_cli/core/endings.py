@@ -4,16 +4,11 @@ Design reference §5. Every command that writes a directory records its ending i
 manifest through `recorded`; the command line turns the same ending into one line on
 stderr and the exit code (`pneubend_cli.cli.app.reported_ending`).
 
-| status       | exit      | raised as                                                   |
-|--------------|-----------|-------------------------------------------------------------|
-| `completed`  | 0         | nothing                                                     |
-| `bad_input`  | 2         | InputError (before anything is written)                     |
-| `fault`      | 3         | RigFault                                                    |
-| `fault`      | 5         | VentUnconfirmed: the vent after any ending not confirmed     |
-| `diverged`   | 4         | Diverged                                                    |
-| `failed`     | 1         | any other exception; its traceback saved to traceback.txt   |
-| `interrupted`| 130       | KeyboardInterrupt (SIGINT)                                  |
-| `terminated` | 143 / 129 | Terminated (SIGTERM / SIGHUP)                               |
+The exit codes are one table, `EXIT_TABLE` (status -> code: `EXIT_CODES`); how each
+ending is raised: InputError (bad_input, before anything is written), RigFault (fault),
+VentUnconfirmed (the vent after any ending not confirmed), Diverged, KeyboardInterrupt
+(SIGINT: interrupted), Terminated (SIGTERM / SIGHUP: terminated); any other exception
+is failed, its traceback saved to traceback.txt.
 
 Exit code 5 is no status of its own: the rig's vent could not be confirmed, so the rig
 may be left pressurised and needs a person, whatever ended the work (the run completed,
@@ -28,24 +23,49 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from pneubend_cli.core.errors import Diverged, InputError, RigFault, VentUnconfirmed
 from pneubend_cli.core.log_formats import LOG_FILES
 from pneubend_cli.core.stop_signals import Terminated, ending_recorded
 
 TRACEBACK_FILE = "traceback.txt"
-EXIT_CODES = {
-    "completed": 0,
-    "failed": 1,
-    "bad_input": 2,
-    "fault": 3,
-    "diverged": 4,
-    "interrupted": 130,
-    "terminated": 143,
-}
+
+
+class ExitCode(NamedTuple):
+    """One row of the exit-code table: the code, the manifest's status, when."""
+
+    code: int
+    status: str
+    when: str
+
+
+# Codes of their own beside a status's: a vent not confirmed (after any ending), a SIGHUP's termination.
 EXIT_VENT_UNCONFIRMED = 5
-_SIGNAL_EXIT = {signal.SIGTERM: 143, signal.SIGHUP: 129}
+EXIT_SIGHUP = 129
+# The one table of exit codes: every command exits through it, and the docs print it (`exit_code_table`).
+EXIT_TABLE = (
+    ExitCode(0, "completed", "the work finished and every figure reported is finite"),
+    ExitCode(1, "failed", "an unexpected error (a bug): its message and the path of the saved traceback.txt"),
+    ExitCode(2, "bad_input", "a config, option, file or data rejected before anything ran (nothing written); "
+                             "also: the rig is in use"),
+    ExitCode(3, "fault", "an interlock, an implausible sensor, frozen readings, too many overruns, a driver error"),
+    ExitCode(4, "diverged", "the loop's values became non-finite or left physical bounds by orders of magnitude"),
+    ExitCode(EXIT_VENT_UNCONFIRMED, "fault", "the vent after any ending could not be confirmed "
+                                             "(`ending.kind: vent_unconfirmed`)"),
+    ExitCode(130, "interrupted", "SIGINT (Ctrl-C)"),
+    ExitCode(143, "terminated", "SIGTERM"),
+    ExitCode(EXIT_SIGHUP, "terminated", "SIGHUP"),
+)  # fmt: skip
+# Status -> its exit code, the first row of each status (pairs reversed: in a dict the last one wins).
+EXIT_CODES = dict(reversed([(row.status, row.code) for row in EXIT_TABLE]))
+_SIGNAL_EXIT = {signal.SIGTERM: EXIT_CODES["terminated"], signal.SIGHUP: EXIT_SIGHUP}
+
+
+def exit_code_table() -> str:
+    """The exit-code table as Markdown, for the docs."""
+    lines = ["| exit | status | when |", "|---|---|---|"]
+    return "\n".join(lines + [f"| {row.code} | `{row.status}` | {row.when} |" for row in EXIT_TABLE])
 
 
 @dataclass(frozen=True)
@@ -65,21 +85,22 @@ class Ending:
 def ending_of(exc: BaseException | None) -> Ending:
     """The ending an exception (or None: normal completion) stands for."""
     if exc is None:
-        return Ending("completed", 0)
+        return Ending("completed", EXIT_CODES["completed"])
     if isinstance(exc, KeyboardInterrupt):
-        return Ending("interrupted", 130, "interrupted", {"signal": "SIGINT"})
+        return Ending("interrupted", EXIT_CODES["interrupted"], "interrupted", {"signal": "SIGINT"})
     if isinstance(exc, Terminated):
         name = signal.Signals(exc.signum).name
-        return Ending("terminated", _SIGNAL_EXIT.get(exc.signum, 143), f"terminated by {name}", {"signal": name})
+        code = _SIGNAL_EXIT.get(exc.signum, EXIT_CODES["terminated"])
+        return Ending("terminated", code, f"terminated by {name}", {"signal": name})
     if isinstance(exc, VentUnconfirmed):
         return _vent_unconfirmed(exc)
     if isinstance(exc, InputError):
-        return Ending("bad_input", 2, f"error: {exc}")
+        return Ending("bad_input", EXIT_CODES["bad_input"], f"error: {exc}")
     if isinstance(exc, RigFault):
-        return Ending("fault", 3, f"fault ({exc.kind}): {exc}", {"kind": exc.kind})
+        return Ending("fault", EXIT_CODES["fault"], f"fault ({exc.kind}): {exc}", {"kind": exc.kind})
     if isinstance(exc, Diverged):
-        return Ending("diverged", 4, f"diverged: {exc}", exc.details())
-    return Ending("failed", 1, f"failed: {type(exc).__name__}: {exc}")
+        return Ending("diverged", EXIT_CODES["diverged"], f"diverged: {exc}", exc.details())
+    return Ending("failed", EXIT_CODES["failed"], f"failed: {type(exc).__name__}: {exc}")
 
 
 def _vent_unconfirmed(exc: VentUnconfirmed) -> Ending:
