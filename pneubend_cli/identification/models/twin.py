@@ -86,7 +86,7 @@ class TwinModel(HysteresisModel):
             if parameters.get(name) is not None and not parameters[name] > 0:
                 raise ValueError(f"{name} must be above 0 (got {parameters[name]!r})")
         return cls(
-            HysteresisConfig(**parameters["hysteresis"]),
+            HysteresisConfig.model_validate(parameters["hysteresis"]),
             parameters["pressure_offset"],
             parameters.get("natural_frequency_hz"),
             parameters.get("damping_ratio"),
