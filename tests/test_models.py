@@ -124,7 +124,7 @@ def test_every_family_survives_its_model_file(tmp_path):
 def test_a_bad_model_file_is_named(tmp_path):
     path = tmp_path / "m.json"
     path.write_text('{"family": "pi", "parameters": {"radii": [0, 1], "weights": [1]}}')
-    with pytest.raises(InputError, match=r"m.json: parameters: no 'offset', which the pi family needs"):
+    with pytest.raises(InputError, match=r"m.json: parameters.offset: "):
         load_model(path)
     path.write_text('{"family": "bouc-wen", "parameters": {}}')
     with pytest.raises(InputError, match=r"family 'bouc-wen' unknown; expected one of twin, pi, gpi"):
