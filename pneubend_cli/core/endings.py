@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 
 from pneubend_cli.core.errors import Diverged, InputError, RigFault, VentUnconfirmed
 from pneubend_cli.core.log_formats import LOG_FILES
-from pneubend_cli.core.stop_signals import Terminated, ending_recorded
+from pneubend_cli.core.stop_signals import Terminated, ending_recorded, signals_held
 
 TRACEBACK_FILE = "traceback.txt"
 
@@ -162,17 +162,27 @@ def recorded(
     try:
         yield
     except BaseException as exc:
+        _record(manifest, manifest_path, final, exc, prune_unfinished)
+        raise
+    _record(manifest, manifest_path, final, None, prune_unfinished)
+
+
+def _record(
+    manifest: dict[str, Any],
+    manifest_path: Path | None,
+    final: Callable[[], dict[str, Any]] | None,
+    exc: BaseException | None,
+    prune_unfinished: bool,
+) -> None:
+    """The one rule for a stop signal at the ending: one that arrives while the ending is recorded waits for the
+    manifest, then ends the process as any later one does, with the recorded ending's code (`signals_held`)."""
+    with signals_held():
         _open_blocks[0] -= 1
         if final is not None:
             manifest.update(final())
-        if prune_unfinished and manifest_path is not None:
+        if exc is not None and prune_unfinished and manifest_path is not None:
             prune_unfinished_outputs(manifest_path.parent)
         _ended(record_ending(manifest, manifest_path, exc), manifest_path)
-        raise
-    _open_blocks[0] -= 1
-    if final is not None:
-        manifest.update(final())
-    _ended(record_ending(manifest, manifest_path, None), manifest_path)
 
 
 # What a directory keeps when its work did not complete: what records the ending and what ran.

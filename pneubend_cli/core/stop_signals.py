@@ -69,17 +69,25 @@ def signals_held() -> Iterator[None]:
     handlers before the block when it ends: work that follows a recorded ending (a completed study's report
     page) is finished, never cut half-way, and the signal then ends the process as `ending_recorded` says (or
     raises, before any ending is recorded). Handlers, not a signal mask: a signal sent to the process reaches
-    whichever of its threads does not block it."""
+    whichever of its threads does not block it.
+
+    The ending itself is recorded inside such a block (`endings.recorded`): a signal during the manifest's
+    write waits for it, and then exits with the code of the ending just recorded, as every later one does."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     noted: list[int] = []
-    previous = {signum: signal.signal(signum, lambda s, _frame: noted.append(s)) for signum in STOP_SIGNALS}
+
+    def note(signum: int, _frame: object) -> None:
+        noted.append(signum)
+
+    previous = {signum: signal.signal(signum, note) for signum in STOP_SIGNALS}
     try:
         yield
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            if signal.getsignal(signum) is note:  # one set inside the block (the ending's exit) is kept
+                signal.signal(signum, handler)
         if noted:
             signal.raise_signal(noted[0])
 
