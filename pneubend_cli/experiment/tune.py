@@ -36,9 +36,9 @@ from pneubend_cli.experiment.variation import PlantSample, default_variations, s
 from pneubend_cli.tuning import report
 from pneubend_cli.tuning.objective import objective_name
 from pneubend_cli.tuning.repeats import repeat_seeds
-from pneubend_cli.tuning.request import TuneRequest
+from pneubend_cli.tuning.request import TuneRequest, check_search_space, study_name, study_record
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
-from pneubend_cli.tuning.space import check_paths, config_values, with_parameters, write_fragment
+from pneubend_cli.tuning.space import config_values, with_parameters, write_fragment
 from pneubend_cli.tuning.study import create_study, open_storage, optimise, sampler_seed
 from pneubend_cli.tuning.sufficiency import budget_warning, importance_note
 
@@ -55,17 +55,8 @@ class TuneResult:
 
 
 def check_request(request: TuneRequest) -> None:
-    """Every search path and bound valid for the config, before any directory or study is made."""
-    for method in request.methods:
-        space = request.config.tune.search_space[method]
-        where = f"tune.search_space.{method.value}"
-        check_paths(request.config, space, where)
-        for parameter in space:
-            for bound in (parameter.low, parameter.high):
-                try:
-                    with_parameters(request.config, {parameter.path: bound})
-                except InputError as exc:
-                    raise InputError(f"{where}: {parameter.path} bound {bound:g} is not valid: {exc}") from None
+    """Every search path and bound valid for the config (`prepare_request` has checked them already)."""
+    check_search_space(request.config, request.methods)
 
 
 def run_tune(
@@ -134,8 +125,10 @@ def run_tune(
                 warn(text)
             initial, tuned_studies = config_values(request.config, space), []
             for repeat, seed in enumerate(seeds):
-                name = f"{request.study}.{method.value}" + (f".r{repeat}" if request.repeats > 1 else "")
+                name = study_name(request.study, method, repeat, request.repeats)
                 study, created = create_study(name, storage, request.config.tune.sampler, seed, request.threads > 1)
+                for key, value in study_record(request.config, method).items():
+                    study.set_user_attr(key, value)
                 shown = None if request.repeats == 1 else repeat
                 report_trial = lambda trial, best, m=method, r=shown: on_trial(m, r, objective, trial, best)  # noqa: E731
                 began = time.perf_counter()

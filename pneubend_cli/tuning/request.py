@@ -3,13 +3,16 @@
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import optuna
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.references.resolve import Reference, build_reference, select_references
+from pneubend_cli.tuning.space import check_paths, with_parameters
 from pneubend_cli.tuning.study import Budget, open_storage
 
 STUDY_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
@@ -79,11 +82,10 @@ def prepare_request(
         raise InputError(f"--repeats {repeats}: expected 1..{REPEATS_MAX}")
     if seed is not None and seed < 0:
         raise InputError(f"--seed {seed}: expected a non-negative integer")
-    if storage is not None:
-        open_storage(storage, Path("."))  # a wrong URL, host, user or database fails here, before any directory
     name = _default_study_name() if study is None else study
     if not STUDY_NAME.match(name):
         raise InputError(f"--study {name!r}: expected 1-100 letters, digits, '_', '.' or '-'")
+    check_search_space(config, methods)
     base_dir = config_path.resolve().parent
     names = {r.name for r in config.references}
     available = [*config.references, *[r for r in config.tune.train if r.name not in names]]
@@ -97,6 +99,8 @@ def prepare_request(
     )
     if train or test:  # the defaults (tune.train, the config's references) are the config's to keep apart
         _check_held_out(trained, tested, bool(test))
+    if storage is not None:  # last: a journal or SQLite file may be made by opening it, once all else is valid
+        _check_resumed(open_storage(storage, Path(".")), name, methods, config, repeats)
     return TuneRequest(
         config=config,
         methods=methods,
@@ -111,6 +115,62 @@ def prepare_request(
         seed=config.seed if seed is None else seed,
         repeats=repeats,
     )
+
+
+def check_search_space(config: ExperimentConfig, methods: list[Method]) -> None:
+    """Every search path and bound valid for the config, before any directory or study is made."""
+    for method in methods:
+        space = config.tune.search_space[method]
+        where = f"tune.search_space.{method.value}"
+        check_paths(config, space, where)
+        for parameter in space:
+            for bound in (parameter.low, parameter.high):
+                try:
+                    with_parameters(config, {parameter.path: bound})
+                except InputError as exc:
+                    raise InputError(f"{where}: {parameter.path} bound {bound:g} is not valid: {exc}") from None
+
+
+def study_name(study: str, method: Method, repeat: int, repeats: int) -> str:
+    """The name of one method's (and repeat's) study in the storage."""
+    return f"{study}.{method.value}" + (f".r{repeat}" if repeats > 1 else "")
+
+
+def study_record(config: ExperimentConfig, method: Method) -> dict[str, Any]:
+    """What makes a study's trials comparable: its search space and objective, kept in the study's user attrs."""
+    tune = config.tune
+    return {
+        "search_space": [p.model_dump(mode="json") for p in tune.search_space[method]],
+        "objective": tune.model_dump(mode="json", include={"objective", "weights", "penalties"}),
+    }
+
+
+def _check_resumed(storage, study: str, methods: list[Method], config: ExperimentConfig, repeats: int) -> None:
+    """A study resumed from `storage` must have the search space and objective this tune has (else its trials
+    would be compared with values of another kind, or sampled on other ranges): refused naming what differs."""
+    existing = set(optuna.get_all_study_names(storage))
+    for method in methods:
+        record = study_record(config, method)
+        for repeat in range(repeats):
+            name = study_name(study, method, repeat, repeats)
+            if name not in existing:
+                continue
+            stored = optuna.load_study(study_name=name, storage=storage)
+            kept = dict(stored.user_attrs)
+            if "search_space" not in kept and stored.trials:  # made before the record: its trials' ranges
+                distributions = stored.trials[0].distributions
+                kept["search_space"] = [
+                    {"path": path, "low": d.low, "high": d.high, "log": d.log} for path, d in distributions.items()
+                ]
+            for key, value in record.items():
+                if key in kept and kept[key] != value:
+                    was, now = kept[key], value
+                    if isinstance(was, dict) and isinstance(now, dict):  # only the settings that differ
+                        was, now = ({k: d.get(k) for k in now if was.get(k) != now.get(k)} for d in (was, now))
+                    raise InputError(
+                        f"--study {study}: study {name} in the storage was tuned with another {key.replace('_', ' ')} "
+                        f"({was}), this tune has {now}; resume it with the same tune settings, or give a new --study"
+                    )
 
 
 def _check_rig(

@@ -275,10 +275,11 @@ def _in_memory_copy(study: optuna.Study) -> optuna.Study:
 
 
 def budget_left(budget: Budget, made: int, start: float) -> bool:
-    """Trials and seconds both left, of those the budget sets."""
+    """Trials and seconds both left, of those the budget sets; the first trial (the config's gains) always runs,
+    however short the budget in seconds, so that every study has a result."""
     if budget.trials is not None and made >= budget.trials:
         return False
-    return budget.seconds is None or time.perf_counter() - start < budget.seconds
+    return made == 0 or budget.seconds is None or time.perf_counter() - start < budget.seconds
 
 
 def _run_batch(trials, told, base, method, space, train, tune, threads, seed, interrupt) -> None:
