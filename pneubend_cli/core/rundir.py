@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_directory, replace_output
@@ -79,7 +79,31 @@ def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
     path = directory / "manifest.json"
     if not path.exists():
         raise InputError(f"{path}: not found; expected {expected}")
-    return read_json_object(path, "manifest")
+    manifest = read_json_object(path, "manifest")
+    try:
+        SavedManifest.model_validate(manifest)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        field = ".".join(str(part) for part in error["loc"])
+        raise InputError(f"{path}: {field}: {error['msg']} (got {error['input']!r})") from None
+    return manifest
+
+
+class SavedManifest(BaseModel):
+    """The fields every manifest has (`provenance`, the ending), as written: what every reader of a saved
+    directory checks before it uses any (the rest is the kind's own, checked by its reader)."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+    kind: str | None = None
+    status: str
+    error: str | None = None
+    package: str | None = None
+    version: str | None = None
+    git_revision: str | None = None
+    git_dirty: bool | None = None
+    python: str | None = None
+    platform: str | None = None
+    started_at: str | None = None
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
