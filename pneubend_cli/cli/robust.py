@@ -15,6 +15,7 @@ from pneubend_cli.cli.app import (
     SetOption,
     YesOption,
     app,
+    load,
     reported,
 )
 from pneubend_cli.config.controller import Method
@@ -53,9 +54,10 @@ def robust(
     with reported(progress):
         from pneubend_cli.api.studies import robust as robust_study  # numba and the rest: once the config is valid
 
+        config = load(config_path, overrides, plant, methods=method)
         result = robust_study(
-            config_path, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
-            scheduler=scheduler, seed=seed, out=out, overrides=overrides or [], plant=plant, progress=progress,
+            config, samples=samples, vary=vary, methods=method, references=references, jobs=jobs,
+            scheduler=scheduler, seed=seed, out=out, progress=progress,
         )  # fmt: skip
     from pneubend_cli.analysis.robustness import markdown_summary  # pandas: not for --help
 
