@@ -223,7 +223,7 @@ def tune(
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """
-    from pneubend_cli.experiment.tune import check_request, run_tune  # Optuna (seconds): for tune alone
+    from pneubend_cli.experiment.tune import run_tune  # Optuna (seconds): for tune alone
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
 
     shown = progress_of(progress)
@@ -240,7 +240,6 @@ def tune(
         loaded.config, loaded.anchor, chosen, trials, budget_s, _listed(train), _listed(test), storage, study,
         threads, seed, allow_rig, repeats,
     )  # fmt: skip
-    check_request(request)
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
     try:
         tune_dir = tune_dir_for(output_parent(DEFAULT_OUT if out is None else out, "out"), request.study)

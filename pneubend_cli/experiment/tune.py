@@ -37,7 +37,7 @@ from pneubend_cli.experiment.variation import PlantSample, default_variations, s
 from pneubend_cli.tuning import report
 from pneubend_cli.tuning.objective import objective_name
 from pneubend_cli.tuning.repeats import repeat_seeds
-from pneubend_cli.tuning.request import TuneRequest, check_search_space, study_name, study_record
+from pneubend_cli.tuning.request import TuneRequest, study_name, study_record
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
 from pneubend_cli.tuning.space import config_values, with_parameters, write_fragment
 from pneubend_cli.tuning.study import create_study, open_storage, optimise, sampler_seed
@@ -53,11 +53,6 @@ class TuneResult:
     ranked_on: str  # the set `ranking` is on: "test", or "train" if nothing is held out (`ranked_set`)
     lines: list[str]  # what the command prints under its table: budget, warnings, ranking, what best_*.yaml holds
     studies: pd.DataFrame  # one row per method and repeat: sampler seed, trials, wall seconds, best trial
-
-
-def check_request(request: TuneRequest) -> None:
-    """Every search path and bound valid for the config (`prepare_request` has checked them already)."""
-    check_search_space(request.config, request.methods)
 
 
 def run_tune(
