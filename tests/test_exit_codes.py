@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from pneubend_cli.core.endings import EXIT_CODES, EXIT_TABLE, ending_of, exit_code_table
-from pneubend_cli.core.errors import Diverged, InputError, RigFault, VentUnconfirmed
+from pneubend_cli.core.errors import Divergence, Diverged, InputError, RigFault, VentUnconfirmed
 from pneubend_cli.core.stop_signals import Terminated
 
 from conftest import ROOT
@@ -30,7 +30,7 @@ def _vent_unconfirmed_after_a_fault() -> VentUnconfirmed:
         (ValueError("bug"), 1, "failed"),
         (InputError("x"), 2, "bad_input"),
         (RigFault("interlock", "x"), 3, "fault"),
-        (Diverged(3, 0.01, "angle_deg", float("inf"), 1e4), 4, "diverged"),
+        (Diverged(Divergence(3, 0.01, "angle_deg"), float("inf"), 1e4), 4, "diverged"),
         (_vent_unconfirmed_after_a_fault(), 5, "fault"),
         (KeyboardInterrupt(), 130, "interrupted"),
         (Terminated(signal.SIGTERM), 143, "terminated"),
