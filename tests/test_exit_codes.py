@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from pneubend_cli.core.endings import EXIT_CODES, EXIT_TABLE, ending_of, exit_code_table
-from pneubend_cli.core.errors import Divergence, Diverged, InputError, RigFault, VentUnconfirmed
+from pneubend_cli.core.errors import Diverged, Divergence, InputError, RigFault, VentUnconfirmed
 from pneubend_cli.core.stop_signals import Terminated
 
 from conftest import ROOT

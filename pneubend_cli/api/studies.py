@@ -223,7 +223,7 @@ def tune(
     >>> result.ranking, len(result.best["pid"]), result.best["pid"]["controller.outer.kp_kpa_per_deg"] > 0
     (['PID'], 3, True)
     """
-    from pneubend_cli.experiment.tune import run_tune  # Optuna (seconds): for tune alone
+    from pneubend_cli.experiment.tune import kept_trials, run_tune  # Optuna (seconds): for tune alone
     from pneubend_cli.tuning.request import prepare_request, tune_dir_for
 
     shown = progress_of(progress)
@@ -243,7 +243,7 @@ def tune(
     rig = make_backend(loaded.config) if on_rig else None  # the boards opened: InputError if they cannot be
     try:
         tune_dir = tune_dir_for(output_parent(DEFAULT_OUT if out is None else out, "out"), request.study)
-        shown.started(tune_dir, rig, kept=f"every finished trial is kept in the study {request.study!r}")
+        shown.started(tune_dir, rig, kept=lambda: kept_trials(request.storage, tune_dir, request.study))
         tuned = run_tune(request, tune_dir, shown.trial, rig, shown.note)
     finally:
         if rig is not None:

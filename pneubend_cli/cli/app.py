@@ -18,7 +18,7 @@ import sys
 import tempfile
 import traceback
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
@@ -218,9 +218,11 @@ class CommandProgress(Progress):
         self.yes = yes
         self.directory: Path | None = None
         self.backend: Backend | None = None
-        self.kept: str | None = None
+        self.kept: str | Callable[[], str] | None = None
 
-    def started(self, directory: Path, backend: Backend | None = None, kept: str | None = None) -> None:
+    def started(
+        self, directory: Path, backend: Backend | None = None, kept: str | Callable[[], str] | None = None
+    ) -> None:
         self.directory, self.backend, self.kept = directory, backend, kept
 
     def note(self, text: str) -> None:
@@ -250,7 +252,8 @@ def reported_ending(progress: CommandProgress) -> Iterator[None]:
         if progress.directory is None:
             raise
         ending = ending_of(exc)
-        where = progress.kept or f"the log so far is kept in {progress.directory}"
+        kept = progress.kept() if callable(progress.kept) else progress.kept
+        where = kept or f"the log so far is kept in {progress.directory}"
         if ending.failed:
             where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
         vented = _vented(progress.backend) if progress.backend is not None else ""

@@ -17,6 +17,8 @@ keep (`ending.kind` is `vent_unconfirmed`, `ending.after` the interrupted ending
 manifest's `vent` says why and the last pressure read).
 """
 
+import errno
+import os
 import signal
 import traceback
 from collections.abc import Callable, Iterator
@@ -79,7 +81,8 @@ class Ending:
 
     @property
     def failed(self) -> bool:
-        return self.status == "failed"
+        """An unexpected error, a bug: its traceback is saved (a full disk is no bug, and has no room for one)."""
+        return self.status == "failed" and self.details.get("kind") != DISK_FULL
 
 
 def ending_of(exc: BaseException | None) -> Ending:
@@ -100,7 +103,30 @@ def ending_of(exc: BaseException | None) -> Ending:
         return Ending("fault", EXIT_CODES["fault"], f"fault ({exc.kind}): {exc}", {"kind": exc.kind})
     if isinstance(exc, Diverged):
         return Ending("diverged", EXIT_CODES["diverged"], f"diverged: {exc}", exc.details())
+    if (full := _no_space(exc)) is not None:
+        message = f"failed: no space left to write ({full}); free some space, then run it again"
+        return Ending("failed", EXIT_CODES["failed"], message, {"kind": DISK_FULL})
     return Ending("failed", EXIT_CODES["failed"], f"failed: {type(exc).__name__}: {exc}")
+
+
+# A full disk or quota: the work's failed ending, recorded in the space `recorded` reserved for it.
+DISK_FULL = "disk_full"
+_NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+_SQLITE_FULL = 13  # SQLite's SQLITE_FULL; PostgreSQL's disk_full is SQLSTATE 53100
+
+
+def _no_space(exc: BaseException) -> str | None:
+    """What said the disk is full, if `exc` or an exception it was raised from (a study storage's) says so."""
+    seen: BaseException | None = exc
+    for _ in range(32):  # a chain of causes, bounded should one loop back
+        if seen is None:
+            break
+        if isinstance(seen, OSError) and seen.errno in _NO_SPACE:
+            return f"{seen.filename}: {os.strerror(seen.errno)}" if seen.filename else os.strerror(seen.errno)
+        if getattr(seen, "sqlite_errorcode", None) == _SQLITE_FULL or getattr(seen, "sqlstate", None) == "53100":
+            return str(seen)
+        seen = seen.__cause__ or seen.__context__
+    return None
 
 
 def _vent_unconfirmed(exc: VentUnconfirmed) -> Ending:
@@ -160,6 +186,8 @@ def recorded(
     """
     _open_blocks[0] += 1
     try:
+        if manifest_path is not None:
+            _reserve(manifest_path)
         yield
     except BaseException as exc:
         _record(manifest, manifest_path, final, exc, prune_unfinished)
@@ -178,11 +206,29 @@ def _record(
     manifest, then ends the process as any later one does, with the recorded ending's code (`signals_held`)."""
     with signals_held():
         _open_blocks[0] -= 1
+        if manifest_path is not None:
+            _reserved(manifest_path).unlink(missing_ok=True)  # its room is the ending's
         if final is not None:
             manifest.update(final())
         if exc is not None and prune_unfinished and manifest_path is not None:
             prune_unfinished_outputs(manifest_path.parent)
         _ended(record_ending(manifest, manifest_path, exc), manifest_path)
+
+
+# Room held for the ending while the work runs, so that a full disk still lets it be recorded.
+RESERVE_BYTES = 256 * 1024
+
+
+def _reserved(manifest_path: Path) -> Path:
+    return manifest_path.with_name(f".{manifest_path.name}.reserve")
+
+
+def _reserve(manifest_path: Path) -> None:
+    """Hold RESERVE_BYTES beside the manifest, freed when the ending is recorded (no room: the work's ending)."""
+    if manifest_path.parent.is_dir():
+        descriptor = os.open(_reserved(manifest_path), os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o600)
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(bytes(RESERVE_BYTES))
 
 
 # What a directory keeps when its work did not complete: what records the ending and what ran.

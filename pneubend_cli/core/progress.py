@@ -6,6 +6,7 @@ hold it for milliseconds just as a tick is due.
 """
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -92,9 +93,11 @@ class Progress:
         """A bar for `total` units of work (None: a count without an end)."""
         return LazyProgress(description, total, enabled=self.bars)
 
-    def started(self, directory: Path, backend: "Backend | None" = None, kept: str | None = None) -> None:
+    def started(
+        self, directory: Path, backend: "Backend | None" = None, kept: str | Callable[[], str] | None = None
+    ) -> None:
         """The work writes `directory` from now on (driving `backend`); `kept` says what an early end keeps
-        there (None: the log so far)."""
+        there (None: the log so far; a function: asked at the end, when what is kept is known)."""
 
     def note(self, text: str) -> None:
         """A line worth showing the user (an inverse model identified first, a study's size)."""

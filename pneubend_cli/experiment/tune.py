@@ -55,6 +55,17 @@ class TuneResult:
     studies: pd.DataFrame  # one row per method and repeat: sampler seed, trials, wall seconds, best trial
 
 
+def kept_trials(storage: str | None, tune_dir: Path, study: str) -> str:
+    """What an early end of a tune keeps: the ended trials its storage holds, counted there (trials are told to
+    the study before they are written, so a failed write keeps fewer than were shown)."""
+    try:
+        summaries = optuna.get_all_study_summaries(open_storage(storage, tune_dir), include_best_trial=False)
+    except Exception as exc:  # a storage that cannot be read back (a full disk, a lost server): say so
+        return f"the study {study!r} could not be read back to count what it kept ({type(exc).__name__})"
+    kept = sum(s.n_trials for s in summaries if s.study_name.startswith(f"{study}."))
+    return f"{kept} trials are kept in the study {study!r}"
+
+
 def run_tune(
     request: TuneRequest,
     tune_dir: Path,

@@ -258,6 +258,9 @@ class _Copier:
         return self
 
     def put(self, trial: optuna.trial.FrozenTrial) -> None:
+        """Queue `trial` for the storage; a write that failed ends the study here, at the next trial told."""
+        if self._error is not None:
+            raise self._error
         if self.stored is not None:
             self._queue.put(trial)
 
