@@ -101,7 +101,9 @@ class ProcessRunner(_ClosingRunner):
         self.workers = processes
         self.threads_per_batch = 1
         self.where = f"a local pool of {processes} processes"
-        self._pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            processes, mp_context=multiprocessing.get_context("spawn"), initializer=_end_with, initargs=(os.getpid(),)
+        )
 
     def outcomes(
         self, batches: Iterable[Sequence[EvaluationTask]], stop: StopFlag | None = None
@@ -119,6 +121,18 @@ class ProcessRunner(_ClosingRunner):
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _end_with(parent_pid: int) -> None:
+    """(In a pool's worker.) End when the study's process has gone, however it went (an exit after its ending
+    was recorded, SIGKILL): the worker ignores stop signals, and its queue's pipe never closes on it."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(POLL_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 class DaskRunner(_ClosingRunner):
