@@ -8,7 +8,7 @@ import subprocess
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -81,7 +81,7 @@ def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
         raise InputError(f"{path}: not found; expected {expected}")
     manifest = read_json_object(path, "manifest")
     try:
-        SavedManifest.model_validate(manifest)
+        _MANIFESTS.get(manifest.get("kind"), SavedManifest).model_validate(manifest)
     except ValidationError as exc:
         error = exc.errors()[0]
         field = ".".join(str(part) for part in error["loc"])
@@ -104,6 +104,49 @@ class SavedManifest(BaseModel):
     python: str | None = None
     platform: str | None = None
     started_at: str | None = None
+
+
+class _Budget(BaseModel):
+    model_config = ConfigDict(extra="allow", strict=True)
+    trials: int | None = None
+    seconds: float | int | None = None
+
+
+class TuneManifest(SavedManifest):
+    """A tune directory's own fields, as `report` and `load_tune` read them."""
+
+    methods: list[str] = []
+    budget: _Budget | None = None
+    train: list[str] = []
+    test: list[str] = []
+    ranking: list[str] = []
+    ranked_on: Literal["test", "train"] = "test"
+    summary_lines: list[str] = []
+    warnings: list[str] = []
+    notes: list[str] = []
+    worse_than_config: list[str] = []
+    trials: dict[str, int] = {}
+    objective: str | None = None
+
+
+class RobustManifest(SavedManifest):
+    """A robust directory's own fields, as `report` reads them."""
+
+    methods: list[str] = []
+    references: list[str] = []
+    samples: int | None = None
+    variations: dict[str, str | float | int | dict[str, Any] | list[Any]] = {}
+
+
+class SweepManifest(SavedManifest):
+    """A sweep directory's own fields, as `report` reads them."""
+
+    methods: list[str] = []
+    axes: dict[str, list[Any]] = {}
+    fixed: list[Any] = []
+
+
+_MANIFESTS: dict[Any, type[SavedManifest]] = {"tune": TuneManifest, "robust": RobustManifest, "sweep": SweepManifest}
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
