@@ -1,3 +1,4 @@
+import json
 import os
 import signal
 import subprocess
@@ -5,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from pneubend_cli.config.loading import load_config
@@ -94,6 +96,12 @@ def pneubend(*args, cwd=ROOT):
 def only_dir(parent):
     (child,) = [p for p in parent.iterdir() if p.is_dir()]
     return child
+
+
+def only_run_dir(parent):
+    """The one run directory under `parent`, its manifest and its log."""
+    run_dir = only_dir(parent)
+    return run_dir, json.loads((run_dir / "manifest.json").read_text()), pd.read_csv(run_dir / "log.csv")
 
 
 @pytest.fixture(scope="session")

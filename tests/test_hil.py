@@ -38,7 +38,7 @@ from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.space import with_parameters
 
-from conftest import PAPER_CONFIG, ROOT, logged_rows, wait_for_log
+from conftest import PAPER_CONFIG, ROOT, logged_rows, only_run_dir, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
@@ -77,11 +77,6 @@ def write_config(tmp_path, library, duration_s=10.0, daq=None, name="rig.yaml"):
 def pneubend(*args, rig, **popen):
     command = [sys.executable, "-m", "pneubend_cli", *map(str, args)]
     return subprocess.run(command, cwd=ROOT, env=rig.env, capture_output=True, text=True, timeout=300, **popen)
-
-
-def only_run_dir(parent):
-    (run_dir,) = [p for p in parent.iterdir() if p.is_dir()]
-    return run_dir, json.loads((run_dir / "manifest.json").read_text()), pd.read_csv(run_dir / "log.csv")
 
 
 def valve_on_the_rig(rig, library) -> float:

@@ -13,7 +13,6 @@ loop); the late-tick limit and the interlocks have tests of their own.
 """
 
 import ctypes
-import json
 import os
 import re
 import shlex
@@ -40,7 +39,7 @@ from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory, build_nidaqmx_library
 from pneubend_cli.references.resolve import build_reference
 
-from conftest import ROOT, Rig, wait_for_log
+from conftest import ROOT, Rig, only_run_dir, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output range
@@ -91,11 +90,6 @@ def pneubend(*args, rig):
 def start_run(config, out, rig):
     command = [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(out)]
     return subprocess.Popen(command, cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def only_run_dir(parent):
-    (run_dir,) = [p for p in parent.iterdir() if p.is_dir()]
-    return run_dir, json.loads((run_dir / "manifest.json").read_text()), pd.read_csv(run_dir / "log.csv")
 
 
 def valve_on_the_board(rig, library) -> float:
