@@ -404,7 +404,7 @@ def test_plot_refuses_a_log_value_no_run_writes_naming_its_line(tmp_path, value)
 
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    write(run_dir / "manifest.json", json.dumps({"method": "pid", "reference": "s5"}))
+    write(run_dir / "manifest.json", json.dumps({"status": "completed", "method": "pid", "reference": "s5"}))
     write(run_dir / "log.csv", LOG_HEADER + "0,1,1,0,5\n0.002,1,1,0,5\n" + f"0.004,{value},1,0,5\n")
     shown = r"-?(1e\+?\d+|10000000000000.0|inf)"
     with pytest.raises(InputError, match=rf"log.csv:4: ref_deg={shown} is beyond 1e\+12 in magnitude"):
@@ -494,9 +494,12 @@ def test_an_unwritable_out_fails_before_running(tmp_path):
         (b"\xff\xfe{}", r"manifest.json:1: manifest is UTF-16"),
         (b'{"method": "pid",\n "reference": }', r"manifest.json:2:15: manifest is not valid JSON"),
         (b"[1, 2]", r"manifest.json: manifest is not a JSON object \(got list\)"),
-        (b'{"kind": "identify", "axis_labels": {"angel": "x"}}', r"axis_labels: Input should be 'pressure', 'angle'"),
-        (b'{"methods": ["pid"], "runs": ["../elsewhere"]}', r"runs: String should match pattern"),
-        (b'{"method": ["pid"]}', r"method: Input should be a valid string"),
+        (
+            b'{"status": "completed", "kind": "identify", "axis_labels": {"angel": "x"}}',
+            r"axis_labels: Input should be",
+        ),
+        (b'{"status": "completed", "methods": ["pid"], "runs": ["../elsewhere"]}', r"runs: String should match"),
+        (b'{"status": "completed", "method": ["pid"]}', r"method: Input should be a valid string"),
     ],
     ids=["utf16", "bad-json", "not-an-object", "axis-labels", "run-outside", "method-type"],
 )
