@@ -105,7 +105,7 @@ def test_plot_overlays_runs_of_a_reference_and_writes_every_kind(tmp_path):
 def test_plot_refuses_what_a_log_cannot_give(tmp_path, args, message):
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    (run_dir / "manifest.json").write_text(json.dumps({"method": "pid", "reference": "r"}))
+    (run_dir / "manifest.json").write_text(json.dumps({"status": "completed", "method": "pid", "reference": "r"}))
     (run_dir / "log.csv").write_text("t_s,ref_deg,angle_deg,err_deg,kp_fb\n0,1,1,0,0.1\n0.002,1,1,0,0.1\n")
     done = pneubend("plot", run_dir, *args, "--out", tmp_path / "figs")
     assert done.returncode == 2 and message in done.stderr
@@ -256,7 +256,7 @@ def test_identify_a_sparse_record_by_cross_validation_and_draw_its_model_over_ne
     # The model file alone, driven by another record's input, drawn over that record's loop.
     other = tmp_path / "other"
     other.mkdir()
-    (other / "manifest.json").write_text(json.dumps({"method": "pid", "reference": "r"}))
+    (other / "manifest.json").write_text(json.dumps({"status": "completed", "method": "pid", "reference": "r"}))
     pd.DataFrame({"t_s": np.arange(volts.size) * 0.1, "pressure_kpa": volts, "angle_deg": stroke}).to_csv(
         other / "log.csv", index=False
     )
