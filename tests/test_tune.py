@@ -344,12 +344,12 @@ def test_ctrl_c_keeps_every_finished_trial(tmp_path):
     os.killpg(tune.pid, signal.SIGINT)
     out, err = tune.communicate(timeout=120)
     assert tune.returncode == 130, err
-    assert "every finished trial is kept" in err
     tune_dir = tmp_path / "tune_stop"
     assert json.loads((tune_dir / "manifest.json").read_text())["status"] == "interrupted"
     study = optuna.load_study(study_name="stop.pid", storage=f"sqlite:///{tune_dir / 'study.db'}")
     finished = [t for t in study.trials if t.state.is_finished()]
     assert len(finished) == len(study.trials) >= printed + out.count(" trial ")
+    assert f"{len(finished)} trials are kept in the study 'stop'" in err  # the count said is the count stored
 
 
 def test_an_outcome_from_a_run_log_is_the_evaluation_paths(paper_config):

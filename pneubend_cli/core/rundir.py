@@ -81,7 +81,8 @@ def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
         raise InputError(f"{path}: not found; expected {expected}")
     manifest = read_json_object(path, "manifest")
     try:
-        _MANIFESTS.get(manifest.get("kind"), SavedManifest).model_validate(manifest)
+        kind = manifest.get("kind")
+        (_MANIFESTS.get(kind, SavedManifest) if isinstance(kind, str) else SavedManifest).model_validate(manifest)
     except ValidationError as exc:
         error = exc.errors()[0]
         field = ".".join(str(part) for part in error["loc"])
