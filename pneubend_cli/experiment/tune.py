@@ -40,7 +40,7 @@ from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.request import TuneRequest, study_name, study_record
 from pneubend_cli.tuning.rig import optimise_on_rig, rig_runs
 from pneubend_cli.tuning.space import config_values, with_parameters, write_fragment
-from pneubend_cli.tuning.study import create_study, open_storage, optimise, sampler_seed
+from pneubend_cli.tuning.study import STUDY_FILE, create_study, open_storage, optimise, sampler_seed
 from pneubend_cli.tuning.sufficiency import budget_warning, importance_note
 
 
@@ -58,6 +58,8 @@ class TuneResult:
 def kept_trials(storage: str | None, tune_dir: Path, study: str) -> str:
     """What an early end of a tune keeps: the ended trials its storage holds, counted there (trials are told to
     the study before they are written, so a failed write keeps fewer than were shown)."""
+    if storage is None and not (tune_dir / STUDY_FILE).exists():  # ended before its study file was made
+        return f"no trial is kept: the study {study!r} was not made"
     try:
         summaries = optuna.get_all_study_summaries(open_storage(storage, tune_dir), include_best_trial=False)
     except Exception as exc:  # a storage that cannot be read back (a full disk, a lost server): say so

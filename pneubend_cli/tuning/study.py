@@ -57,11 +57,15 @@ class Budget:
     seconds: float | None = None  # wall seconds this process spends (a batch in flight is finished)
 
 
+# The study file of a tune directory when no --storage is given.
+STUDY_FILE = "study.db"
+
+
 def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage | str:
     """None -> an SQLite file in `out_dir`; `journal:PATH` -> a journal file (for a shared filesystem);
     anything else -> an RDB URL (`postgresql://user@host/db`, `sqlite:///file.db`)."""
     if url is None:
-        return sqlite_storage(out_dir / "study.db")
+        return sqlite_storage(out_dir / STUDY_FILE)
     if url.startswith("journal:"):
         from optuna.storages.journal import JournalFileBackend, JournalStorage
 
