@@ -361,7 +361,7 @@ def _texts(fig) -> list[str]:
 
 def test_identify_figures_name_the_csv_units_and_its_time_in_ms(single_play_dir):
     """The figures as identify draws them from its tables and the manifest's labels."""
-    from pneubend_cli.identification.columns import TableColumns
+    from pneubend_cli.identification.outputs import TableColumns
     from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure
     from pneubend_cli.plots.style import AxisLabels, Trace
 

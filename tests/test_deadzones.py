@@ -7,17 +7,32 @@ from pneubend_cli.backends.sim import SimBackend
 from pneubend_cli.config.controller import ControllerConfig
 from pneubend_cli.config.plant import PlantConfig, SensorsConfig
 from pneubend_cli.control.cascade import controller_params
+from pneubend_cli.core.log_schema import PRESSURE_LOG_COLUMNS
 from pneubend_cli.core.smoothing import moving_average
-from pneubend_cli.identification.deadzones import dead_zones_at, measure_dead_zones
-from pneubend_cli.identification.probe import probe_dead_zones
-from pneubend_cli.identification.reversals import (
+from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
+from pneubend_cli.identification.deadzones import (
     DOWN_TO_UP,
     UP_TO_DOWN,
     branch_signs,
+    dead_zones_at,
     measured_reversals,
     reversal_indices,
 )
-from pneubend_cli.identification.waveforms import ramps_through
+from pneubend_cli.identification.waveforms import (
+    major_loop,
+    ramps_through,
+    reversal_curve_turning_points,
+    triangle_cycles,
+)
+
+PRESSURE_REF, PRESSURE, ANGLE = (
+    PRESSURE_LOG_COLUMNS.index(c) for c in ("pressure_ref_kpa", "pressure_kpa", "angle_deg")
+)
+
+
+def measure_dead_zones(pressure_kpa, angle_deg, pressure_ref_kpa, threshold_deg=0.5):
+    """One dead zone per reversal of the clean reference, smoothed as the 500 Hz pressure loop's record is."""
+    return dead_zones_at(pressure_kpa, angle_deg, reversal_indices(pressure_ref_kpa), threshold_deg, 11)
 
 
 def play(pressure, half_width):
@@ -62,19 +77,27 @@ def twin_dead_zones():
     asymmetry is a few tenths of a kPa, about the noise's effect on a width."""
     config = ControllerConfig()
     quiet = PlantConfig(sensors=SensorsConfig(angle_noise_rms_deg=0.0, pressure_noise_rms_kpa=0.0))
-    backend = SimBackend(quiet, config.dt_s)
-    return probe_dead_zones(backend, controller_params(config), [15.0, 30.0, 45.0], 200.0, 10.0)
+    backend, params, angles = SimBackend(quiet, config.dt_s), controller_params(config), [15.0, 30.0, 45.0]
+    major = run_pressure_loop(backend, params, triangle_cycles(200.0, 2, 10.0, params.dt_s), 0, lambda *_: None)
+    loop = major_loop(major[:, PRESSURE], major[:, ANGLE], major[:, PRESSURE_REF], 2)
+    curves = ramps_through(reversal_curve_turning_points(loop, angles, 200.0), 10.0, params.dt_s)
+    log = run_pressure_loop(backend, params, curves, 1, lambda *_: None)
+    zones = measure_dead_zones(log[:, PRESSURE], log[:, ANGLE], log[:, PRESSURE_REF])
+    # Reversal order: (top at a_i, bottom at 0) for each angle, then (top at full, bottom at a_i), then full top.
+    ups, downs = zones[0 : 2 * len(angles) : 2], zones[2 * len(angles) + 1 :: 2][: len(angles)]
+    assert {z.direction for z in ups} == {UP_TO_DOWN} and {z.direction for z in downs} == {DOWN_TO_UP}
+    return list(zip(angles, ups, downs))
 
 
 def test_twin_unloading_dead_zone_is_wider_than_loading_at_the_same_angle(twin_dead_zones):
-    for pair in twin_dead_zones:
-        assert abs(pair.up_to_down.angle_deg - pair.target_deg) < 2.0
-        assert abs(pair.down_to_up.angle_deg - pair.target_deg) < 2.0
-        assert pair.up_to_down.width_kpa > pair.down_to_up.width_kpa
+    for target_deg, up_to_down, down_to_up in twin_dead_zones:
+        assert abs(up_to_down.angle_deg - target_deg) < 2.0
+        assert abs(down_to_up.angle_deg - target_deg) < 2.0
+        assert up_to_down.width_kpa > down_to_up.width_kpa
 
 
 def test_twin_asymmetry_is_largest_at_mid_range(twin_dead_zones):
-    difference = [p.up_to_down.width_kpa - p.down_to_up.width_kpa for p in twin_dead_zones]
+    difference = [up.width_kpa - down.width_kpa for _, up, down in twin_dead_zones]
     assert difference[1] >= max(difference[0], difference[2])
 
 

@@ -14,9 +14,9 @@ from pneubend_cli.config.loading import load_config
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig, PlantConfig, SensorsConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment.identify import identify_on_backend
-from pneubend_cli.identification.columns import BACKEND_COLUMNS, csv_columns
-from pneubend_cli.identification.families import Signals
-from pneubend_cli.identification.fit import fit_hysteresis
+from pneubend_cli.identification.families import Signals, fit_data
+from pneubend_cli.identification.models.twin import fit_hysteresis
+from pneubend_cli.identification.outputs import BACKEND_COLUMNS, csv_columns
 from pneubend_cli.identification.record import read_identification_csv, twin_misfit
 from pneubend_cli.identification.waveforms import ramps_through
 
@@ -148,7 +148,7 @@ def test_a_csv_pair_without_time_is_fitted_rate_independently(tmp_path):
     path = write_csv(tmp_path, "p_bar,tip_mm\n" + rows)
     record = read_identification_csv(path, "p_bar", "tip_mm", None, held_out_from=2000, min_swing_fraction=0.02)
     assert record.time_s is None and record.held_out.sum() == pressure.size - 2000
-    fit = fit_hysteresis(record, HysteresisFitConfig(operators=2), MechanicsConfig())
+    fit = fit_hysteresis(fit_data(record, 1), HysteresisFitConfig(operators=2), MechanicsConfig())
     assert fit.mechanical_lag == "none" and fit.natural_frequency_hz is None
     assert fit.hysteresis.band_fractions == pytest.approx([0.15, 0.5], abs=0.01)
     assert fit.hysteresis.weights == pytest.approx([0.6, 0.4], abs=0.01)
@@ -250,7 +250,7 @@ def test_the_printed_tables_name_every_unit(identified):
     """Rich would take a bare ``[deg]`` in a heading for a style and drop it: every unit is printed."""
     from rich.console import Console
 
-    from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table
+    from pneubend_cli.identification.outputs import dead_zone_console_table, family_console_table
 
     console = Console(record=True, width=240)
     console.print(dead_zone_console_table(identified.dead_zones, identified.dead_zone_threshold, identified.signals))

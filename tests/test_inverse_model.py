@@ -18,8 +18,7 @@ from pneubend_cli.evaluation.closed_loop import run_closed_loop
 from pneubend_cli.experiment.inverse_model import CACHE_DIR, identification_key, with_inverse_model
 from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa, method_feedforward
 from pneubend_cli.identification.models import FAMILIES, FitData
-from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel
-from pneubend_cli.identification.models.prandtl_ishlinskii import fitted_radii
+from pneubend_cli.identification.models.prandtl_ishlinskii import GeneralisedPIModel, fitted_radii
 from pneubend_cli.identification.models.twin import TwinModel
 from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references import generators

@@ -9,14 +9,17 @@ import pytest
 from pneubend_cli.config.identify import PlayRadiiConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.identification.families import branch_folds, choose, compare_families
 from pneubend_cli.identification.modelfile import load_model, name_and_unit, write_model_file
 from pneubend_cli.identification.models import FAMILIES, FitData
-from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel
 from pneubend_cli.identification.models.linear import LinearModel
-from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel, fitted_radii
+from pneubend_cli.identification.models.prandtl_ishlinskii import (
+    GeneralisedPIModel,
+    PrandtlIshlinskiiModel,
+    fitted_radii,
+)
 from pneubend_cli.identification.models.preisach import PreisachModel, relay_grid
 from pneubend_cli.identification.models.twin import TwinModel
-from pneubend_cli.identification.selection import branch_folds, choose, compare_families
 from pneubend_cli.identification.waveforms import ramps_through
 
 ONE_RUN = np.zeros(1, dtype=np.int64)

@@ -157,7 +157,7 @@ def _unit_text(unit: str | None) -> str:
 
 def _report(result) -> None:
     # numpy and pandas: not for --help
-    from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table, fit_console_table
+    from pneubend_cli.identification.outputs import dead_zone_console_table, family_console_table, fit_console_table
 
     if result.skipped_angles_deg:
         skipped = ", ".join(f"{a:g}" for a in result.skipped_angles_deg)

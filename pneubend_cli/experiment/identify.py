@@ -44,15 +44,18 @@ from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.core.text_files import regular_file_size
 from pneubend_cli.evaluation.pressure_loop import run_pressure_loop
 from pneubend_cli.identification import outputs
-from pneubend_cli.identification.columns import BACKEND_COLUMNS, SEGMENT, TableColumns, csv_columns
 from pneubend_cli.identification.deadzones import MAX_AUTO_SMOOTHING, DeadZone, threshold_from_range
-from pneubend_cli.identification.families import FamilyFits, fit_families
-from pneubend_cli.identification.fit import HysteresisFit
+from pneubend_cli.identification.families import FamilyFits, fit_families, table_records
 from pneubend_cli.identification.modelfile import MODEL_FILE, name_and_unit
-from pneubend_cli.identification.probe import major_loop, reversal_curve_turning_points
+from pneubend_cli.identification.models.twin import HysteresisFit
+from pneubend_cli.identification.outputs import BACKEND_COLUMNS, SEGMENT, TableColumns, csv_columns
 from pneubend_cli.identification.record import TIME_UNITS_S, IdentificationRecord
-from pneubend_cli.identification.selection import table_records
-from pneubend_cli.identification.waveforms import ramps_through, triangle_cycles
+from pneubend_cli.identification.waveforms import (
+    major_loop,
+    ramps_through,
+    reversal_curve_turning_points,
+    triangle_cycles,
+)
 
 IDENTIFY_FIGURES = ("hysteresis", "deadzones", "fit")
 # Columns a backend adds to the pressure loop's log, at most (both backends add two).

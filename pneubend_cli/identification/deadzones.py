@@ -1,4 +1,9 @@
-"""Dead zones after input reversals: how far the input must travel back before the output moves.
+"""Where the input turns back, and the dead zones after its reversals: how far it must travel back before
+the output moves.
+
+A maximum is an `up_to_down` reversal (pressurising -> depressurising), a minimum a
+`down_to_up` one. Between reversals the signal is on a loading (rising) or an unloading
+(falling) branch of its hysteresis loop.
 
 After a reversal, the reversal input is the input's extreme between the neighbouring
 reversals (never beyond them, however sparse the record); the dead zone ends at the first
@@ -18,8 +23,11 @@ from typing import NamedTuple
 import numpy as np
 
 from pneubend_cli.core.smoothing import moving_average
-from pneubend_cli.identification.reversals import UP_TO_DOWN, Turn, reversal_indices
 
+UP_TO_DOWN = "up_to_down"
+DOWN_TO_UP = "down_to_up"
+
+Turn = tuple[int, str]  # (sample index, direction)
 # The widest automatic smoothing, and the share of the shortest branch's samples it may span.
 MAX_AUTO_SMOOTHING = 11
 BRANCH_SHARE = 1 / 8
@@ -78,18 +86,6 @@ def _windows(turns: list[Turn], samples: int):
         yield slice(bounds[k], bounds[k + 2]), 1.0 if direction == UP_TO_DOWN else -1.0
 
 
-def measure_dead_zones(
-    pressure_kpa: np.ndarray,
-    angle_deg: np.ndarray,
-    pressure_ref_kpa: np.ndarray,
-    threshold_deg: float = 0.5,
-    smoothing_samples: int = SMOOTHING_TICKS,
-) -> list[DeadZone]:
-    """One DeadZone per reversal of the clean reference `pressure_ref_kpa`."""
-    turns = reversal_indices(np.asarray(pressure_ref_kpa, dtype=float))
-    return dead_zones_at(pressure_kpa, angle_deg, turns, threshold_deg, smoothing_samples)
-
-
 def dead_zones_at(
     input_values: np.ndarray,
     output_values: np.ndarray,
@@ -98,7 +94,7 @@ def dead_zones_at(
     smoothing_samples: int,
     time_s: np.ndarray | None = None,
 ) -> list[DeadZone]:
-    """One DeadZone per turn (index, direction), e.g. from `reversals.measured_reversals` when no
+    """One DeadZone per turn (index, direction), e.g. from `measured_reversals` when no
     clean reference exists; the reversal's extreme is sought between its neighbouring turns. Its rate is
     the input's mean rate from the extreme before (or the first sample) to this one, over `time_s`."""
     if not threshold > 0:
@@ -125,3 +121,53 @@ def _mean_rate(values: np.ndarray, time_s: np.ndarray | None, start: int, stop: 
     if time_s is None or not time_s[stop] > time_s[start]:
         return float("nan")
     return float(abs(values[stop] - values[start]) / (time_s[stop] - time_s[start]))
+
+
+def reversal_indices(pressure_ref_kpa: np.ndarray) -> list[Turn]:
+    """Indices where a noise-free reference turns.
+
+    Holds (flat stretches) between ramps are skipped; the start of the waveform is not a reversal.
+    """
+    slope = np.sign(np.diff(pressure_ref_kpa))
+    moving = np.flatnonzero(slope)
+    turns = []
+    for previous, current in zip(moving[:-1], moving[1:]):
+        if slope[previous] != slope[current]:
+            turns.append((int(current), UP_TO_DOWN if slope[previous] > 0 else DOWN_TO_UP))
+    return turns
+
+
+def measured_reversals(values: np.ndarray, min_swing: float) -> list[Turn]:
+    """Turning points of a measured signal: an extreme counts once the signal has come `min_swing`
+    back from it, so noise on a ramp or a hold is not taken for a reversal. The start is not one."""
+    if min_swing <= 0:
+        raise ValueError("min_swing must be positive")
+    values = np.asarray(values, dtype=float)
+    turns: list[Turn] = []
+    direction = 0  # +1 rising, -1 falling, 0 not known yet
+    high = low = 0  # running extremes since the last turn
+    for k in range(1, values.size):
+        v = values[k]
+        if v > values[high]:
+            high = k
+        if v < values[low]:
+            low = k
+        if direction >= 0 and values[high] - v >= min_swing:
+            if direction > 0:
+                turns.append((high, UP_TO_DOWN))
+            direction, low = -1, k
+        elif direction <= 0 and v - values[low] >= min_swing:
+            if direction < 0:
+                turns.append((low, DOWN_TO_UP))
+            direction, high = 1, k
+    return turns
+
+
+def branch_signs(samples: int, turns: list[Turn]) -> np.ndarray:
+    """+1 on loading (rising) branches, -1 on unloading ones, sample by sample."""
+    signs = np.ones(samples)
+    if turns and turns[0][1] == DOWN_TO_UP:
+        signs[:] = -1.0
+    for index, direction in turns:
+        signs[index + 1 :] = -1.0 if direction == UP_TO_DOWN else 1.0
+    return signs

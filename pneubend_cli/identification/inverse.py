@@ -14,13 +14,12 @@ import numpy as np
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.identification.models import HysteresisModel
 
 
 def load_inverse_model(path: Path) -> HysteresisModel:
     """The model in `path`, checked to be one with an inverse that maps an angle (deg) to a pressure (kPa)."""
-    from pneubend_cli.identification.modelfile import load_model
-
     model, content = load_model(path)
     if not model.has_inverse:
         raise InputError(f"{path}: the {model.family} family has no inverse; identify with another family")

@@ -44,11 +44,8 @@ def name_and_unit(column: str) -> tuple[str, str | None]:
 
 
 def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
     with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+        return hashlib.file_digest(handle, "sha256").hexdigest()
 
 
 def write_model_file(path: Path, model: HysteresisModel, content: dict) -> None:

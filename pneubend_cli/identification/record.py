@@ -14,8 +14,14 @@ from pneubend_cli.core.csv_columns import read_numeric_columns
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.limits import FIGURE_MAX_ABS
 from pneubend_cli.core.smoothing import moving_average
-from pneubend_cli.identification.deadzones import DeadZone, choose_smoothing, dead_zones_at
-from pneubend_cli.identification.reversals import Turn, measured_reversals, reversal_indices
+from pneubend_cli.identification.deadzones import (
+    DeadZone,
+    Turn,
+    choose_smoothing,
+    dead_zones_at,
+    measured_reversals,
+    reversal_indices,
+)
 
 # Seconds per unit of a CSV's time column.
 TIME_UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
@@ -76,13 +82,9 @@ class IdentificationRecord(NamedTuple):
         return zones
 
     def _part(self, run: slice) -> "IdentificationRecord":
-        def cut(values):
-            return None if values is None else values[run]
-
-        return IdentificationRecord(
-            cut(self.time_s), cut(self.pressure_kpa), cut(self.angle_deg), cut(self.pressure_ref_kpa),
-            cut(self.segment), np.zeros(1, dtype=np.int64),
-        )  # fmt: skip
+        """The samples of one run, as a record of its own."""
+        samples = (None if values is None else values[run] for values in self[:-1])  # all but run_starts
+        return IdentificationRecord(*samples, np.zeros(1, dtype=np.int64))
 
 
 def input_reversals(values: np.ndarray, min_swing_fraction: float) -> list[Turn]:

@@ -13,8 +13,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from pneubend_cli.config.identify import DEFAULT_MIN_SWING_FRACTION
+from pneubend_cli.identification.deadzones import DOWN_TO_UP, UP_TO_DOWN, branch_signs
 from pneubend_cli.identification.record import TIME_UNITS_S, input_reversals
-from pneubend_cli.identification.reversals import DOWN_TO_UP, UP_TO_DOWN, branch_signs
 from pneubend_cli.plots.style import (
     LOADING_COLOR,
     PAPER_LABELS,

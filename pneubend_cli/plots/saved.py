@@ -23,8 +23,8 @@ from pneubend_cli.core.limits import FIGURE_MAX_ABS
 from pneubend_cli.core.output_dirs import output_directory
 from pneubend_cli.core.rundir import is_run_name, read_manifest
 from pneubend_cli.core.saved_logs import log_file, read_log
-from pneubend_cli.identification.columns import TableColumns
 from pneubend_cli.identification.modelfile import load_model
+from pneubend_cli.identification.outputs import TableColumns
 from pneubend_cli.plots.hysteresis import model_loop_figure
 from pneubend_cli.plots.kinds import (
     DEADZONE_TABLE_COLUMNS,

@@ -1,4 +1,4 @@
-"""Hysteresis model families behind one interface (`base.HysteresisModel`), and the model file.
+"""Hysteresis model families behind one interface (`base.HysteresisModel`), by the name a model file gives.
 
 Families: `twin` (the digital twin's own), `pi` (classical Prandtl-Ishlinskii), `gpi`
 (generalised PI with input dead band and saturating envelope), `preisach` (discrete
@@ -6,9 +6,8 @@ Preisach), and the `linear` baseline without hysteresis.
 """
 
 from pneubend_cli.identification.models.base import FitData, Fitted, HysteresisModel
-from pneubend_cli.identification.models.generalised_pi import GeneralisedPIModel
 from pneubend_cli.identification.models.linear import LinearModel
-from pneubend_cli.identification.models.prandtl_ishlinskii import PrandtlIshlinskiiModel
+from pneubend_cli.identification.models.prandtl_ishlinskii import GeneralisedPIModel, PrandtlIshlinskiiModel
 from pneubend_cli.identification.models.preisach import PreisachModel
 from pneubend_cli.identification.models.twin import TwinModel
 

@@ -1,4 +1,5 @@
-"""The interface every hysteresis model family shares, and the linear-in-weights solver several use.
+"""The interface every hysteresis model family shares, the linear-in-weights solver several use, and the
+fits' diagnostics stated as warnings (parameters at bounds, early stops, ill-conditioning).
 
 A model maps a recorded input (one value per sample) to an output: `simulate`. Its
 numbers are a plain dict (`parameters`, `from_parameters`), so the model file
@@ -17,6 +18,9 @@ from scipy.optimize import nnls
 
 # Added to the Gram matrix's diagonal, relative to its mean: far below any ridge, enough for Cholesky.
 GRAM_JITTER = 1e-13
+# A linear-in-weights problem whose scaled columns have a condition number above this is
+# reported as ill-conditioned (weights then trade off against each other freely).
+ILL_CONDITIONED = 1e10
 
 
 class FitData(NamedTuple):
@@ -27,9 +31,6 @@ class FitData(NamedTuple):
     fitted: np.ndarray  # bool per sample: the residuals of these samples are minimised
     run_starts: np.ndarray  # int64: samples where the actuator restarts at rest (the first is 0)
     interval_s: np.ndarray | None  # time from each sample to the next; None: samples only (no dynamics)
-
-    def restricted(self, fitted: np.ndarray) -> "FitData":
-        return self._replace(fitted=fitted)
 
 
 class Fitted(NamedTuple):
@@ -103,3 +104,39 @@ def nonnegative_least_squares(
     if free:
         weights[constrained:] -= solution[columns.shape[1] :]
     return weights / norms, condition
+
+
+def rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2)))
+
+
+def conditioning_warning(family: str, condition: float) -> list[str]:
+    if condition > ILL_CONDITIONED:
+        return [
+            f"{family}: the fit is ill-conditioned (condition number {condition:.2g}): "
+            "several weights explain the data equally well"
+        ]
+    return []
+
+
+def bound_warnings(
+    family: str, names: list[str], values: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> list[str]:
+    """One warning per named parameter that ended on a bound of the optimiser."""
+    notes = []
+    tolerance = 1e-6 * np.maximum(upper - lower, 1e-12)
+    for name, value, low, high, tol in zip(names, values, lower, upper, tolerance):
+        if value - low <= tol and np.isfinite(low):
+            notes.append(f"{family}: {name} ended at its lower bound ({low:.4g})")
+        elif high - value <= tol and np.isfinite(high):
+            notes.append(f"{family}: {name} ended at its upper bound ({high:.4g})")
+    return notes
+
+
+def optimiser_warnings(family: str, solution) -> list[str]:
+    """scipy.optimize.least_squares: status 0 is a stop at the evaluation limit, not convergence."""
+    if solution.status == 0:
+        return [f"{family}: the optimiser stopped at its limit of {solution.nfev} evaluations before converging"]
+    if solution.status < 0:
+        return [f"{family}: the optimiser failed: {solution.message}"]
+    return []

@@ -2,7 +2,9 @@
 
     y = offset + w_0 u + sum_{i >= j} mu_ij R_{alpha_i, beta_j}[u],   mu_ij >= 0, w_0 >= 0
 
-The relay R switches on at u >= alpha and off at u <= beta (`operators.relay_matrix`).
+The relay R switches on at u >= alpha and off at u <= beta, keeping its state in between
+(Mayergoyz 1991); at each index of `run_starts` it starts on when alpha <= u there, the
+input taken to have risen from below the grid (`relay_matrix`).
 The fitted input range [u_min, u_max] is cut into n levels of width d; relay (i, j),
 j <= i, switches on at the centre of level i and off half a level below the centre of
 level j, so every relay switches inside the range and the lowest switch off at u_min.
@@ -27,15 +29,14 @@ beyond what the model can reach, the input is clipped to the grid's end.
 import numpy as np
 
 from pneubend_cli.core.compiled import njit
-from pneubend_cli.identification.diagnostics import conditioning_warning
 from pneubend_cli.identification.models.base import (
     FitData,
     Fitted,
     HysteresisModel,
+    conditioning_warning,
     nonnegative_least_squares,
     starts,
 )
-from pneubend_cli.identification.models.operators import relay_matrix, relay_step
 
 DEFAULT_LEVELS = 20
 DEFAULT_RIDGE = 1e-6
@@ -108,7 +109,7 @@ class PreisachModel(HysteresisModel):
 def relay_grid(low: float, high: float, levels: int) -> tuple[np.ndarray, np.ndarray]:
     step = (high - low) / levels
     centres = low + (np.arange(levels) + 0.5) * step
-    i, j = np.array([(i, j) for i in range(levels) for j in range(i + 1)]).T
+    i, j = np.tril_indices(levels)  # (i, j) for i in range(levels) for j in range(i + 1)
     return centres[i], centres[j] - 0.5 * step
 
 
@@ -147,3 +148,35 @@ def _invert(y, alphas, betas, weights, linear_weight, offset, low, high, run_sta
         out[k] = u
         u_previous = u
     return out
+
+
+@njit(cache=True)
+def relay_matrix(input_values, alphas, betas, run_starts):
+    """State (0 or 1) of each relay (columns) at each sample (rows)."""
+    samples, count = input_values.size, alphas.size
+    out = np.empty((samples, count))
+    states = np.zeros(count)
+    next_run = 0
+    for k in range(samples):
+        u = input_values[k]
+        if next_run < run_starts.size and k == run_starts[next_run]:
+            for i in range(count):
+                states[i] = 1.0 if alphas[i] <= u else 0.0
+            next_run += 1
+        for i in range(count):
+            if u >= alphas[i]:
+                states[i] = 1.0
+            elif u <= betas[i]:
+                states[i] = 0.0
+            out[k, i] = states[i]
+    return out
+
+
+@njit(cache=True)
+def relay_step(states, alphas, betas, u):
+    """Advance relay states (in place) to input u."""
+    for i in range(states.size):
+        if u >= alphas[i]:
+            states[i] = 1.0
+        elif u <= betas[i]:
+            states[i] = 0.0
