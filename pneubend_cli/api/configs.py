@@ -130,16 +130,18 @@ def loaded_config(
 
 
 def configured(
-    config: ConfigSource, overrides: Sequence[str], plant: PlantSource, params: PlantSource, backend: str | None
+    config: ConfigSource,
+    overrides: Sequence[str],
+    plant: PlantSource,
+    params: PlantSource,
+    backend: str | None,
+    seed: int | None = None,
 ) -> LoadedConfig:
-    """The API functions' config: `loaded_config` with their ``backend`` argument as an option."""
+    """The API functions' config: `loaded_config` with their ``backend`` argument as an option, and their
+    ``seed`` argument (a `Seed`, validated) over the config's, if given."""
     options = [] if backend is None else [OptionValue("backend", "backend", backend)]
-    return loaded_config(config, overrides, plant, params, options)
-
-
-def with_seed(config: ExperimentConfig, seed: int | None) -> ExperimentConfig:
-    """`config` with the API functions' ``seed`` argument (a `Seed`, validated), if given."""
-    return config if seed is None else config.model_copy(update={"seed": seed})
+    loaded = loaded_config(config, overrides, plant, params, options)
+    return loaded if seed is None else loaded._replace(config=loaded.config.model_copy(update={"seed": seed}))
 
 
 def new_work_dir(

@@ -385,7 +385,9 @@ def load_run(directory: str | PathLike[str]) -> RunResult | Comparison:
             )
         runs: dict[tuple[str, str], RunResult] = {}
         for name in names:
-            run = _load_single(directory / name)
+            run = load_run(directory / name)
+            if not isinstance(run, RunResult):
+                raise InputError(f"{directory / name}: expected a run directory")
             runs[run.reference, run.method] = run
         return Comparison(runs, config, manifest, directory)
     if "kind" in manifest:
@@ -419,13 +421,6 @@ def _saved_outcome(run: RunResult, directory: Path) -> run_dir.RunOutcome:
     """`run` as the experiment's writers know it, once saved in `directory`."""
     columns = tuple(run.log.columns)
     return run_dir.RunOutcome(run.config, run.metrics, run.manifest, len(run.log), columns, run_dir=directory)
-
-
-def _load_single(directory: Path) -> RunResult:
-    run = load_run(directory)
-    if not isinstance(run, RunResult):
-        raise InputError(f"{directory}: expected a run directory")
-    return run
 
 
 def trace_figure(kind: str, runs: list[RunResult], reference: str) -> "Figure":

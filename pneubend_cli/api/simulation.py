@@ -16,7 +16,7 @@ import numpy as np
 
 from pneubend_cli.analysis.metrics import check_skip, skip_ticks
 from pneubend_cli.api.arguments import validated
-from pneubend_cli.api.configs import ConfigSource, PlantSource, Seed, configured, method_of, new_work_dir, with_seed
+from pneubend_cli.api.configs import ConfigSource, PlantSource, Seed, configured, method_of, new_work_dir
 from pneubend_cli.api.results import ARRAY_REFERENCE_FILE, Comparison, RunResult
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
@@ -118,8 +118,8 @@ def simulate(
     [1.0, 25.0, 25.22, 85.36, 5.11]
     """
     shown = progress_of(progress)
-    loaded = configured(config, overrides, plant, params, backend)
-    base = with_seed(loaded.config, seed)
+    loaded = configured(config, overrides, plant, params, backend, seed)
+    base = loaded.config
     ((ref_config, built),) = _references(
         base, loaded.base_dir, [base.references[0].name if reference is None else reference]
     )
@@ -193,8 +193,8 @@ def compare(
     from pneubend_cli.experiment.compare import run_compare  # matplotlib (report.html's figures): not for simulate
 
     shown = progress_of(progress)
-    loaded = configured(config, overrides, plant, params, backend)
-    base = with_seed(loaded.config, seed)
+    loaded = configured(config, overrides, plant, params, backend, seed)
+    base = loaded.config
     if references is not None and not len(references):
         raise InputError("references: an empty list; give at least one reference, or None for all the config's")
     tracked = _references(base, loaded.base_dir, references)

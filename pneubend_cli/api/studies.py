@@ -21,12 +21,10 @@ from pneubend_cli.api.configs import (
     configured,
     method_of,
     new_work_dir,
-    with_seed,
 )
 from pneubend_cli.api.study_results import STUDY_UNITS, IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
-from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
@@ -98,43 +96,25 @@ def identify(
     """
     shown = progress_of(progress)
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
-    if from_csv is not None:
-        if backend is not None or seed is not None:
-            raise InputError("backend and seed drive a backend; from_csv fits recorded data instead")
-        analysis = _identify_csv(
-            configured(config, overrides, plant, None, None).config, parent, shown,
-            Path(from_csv), input_col, output_col, time_col, time_unit, held_out_from,
-        )  # fmt: skip
-        return IdentifyResult(analysis.run_dir, analysis, analysis.columns.units(analysis.signals) | STUDY_UNITS)
-    identify_config = with_seed(configured(config, overrides, plant, None, backend).config, seed)
-    identify_study.check_identify_size(identify_config, parent)
-    identify_backend = make_backend(identify_config)
-    try:
-        run_dir = new_work_dir(parent, "identify", shown, identify_backend)
-        assert run_dir is not None  # a parent directory is always given
-        analysis = identify_study.identify_on_backend(
-            identify_config, identify_backend, run_dir, show_progress=shown.bars
-        )
-    finally:
-        identify_backend.close()
-    return IdentifyResult(analysis.run_dir, analysis)
-
-
-def _identify_csv(
-    config: ExperimentConfig,
-    out: Path,
-    shown: Progress,
-    path: Path,
-    input_col: str | None,
-    output_col: str | None,
-    time_col: str | None,
-    time_unit: str | None,
-    held_out_from: float | None,
-) -> identify_study.IdentifyResult:
-    """`identify` of a CSV: the record read and checked, then analysed in a new directory."""
+    if from_csv is None:
+        identify_config = configured(config, overrides, plant, None, backend, seed).config
+        identify_study.check_identify_size(identify_config, parent)
+        identify_backend = make_backend(identify_config)
+        try:
+            run_dir = new_work_dir(parent, "identify", shown, identify_backend)
+            assert run_dir is not None  # a parent directory is always given
+            analysis = identify_study.identify_on_backend(
+                identify_config, identify_backend, run_dir, show_progress=shown.bars
+            )
+        finally:
+            identify_backend.close()
+        return IdentifyResult(analysis.run_dir, analysis)
+    if backend is not None or seed is not None:
+        raise InputError("backend and seed drive a backend; from_csv fits recorded data instead")
+    csv_config = configured(config, overrides, plant, None, None).config
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
-    settings = config.identify
+    path, settings = Path(from_csv), csv_config.identify
     identify_study.check_identify_csv_file(path)
     time_unit = identify_study.time_unit_of(time_col, time_unit) if time_col else "s"
     record = read_identification_csv(
@@ -147,9 +127,10 @@ def _identify_csv(
         if misfit:
             raise InputError(f"--model twin: {misfit}")
     source = identify_study.CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
-    run_dir = new_work_dir(out, f"identify_{path.stem}", shown)
+    run_dir = new_work_dir(parent, f"identify_{path.stem}", shown)
     assert run_dir is not None  # a parent directory is always given
-    return identify_study.identify_from_csv(config, record, source, run_dir)
+    analysis = identify_study.identify_from_csv(csv_config, record, source, run_dir)
+    return IdentifyResult(analysis.run_dir, analysis, analysis.columns.units(analysis.signals) | STUDY_UNITS)
 
 
 @validated

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from pneubend_cli.api.arguments import validated
-from pneubend_cli.api.results import empty_directory
+from pneubend_cli.api.results import LOG_UNITS, METRIC_UNITS, empty_directory
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.experiment import identify as identify_study
@@ -29,17 +29,12 @@ if TYPE_CHECKING:
 
 # The unit of each column of the studies' tables (a column not named has no unit).
 STUDY_UNITS = {
-    "angle_deg": "deg",
-    "pressure_kpa": "kPa (gauge)",
+    **{column: LOG_UNITS[column] for column in ("angle_deg", "pressure_kpa")},
     "width_kpa": "kPa",
     "rate_kpa_s": "kPa/s",
     "t_s": "s",
     "model_deg": "deg",
-    "e_max_deg": "deg",
-    "e_min_deg": "deg",
-    "e_abs_ave_pct": "%",
-    "rmse_deg": "deg",
-    "var_deg2": "deg^2",
+    **METRIC_UNITS,
     "max_abs_e_deg": "deg",
     "ratio": "1",
 }
