@@ -7,7 +7,7 @@ chosen angles follow it (held out of the fit, so they test the fitted model).
 
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PositiveFloat, field_validator, model_validator
 
 from pneubend_cli.core.models import FieldsError, StrictModel
 
@@ -25,19 +25,12 @@ class ReversalCurvesConfig(StrictModel):
     An empty `angles_deg` leaves the paper's triangle alone.
     """
 
-    angles_deg: list[float] = Field(
+    angles_deg: list[PositiveFloat] = Field(
         default=[15.0, 30.0, 45.0], description="Angles at which the pressure reverses (inside the major loop)"
     )
-    rates_kpa_s: list[float] = Field(
+    rates_kpa_s: list[PositiveFloat] = Field(
         default=[10.0, 20.0], min_length=1, description="Ramp rates; every reversal curve is run at each"
     )
-
-    @field_validator("angles_deg", "rates_kpa_s")
-    @classmethod
-    def _positive(cls, values: list[float]) -> list[float]:
-        if any(v <= 0 for v in values):
-            raise ValueError("every entry must be positive")
-        return values
 
 
 class PlayRadiiConfig(StrictModel):

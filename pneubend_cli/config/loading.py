@@ -11,7 +11,8 @@ is an error (last-wins would hide one), as a YAML key given twice is.
 
 import copy
 import itertools
-from collections.abc import Iterable, Sequence
+from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -61,19 +62,6 @@ def load_config(
         path = Path(config)
         document = read_yaml(path, "config")
         raw, layers = _top_mapping(path, document.data), [_Layer(str(path), document.key_lines)]
-    return _layered(raw, path, layers, overrides, plant_fragments, options, params_files)
-
-
-def _layered(
-    raw: dict,
-    path: Path,
-    layers: list["_Layer"],
-    overrides: Sequence[str],
-    plant_fragments: Sequence[Path],
-    options: Sequence[OptionValue],
-    params_files: Sequence[Path],
-) -> ExperimentConfig:
-    """Apply the layers over `raw` in their order (fragments, settings files, overrides, options), then validate."""
     for fragment_path in plant_fragments:
         fragment_doc = read_yaml(fragment_path, "plant fragment")
         fragment = _top_mapping(fragment_path, fragment_doc.data)
@@ -106,9 +94,10 @@ def _layered(
                 raise InputError(
                     f"{option.field} is set by both {source} and {option.flag} {option.value}; set it once"
                 )
-    for path_text in _repeated(paths):
-        given = [override for override, path_of in zip(overrides, paths) if path_of == path_text]
-        raise InputError(f"{path_text} is set {len(given)} times by the options ({', '.join(given)}); set it once")
+    for path_text, count in Counter(paths).items():
+        if count > 1:
+            given = [override for override, path_of in zip(overrides, paths) if path_of == path_text]
+            raise InputError(f"{path_text} is set {count} times by the options ({', '.join(given)}); set it once")
     for override in overrides:
         layers.append(apply_override(raw, override))
     for option in (option for option in options if option.sets):
@@ -260,12 +249,6 @@ def _set_path(raw: dict, keys: ConfigPath, value: Any, label: str) -> None:
             if isinstance(node, dict) and node.get(key) is None:
                 node[key] = {}
             node = node[key]
-
-
-def _repeated(items: Iterable[Any]) -> list[Any]:
-    """The items that occur more than once, in the order they first occur."""
-    items = list(items)
-    return [item for item in dict.fromkeys(items) if items.count(item) > 1]
 
 
 def _dotted(keys: ConfigPath) -> ConfigPath:

@@ -6,9 +6,9 @@ pressure-widening hysteresis, a second-order mechanical lag, a bend sensor and a
 1-5 V pressure sensor read by 16-bit boards. Nothing here knows which controller runs.
 """
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, NonNegativeFloat, model_validator
 
 from pneubend_cli.core.models import FieldsError, StrictModel
 
@@ -82,7 +82,7 @@ class HysteresisConfig(StrictModel):
     angle = gain * saturation * (1 - exp(-z / saturation)).
     """
 
-    band_fractions: list[float] = Field(
+    band_fractions: list[Annotated[float, Field(ge=0, lt=1)]] = Field(
         default=[0.2, 0.5, 0.7, 0.9],
         min_length=1,
         description="Half-width of each play operator's band relative to pressure, at low pressure",
@@ -90,7 +90,9 @@ class HysteresisConfig(StrictModel):
     band_saturation_pressure_kpa: float = Field(
         120.0, gt=0, description="Pressure at which the bands' widening has halved"
     )
-    weights: list[float] = Field(default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator")
+    weights: list[NonNegativeFloat] = Field(
+        default=[0.35, 0.2, 0.2, 0.25], min_length=1, description="Weight of each operator"
+    )
     angle_gain_deg_per_kpa: float = Field(0.47, gt=0, description="Slope of the output map at 0 kPa")
     saturation_pressure_kpa: float = Field(400.0, gt=0, description="Pressure scale of the map's saturation")
     creep_fraction: float = Field(
@@ -106,10 +108,8 @@ class HysteresisConfig(StrictModel):
                 "band_fractions",
                 "weights",
             )
-        if any(not 0.0 <= band < 1.0 for band in self.band_fractions):
-            raise FieldsError("every band fraction must lie in [0, 1)", "band_fractions")
-        if any(w < 0 for w in self.weights) or sum(self.weights) <= 0:
-            raise FieldsError("weights must be non-negative with a positive sum", "weights")
+        if sum(self.weights) <= 0:
+            raise FieldsError("weights must have a positive sum", "weights")
         return self
 
 
