@@ -4,7 +4,7 @@ import warnings
 
 import pytest
 
-from pneubend_cli.backends.host_timing import HostTiming, HostTimingWarning, measure_host, warn_if_host_too_slow
+from pneubend_cli.backends.realtime import HostTiming, HostTimingWarning, measure_host, warn_if_host_too_slow
 
 
 def test_the_probe_measures_every_tick_of_its_time():

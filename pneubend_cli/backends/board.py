@@ -1,30 +1,20 @@
-"""What the backends on analog boards share: claimed boards, interlocks, the confirmed vent, the loop's endings.
+"""What the backends on hardware share: the loop's endings, the interlocks, the confirmed vent, claimed boards.
 
-    open      claim the boards (`backends.claim`), then open them through their driver, valve to vent
-    reset     vent until the pressure is low and the actuator at rest; start the clock (tick 0)
-    step(u)   clamp u, write it, wait for the next tick (the driver's pacing), read both sensors, check them
-    vent      valve to exhaust, confirmed: rewritten until the pressure reads low (bounded)
-    close     valve to vent, release the boards and the claim
+`RigBackend` is the Backend protocol on a rig: `reset` vents until at rest and reads tick
+0; `step(u)` clamps u, has the rig hold it for a tick and checks the reading
+(backends/safety.py); a RigFault stops the loop where it is raised and is kept for the
+manifest. The `serial` backend builds on it; `BoardBackend` adds analog boards (`daq`:
+CONTEC's CAIO, paced on the host; `nidaqmx`: paced by the board's sample clock), whose
+subclass opens the boards, writes the valve, reads the inputs and waits for the next tick.
 
-`BoardBackend` holds all of it but the driver: a subclass (`daq`: CONTEC's CAIO, paced on
-the host; `nidaqmx`: NI-DAQmx, paced by the board's sample clock) opens its boards, writes
-the valve, reads the inputs and waits for the next tick.
-
-The boards are claimed before anything is written to them: a second process opening
-them while one runs is refused (bad input, exit 2) and says which process holds them.
-
-The valve sits at vent from `open` until the loop's first `step`, and again from any
-ending on; after a vent only the vent command is written until the next `reset`. A
-fault (RigFault) stops the loop where it is raised; the experiment loop's ending then
-calls `vent`, which writes the vent command and confirms it. Confirmed means a fresh
-reading (one that differs from the one before in some channel: a board that stopped
-converting repeats itself) of the pressure below `vent.below_kpa` and, where the valve
-line is wired back to an input (`input.valve_readback_channel`), that line at the vent
-voltage. Until then the vent is written again every `vent.rewrite_interval_s`, whether
-or not the board answered the last time, for `vent.timeout_s`; past that, `vent`
-raises VentUnconfirmed (the run ends with exit code 5: check the rig by hand). After a
-fault of the pressure sensor its readings are not trusted to confirm venting: the valve
-is held at vent for the whole timeout, and the vent is unconfirmed.
+The boards are claimed before anything is written to them, so a second run on them is
+refused (exit 2) naming the process that holds them. From any ending on only the vent
+command is written until the next `reset`, and `vent` confirms it: a fresh reading (a
+board that stopped converting repeats itself) of the pressure below `vent.below_kpa`
+and, where the valve line is wired back to an input, that line at the vent voltage.
+Until then the vent is rewritten every `vent.rewrite_interval_s`; past `vent.timeout_s`
+`vent` raises VentUnconfirmed (exit 5). A failed pressure sensor confirms nothing.
+docs/rig-safety.md says it whole.
 """
 
 import math
@@ -36,6 +26,7 @@ from pneubend_cli.backends.claim import Claim, board_lock_path, claim
 from pneubend_cli.backends.realtime import RealtimeProcess
 from pneubend_cli.backends.safety import SafetyMonitor, scale
 from pneubend_cli.config.rig import BoardRigConfig
+from pneubend_cli.config.serial import SerialConfig
 from pneubend_cli.core.errors import InputError, RigFault, VentUnconfirmed
 
 
@@ -50,7 +41,126 @@ class ChannelReading(NamedTuple):
     in_range: bool  # inside the sensor's electrical range
 
 
-class BoardBackend:
+class RigBackend:
+    """The Backend protocol on a rig; a subclass supplies how a tick is held and read (the methods raising
+    NotImplementedError).
+
+    Parameters
+    ----------
+    config : BoardRigConfig or SerialConfig
+        The backend's section (`daq`, `nidaqmx`, `serial`).
+    dt_s, valve_neutral_v : float
+        The loop's tick and the controller's valve neutral.
+    """
+
+    name: ClassVar[str]
+    extra_columns: ClassVar[tuple[str, ...]]
+    _tick: int
+
+    def __init__(self, config: BoardRigConfig | SerialConfig, dt_s: float, valve_neutral_v: float):
+        self.config = config
+        self.dt_s = dt_s
+        self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)
+        self._running = False
+        self._fault: dict[str, Any] | None = None
+        self._vent_outcome: VentOutcome | None = None
+
+    def reset(self, seed: int) -> SensorReading:
+        """Vent until at rest, then take tick 0's reading. `seed` is unused: the rig's noise is its own."""
+        self.safety.restart()
+        self._fault, self._vent_outcome, self._running = None, None, False
+        self._begin_loop()
+        try:
+            outcome = self._wait_vented(settle_s=self.config.vent.settle_s)
+            if not outcome.reached:
+                self._vent_outcome = outcome  # it has just been vented as long as venting may take
+                raise RigFault("not_at_rest", f"before the run: {outcome.note}")
+            reading = self._first_reading()
+        except RigFault as fault:
+            self._record(fault)
+            if self._vent_outcome is None:
+                self.vent()  # the loop never started, so no loop will vent: do it here
+            raise fault from None
+        self._running = True
+        return reading
+
+    def step(self, valve_v: float) -> SensorReading:
+        if not self._running:
+            raise RuntimeError(f"step() before reset(): the {self.name} backend starts each loop with reset()")
+        try:
+            return self._hold(self.safety.command_v(valve_v))
+        except RigFault as fault:
+            self._running = False
+            raise self._record(fault) from None
+
+    def run_report(self) -> dict[str, Any]:
+        return {
+            **self._timing_report(),
+            "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
+            "vent": _json_safe(self._vent_outcome._asdict()) if self._vent_outcome else None,
+        }
+
+    # ---- what a subclass supplies -------------------------------------------------------
+
+    def _begin_loop(self) -> None:
+        """Before `reset` vents: forget the previous loop's counts."""
+        raise NotImplementedError
+
+    def _first_reading(self) -> SensorReading:
+        """Tick 0's reading, once vented and at rest; the clock starts with it."""
+        raise NotImplementedError
+
+    def _hold(self, command_v: float) -> SensorReading:
+        """Have the rig hold the clamped `command_v` for one tick; the reading after it, checked."""
+        raise NotImplementedError
+
+    def _wait_vented(self, settle_s: float) -> VentOutcome:
+        """Vent and confirm it; confirmed once it has held for `settle_s`, or given up after `vent.timeout_s`."""
+        raise NotImplementedError
+
+    def _timing_report(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    # ---- helpers ------------------------------------------------------------------------
+
+    def _vent_problem(
+        self, pressure_v: float, readback_v: float = math.nan, vent_v: float = math.nan
+    ) -> tuple[str, str] | None:
+        """Why a fresh reading does not confirm the vent, as (reason, note); None if it does. `readback_v` is the
+        valve line read back (NaN: not wired), `vent_v` the voltage it should read."""
+        vent = self.config.vent
+        if not self._pressure_trusted(pressure_v):
+            return (
+                "pressure_not_trusted",
+                f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout",
+            )
+        if not math.isnan(readback_v) and abs(readback_v - vent_v) > vent.valve_tolerance_v:
+            return (
+                "valve_not_at_vent",
+                f"the valve line reads {readback_v:.3f} V on channel {self.config.input.valve_readback_channel}, "
+                f"not the vent's {vent_v:g} V",
+            )
+        pressure_kpa = scale(self.config, math.nan, pressure_v).pressure_kpa
+        if pressure_kpa >= vent.below_kpa:
+            return "pressure_above_threshold", self._still_pressurised(pressure_kpa)
+        return None
+
+    def _still_pressurised(self, pressure_kpa: float) -> str:
+        vent = self.config.vent
+        return (
+            f"pressure still {pressure_kpa:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
+        )
+
+    def _pressure_trusted(self, pressure_v: float) -> bool:
+        sensor = self.config.input.pressure
+        return "pressure" not in self.safety.failed_sensors and sensor.min_v <= pressure_v <= sensor.max_v
+
+    def _record(self, fault: RigFault) -> RigFault:
+        self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(self._tick * self.dt_s, 6)}
+        return fault
+
+
+class BoardBackend(RigBackend):
     """The Backend protocol on analog boards; a subclass supplies the driver (the methods raising NotImplementedError).
 
     Parameters
@@ -63,20 +173,14 @@ class BoardBackend:
         The process settings applied during a loop.
     """
 
-    name: ClassVar[str]
-    extra_columns: ClassVar[tuple[str, ...]]
     driver_error: ClassVar[type[RigFault]]  # what the driver raises when a call fails
+    config: BoardRigConfig
 
     def __init__(self, config: BoardRigConfig, dt_s: float, valve_neutral_v: float, process: RealtimeProcess):
-        self.config = config
-        self.dt_s = dt_s
-        self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)
+        super().__init__(config, dt_s, valve_neutral_v)
         self.process = process
         self._claims: dict[str, Claim] = {}  # by device name
-        self._running = False
         self._tick = 0
-        self._fault: dict[str, str] | None = None
-        self._vent_outcome: VentOutcome | None = None
 
     def _open(self, rig: str, driver: str) -> None:
         """Claim the boards of rig `rig` (see `board_lock_path`), then open them; on a failure release everything
@@ -93,44 +197,6 @@ class BoardBackend:
             self.close()
             raise
 
-    # ---- the Backend protocol -----------------------------------------------------------
-
-    def reset(self, seed: int) -> SensorReading:
-        """Vent until at rest, then take tick 0's reading. `seed` is unused: the rig's noise is its own."""
-        self.process.leave()
-        self.safety.restart()
-        self._fault, self._vent_outcome, self._tick = None, None, 0
-        outcome = None
-        try:
-            outcome = self._wait_vented(settle_s=self.config.vent.settle_s)
-            if not outcome.reached:
-                raise RigFault("not_at_rest", f"before the run: {outcome.note}")
-            self.process.enter()
-            self._start_clock()
-            reading = self._read_checked(self.config.output.vent_v)
-        except RigFault as fault:
-            self._record(fault)
-            if outcome is not None and not outcome.reached:
-                self._vent_outcome = outcome  # it has just been vented as long as venting may take
-            else:
-                self.vent()  # the loop never started, so no loop will vent: do it here
-            raise fault from None
-        self._running = True
-        return reading
-
-    def step(self, valve_v: float) -> SensorReading:
-        if not self._running:
-            raise RuntimeError(f"step() before reset(): the {self.name} backend starts each loop with reset()")
-        try:
-            command = self.safety.command_v(valve_v)
-            self._write_valve(command)
-            self._wait_next_tick()
-            self._tick += 1
-            return self._read_checked(command)
-        except RigFault as fault:
-            self._running = False
-            raise self._record(fault) from None
-
     def vent(self) -> VentOutcome:
         """Valve to exhaust, confirmed (see the module's docstring); VentUnconfirmed if not in `vent.timeout_s`."""
         self._running = False
@@ -143,13 +209,6 @@ class BoardBackend:
             raise VentUnconfirmed(outcome.reason, outcome.note, outcome.pressure_kpa)
         return outcome
 
-    def run_report(self) -> dict[str, Any]:
-        return {
-            "realtime": {**self._timing_report(), "process": self.process.report},
-            "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
-            "vent": _json_safe(self._vent_outcome._asdict()) if self._vent_outcome else None,
-        }
-
     def close(self) -> None:
         """Valve to vent (best effort) and release every board and claim; harmless twice."""
         self._running = False
@@ -159,10 +218,8 @@ class BoardBackend:
             held.release()
         self._claims.clear()
 
-    # ---- pre-flight ---------------------------------------------------------------------
-
     def read_channels(self) -> list[ChannelReading]:
-        """Every configured input channel once, in volts and scaled; the valve stays at vent."""
+        """Every configured input channel once, in volts and scaled; the valve stays at vent (`check-daq`)."""
         inputs = self.config.input
         angle_v, pressure_v = self._read_volts()
         reading = scale(self.config, angle_v, pressure_v)
@@ -204,10 +261,22 @@ class BoardBackend:
         """After the tick's valve write: wait for the next tick; RigFault("overruns") past the late-tick limit."""
         raise NotImplementedError
 
-    def _timing_report(self) -> dict[str, Any]:
-        raise NotImplementedError
+    # ---- the rig's part, on boards ------------------------------------------------------
 
-    # ---- helpers ------------------------------------------------------------------------
+    def _begin_loop(self) -> None:
+        self.process.leave()
+        self._tick = 0
+
+    def _first_reading(self) -> SensorReading:
+        self.process.enter()
+        self._start_clock()
+        return self._read_checked(self.config.output.vent_v)
+
+    def _hold(self, command_v: float) -> SensorReading:
+        self._write_valve(command_v)
+        self._wait_next_tick()
+        self._tick += 1
+        return self._read_checked(command_v)
 
     def _read_checked(self, valve_v: float) -> SensorReading:
         start = time.perf_counter()
@@ -222,8 +291,7 @@ class BoardBackend:
         return self.safety.reading(*volts, valve_v, self._tick)
 
     def _wait_vented(self, settle_s: float) -> VentOutcome:
-        """Write the vent and confirm it (the module's docstring), polling once a tick; confirmed once it has
-        held for `settle_s`, or given up after `vent.timeout_s`."""
+        """Write the vent and confirm it (the module's docstring), polling once a tick."""
         vent, output = self.config.vent, self.config.output
         start = time.perf_counter()
         next_write, writes = start, 0
@@ -246,14 +314,13 @@ class BoardBackend:
                 continue
             fresh, previous = previous is not None and volts != previous, volts
             readback = self._readback_v()
-            trusted = self._pressure_trusted(volts[1])
-            pressure = scale(self.config, *volts).pressure_kpa if trusted else math.nan
+            pressure = scale(self.config, *volts).pressure_kpa if self._pressure_trusted(volts[1]) else math.nan
             if not fresh:  # polled before the board converted again, or a board that stopped converting
                 if time.perf_counter() - last_fresh > self.config.sanity.frozen_after_s:
                     reason, note, below_since = "board_not_answering", "the input board repeats its last reading", None
                 continue
             last_fresh = time.perf_counter()
-            problem = self._vent_problem(volts[1], pressure, readback)
+            problem = self._vent_problem(volts[1], readback, output.vent_v)
             if problem is not None:
                 (reason, note), below_since = problem, None
                 continue
@@ -265,36 +332,6 @@ class BoardBackend:
                     how += f", valve line at {readback:.3f} V"
                 return VentOutcome(True, pressure, now - start, how, None, readback, writes)
         return VentOutcome(False, pressure, time.perf_counter() - start, note, reason, readback, writes)
-
-    def _pressure_trusted(self, pressure_v: float) -> bool:
-        sensor = self.config.input.pressure
-        return "pressure" not in self.safety.failed_sensors and sensor.min_v <= pressure_v <= sensor.max_v
-
-    def _vent_problem(self, pressure_v: float, pressure_kpa: float, readback_v: float) -> tuple[str, str] | None:
-        """Why this reading does not confirm the vent, as (reason, note); None if it does."""
-        vent, vent_v = self.config.vent, self.config.output.vent_v
-        if math.isnan(pressure_kpa):
-            return (
-                "pressure_not_trusted",
-                f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout",
-            )
-        if not math.isnan(readback_v) and abs(readback_v - vent_v) > vent.valve_tolerance_v:
-            return (
-                "valve_not_at_vent",
-                f"the valve line reads {readback_v:.3f} V on channel {self.config.input.valve_readback_channel}, "
-                f"not the vent's {vent_v:g} V",
-            )
-        if pressure_kpa >= vent.below_kpa:
-            return (
-                "pressure_above_threshold",
-                f"pressure still {pressure_kpa:.1f} kPa after {vent.timeout_s:g} s at vent "
-                f"(threshold {vent.below_kpa:g})",
-            )
-        return None
-
-    def _record(self, fault: RigFault) -> RigFault:
-        self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(self._tick * self.dt_s, 6)}
-        return fault
 
 
 def _json_safe(values: dict[str, Any]) -> dict[str, Any]:

@@ -1,25 +1,10 @@
 """The conformance check of the Backend contract (`pneubend check-backend`), for any backend.
 
 Like Gymnasium's `check_env` for an environment, it drives a backend through the contract
-of backends/base.py and says, check by check, what holds:
-
-1. contract   the Protocol's attributes and methods, `dt_s` equal to the config's tick
-2. reset      a finite reading at rest (vented): the channels read and scaled
-3. vent hold  the valve held at vent for `hold_s`: every reading finite, the pressure low
-4. response   a short fill (neutral + `fill_above_neutral_v` for `fill_s`) raises the
-              pressure and then bends the actuator: the valve and both sensors are live
-5. vent       `vent()` reports the pressure below its threshold, within `vent_timeout_s`
-6. timing     the period between steps after the first, as the host's clock measured it
-              (p50, p99, max, late ticks); a paced backend fails if its median period is more than
-              25 % shorter than `dt_s` (it paces at another rate); a longer one is the host falling
-              behind, reported as late ticks (the backend's own interlock on overruns judges those);
-              a simulated backend may run as fast as it likes (reported as unpaced)
-7. report     `run_report()` a mapping that is strict JSON (no NaN), as the manifest needs
-8. close      `close()` twice without an error
-
-A check that raises (a RigFault of the backend's interlocks, a driver error) fails with
-what was raised, and the checks after it are not run; the backend is vented and closed
-whatever happens. The fill is small: about a third of the twin's range at Table I's rig.
+of backends/base.py and says, check by check, what holds (contract, reset, vent hold,
+response, vent, timing, report, close: docs/backends.md gives each check's rule). A check
+that raises (an interlock's RigFault, a driver error) fails with what was raised, and the
+checks after it are not run; the backend is vented and closed whatever happens.
 """
 
 import json

@@ -16,8 +16,7 @@ from typing import Any
 
 from pneubend_cli.backends.board import BoardBackend
 from pneubend_cli.backends.caio import Caio, CaioError
-from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
-from pneubend_cli.backends.realtime import RealtimeProcess, TickClock
+from pneubend_cli.backends.realtime import RealtimeProcess, TickClock, host_check
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.core.errors import InputError, RigFault
 
@@ -48,12 +47,17 @@ class DaqBackend(BoardBackend):
         return self.clock.last_us()
 
     def host_check(self, run_ticks: int) -> dict[str, Any]:
-        """Before a run: measure this host's pacing and warn if it cannot keep the limit (host_timing)."""
+        """Before a run: measure this host's pacing and warn if it cannot keep the limit (backends.realtime)."""
         rehearsal = hasattr(self._caio._lib, "RigEmuAttach")  # the rig emulator's library, not CONTEC's
-        timing = measure_host(self.dt_s, spin_s=self.config.pacing.spin_us * 1e-6)
-        limit = self.config.pacing.max_overruns
-        warning = warn_if_host_too_slow(timing, run_ticks, limit, "daq.pacing.max_overruns", rehearsal)
-        return {**timing.as_dict(), "rehearsal": rehearsal, "warning": warning}
+        pacing = self.config.pacing
+        return host_check(
+            self.dt_s,
+            run_ticks,
+            pacing.max_overruns,
+            "daq.pacing.max_overruns",
+            rehearsal,
+            spin_s=pacing.spin_us * 1e-6,
+        )
 
     # ---- the driver ---------------------------------------------------------------------
 
@@ -111,7 +115,7 @@ class DaqBackend(BoardBackend):
         self.clock.wait_next()
 
     def _timing_report(self) -> dict[str, Any]:
-        return self.clock.summary()
+        return {"realtime": {**self.clock.summary(), "process": self.process.report}}
 
 
 def _load_library(path: str) -> Caio:

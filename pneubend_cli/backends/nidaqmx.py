@@ -39,8 +39,7 @@ from nidaqmx.stream_writers import AnalogSingleChannelWriter
 
 from pneubend_cli.backends.board import BoardBackend
 from pneubend_cli.backends.claim import emulated_rig_name
-from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
-from pneubend_cli.backends.realtime import RealtimeProcess, percentiles
+from pneubend_cli.backends.realtime import RealtimeProcess, host_check, percentiles
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.nidaqmx import NidaqmxConfig
 from pneubend_cli.config.rig import RANGE_LIMITS_V
@@ -92,11 +91,8 @@ class NidaqmxBackend(BoardBackend):
 
     def host_check(self, run_ticks: int) -> dict[str, Any]:
         """Before a run: the board keeps the period, but the host must answer every tick; warn if it cannot."""
-        timing = measure_host(self.dt_s)
-        limit = self.config.max_late_ticks
         rehearsal = self._driver.rig_name != ""
-        warning = warn_if_host_too_slow(timing, run_ticks, limit, "nidaqmx.max_late_ticks", rehearsal)
-        return {**timing.as_dict(), "rehearsal": rehearsal, "warning": warning}
+        return host_check(self.dt_s, run_ticks, self.config.max_late_ticks, "nidaqmx.max_late_ticks", rehearsal)
 
     # ---- the driver ---------------------------------------------------------------------
 
@@ -179,13 +175,14 @@ class NidaqmxBackend(BoardBackend):
 
     def _timing_report(self) -> dict[str, Any]:
         compute = np.asarray(self._compute_ns, dtype=float) * 1e-3
-        return {
+        timing = {
             "pacing": "board sample clock",
             "ticks": len(self._compute_ns),
             "period_us": self.dt_s * 1e6,
             "late_ticks": self._late_ticks,
             "compute_us": {**percentiles(compute), "mean": float(compute.mean()) if compute.size else None},
         }
+        return {"realtime": {**timing, "process": self.process.report}}
 
 
 class _DriverCalls:

@@ -1,4 +1,5 @@
-"""Real-time pacing for a backend on hardware: absolute deadlines, sleep then spin, per-tick timing.
+"""Real-time pacing for a backend on hardware: absolute deadlines, sleep then spin, per-tick timing; and the
+probe of whether this host can keep the loop's period.
 
 Tick k's deadline is start + k * period, so lateness never accumulates into drift.
 Before each deadline the loop sleeps until `spin` before it (timer slack set to 1 ns
@@ -12,6 +13,15 @@ when its write lands after the next tick's deadline.
 The process settings (real-time priority, locked memory, frozen garbage collector)
 are applied for the duration of a loop and undone after; what the system refuses is
 said in a RealtimeWarning and recorded, and the loop runs without it.
+
+A real-time run ends in a fault when its backend counts more late ticks than its limit
+(`daq.pacing.max_overruns`, `serial.max_late_ticks`). On a loaded or virtual machine that
+is certain before the run starts; a probe of the host's own pacing says so first
+(`measure_host`): `PROBE_S` of ticks slept to absolute deadlines, counting those that woke
+more than a period late. Projected over the run, more late ticks than the limit means the
+run will stop as a fault; the warning names the setting. The limit is never changed here:
+against an emulator (a rehearsal) the warning says how far to relax it, for that
+rehearsal; on the rig it says to free the machine instead.
 """
 
 import ctypes
@@ -20,7 +30,7 @@ import math
 import os
 import time
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -29,10 +39,26 @@ from pneubend_cli.config.daq import PacingConfig
 _PR_SET_TIMERSLACK = 29
 _PR_GET_TIMERSLACK = 30
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
+PROBE_S = 0.5
 
 
 class RealtimeWarning(UserWarning):
     """A requested real-time setting the system did not allow."""
+
+
+class HostTimingWarning(UserWarning):
+    """The host missed deadlines in the probe: the run is likely to stop on its late-tick limit."""
+
+
+def sleep_until(deadline_ns: int, spin_ns: int) -> int:
+    """Sleep until `spin_ns` before `deadline_ns`, then spin to it; returns the time it woke at (ns)."""
+    remaining = deadline_ns - spin_ns - time.perf_counter_ns()
+    if remaining > 0:
+        time.sleep(remaining * 1e-9)
+    now = time.perf_counter_ns()
+    while now < deadline_ns:
+        now = time.perf_counter_ns()
+    return now
 
 
 class TickClock:
@@ -61,15 +87,8 @@ class TickClock:
     def wait_next(self) -> None:
         """Sleep, then spin, until the next tick's deadline; the next tick begins when this returns."""
         self._deadline_ns += self.period_ns
-        deadline = self._deadline_ns
-        remaining = deadline - self.spin_ns - time.perf_counter_ns()
-        if remaining > 0:
-            time.sleep(remaining * 1e-9)
-        now = time.perf_counter_ns()
-        while now < deadline:
-            now = time.perf_counter_ns()
-        self._tick_start_ns = now
-        self.lateness_ns.append(now - deadline)
+        self._tick_start_ns = sleep_until(self._deadline_ns, self.spin_ns)
+        self.lateness_ns.append(self._tick_start_ns - self._deadline_ns)
 
     def last_us(self) -> tuple[float, float]:
         """(lateness, compute time) of the latest completed tick, in microseconds (NaN before the first)."""
@@ -90,6 +109,63 @@ class TickClock:
             "compute_us": {**percentiles(compute), "mean": float(compute.mean()) if ticks else None},
             "missed_deadlines": self.missed_deadlines,
         }
+
+
+class HostTiming(NamedTuple):
+    probe_s: float
+    ticks: int
+    late_ticks: int  # woke more than one period after the deadline
+    lateness_p99_us: float
+    lateness_max_us: float
+
+
+def measure_host(dt_s: float, seconds: float = PROBE_S, spin_s: float = 300e-6) -> HostTiming:
+    """Sleep (then spin `spin_s`) to `seconds` of absolute deadlines `dt_s` apart; how late each wake-up was."""
+    period_ns, spin_ns = round(dt_s * 1e9), round(spin_s * 1e9)
+    ticks = max(1, round(seconds / dt_s))
+    lateness = np.empty(ticks)
+    deadline = time.perf_counter_ns()
+    for k in range(ticks):
+        deadline += period_ns
+        now = sleep_until(deadline, spin_ns)
+        lateness[k] = now - deadline
+        if now - deadline > period_ns:  # a stall: later deadlines are not caught up
+            deadline = now
+    late = int(np.count_nonzero(lateness > period_ns))
+    return HostTiming(seconds, ticks, late, float(np.percentile(lateness, 99) * 1e-3), float(lateness.max() * 1e-3))
+
+
+def warn_if_host_too_slow(
+    timing: HostTiming, run_ticks: int, limit: int, setting: str, rehearsal: bool, also: str = ""
+) -> str | None:
+    """Warn (HostTimingWarning) when the probe's rate of late ticks, over `run_ticks`, exceeds `limit`;
+    returns the message, or None when the host keeps time well enough. `also` names, for a rehearsal,
+    another setting that judges the host."""
+    projected = math.ceil(timing.late_ticks / timing.ticks * run_ticks)
+    if projected <= limit:
+        return None
+    measured = (
+        f"this host woke late by more than a period on {timing.late_ticks} of {timing.ticks} ticks of a "
+        f"{timing.probe_s:g} s probe (p99 {timing.lateness_p99_us:.0f} us, max "
+        f"{timing.lateness_max_us / 1e3:.1f} ms): over this run's {run_ticks} ticks about {projected} late, past "
+        f"{setting} = {limit}, so the run will likely end in a fault (overruns)"
+    )
+    if rehearsal:
+        advice = f"for this rehearsal against an emulator, relax it: --set {setting}={max(10 * projected, 1000)}{also}"
+    else:
+        advice = f"on the rig keep {setting}: free the machine (other programs, a real-time priority) and run again"
+    message = f"{measured}; {advice}"
+    warnings.warn(HostTimingWarning(message), stacklevel=3)
+    return message
+
+
+def host_check(
+    dt_s: float, run_ticks: int, limit: int, setting: str, rehearsal: bool, also: str = "", spin_s: float = 300e-6
+) -> dict[str, Any]:
+    """A backend's check before a run (`host_check`): the host measured, and warned if it cannot keep `limit`."""
+    timing = measure_host(dt_s, spin_s=spin_s)
+    warning = warn_if_host_too_slow(timing, run_ticks, limit, setting, rehearsal, also)
+    return {**timing._asdict(), "rehearsal": rehearsal, "warning": warning}
 
 
 def percentiles(values_us: np.ndarray) -> dict[str, float | None]:

@@ -29,28 +29,25 @@ import serial
 
 from pneubend_cli.backends import serial_protocol as proto
 from pneubend_cli.backends.base import SensorReading, VentOutcome
+from pneubend_cli.backends.board import RigBackend
 from pneubend_cli.backends.claim import board_lock_path, claim
-from pneubend_cli.backends.host_timing import measure_host, warn_if_host_too_slow
-from pneubend_cli.backends.safety import SafetyMonitor, scale
+from pneubend_cli.backends.realtime import host_check
+from pneubend_cli.backends.safety import scale
 from pneubend_cli.config.serial import SerialConfig
 from pneubend_cli.core.errors import InputError, RigFault
 
 
-class SerialBackend:
+class SerialBackend(RigBackend):
     name = "serial"
     extra_columns = ("board_tick", "late_commands")
+    config: SerialConfig
 
     def __init__(self, config: SerialConfig, dt_s: float, valve_neutral_v: float):
-        self.config = config
-        self.dt_s = dt_s
-        self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)  # reads the same sections as DaqConfig's
+        super().__init__(config, dt_s, valve_neutral_v)
         self._reader = proto.FrameReader()
         self._seq = 0
-        self._running = False
         self._sample: proto.Sample | None = None
         self._counts = {"samples": 0, "lost_samples": 0, "stale_samples": 0}
-        self._fault: dict[str, Any] | None = None
-        self._vent_outcome: VentOutcome | None = None
         # One run on a board at a time: the port is claimed before it is opened, so a refusal writes nothing to it.
         self._claim = claim(board_lock_path(os.path.realpath(config.port), ""), f"serial.port {config.port!r}")
         try:
@@ -65,48 +62,9 @@ class SerialBackend:
             self._claim.release()
             raise
 
-    # ---- the Backend protocol -----------------------------------------------------------
-
-    def reset(self, seed: int) -> SensorReading:
-        """START the board's stream and wait, at vent, until at rest; `seed` is unused (the rig's noise is its own)."""
-        self.safety.restart()
-        self._fault, self._vent_outcome, self._running = None, None, False
-        self._counts = dict.fromkeys(self._counts, 0)
-        link = self.config.link
-        self._port.reset_input_buffer()
-        self._reader = proto.FrameReader()
-        self._send(proto.START, proto.START_PAYLOAD.pack(round(self.dt_s * 1e6), link.watchdog_ms))
-        try:
-            outcome = self._watch_vent(self.config.vent.settle_s)
-            if not outcome.reached:
-                self._vent_outcome = outcome
-                raise RigFault("not_at_rest", f"before the run: {outcome.note}")
-            reading = self._checked(self._sample, self.config.vent_v)
-        except RigFault as fault:
-            self._record(fault)
-            if self._vent_outcome is None:
-                self.vent()
-            raise fault from None
-        self._running = True
-        return reading
-
-    def step(self, valve_v: float) -> SensorReading:
-        if not self._running:
-            raise RuntimeError("step() before reset(): the serial backend starts each loop with reset()")
-        try:
-            command = self.safety.command_v(valve_v)
-            self._send(proto.COMMAND, proto.COMMAND_PAYLOAD.pack(self._sample.tick, round(command * 1000)))
-            sample = self._next_sample()
-            if sample.late_commands > self.config.max_late_ticks:
-                raise RigFault(
-                    "overruns",
-                    f"{sample.late_commands} ticks began on the board before their command arrived (more than "
-                    f"max_late_ticks = {self.config.max_late_ticks}) by board tick {sample.tick}",
-                )
-            return self._checked(sample, command)
-        except RigFault as fault:
-            self._running = False
-            raise self._record(fault) from None
+    @property
+    def _tick(self) -> int:
+        return self._sample.tick if self._sample else 0
 
     def extra_values(self) -> tuple[float, ...]:
         """(board_tick, late_commands) of the latest sample."""
@@ -120,28 +78,13 @@ class SerialBackend:
         try:
             if self._fault is not None and self._fault["kind"] == "board_reset":
                 # A restarted board holds the valve at vent but streams nothing: START it to watch the pressure.
-                self._send(proto.START, proto.START_PAYLOAD.pack(round(self.dt_s * 1e6), self.config.link.watchdog_ms))
+                self._start_stream()
             self._send(proto.VENT)
-            outcome = self._watch_vent(0.0)
+            outcome = self._wait_vented(0.0)
         except (serial.SerialException, OSError) as exc:
             outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}")
         self._vent_outcome = outcome
         return outcome
-
-    def run_report(self) -> dict[str, Any]:
-        board = self._sample
-        return {
-            "serial": {
-                "port": self.config.port,
-                "pacing": "board timer",
-                **self._counts,
-                "late_commands": board.late_commands if board else None,
-                "board_rx_errors": board.rx_errors if board else None,
-                "host_rx_dropped": self._reader.dropped,
-            },
-            "safety": {"fault": self._fault, "valve_clamped_ticks": self.safety.clamped_ticks},
-            "vent": _json_safe(self._vent_outcome._asdict()) if self._vent_outcome else None,
-        }
 
     def close(self) -> None:
         """STOP (the board vents) and close the port; harmless twice."""
@@ -158,14 +101,48 @@ class SerialBackend:
     def host_check(self, run_ticks: int) -> dict[str, Any]:
         """Before a run: the board keeps the period, but the host must answer every tick; warn if it cannot."""
         rehearsal = os.path.realpath(self.config.port).startswith("/dev/pts/")  # a pseudo-terminal: the emulator
-        timing = measure_host(self.dt_s)
-        limit = self.config.max_late_ticks
         stalls = (
             f" (a stall past serial.link.watchdog_ms = {self.config.link.watchdog_ms} is vented by the board: "
             "--set serial.link.watchdog_ms=5000)"
         )
-        warning = warn_if_host_too_slow(timing, run_ticks, limit, "serial.max_late_ticks", rehearsal, stalls)
-        return {**timing.as_dict(), "rehearsal": rehearsal, "warning": warning}
+        return host_check(self.dt_s, run_ticks, self.config.max_late_ticks, "serial.max_late_ticks", rehearsal, stalls)
+
+    # ---- the rig's part, over the link --------------------------------------------------
+
+    def _begin_loop(self) -> None:
+        """START the board's stream (it holds the valve at vent)."""
+        self._counts = dict.fromkeys(self._counts, 0)
+        self._port.reset_input_buffer()
+        self._reader = proto.FrameReader()
+        self._start_stream()
+
+    def _first_reading(self) -> SensorReading:
+        return self._checked(self._sample, self.config.vent_v)
+
+    def _hold(self, command_v: float) -> SensorReading:
+        """Send `command_v` as the COMMAND answering the latest sample, then read the next sample."""
+        self._send(proto.COMMAND, proto.COMMAND_PAYLOAD.pack(self._sample.tick, round(command_v * 1000)))
+        sample = self._next_sample()
+        if sample.late_commands > self.config.max_late_ticks:
+            raise RigFault(
+                "overruns",
+                f"{sample.late_commands} ticks began on the board before their command arrived (more than "
+                f"max_late_ticks = {self.config.max_late_ticks}) by board tick {sample.tick}",
+            )
+        return self._checked(sample, command_v)
+
+    def _timing_report(self) -> dict[str, Any]:
+        board = self._sample
+        return {
+            "serial": {
+                "port": self.config.port,
+                "pacing": "board timer",
+                **self._counts,
+                "late_commands": board.late_commands if board else None,
+                "board_rx_errors": board.rx_errors if board else None,
+                "host_rx_dropped": self._reader.dropped,
+            }
+        }
 
     # ---- helpers ------------------------------------------------------------------------
 
@@ -190,6 +167,9 @@ class SerialBackend:
             f"serial.port {self.config.port!r}: no pneubend board answered within "
             f"{self.config.link.open_timeout_s:g} s (wrong port or baud rate, or no firmware?)"
         )
+
+    def _start_stream(self) -> None:
+        self._send(proto.START, proto.START_PAYLOAD.pack(round(self.dt_s * 1e6), self.config.link.watchdog_ms))
 
     def _send(self, kind: int, payload: bytes = b"") -> None:
         self._port.write(proto.encode(kind, self._seq, payload))
@@ -244,11 +224,11 @@ class SerialBackend:
     def _checked(self, sample: proto.Sample, valve_v: float) -> SensorReading:
         return self.safety.reading(sample.angle_100uv * 1e-4, sample.pressure_100uv * 1e-4, valve_v, sample.tick)
 
-    def _watch_vent(self, settle_s: float) -> VentOutcome:
+    def _wait_vented(self, settle_s: float) -> VentOutcome:
         """Read the stream until the pressure has read below the threshold for `settle_s`, or time out."""
         vent = self.config.vent
         start = time.monotonic()
-        pressure, note, below_since = math.nan, "", None
+        pressure, note, below_since = math.nan, "no sample from the board", None
         heartbeat_s = self.config.link.watchdog_ms * 1e-3 / 4
         next_heartbeat = start
         while time.monotonic() - start < vent.timeout_s:
@@ -262,20 +242,21 @@ class SerialBackend:
                 continue
             self._sample = samples[-1]
             pressure_v = self._sample.pressure_100uv * 1e-4
-            sensor = self.config.input.pressure
-            if "pressure" in self.safety.failed_sensors or not sensor.min_v <= pressure_v <= sensor.max_v:
-                pressure = math.nan
-                note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
-                continue
-            pressure = scale(self.config, self._sample.angle_100uv * 1e-4, pressure_v).pressure_kpa
-            now = time.monotonic()
-            below_since = (below_since or now) if pressure < vent.below_kpa else None
-            if below_since is not None and now - below_since >= settle_s:
-                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
-        if not note or not math.isnan(pressure):
-            note = (
-                f"pressure still {pressure:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
+            pressure = (
+                scale(self.config, math.nan, pressure_v).pressure_kpa
+                if self._pressure_trusted(pressure_v)
+                else math.nan
             )
+            problem = self._vent_problem(pressure_v)
+            if problem is not None:
+                note, below_since = problem[1], None
+                continue
+            now = time.monotonic()
+            below_since = below_since or now
+            if now - below_since >= settle_s:
+                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
+        if not math.isnan(pressure):
+            note = self._still_pressurised(pressure)
         return VentOutcome(False, pressure, time.monotonic() - start, note)
 
     def _vent_sample(self, frame: proto.Frame) -> proto.Sample | None:
@@ -283,12 +264,3 @@ class SerialBackend:
         if frame.type != proto.SAMPLE or len(frame.payload) != proto.SAMPLE_PAYLOAD.size:
             return None
         return proto.decode_sample(frame.payload)
-
-    def _record(self, fault: RigFault) -> RigFault:
-        tick = self._sample.tick if self._sample else 0
-        self._fault = {"kind": fault.kind, "message": str(fault), "t_s": round(tick * self.dt_s, 6)}
-        return fault
-
-
-def _json_safe(values: dict[str, Any]) -> dict[str, Any]:
-    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in values.items()}
