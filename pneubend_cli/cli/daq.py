@@ -24,8 +24,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.core.errors import InputError, RigFault
-from pneubend_cli.hil.faults import DEFAULT_WATCHDOG_S, FaultDelay, SensorName, WatchdogTime
-from pneubend_cli.hil.link_faults import LINK_FAULTS, AnyFaultKind, EmulatorKind
+from pneubend_cli.hil import faults
 
 
 @app.command("check-daq")
@@ -79,18 +78,18 @@ def emulate_rig(
     ] = None,
     seed: SeedOption = None,
     kind: Annotated[
-        EmulatorKind,
+        faults.EmulatorKind,
         typer.Option(
             help="The rig to emulate: caio (the CAIO library), nidaqmx (NI-DAQmx's C library) or serial (a board on "
             "a pty)."
         ),
     ] = "caio",
     fault: Annotated[
-        AnyFaultKind,
+        faults.AnyFaultKind,
         typer.Option(help="Inject a fault: of a sensor, or (--kind serial) of the link or the board."),
     ] = "none",
     fault_sensor: Annotated[
-        SensorName | None, typer.Option(help="With --fault: the sensor the fault hits (default: pressure).")
+        faults.SensorName | None, typer.Option(help="With --fault: the sensor the fault hits (default: pressure).")
     ] = None,
     fault_after_s: Annotated[
         float | None,
@@ -105,7 +104,7 @@ def emulate_rig(
             help="The output board's watchdog: while the host has written nothing for this long, the valve is "
             "driven at the vent voltage."
         ),
-    ] = DEFAULT_WATCHDOG_S,
+    ] = faults.DEFAULT_WATCHDOG_S,
     library_dir: Annotated[
         Path | None,
         typer.Option(
@@ -123,7 +122,6 @@ def emulate_rig(
     the printed command drives the twin.
     """
     from pneubend_cli.hil.emulator import RigEmulator
-    from pneubend_cli.hil.faults import FaultPlan
     from pneubend_cli.hil.library import (
         SHM_ENV,
         RigSharedMemory,
@@ -135,10 +133,10 @@ def emulate_rig(
 
     with reported_errors():
         only_with("--fault KIND", fault != "none", {"--fault-sensor": fault_sensor, "--fault-after-s": fault_after_s})
-        delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, FaultDelay)
-        watchdog_s = checked_option("--watchdog-s", watchdog_s, WatchdogTime)
-        plan = FaultPlan(fault, fault_sensor or "pressure", delay_s)
-        if fault in LINK_FAULTS and kind != "serial":
+        delay_s = checked_option("--fault-after-s", 2.0 if fault_after_s is None else fault_after_s, faults.FaultDelay)
+        watchdog_s = checked_option("--watchdog-s", watchdog_s, faults.WatchdogTime)
+        plan = faults.FaultPlan(fault, fault_sensor or "pressure", delay_s)
+        if fault in faults.LINK_FAULTS and kind != "serial":
             raise InputError(f"--fault {fault}: a fault of the serial link; give it with --kind serial")
         if kind == "serial":
             only_with("--kind caio or nidaqmx", False, {"--shm": shm, "--library-dir": library_dir})

@@ -40,12 +40,12 @@ import numpy as np
 from pneubend_cli.backends.realtime import RealtimeProcess
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.rig import BoardRigConfig
+from pneubend_cli.config.rig import BoardRigConfig, SensorInputConfig
 from pneubend_cli.core.compiled import njit
 from pneubend_cli.hil.faults import FaultPlan
 from pneubend_cli.hil.library import RigSharedMemory
 from pneubend_cli.plant import actuator
-from pneubend_cli.plant.sensors import pressure_sensor_v, read_angle_deg
+from pneubend_cli.plant.sensors import draw_noise, pressure_sensor_v, read_angle_deg
 
 # The paper's boards: AI-1616L-LPE (16 inputs), AO-1608L-LPE (8 outputs).
 AI_CHANNELS = 16
@@ -58,7 +58,56 @@ OVER_RANGE_V = 9.5
 LEFT_VENT_V = 0.05
 # The input channel the valve's voltage is looped back onto unless the config names one.
 LOOPBACK_CHANNEL = 15
-_NOISE_BLOCK = 4096
+
+
+class EmulatedTwin:
+    """What every emulator keeps: the twin, its sensors' voltages with noise, and the sensor fault it injects
+    `fault.after_s` after the valve first leaves vent (`left_vent`)."""
+
+    def __init__(self, config: ExperimentConfig, angle: SensorInputConfig, vent_v: float, seed: int, fault: FaultPlan):
+        self.dt_s = config.controller.dt_s
+        self.plant = actuator.plant_params(config.plant)
+        self.state = actuator.initial_state(self.plant)
+        self.fault = fault
+        sensors = config.plant.sensors
+        self._noise_rms = np.array([sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa])
+        self._rng = np.random.default_rng(seed)
+        self._angle = angle
+        self._vent_v = vent_v
+        self._left_vent_ns: int | None = None
+        self._frozen_v: float | None = None
+
+    def compile(self) -> None:
+        """Compile the twin's code on a scratch state: on a cold cache it takes seconds, before the rig goes live."""
+        scratch = self.state.copy()
+        actuator.advance(self.plant, scratch, self._vent_v, self.dt_s)
+        sensor_voltages(self.plant, scratch, 0.0, 1.0, 0.0, 0.0)
+
+    def left_vent(self, valve_v: float, now_ns: int) -> None:
+        """Note the first time the valve leaves vent: the loop has started, and the fault's clock with it."""
+        if self._left_vent_ns is None and abs(valve_v - self._vent_v) > LEFT_VENT_V:
+            self._left_vent_ns = now_ns
+
+    def fault_due(self, now_ns: int) -> bool:
+        return (
+            self.fault.kind != "none"
+            and self._left_vent_ns is not None
+            and now_ns - self._left_vent_ns >= self.fault.after_s * 1e9
+        )
+
+    def voltages(self, now_ns: int, say: Callable[[str], None] = lambda _: None) -> dict[str, float]:
+        """The sensors' voltages now, noise included, and a sensor fault once due (said when it begins)."""
+        noise = draw_noise(self._rng, self._noise_rms, 1)[0]
+        angle_v, pressure_v = sensor_voltages(
+            self.plant, self.state, self._angle.zero_v, self._angle.deg_per_v, float(noise[0]), float(noise[1])
+        )
+        voltages = {"angle": angle_v, "pressure": pressure_v}
+        if self.fault_due(now_ns) and self.fault.kind in ("over-range", "stuck"):
+            if self._frozen_v is None:
+                self._frozen_v = voltages[self.fault.sensor]
+                say(f"fault: the {self.fault.sensor} sensor {self.fault.kind}")
+            voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
+        return voltages
 
 
 class EmulatorSummary(NamedTuple):
@@ -70,7 +119,7 @@ class EmulatorSummary(NamedTuple):
     watchdog_trips: int  # times the watchdog ran out and took the valve from a command to vent
 
 
-class RigEmulator:
+class RigEmulator(EmulatedTwin):
     """The twin behind the shared file, wired as `rig` says (default: the config's `daq` section); `watchdog_s`
     None: no watchdog (a test stepping it by hand)."""
 
@@ -84,15 +133,8 @@ class RigEmulator:
         rig: BoardRigConfig | None = None,
     ):
         self.rig = config.daq if rig is None else rig
-        self.dt_s = config.controller.dt_s
-        self.plant = actuator.plant_params(config.plant)
-        self.state = actuator.initial_state(self.plant)
+        super().__init__(config, self.rig.input.angle, self.rig.output.vent_v, seed, fault)
         self.shared = shared
-        self.fault = fault
-        sensors = config.plant.sensors
-        self._noise_scale = np.array([sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa])
-        self._rng = np.random.default_rng(seed)
-        self._noise = np.empty((0, 2))
         self._inputs = (ctypes.c_float * AI_CHANNELS)()
         self._ai_device = self._ao_device = -1
         self.valve_v = self.rig.output.vent_v  # the latest command written
@@ -104,18 +146,14 @@ class RigEmulator:
         if self._loopback in (self.rig.input.angle.channel, self.rig.input.pressure.channel):
             self._loopback = None  # a sensor is wired there
         self._written_ns = self._writes = 0
-        self._left_vent_ns: int | None = None
-        self._frozen_v: float | None = None
 
     def open(self, path) -> None:
         """Compile the twin, create the shared file with the config's boards, publish the twin at rest, and go live.
 
-        Compiling comes first: on a cold cache it takes seconds, and a client finding the
-        shared file meanwhile, with no heartbeat yet, would be told the rig is not running.
+        Compiling comes first: a client finding the shared file meanwhile, with no heartbeat
+        yet, would be told the rig is not running.
         """
-        scratch = self.state.copy()
-        actuator.advance(self.plant, scratch, self.rig.output.vent_v, self.dt_s)
-        sensor_voltages(self.plant, scratch, 0.0, 1.0, 0.0, 0.0)
+        self.compile()
         inputs, output = self.rig.input, self.rig.output
         self.shared.create(path, STALE_AFTER_S)
         if inputs.device == output.device:
@@ -172,8 +210,8 @@ class RigEmulator:
         if latest is not None:  # None: a client died mid-write, and the board holds what it held
             outputs, self._written_ns, self._writes = latest
             self.valve_v = outputs[self.rig.output.valve_channel]
-        if self._writes and self._left_vent_ns is None and abs(self.valve_v - self.rig.output.vent_v) > LEFT_VENT_V:
-            self._left_vent_ns = now_ns
+        if self._writes:
+            self.left_vent(self.valve_v, now_ns)
         first = now_ns if first_tick_ns is None else first_tick_ns
         for i in range(ticks):
             tick_ns = first + i * period_ns
@@ -201,30 +239,12 @@ class RigEmulator:
         self.shared.stop()
 
     def _publish(self, now_ns: int) -> None:
-        if not len(self._noise):
-            self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_scale
-        noise, self._noise = self._noise[0], self._noise[1:]
-        angle = self.rig.input.angle
-        angle_v, pressure_v = sensor_voltages(
-            self.plant, self.state, angle.zero_v, angle.deg_per_v, float(noise[0]), float(noise[1])
-        )
-        voltages = {"angle": angle_v, "pressure": pressure_v}
-        if self._fault_active(now_ns):
-            if self._frozen_v is None:
-                self._frozen_v = voltages[self.fault.sensor]
-            voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
-        self._inputs[angle.channel] = voltages["angle"]
+        voltages = self.voltages(now_ns)
+        self._inputs[self.rig.input.angle.channel] = voltages["angle"]
         self._inputs[self.rig.input.pressure.channel] = voltages["pressure"]
         if self._loopback is not None:
             self._inputs[self._loopback] = self.driven_v
         self.shared.publish_ai(self._ai_device, self._inputs, now_ns)
-
-    def _fault_active(self, now_ns: int) -> bool:
-        return (
-            self.fault.kind != "none"
-            and self._left_vent_ns is not None
-            and now_ns - self._left_vent_ns >= self.fault.after_s * 1e9
-        )
 
 
 @njit(cache=True)

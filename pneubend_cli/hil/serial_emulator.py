@@ -30,14 +30,12 @@ import tty
 from collections.abc import Callable
 from typing import NamedTuple
 
-import numpy as np
-
 from pneubend_cli.backends import serial_protocol as proto
 from pneubend_cli.backends.realtime import RealtimeProcess
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.serial import SerialConfig
-from pneubend_cli.hil.emulator import LEFT_VENT_V, OVER_RANGE_V, sensor_voltages
+from pneubend_cli.hil.emulator import EmulatedTwin
 from pneubend_cli.hil.faults import FaultPlan
 from pneubend_cli.plant import actuator
 
@@ -45,7 +43,6 @@ ADC_FULL_SCALE_V = 6.6
 DAC_FULL_SCALE_V = 10.0
 CONVERTER_LEVELS = 4095  # 12 bits
 BOARD_ID = 0x0E51  # the emulator's id in HELLO (the firmware sends its own)
-_NOISE_BLOCK = 4096
 
 
 class SerialEmulatorSummary(NamedTuple):
@@ -58,20 +55,13 @@ class SerialEmulatorSummary(NamedTuple):
     fault_injected: bool
 
 
-class SerialBoardEmulator:
+class SerialBoardEmulator(EmulatedTwin):
     def __init__(
         self, config: ExperimentConfig, settings: SerialConfig, seed: int, fault: FaultPlan, say: Callable[[str], None]
     ):
+        super().__init__(config, settings.input.angle, settings.vent_v, seed, fault)
         self.settings = settings
-        self.dt_s = config.controller.dt_s
-        self.plant = actuator.plant_params(config.plant)
-        self.state = actuator.initial_state(self.plant)
-        self.fault = fault
         self.say = say  # events (the watchdog, an injected fault) as they happen
-        sensors = config.plant.sensors
-        self._noise_scale = np.array([sensors.angle_noise_rms_deg, sensors.pressure_noise_rms_kpa])
-        self._rng = np.random.default_rng(seed)
-        self._noise = np.empty((0, 2))
         self._reader = proto.FrameReader()
         self._master = self._slave = -1
         self._seq = 0
@@ -84,16 +74,12 @@ class SerialBoardEmulator:
         self._last_rx_ns = 0
         self._watchdog_ns = 0
         self._command: tuple[int, float] | None = None  # (tick answered, valve V), applied at the next tick
-        self._left_vent_ns: int | None = None
         self._fault_done = False
-        self._frozen_v: float | None = None
         self._vented_at: tuple[int, float] | None = None  # watchdog vent: (ns, kPa) until the pressure is low
 
     def open(self) -> str:
         """Compile the twin, open the pseudo-terminal and send HELLO; returns the terminal's path for the host."""
-        scratch = self.state.copy()
-        actuator.advance(self.plant, scratch, self.settings.vent_v, self.dt_s)
-        sensor_voltages(self.plant, scratch, 0.0, 1.0, 0.0, 0.0)
+        self.compile()
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # bytes pass untouched until the host's pyserial configures the port itself
         os.set_blocking(self._master, False)
@@ -151,14 +137,14 @@ class SerialBoardEmulator:
             self._late += self._command[0] < self._tick
         if self._command is not None and not self._flags & proto.FLAG_VENTING:
             self.valve_v = self._command[1]
-        if self._left_vent_ns is None and self._streaming and abs(self.valve_v - self.settings.vent_v) > LEFT_VENT_V:
-            self._left_vent_ns = now_ns
+        if self._streaming:
+            self.left_vent(self.valve_v, now_ns)
         actuator.advance(self.plant, self.state, self.valve_v, self.dt_s)
         self._report_vent(now_ns)
         if not self._streaming:
             return
         self._tick += 1
-        if self._fault_due(now_ns) and self.fault.kind == "board-reset":
+        if self.fault_due(now_ns) and self.fault.kind == "board-reset":
             self._fault_done = True
             self._restart()
             self.say(f"fault: the board restarted at board tick {self._tick} (valve to vent, HELLO sent)")
@@ -203,19 +189,7 @@ class SerialBoardEmulator:
     # ---- the board's frames -------------------------------------------------------------
 
     def _send_sample(self, now_ns: int) -> None:
-        if not len(self._noise):
-            self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_scale
-        noise, self._noise = self._noise[0], self._noise[1:]
-        angle = self.settings.input.angle
-        angle_v, pressure_v = sensor_voltages(
-            self.plant, self.state, angle.zero_v, angle.deg_per_v, float(noise[0]), float(noise[1])
-        )
-        voltages = {"angle": angle_v, "pressure": pressure_v}
-        if self._fault_due(now_ns) and self.fault.kind in ("over-range", "stuck"):
-            if self._frozen_v is None:
-                self._frozen_v = voltages[self.fault.sensor]
-                self.say(f"fault: the {self.fault.sensor} sensor {self.fault.kind} from board tick {self._tick}")
-            voltages[self.fault.sensor] = OVER_RANGE_V if self.fault.kind == "over-range" else self._frozen_v
+        voltages = self.voltages(now_ns, lambda text: self.say(f"{text} from board tick {self._tick}"))
         sample = proto.Sample(
             self._tick,
             round(_adc_v(voltages["angle"]) * 1e4),
@@ -227,7 +201,7 @@ class SerialBoardEmulator:
         )
         frame = bytearray(proto.encode(proto.SAMPLE, self._seq, proto.sample_payload(sample)))
         self._seq = (self._seq + 1) & 0xFF
-        if self._fault_due(now_ns) and self.fault.kind in ("drop-byte", "corrupt-frame") and not self._fault_done:
+        if self.fault_due(now_ns) and self.fault.kind in ("drop-byte", "corrupt-frame") and not self._fault_done:
             self._fault_done = True
             if self.fault.kind == "drop-byte":
                 del frame[6]
@@ -251,13 +225,6 @@ class SerialBoardEmulator:
         self.valve_v = self.settings.vent_v
         self._reader = proto.FrameReader()
         self._send(proto.HELLO, proto.HELLO_PAYLOAD.pack(proto.PROTOCOL_VERSION, 0, BOARD_ID))
-
-    def _fault_due(self, now_ns: int) -> bool:
-        return (
-            self.fault.kind != "none"
-            and self._left_vent_ns is not None
-            and now_ns - self._left_vent_ns >= self.fault.after_s * 1e9
-        )
 
     def _report_vent(self, now_ns: int) -> None:
         if self._vented_at is None:
