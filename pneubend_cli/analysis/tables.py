@@ -30,12 +30,12 @@ def published(rows: MetricRows, paper: MetricRows | None) -> MetricRows:
     return {m: paper[m] for m in rows if m in paper} if paper else {}
 
 
-def metric_cells(rows: MetricRows) -> list[tuple[str, list[tuple[str, bool]]]]:
-    """(method label, [(text, is_best) per metric]) for each row."""
+def metric_cells(rows: MetricRows) -> list[tuple[Method, list[tuple[str, bool]]]]:
+    """(method, [(text, is_best) per metric]) for each row."""
     best = best_values(list(rows.values()))
     return [
         (
-            method.label,
+            method,
             [
                 (format_value(getattr(m, f)), getattr(m, f) is not None and getattr(m, f) == getattr(best, f))
                 for f in FIELDS
@@ -43,6 +43,19 @@ def metric_cells(rows: MetricRows) -> list[tuple[str, list[tuple[str, bool]]]]:
         )
         for method, m in rows.items()
     ]
+
+
+def paired_rows(rows: MetricRows, paper: MetricRows | None) -> list[tuple[Method, bool, list[tuple[str, bool]]]]:
+    """(method, from the paper, [(text, is_best) per metric]) for each method of `rows`, each followed by the
+    paper's row for it where the paper published one; the best of each source marked."""
+    shown = published(rows, paper)
+    paper_cells = dict(metric_cells(shown)) if shown else {}
+    out = []
+    for method, cells in metric_cells(rows):
+        out.append((method, False, cells))
+        if method in paper_cells:
+            out.append((method, True, paper_cells[method]))
+    return out
 
 
 def markdown_row(cells: list[str]) -> str:
@@ -59,8 +72,8 @@ def markdown_table(reference: str, rows: MetricRows, paper: MetricRows | None) -
     out = []
     for title, block in blocks:
         out += [f"**{title}**", "", header, rule]
-        for label, cells in metric_cells(block):
-            out.append(markdown_row([label, *(f"**{t}**" if b else t for t, b in cells)]))
+        for method, cells in metric_cells(block):
+            out.append(markdown_row([method.label, *(f"**{t}**" if b else t for t, b in cells)]))
         out.append("")
     return "\n".join(out)
 
@@ -87,10 +100,9 @@ def latex_table(reference: str, rows: MetricRows, paper: MetricRows | None) -> s
     for index, block in enumerate(blocks):
         if index:
             lines += [r"\midrule", rf"\multicolumn{{6}}{{l}}{{\emph{{{PAPER_LABEL}}}}} \\"]
-        for label, cells in metric_cells(block):
-            lines.append(
-                _latex_escape(label) + " & " + " & ".join(rf"\textbf{{{t}}}" if b else t for t, b in cells) + r" \\"
-            )
+        for method, cells in metric_cells(block):
+            texts = [rf"\textbf{{{t}}}" if b else t for t, b in cells]
+            lines.append(_latex_escape(method.label) + " & " + " & ".join(texts) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
     return "\n".join(lines)
 
@@ -102,14 +114,12 @@ def console_table(reference: str, rows: MetricRows, paper: MetricRows | None) ->
     table.add_column("source", no_wrap=True)
     for f in FIELDS:
         table.add_column(escape(METRIC_LABELS[f].replace(" [", "\n[")), justify="right")  # unit beneath
-    shown_paper = published(rows, paper)
-    paper_cells = dict(metric_cells(shown_paper)) if shown_paper else {}
-    for label, cells in metric_cells(rows):
-        table.add_row(label, "sim", *(f"[bold]{t}[/bold]" if b else t for t, b in cells))
-        if label in paper_cells:
-            table.add_row(
-                "", PAPER_LABEL, *(f"[bold]{t}[/bold]" if b else t for t, b in paper_cells[label]), style="dim"
-            )
+    for method, from_paper, cells in paired_rows(rows, paper):
+        texts = [f"[bold]{t}[/bold]" if b else t for t, b in cells]
+        if from_paper:
+            table.add_row("", PAPER_LABEL, *texts, style="dim")
+        else:
+            table.add_row(method.label, "sim", *texts)
     return table
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pneubend_cli.analysis.metrics import ABS_AVE_DEFINITION, METRIC_LABELS, TrackingMetrics
 from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
-from pneubend_cli.analysis.tables import metric_cells
+from pneubend_cli.analysis.tables import paired_rows
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.yaml_files import parse_yaml
 from pneubend_cli.core.errors import InputError
@@ -45,28 +45,16 @@ def metric_table(
 
     `lead` adds columns between the source and the metrics: (header, {method: text}).
     """
-    paper = {m: metrics for m, metrics in PAPER_TABLES.get(reference, {}).items() if m in rows}
-    paper_cells = dict(metric_cells(paper)) if paper else {}
     header = ["Method", "source", *(h for h, _ in lead), *(METRIC_LABELS[f] for f in METRIC_FIELDS)]
-    body = []
-    for (label, cells), method in zip(metric_cells(rows), rows):
-        body.append(
-            [
-                Cell(label),
-                Cell("twin (sim)"),
-                *(Cell(values[method], numeric=True) for _, values in lead),
-                *(Cell(text, bold=best, numeric=True) for text, best in cells),
-            ]
-        )
-        if label in paper_cells:
-            body.append(
-                [
-                    Cell(label, muted=True),
-                    Cell(PAPER_LABEL, muted=True),
-                    *(Cell("", muted=True) for _ in lead),
-                    *(Cell(text, bold=best, muted=True, numeric=True) for text, best in paper_cells[label]),
-                ]
-            )
+    body = [
+        [
+            Cell(method.label, muted=paper),
+            Cell(PAPER_LABEL if paper else "twin (sim)", muted=paper),
+            *(Cell("" if paper else values[method], muted=paper, numeric=not paper) for _, values in lead),
+            *(Cell(text, bold=best, muted=paper, numeric=True) for text, best in cells),
+        ]
+        for method, paper, cells in paired_rows(rows, PAPER_TABLES.get(reference))
+    ]
     return Table(caption, header, body)
 
 
