@@ -88,7 +88,9 @@ def identify(
         loaded = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed)
         config = _with_analysis_options(loaded.config, model, smoothing, threshold, threshold_fraction)
         if from_csv is None:
-            only_with("--from-csv FILE", False, _csv_only(input_col, output_col, time_col, time_unit, held_out_from))
+            csv_options = {"--input-col": input_col, "--output-col": output_col, "--time-col": time_col,
+                           "--time-unit": time_unit, "--held-out-from": held_out_from}  # fmt: skip
+            only_with("--from-csv FILE", False, csv_options)
         else:
             if backend_name or seed is not None:
                 raise InputError("--backend and --seed drive a backend; --from-csv fits recorded data instead")
@@ -105,16 +107,6 @@ def identify(
             progress=progress,
         )  # fmt: skip
     _report(result.analysis)
-
-
-def _csv_only(input_col, output_col, time_col, time_unit, held_out_from) -> dict:
-    return {
-        "--input-col": input_col,
-        "--output-col": output_col,
-        "--time-col": time_col,
-        "--time-unit": time_unit,
-        "--held-out-from": held_out_from,
-    }
 
 
 def _with_analysis_options(config, model, smoothing, threshold, threshold_fraction):
@@ -151,10 +143,6 @@ def _integer(option: str, text: str) -> int:
         raise InputError(f"{option} {problem}") from None
 
 
-def _unit_text(unit: str | None) -> str:
-    return unit if unit else "in the output's units"
-
-
 def _report(result) -> None:
     # numpy and pandas: not for --help
     from pneubend_cli.identification.summary import dead_zone_console_table, family_console_table, fit_console_table
@@ -175,8 +163,9 @@ def _report(result) -> None:
     fit = result.fit
     if fit is not None:
         held_out = "nothing held out" if fit.rmse_held_out_deg is None else f"held out {fit.rmse_held_out_deg:.3g}"
+        unit = result.signals.output_unit or "in the output's units"
         console.print(
-            f"twin fit RMSE: fitted {fit.rmse_fitted_deg:.3g}, {held_out} ({_unit_text(result.signals.output_unit)})",
+            f"twin fit RMSE: fitted {fit.rmse_fitted_deg:.3g}, {held_out} ({unit})",
             soft_wrap=True,
         )
         console.print(fit_console_table(fit, result.twin))
