@@ -18,7 +18,6 @@ from pneubend_cli.analysis.robustness import (
     MIN_CI_VALUES,
     markdown_summary,
     median_ci,
-    order_statistic_ranks,
     paired_ratios,
     summary_table,
     undefined_medians,
@@ -191,8 +190,10 @@ def test_median_ci_covers_the_true_median_95_percent_of_the_time(n):
     draws = np.random.default_rng(n).exponential(1.0, size=(2000, n))
     intervals = np.array([median_ci(row)[1:] for row in draws])
     covered = np.mean((intervals[:, 0] <= np.log(2)) & (np.log(2) <= intervals[:, 1]))
-    j, k = order_statistic_ranks(n)
-    assert k == n + 1 - j and _exact_coverage(n, j) >= 0.95 > _exact_coverage(n, j + 1)
+    # The interval is [x_(j), x_(n+1-j)] for the largest j whose exact coverage is at least 95 %.
+    j = max(j for j in range(1, n // 2 + 1) if _exact_coverage(n, j) >= 0.95)
+    ranked = np.sort(draws, axis=1)
+    assert np.array_equal(intervals, ranked[:, [j - 1, n - j]])
     # Within 3 standard errors of a proportion over 2000 samples (0.015) of the exact coverage, itself >= 95 %
     # and at most 98.5 % here (the discreteness of the ranks).
     assert covered == pytest.approx(_exact_coverage(n, j), abs=0.015)

@@ -21,12 +21,13 @@ with the n values sorted, [x_(j), x_(n+1-j)] for the largest j whose coverage
 continuous distribution at every n (a percentile bootstrap does not: at n = 2 it gives
 the range, covering half the time), needs no resampling seed, and takes +inf values as
 they are (an upper bound may be inf). Below MIN_CI_VALUES values no such interval
-exists (the range covers 1 - 2^(1-n) < 95 %): the CI is left undefined.
+exists (the range covers 1 - 2^(1-n) < 95 %): the CI is left undefined. SciPy's
+`quantile_test` gives the interval.
 """
 
 import numpy as np
 import pandas as pd
-from scipy.stats import binom
+from scipy.stats import quantile_test
 
 from pneubend_cli.analysis.tables import markdown_row
 
@@ -38,22 +39,8 @@ BASELINES = ("pid", "two_dof")
 RATIO_COLUMNS = ["reference", "method", "baseline", "metric", "pairs", "infinite", "median", "ci_low", "ci_high"]
 
 
-def order_statistic_ranks(n: int, confidence: float = CONFIDENCE) -> tuple[int, int] | None:
-    """1-based ranks (j, n + 1 - j) of the narrowest symmetric interval of a median with coverage >= `confidence`.
-
-    None when even the range (j = 1) covers less, which is n < 6 at 95 %.
-    """
-    if n < 1:
-        return None
-    # Coverage of [x_(j), x_(n+1-j)] is 1 - 2 * cdf(j - 1); it falls as j grows.
-    j = np.arange(1, n // 2 + 1)
-    ok = j[1.0 - 2.0 * binom.cdf(j - 1, n, 0.5) >= confidence]
-    if ok.size == 0:
-        return None
-    return int(ok[-1]), n + 1 - int(ok[-1])
-
-
-MIN_CI_VALUES = next(n for n in range(1, 100) if order_statistic_ranks(n) is not None)
+# The fewest values whose range, [x_(1), x_(n)], covers the median with CONFIDENCE.
+MIN_CI_VALUES = next(n for n in range(1, 100) if 1.0 - 2.0 ** (1 - n) >= CONFIDENCE)
 
 
 def median_ci(values: np.ndarray) -> tuple[float, float, float]:
@@ -62,15 +49,12 @@ def median_ci(values: np.ndarray) -> tuple[float, float, float]:
     The median is NaN when half or more of the values are infinite (or there are none);
     the CI is NaN below MIN_CI_VALUES values.
     """
-    values = np.sort(np.asarray(values, dtype=float))
-    n = values.size
-    if n == 0 or 2 * np.count_nonzero(np.isinf(values)) >= n:
+    values = np.asarray(values, dtype=float)
+    if values.size == 0 or 2 * np.count_nonzero(np.isinf(values)) >= values.size:
         return (np.nan, np.nan, np.nan)
     median = float(np.median(values))
-    ranks = order_statistic_ranks(n)
-    if ranks is None:
-        return (median, np.nan, np.nan)
-    return (median, float(values[ranks[0] - 1]), float(values[ranks[1] - 1]))
+    interval = quantile_test(values, q=median, p=0.5).confidence_interval(CONFIDENCE)
+    return (median, float(interval.low), float(interval.high))
 
 
 def with_failures(samples: pd.DataFrame, metric: str) -> pd.Series:
