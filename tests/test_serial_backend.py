@@ -39,7 +39,7 @@ def test_crc_is_crc16_ccitt_false():
 
 def test_frames_survive_a_lost_byte_and_a_corrupted_frame_around_them():
     samples = [proto.Sample(tick, 10000 + tick, 12000, 5000, 0, 0, proto.FLAG_STREAMING) for tick in range(4)]
-    frames = [bytearray(proto.encode(proto.SAMPLE, i, proto.sample_payload(s))) for i, s in enumerate(samples)]
+    frames = [bytearray(proto.encode(proto.SAMPLE, i, proto.SAMPLE_PAYLOAD.pack(*s))) for i, s in enumerate(samples)]
     del frames[1][7]  # a byte lost inside the second frame's payload
     frames[2][9] ^= 0x01  # one bit flipped in the third
     reader = proto.FrameReader()
@@ -47,7 +47,7 @@ def test_frames_survive_a_lost_byte_and_a_corrupted_frame_around_them():
     got = []
     for i in range(0, len(stream), 5):  # bytes arrive in arbitrary pieces
         got += reader.feed(stream[i : i + 5])
-    assert [proto.decode_sample(f.payload).tick for f in got] == [0, 3]
+    assert [proto.sample_of(f).tick for f in got] == [0, 3]
     assert [f.seq for f in got] == [0, 3]
     assert reader.dropped >= 2
 

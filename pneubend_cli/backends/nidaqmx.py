@@ -4,22 +4,12 @@
               through NI's `nidaqmx` package, both hardware-timed single point at the loop's rate; valve to vent
     step(u)   clamp u, write it, wait for the board's next sample clock, read both sensors, check them
 
-Everything else (reset, the confirmed vent, the interlocks, close) is the boards' common
-part (backends/board.py). The board keeps the period: its sample clock ticks at 1/dt_s
-whatever the host does, and the host waits on it (DAQmxWaitForNextSampleClock) instead
-of sleeping to deadlines of its own: it returns on the next clock after the call, and
-reports whether a clock passed since the previous wait, missed by the host (`isLate`);
-those late ticks are counted from the driver's own report, and past `max_late_ticks` of
-them the run stops safely (fault).
-Late ticks are warnings, not errors, to the driver (DAQmx_RealTime_ConvLateErrsToWarn),
-so one late tick does not end the run.
-
-The package (version 1.7) wraps neither DAQmxWaitForNextSampleClock nor the real-time
-attribute: the backend calls both in the C library the package loaded, with the task's
-handle (`_DriverCalls`). Every other call goes through the package.
-
-Per tick the log gets the late ticks so far and the compute time (from the sample clock
-to the valve write, in microseconds); the manifest gets their summary.
+Everything else is the boards' common part (backends/board.py). The host waits on the
+board's clock (DAQmxWaitForNextSampleClock) and counts the clocks the driver reports it
+missed (`isLate`, made a warning rather than an error); past `max_late_ticks` the run
+stops safely (fault). NI's package (1.7) wraps neither that wait nor the late-to-warning
+attribute: `_DriverCalls` calls both in the C library the package loaded. docs/backends.md
+says it whole.
 """
 
 import ctypes

@@ -211,10 +211,8 @@ class SerialBackend(RigBackend):
         """A SAMPLE frame's sample; a HELLO mid-stream means the board restarted (a fault)."""
         if frame.type == proto.HELLO:
             raise RigFault("board_reset", "the board restarted mid-run (it sent HELLO); its valve output is at reset")
-        if frame.type != proto.SAMPLE or len(frame.payload) != proto.SAMPLE_PAYLOAD.size:
-            return None
-        sample = proto.decode_sample(frame.payload)
-        if sample.flags & proto.FLAG_WATCHDOG_VENTED:
+        sample = proto.sample_of(frame)
+        if sample is not None and sample.flags & proto.FLAG_WATCHDOG_VENTED:
             raise RigFault(
                 "board_watchdog",
                 f"the board vented on its watchdog: no frame from the host for {self.config.link.watchdog_ms} ms",
@@ -236,7 +234,8 @@ class SerialBackend(RigBackend):
                 self._send(proto.HEARTBEAT)
                 next_heartbeat = time.monotonic() + heartbeat_s
             frames = self._frames(min(self.config.link.sample_timeout_s, heartbeat_s))
-            samples = [s for s in map(self._vent_sample, frames) if s is not None]
+            # While venting every sample counts, whatever the board's flags (a watchdog vent is a vent).
+            samples = [s for s in map(proto.sample_of, frames) if s is not None]
             if not samples:
                 note = "no sample from the board"
                 continue
@@ -258,9 +257,3 @@ class SerialBackend(RigBackend):
         if not math.isnan(pressure):
             note = self._still_pressurised(pressure)
         return VentOutcome(False, pressure, time.monotonic() - start, note)
-
-    def _vent_sample(self, frame: proto.Frame) -> proto.Sample | None:
-        """While venting every sample counts, whatever the board's flags (a watchdog vent is a vent)."""
-        if frame.type != proto.SAMPLE or len(frame.payload) != proto.SAMPLE_PAYLOAD.size:
-            return None
-        return proto.decode_sample(frame.payload)

@@ -75,12 +75,11 @@ def encode(kind: int, seq: int, payload: bytes = b"") -> bytes:
     return bytes([SYNC]) + body + crc16(body).to_bytes(2, "big")
 
 
-def sample_payload(sample: Sample) -> bytes:
-    return SAMPLE_PAYLOAD.pack(*sample)
-
-
-def decode_sample(payload: bytes) -> Sample:
-    return Sample(*SAMPLE_PAYLOAD.unpack(payload))
+def sample_of(frame: Frame) -> Sample | None:
+    """The sample a well-formed SAMPLE frame carries; None for any other frame."""
+    if frame.type != SAMPLE or len(frame.payload) != SAMPLE_PAYLOAD.size:
+        return None
+    return Sample(*SAMPLE_PAYLOAD.unpack(frame.payload))
 
 
 class FrameReader:

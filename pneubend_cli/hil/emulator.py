@@ -1,33 +1,19 @@
 """The rig emulator: the project's twin, at real time, behind the emulated driver libraries' shared file.
 
-`pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick (the
-config's control period) it reads the valve voltage a client (through the CAIO or the
-NI-DAQmx library) last wrote, advances the
-twin one tick with it, and publishes the sensors' output voltages, noise included, for
-the library to convert as the input board would. The twin follows the wall clock:
-after a stall it catches up tick by tick, as a real actuator does not wait.
+`pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick it reads the
+valve voltage a client (through the CAIO or the NI-DAQmx library) last wrote, advances
+the twin one tick with it, and publishes the sensors' voltages, noise included, for the
+library to convert as the input board would; after a stall it catches up tick by tick.
+Its ticks lock on half a period after the client's valve writes, so a client that reads
+at its deadline steps the twin in the sim backend's order. The bend sensor's voltage
+follows the rig's configured calibration (`input.angle`), the pressure sensor's is the
+twin's.
 
-Ticks are phase-locked half a period after the client's valve writes. A client that
-reads at its deadline, writes, and sleeps to the next deadline therefore always reads
-the twin exactly one tick after its previous write -- the order in which the sim
-backend steps -- so a HIL run and a sim run of one config differ by noise and timing,
-not by an extra sample of delay.
-
-Sensor voltages: the pressure sensor is the twin's (`plant.sensors`, zero error
-included); the bend sensor, which has no voltage model in the twin, follows the rig's
-configured calibration (`input.angle` of the rig's section: `daq`, or `nidaqmx`).
-
-Faults can be injected for rehearsal and tests: a sensor jumping over its electrical
-range, or freezing, `after_s` seconds after the valve first leaves vent (the loop has
-started).
-
-The output board has a hardware-style watchdog (`watchdog_s`): while the host has
-written nothing for that long, the valve is driven at the vent voltage, whatever the
-last command was; the host's next write takes the valve again. It runs in emulated
-time, so a stalled emulator that catches up vents from the moment the watchdog ran
-out. The voltage the valve is driven with is looped back onto an input channel
-(`input.valve_readback_channel`, else LOOPBACK_CHANNEL), as a wire from the valve's
-command line to a spare input would be, so a client can read the vent back.
+A sensor fault (over range, or frozen) can be injected `after_s` after the valve first
+leaves vent. The output board has a watchdog (`watchdog_s`, in emulated time): while the
+host has written nothing for that long the valve is driven at vent. The driven voltage is
+looped back onto an input (`input.valve_readback_channel`, else LOOPBACK_CHANNEL) so a
+client can read the vent back. docs/rig.md and docs/rig-safety.md say more.
 """
 
 import ctypes

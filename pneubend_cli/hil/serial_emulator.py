@@ -1,27 +1,15 @@
 """The serial board emulator: the twin at real time behind a pseudo-terminal, speaking the board's protocol.
 
-`pneubend emulate-rig CONFIG --kind serial` runs it in a process of its own. It opens a
-pseudo-terminal pair (`os.openpty`); the host's `serial` backend opens the terminal end
-with pyserial, exactly as it opens a board's /dev/ttyACM0. The emulator is the board of
-firmware/pneubend_serial: its timer ticks at the config's control period, and each tick
-it advances the twin one tick with the valve it holds, then sends the tick's SAMPLE. A
-COMMAND answering sample k applies from tick k+1 on, so a host that answers in time is
-stepped in the sim backend's order; a tick that begins without the command answering the
-previous sample is late (the valve holds the older command through it), counted by the
-board whatever the host was doing: answering late, or not at all. After a stall of the emulator itself,
-the twin catches up tick by tick, one sample each, as a board's timer would not wait.
-
-The board's converters, as the firmware's board has them: a 12-bit ADC over 0-6.6 V (the
-sensors through a 1:2 divider into a 3.3 V ADC) and a 12-bit DAC over 0-10 V (a 5 V DAC
-and a x2 amplifier). The bend sensor's voltage follows the rig's calibration
-(`serial.input.angle`), the pressure sensor's is the twin's, as in the CAIO emulator.
-
-The watchdog: streaming, with no valid frame from the host for the START's watchdog_ms,
-the board vents by itself and flags every later sample until the next START.
-
-Faults for rehearsals and tests, `after_s` seconds after the valve first leaves vent:
-a byte dropped from one sample frame, one bit flipped in one, the board restarting
-(valve output to vent, streaming stopped, HELLO sent), or a sensor over range or frozen.
+`pneubend emulate-rig CONFIG --kind serial` runs it in a process of its own; the host's
+`serial` backend opens the terminal end with pyserial as it opens a board's /dev/ttyACM0.
+It is the board of firmware/pneubend_serial: each tick of its timer advances the twin with
+the valve it holds and sends the tick's SAMPLE. A COMMAND answering sample k applies from
+tick k+1 on; a tick that begins without it is late, counted by the board. Its converters
+are the firmware board's (a 12-bit ADC over 0-6.6 V, a 12-bit DAC over 0-10 V). With no
+valid frame for the START's watchdog_ms it vents by itself and flags every later sample
+until the next START. Faults, `after_s` after the valve first leaves vent: a byte dropped
+from a sample frame, a bit flipped in one, the board restarting, a sensor over range or
+frozen (docs/serial-protocol.md).
 """
 
 import os
@@ -199,7 +187,7 @@ class SerialBoardEmulator(EmulatedTwin):
             self._reader.dropped - self._rx_dropped_at_start,
             self._flags | proto.FLAG_STREAMING,
         )
-        frame = bytearray(proto.encode(proto.SAMPLE, self._seq, proto.sample_payload(sample)))
+        frame = bytearray(proto.encode(proto.SAMPLE, self._seq, proto.SAMPLE_PAYLOAD.pack(*sample)))
         self._seq = (self._seq + 1) & 0xFF
         if self.fault_due(now_ns) and self.fault.kind in ("drop-byte", "corrupt-frame") and not self._fault_done:
             self._fault_done = True
