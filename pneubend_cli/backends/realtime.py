@@ -14,14 +14,11 @@ The process settings (real-time priority, locked memory, frozen garbage collecto
 are applied for the duration of a loop and undone after; what the system refuses is
 said in a RealtimeWarning and recorded, and the loop runs without it.
 
-A real-time run ends in a fault when its backend counts more late ticks than its limit
-(`daq.pacing.max_overruns`, `serial.max_late_ticks`). On a loaded or virtual machine that
-is certain before the run starts; a probe of the host's own pacing says so first
-(`measure_host`): `PROBE_S` of ticks slept to absolute deadlines, counting those that woke
-more than a period late. Projected over the run, more late ticks than the limit means the
-run will stop as a fault; the warning names the setting. The limit is never changed here:
-against an emulator (a rehearsal) the warning says how far to relax it, for that
-rehearsal; on the rig it says to free the machine instead.
+Before a run, a probe of the host's own pacing (`measure_host`: `PROBE_S` of ticks slept
+to deadlines) projects its late ticks over the run; past the backend's limit it warns,
+naming the setting, since the run would end in a fault (overruns). The limit is never
+changed here: for a rehearsal on an emulator the warning says how far to relax it, on
+the rig to free the machine.
 """
 
 import ctypes

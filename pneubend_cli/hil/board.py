@@ -8,11 +8,13 @@ import os
 import time
 from pathlib import Path
 from typing import NamedTuple
+from unittest import mock
 
 from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 
-LOOPBACK_CHANNEL = 15  # the emulator's valve line, looped back onto this input
+__all__ = ["LOOPBACK_CHANNEL", "BoardReading", "read_board", "valve_command"]
 PRESSURE_CHANNEL, KPA_PER_V, ZERO_V = 1, 250.0, 1.0  # the paper's pressure sensor: 1-5 V for 0-1 MPa
 VENTED_KPA = 5.0  # a chamber below this reads as vented
 POLL_S = 0.05
@@ -36,9 +38,7 @@ def valve_command(library: Path, shm: Path) -> tuple[float, int]:
 def read_board(library: Path, shm: Path, within_s: float = 20.0) -> BoardReading:
     """The board once it answers again (a resumed emulator catches up with the clock first), polled until
     the chamber reads below VENTED_KPA or `within_s` has passed; CaioError if it never answers in that time."""
-    previous = os.environ.get(SHM_ENV)
-    os.environ[SHM_ENV] = str(shm)  # how the library finds the shared file
-    try:
+    with mock.patch.dict(os.environ, {SHM_ENV: str(shm)}):  # how the library finds the shared file
         caio = Caio(str(library))
         volts = (ctypes.c_float * INPUTS)()
         deadline = time.monotonic() + within_s
@@ -59,9 +59,4 @@ def read_board(library: Path, shm: Path, within_s: float = 20.0) -> BoardReading
                 time.sleep(POLL_S)
         finally:
             caio.exit(board)
-    finally:
-        if previous is None:
-            os.environ.pop(SHM_ENV, None)
-        else:
-            os.environ[SHM_ENV] = previous
     return BoardReading(valve_command(library, shm)[0], float(volts[LOOPBACK_CHANNEL]), pressure_kpa)
