@@ -2,27 +2,12 @@
 
 The input is the study's sample table: one row per (sample, reference, method), with
 `status` (completed, or how it failed) and the metrics of the completed runs. Every
-method ran on the same sampled plant, reference and noise seed within a sample (a paired
-design), so a method is compared with a baseline sample by sample: the ratio of the two
-runs' metric on each sample, then the median of those ratios. Pairing removes the spread
-that the plants themselves cause, which is most of it.
-
-A run that did not complete (diverged) is a result, never dropped: its metric is taken
-as +inf, the worst value. A median is then defined while fewer than half of its values
-are infinite (it is finite); otherwise it is undefined (NaN in the tables, shown with
-the count of failures). A paired ratio is inf when only the method failed, 0 when only
-the baseline failed, and 1 when both did (the same outcome). In the win rates a failed
-run ranks last; a sample whose lowest RMSE is shared (every method failed, or an exact
-tie) is split equally between the methods that share it, and counted as tied.
-
-The confidence interval of a median is the distribution-free order-statistic interval:
-with the n values sorted, [x_(j), x_(n+1-j)] for the largest j whose coverage
-1 - 2 P(B <= j - 1), B ~ Binomial(n, 1/2), is at least CONFIDENCE. It holds for any
-continuous distribution at every n (a percentile bootstrap does not: at n = 2 it gives
-the range, covering half the time), needs no resampling seed, and takes +inf values as
-they are (an upper bound may be inf). Below MIN_CI_VALUES values no such interval
-exists (the range covers 1 - 2^(1-n) < 95 %): the CI is left undefined. SciPy's
-`quantile_test` gives the interval.
+method ran on the same sampled plant, reference and noise seed within a sample, so a
+method is compared with a baseline sample by sample (paired ratios). A run that did not
+complete counts as +inf, never dropped: a median is undefined once half or more of its
+values are infinite, and a failed run ranks last in the win rates. A median's CI is the
+distribution-free order-statistic interval (SciPy's `quantile_test`), undefined below
+MIN_CI_VALUES values. docs/robust-statistics.md gives every rule.
 """
 
 import numpy as np

@@ -1,16 +1,12 @@
 """The `pneubend` Typer app, the options its commands share, and how errors reach the user.
 
-Each command (in the sibling modules) gathers options and calls one library function:
-`run`, `compare`, `identify`, `tune` and `robust` call the Python API's function of the
-same name (`pneubend_cli.api`), with the config loaded here and a `CommandProgress`.
-
-Every ending prints one line on stderr and exits with its code (experiment/endings.py):
-bad input (config, CSV, option) `error: ...` naming the file, field or line, exit 2; a
-fault of the rig 3; divergence 4; an unexpected error 1, with the path of its saved
-traceback, never the traceback itself; Ctrl-C 130; SIGTERM 143, SIGHUP 129. Each says
-how venting went and where the log so far is kept; a vent that could not be confirmed
-exits 5, whatever ended the work, with a warning to check the rig by hand. Warnings (a real-time setting the
-system refused, say) print as `warning: ...`.
+Each command (in the sibling modules) gathers options and calls one library function,
+with the config loaded here and a `CommandProgress`. Every ending prints one line on
+stderr and exits with its code (core/endings.py; design reference §5): bad input `error: ...` naming
+the file, field, line or option (exit 2); an unexpected error with the path of its saved
+traceback, never the traceback itself; on the rig, how venting went, and a warning to
+check the rig by hand when the vent was not confirmed (exit 5). Warnings print as
+`warning: ...`.
 """
 
 import os
