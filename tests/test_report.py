@@ -334,6 +334,7 @@ def _corrupt(directory: Path, tmp_path: Path, name: str, column: str, value: str
     "kind, name, column, value, message",
     [("compare", "summary.csv", "rmse_deg", "abc", "summary.csv:2: rmse_deg='abc' is not a number"),
      ("compare", "summary.csv", "reference", "", "summary.csv:2: no reference (an empty cell)"),
+     ("compare", "summary.csv", "method", "bogus", "summary.csv:2: method='bogus'; expected one of pid"),
      ("sweep", "summary.csv", "var_deg2", "nanx", "summary.csv:2: var_deg2='nanx' is not a number"),
      ("robust", "summary.csv", "rmse_deg_median", "1.2.3", "summary.csv:2: rmse_deg_median='1.2.3' is not a number"),
      ("robust", "samples.csv", "rmse_deg", "x", "samples.csv:2: rmse_deg='x' is not a number"),

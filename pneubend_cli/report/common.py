@@ -27,11 +27,8 @@ METRICS_NOTE = (
 )
 
 
-def method_of(value: str, path: Path) -> Method:
-    try:
-        return Method(value)
-    except ValueError:
-        raise InputError(f"{path}: unknown method {value!r}; expected one of {', '.join(Method)}") from None
+# A table's `method` column, read as one of the methods (`read_table(..., choices=METHOD_COLUMN)`).
+METHOD_COLUMN = {"method": tuple(m.value for m in Method)}
 
 
 def metrics_of(row) -> TrackingMetrics:

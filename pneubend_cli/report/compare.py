@@ -11,10 +11,10 @@ from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.plots.kinds import TRACE_KINDS
 from pneubend_cli.plots.saved import tracking_traces
 from pneubend_cli.report.common import (
+    METHOD_COLUMN,
     METRIC_FIELDS,
     METRICS_NOTE,
     config_section,
-    method_of,
     metric_table,
     metrics_of,
     provenance_section,
@@ -31,10 +31,10 @@ FIGURES = {
 
 def compare_report(directory: Path, manifest: dict) -> Report:
     summary_path = directory / "summary.csv"
-    summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("reference", "method"))
+    summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("reference",), choices=METHOD_COLUMN)
     tables = []
     for reference, rows in summary.groupby("reference", sort=False):
-        metrics = {method_of(row.method, summary_path): metrics_of(row) for row in rows.itertuples()}
+        metrics = {Method(row.method): metrics_of(row) for row in rows.itertuples()}
         tables.append(metric_table(f"Reference {reference}", metrics, reference))
     no_logs = [Section("Figures", [Paragraph("The runs kept no log (--no-log): no figures.")])]
     figure_sections = (

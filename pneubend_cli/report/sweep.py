@@ -10,14 +10,15 @@ from pathlib import Path
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS
 from pneubend_cli.analysis.tables import format_value
+from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.plots.sweep import sweep_figure
 from pneubend_cli.report.common import (
+    METHOD_COLUMN,
     METRIC_FIELDS,
     METRICS_NOTE,
     config_section,
-    method_of,
     metric_table,
     metrics_of,
     provenance_section,
@@ -31,11 +32,11 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
     summary_path, failed_path = directory / "summary.csv", directory / "failed.csv"
     summary = read_table(
-        summary_path, list(axes), numbers=METRIC_FIELDS, texts=("reference", "method"), allow_empty=True
+        summary_path, list(axes), numbers=METRIC_FIELDS, texts=("reference",), choices=METHOD_COLUMN, allow_empty=True
     )
     failed = read_table(
-        failed_path, list(axes), numbers=("tick", "time_s"), texts=("reference", "method", "status", "quantity"),
-        allow_empty=True,
+        failed_path, list(axes), numbers=("tick", "time_s"), texts=("reference", "status", "quantity"),
+        choices=METHOD_COLUMN, allow_empty=True,
     )  # fmt: skip
     if summary.empty and failed.empty:
         raise InputError(f"{summary_path}: no rows, and none in {failed_path}: the sweep has no result")
@@ -55,7 +56,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
     best_tables = []
     for reference, rows in summary.groupby("reference", sort=False):
         best = rows.loc[rows.groupby("method", sort=False)["rmse_deg"].idxmin()]
-        methods = [method_of(m, summary_path) for m in best["method"]]
+        methods = [Method(m) for m in best["method"]]
         lead = [(path, {m: str(v) for m, v in zip(methods, best[path])}) for path in axes]
         metrics = {m: metrics_of(row) for m, row in zip(methods, best.itertuples())}
         best_tables.append(
@@ -82,11 +83,11 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
             Section("Figures", figures),
             Section(
                 "Every completed run",
-                [Collapsible(f"summary.csv ({len(summary)} rows)", [_every_run(summary, list(axes), summary_path)])],
+                [Collapsible(f"summary.csv ({len(summary)} rows)", [_every_run(summary, list(axes))])],
             ),
         ]
     if not failed.empty:
-        diverged = _diverged_runs(failed, list(axes), failed_path)
+        diverged = _diverged_runs(failed, list(axes))
         results.append(Section("Diverged runs", [Collapsible(f"failed.csv ({len(failed)} rows)", [diverged])]))
     return Report(
         "Parameter sweep",
@@ -105,7 +106,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
     )
 
 
-def _every_run(summary, axes: list[str], path: Path) -> Table:
+def _every_run(summary, axes: list[str]) -> Table:
     header = [*axes, "reference", "method", *(METRIC_LABELS[f] for f in METRIC_FIELDS)]
     rows = []
     for row in summary[[*axes, "reference", "method", *METRIC_FIELDS]].itertuples(index=False):
@@ -114,20 +115,20 @@ def _every_run(summary, axes: list[str], path: Path) -> Table:
             [
                 *(Cell(str(value), numeric=True) for value in settings),
                 Cell(reference),
-                Cell(method_of(method, path).label),
+                Cell(Method(method).label),
                 *(Cell(format_value(float(value)), numeric=True) for value in metrics),
             ]
         )
     return Table("Every run of the sweep", header, rows, css_class="runs")
 
 
-def _diverged_runs(failed, axes: list[str], path: Path) -> Table:
+def _diverged_runs(failed, axes: list[str]) -> Table:
     header = [*axes, "reference", "method", "tick", "time [s]", "first non-physical quantity"]
     rows = [
         [
             *(Cell(str(value), numeric=True) for value in row[: len(axes)]),
             Cell(row[len(axes)]),
-            Cell(method_of(row[len(axes) + 1], path).label),
+            Cell(Method(row[len(axes) + 1]).label),
             Cell(format_value(float(row[len(axes) + 2])), numeric=True),
             Cell(format_value(float(row[len(axes) + 3])), numeric=True),
             Cell(str(row[len(axes) + 4])),

@@ -16,7 +16,7 @@ from pneubend_cli.analysis.paper_tables import PAPER_LABEL, PAPER_TABLES
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
-from pneubend_cli.report.common import config_section, method_of, provenance_section
+from pneubend_cli.report.common import METHOD_COLUMN, config_section, provenance_section
 from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
 
 METRICS = {"rmse_deg": "RMSE [deg]", "var_deg2": "Var [deg^2]", "max_abs_e_deg": "max |e| [deg]"}
@@ -28,11 +28,11 @@ def tune_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.tuning import report as figures
 
     path = directory / "comparison.csv"
-    rows = read_table(path, numbers=[*METRICS, "repeat"], texts=("method", "reference"),
-                      choices={"gains": ("paper", "tuned"), "set": ("train", "test")})  # fmt: skip
+    rows = read_table(path, numbers=[*METRICS, "repeat"], texts=("reference",),
+                      choices={**METHOD_COLUMN, "gains": ("paper", "tuned"), "set": ("train", "test")})  # fmt: skip
     studies = read_table(directory / "studies.csv", numbers=("repeat", "trials", "wall_s", "sampler_seed"),
                          texts=("method",))  # fmt: skip
-    methods = [method_of(m, path) for m in dict.fromkeys(rows["method"])]
+    methods = [Method(m) for m in dict.fromkeys(rows["method"])]
     ranked_on = manifest.get("ranked_on", "test")  # "train" on the rig without --test
     table = figures.summary_table(rows, studies)
     optimisation = []
