@@ -339,6 +339,7 @@ def _corrupt(directory: Path, tmp_path: Path, name: str, column: str, value: str
      ("robust", "summary.csv", "rmse_deg_median", "1.2.3", "summary.csv:2: rmse_deg_median='1.2.3' is not a number"),
      ("robust", "samples.csv", "rmse_deg", "x", "samples.csv:2: rmse_deg='x' is not a number"),
      ("robust", "samples.csv", "status", "bogus", "samples.csv:2: status='bogus'; expected one of completed"),
+     ("robust", "samples.csv", "method", "bogus", "samples.csv:2: method='bogus'; expected one of pid"),
      ("tune", "comparison.csv", "set", "bogus", "comparison.csv:2: set='bogus'; expected one of train, test"),
      ("tune", "comparison.csv", "gains", "mine", "comparison.csv:2: gains='mine'; expected one of paper, tuned"),
      ("tune", "trials_pid.csv", "state", "DONE", "trials_pid.csv:2: state='DONE'; expected one of COMPLETE"),

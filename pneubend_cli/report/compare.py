@@ -73,7 +73,7 @@ def compare_report(directory: Path, manifest: dict) -> Report:
                 manifest,
                 [
                     ("backend", str(manifest.get("backend", "not recorded"))),
-                    ("methods", ", ".join(Method(m).label if m in Method._value2member_map_ else m for m in methods)),
+                    ("methods", ", ".join(Method(m).label for m in methods)),
                     ("references", ", ".join(references)),
                 ],
             ),

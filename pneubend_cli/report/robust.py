@@ -15,7 +15,7 @@ from pneubend_cli.analysis.robustness import BASELINES, METRICS, NOTE, ci_text, 
 from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
-from pneubend_cli.report.common import config_section, provenance_section
+from pneubend_cli.report.common import METHOD_COLUMN, config_section, provenance_section
 from pneubend_cli.report.page import (
     Cell,
     Collapsible,
@@ -34,14 +34,12 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     from pneubend_cli.plots.robust import ratio_figure, spread_figure
 
     summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate", "tied"),
-                         texts=("reference", "method"), other_numbers=True)  # fmt: skip
+                         texts=("reference",), choices=METHOD_COLUMN, other_numbers=True)  # fmt: skip
     samples = read_table(directory / "samples.csv", ["diverged_quantity"],
-                         numbers=("sample", *(metric for metric, _ in METRICS)), texts=("reference", "method"),
-                         choices={"status": ("completed", "diverged")}, other_numbers=True)  # fmt: skip
-    labels = {
-        name: Method(name).label if name in Method._value2member_map_ else name
-        for name in dict.fromkeys(summary["method"])
-    }
+                         numbers=("sample", *(metric for metric, _ in METRICS)), texts=("reference",),
+                         choices={**METHOD_COLUMN, "status": ("completed", "diverged")},
+                         other_numbers=True)  # fmt: skip
+    labels = {name: Method(name).label for name in dict.fromkeys(summary["method"])}
     tables = [_summary_table(reference, rows, labels) for reference, rows in summary.groupby("reference", sort=False)]
     figures = []
     wide = samples["reference"].nunique() > 1  # a column of panels per reference
