@@ -2,31 +2,17 @@
 
 The input is the study's sample table: one row per (sample, reference, method), with
 `status` (completed, or how it failed) and the metrics of the completed runs. Every
-method ran on the same sampled plant, reference and noise seed within a sample (a paired
-design), so a method is compared with a baseline sample by sample: the ratio of the two
-runs' metric on each sample, then the median of those ratios. Pairing removes the spread
-that the plants themselves cause, which is most of it.
-
-A run that did not complete (diverged) is a result, never dropped: its metric is taken
-as +inf, the worst value. A median is then defined while fewer than half of its values
-are infinite (it is finite); otherwise it is undefined (NaN in the tables, shown with
-the count of failures). A paired ratio is inf when only the method failed, 0 when only
-the baseline failed, and 1 when both did (the same outcome). In the win rates a failed
-run ranks last; a sample whose lowest RMSE is shared (every method failed, or an exact
-tie) is split equally between the methods that share it, and counted as tied.
-
-The confidence interval of a median is the distribution-free order-statistic interval:
-with the n values sorted, [x_(j), x_(n+1-j)] for the largest j whose coverage
-1 - 2 P(B <= j - 1), B ~ Binomial(n, 1/2), is at least CONFIDENCE. It holds for any
-continuous distribution at every n (a percentile bootstrap does not: at n = 2 it gives
-the range, covering half the time), needs no resampling seed, and takes +inf values as
-they are (an upper bound may be inf). Below MIN_CI_VALUES values no such interval
-exists (the range covers 1 - 2^(1-n) < 95 %): the CI is left undefined.
+method ran on the same sampled plant, reference and noise seed within a sample, so a
+method is compared with a baseline sample by sample (paired ratios). A run that did not
+complete counts as +inf, never dropped: a median is undefined once half or more of its
+values are infinite, and a failed run ranks last in the win rates. A median's CI is the
+distribution-free order-statistic interval (SciPy's `quantile_test`), undefined below
+MIN_CI_VALUES values. docs/robust-statistics.md gives every rule.
 """
 
 import numpy as np
 import pandas as pd
-from scipy.stats import binom
+from scipy.stats import quantile_test
 
 from pneubend_cli.analysis.tables import markdown_row
 
@@ -38,22 +24,8 @@ BASELINES = ("pid", "two_dof")
 RATIO_COLUMNS = ["reference", "method", "baseline", "metric", "pairs", "infinite", "median", "ci_low", "ci_high"]
 
 
-def order_statistic_ranks(n: int, confidence: float = CONFIDENCE) -> tuple[int, int] | None:
-    """1-based ranks (j, n + 1 - j) of the narrowest symmetric interval of a median with coverage >= `confidence`.
-
-    None when even the range (j = 1) covers less, which is n < 6 at 95 %.
-    """
-    if n < 1:
-        return None
-    # Coverage of [x_(j), x_(n+1-j)] is 1 - 2 * cdf(j - 1); it falls as j grows.
-    j = np.arange(1, n // 2 + 1)
-    ok = j[1.0 - 2.0 * binom.cdf(j - 1, n, 0.5) >= confidence]
-    if ok.size == 0:
-        return None
-    return int(ok[-1]), n + 1 - int(ok[-1])
-
-
-MIN_CI_VALUES = next(n for n in range(1, 100) if order_statistic_ranks(n) is not None)
+# The fewest values whose range, [x_(1), x_(n)], covers the median with CONFIDENCE.
+MIN_CI_VALUES = next(n for n in range(1, 100) if 1.0 - 2.0 ** (1 - n) >= CONFIDENCE)
 
 
 def median_ci(values: np.ndarray) -> tuple[float, float, float]:
@@ -62,15 +34,12 @@ def median_ci(values: np.ndarray) -> tuple[float, float, float]:
     The median is NaN when half or more of the values are infinite (or there are none);
     the CI is NaN below MIN_CI_VALUES values.
     """
-    values = np.sort(np.asarray(values, dtype=float))
-    n = values.size
-    if n == 0 or 2 * np.count_nonzero(np.isinf(values)) >= n:
+    values = np.asarray(values, dtype=float)
+    if values.size == 0 or 2 * np.count_nonzero(np.isinf(values)) >= values.size:
         return (np.nan, np.nan, np.nan)
     median = float(np.median(values))
-    ranks = order_statistic_ranks(n)
-    if ranks is None:
-        return (median, np.nan, np.nan)
-    return (median, float(values[ranks[0] - 1]), float(values[ranks[1] - 1]))
+    interval = quantile_test(values, q=median, p=0.5).confidence_interval(CONFIDENCE)
+    return (median, float(interval.low), float(interval.high))
 
 
 def with_failures(samples: pd.DataFrame, metric: str) -> pd.Series:
