@@ -39,7 +39,7 @@ from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.repeats import repeat_seeds
 from pneubend_cli.tuning.rig import log_outcome
 from pneubend_cli.tuning.space import config_values, with_parameters, write_fragment
-from pneubend_cli.tuning.study import DATABASE_CONNECT_TIMEOUT_S, open_storage
+from pneubend_cli.tuning.study import DATABASE_CONNECT_TIMEOUT_S, Budget, create_study, open_storage, optimise
 from pneubend_cli.tuning.sufficiency import IMPORTANCE_MIN_COMPLETE, MIN_TRIALS_PER_DIMENSION
 
 from conftest import PAPER_CONFIG, ROOT, pneubend
@@ -328,6 +328,26 @@ def test_two_workers_share_one_postgresql_study(tmp_path, postgres_url):
     assert len(parameter_sets) == 16  # no duplicate work
     seeds = {json.loads((tmp_path / n / "tune_lab" / "manifest.json").read_text())["sampler_seed"] for n in "ab"}
     assert len(seeds) == 2
+
+
+def test_one_seed_gives_the_same_study_with_trials_asked_beside_the_batch_in_flight(paper_config, tmp_path):
+    """With two threads the next batch's trials are asked while the kernel runs the batch in flight; the study's
+    asks and tells come in one order whichever finishes first, so two tunings from one seed make the same trials,
+    past the sampler's random start-up trials too (and its stored copy holds them)."""
+    config = paper_config.model_copy(update={"tune": paper_config.tune.model_copy(update={"pieces": 3})})
+    kind = config.tune.train[0].model_copy(update={"duration_s": 6.0})
+    train = [build_reference(kind.model_copy(update={"seed": s}), config.controller.dt_s, 60.0, ROOT).angle_deg
+             for s in (5, 6)]  # fmt: skip
+    space = config.tune.search_space[Method.PID]
+    made = []
+    for attempt in ("a", "b"):
+        (tmp_path / attempt).mkdir()
+        study, _ = create_study("s", open_storage(None, tmp_path / attempt), "tpe", 3, parallel=True)
+        optimise(study, config, Method.PID, space, train, config.tune, Budget(trials=24), 2, 0, False,
+                 lambda *_: None, config_values(config, space))  # fmt: skip
+        made.append([(t.number, t.state, t.params, t.value, t.intermediate_values) for t in study.trials])
+    assert len(made[0]) == 24 and made[0] == made[1]
+    assert sum(state == optuna.trial.TrialState.PRUNED for _, state, *_ in made[0]) > 0
 
 
 def test_ctrl_c_keeps_every_finished_trial(tmp_path):

@@ -6,9 +6,18 @@ a trial that is already worse than the median of earlier trials at the same piec
 Finished, pruned and failed trials are in the storage as soon as they end, so Ctrl-C
 (taken between pieces) loses only the batch in flight, which is marked failed.
 
+With more than one thread the next batch is asked while the batch in flight runs, a
+trial per piece: the sampler (Python, holding the GIL) beside the compiled loop (which
+releases it), where it would otherwise leave the kernel threads idle. A trial so asked
+sees every trial told before it, and the batch in flight as running (TPE's constant
+liar); the study's asks and tells come in one order whichever of the two finishes first,
+so a seed gives the same study. The next batch's trials, which have not run, are failed
+by Ctrl-C only in a shared study, where they are already stored; an in-memory one's are
+never copied.
+
 A study that only this process uses (the default SQLite file) is worked in memory and
-the ended trials are copied to the file by a writer thread (those ended together in one
-transaction, `stored_trials`), while the next trials
+the ended trials are copied to the file by a writer thread (those ended within half a
+second in one transaction, `stored_trials`), while the next trials
 simulate (the compiled loop releases the GIL): the sampler reads every trial at every
 ask, and from SQLite that costs more than a trial's simulation. A shared study (`--storage`) is
 worked in its storage directly, so that every worker sees the others' trials.
@@ -23,8 +32,11 @@ import sqlite3
 import threading
 import time
 from collections.abc import Callable
+from concurrent import futures
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import optuna
@@ -35,7 +47,7 @@ from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.tune import SearchParameter, TuneConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.stop_signals import StopFlag
-from pneubend_cli.evaluation import Evaluation, evaluation_task
+from pneubend_cli.evaluation import Evaluation, EvaluationTask, evaluation_task
 from pneubend_cli.tuning.objective import objective_value
 from pneubend_cli.tuning.space import with_parameters
 from pneubend_cli.tuning.stored_trials import add_trials
@@ -44,6 +56,9 @@ from pneubend_cli.tuning.stored_trials import add_trials
 PRUNER_STARTUP_TRIALS = 10
 # Tasks one thread runs at once (`evaluation.batch`: a pair of tasks of one control period in one kernel call).
 PAIR_TASKS = 2
+# How long the writer thread gathers ended trials into one transaction: a transaction costs some 6 ms of
+# interpreter time whatever it holds, and a crash that skips the copy on leaving loses no more than this.
+COPY_EVERY_S = 0.5
 # Tries to open an RDB storage whose tables another worker may be creating at the same moment.
 SCHEMA_ATTEMPTS = 4
 # How long a database server may take to accept a connection (libpq's connect_timeout, in whole seconds), unless
@@ -54,7 +69,7 @@ DATABASE_CONNECT_TIMEOUT_S = 10
 @dataclass(frozen=True)
 class Budget:
     trials: int | None = None  # trials this process makes
-    seconds: float | None = None  # wall seconds this process spends (a batch in flight is finished)
+    seconds: float | None = None  # wall seconds this process spends (the batch in flight is finished)
 
 
 # The study file of a tune directory when no --storage is given.
@@ -194,28 +209,51 @@ def optimise(
     best so far.
 
     Every trial uses the same noise seed (common random numbers), so two trials differ
-    only by their parameters.
+    only by their parameters. With more than one thread the next batch is asked a trial
+    per piece while the kernel threads run the batch in flight (`_run_batch`).
     """
     per_batch = batch_trials(threads, len(train))
     working = study if shared else _in_memory_copy(study)
     enqueue_initial(working, initial)
-    start, made = time.perf_counter(), 0
+    start, asked, made = time.perf_counter(), 0, 0
+    batch: list[_Asked] = []  # the batch in flight
+    upcoming: list[_Asked] = []  # the next batch's trials asked beside it
+
     with StopFlag() as interrupt, _Copier(study if working is not study else None) as copier:
-        while budget_left(budget, made, start):
-            count = per_batch if budget.trials is None else min(per_batch, budget.trials - made)
-            trials = [working.ask() for _ in range(count)]
-            told = _Told(working, copier)
-            try:
-                _run_batch(trials, told, base, method, space, train, tune, threads, seed, interrupt)
-            except BaseException:
-                for trial in trials:  # the batch in flight: not lost silently, marked failed
-                    if trial.number not in told.trials:
-                        told(trial, state=optuna.trial.TrialState.FAIL)
-                raise
-            made += count
-            best = best_trial(working)
-            for trial in trials:
-                on_trial(told.trials[trial.number], best)
+        told = _Told(working, copier)
+
+        def ask_into(trials: list[_Asked]) -> None:
+            """Ask a trial into `trials`, if it has room for one and the budget leaves one."""
+            nonlocal asked
+            if len(trials) < per_batch and budget_left(budget, asked, start):
+                trial = working.ask()
+                asked += 1
+                try:
+                    trials.append(_with_tasks(trial, base, method, space, train, seed))
+                except BaseException:
+                    told(trial, state=optuna.trial.TrialState.FAIL)
+                    raise
+
+        beside = (lambda: ask_into(upcoming)) if threads > 1 else (lambda: None)
+        try:
+            while True:
+                batch, upcoming = upcoming, []
+                while len(batch) < per_batch and budget_left(budget, asked, start):
+                    ask_into(batch)
+                if not batch:
+                    break
+                _run_batch(batch, told, tune, threads, interrupt, beside)
+                made += len(batch)
+                best = best_trial(working)
+                for ended in batch:
+                    on_trial(told.trials[ended.trial.number], best)
+        except BaseException:
+            # The batch in flight is marked failed, not lost silently; the next batch's trials, which never ran,
+            # only where they are already stored (a shared study): an in-memory one's are never copied.
+            for trial in (a.trial for a in batch + (upcoming if working is study else [])):
+                if trial.number not in told.trials:
+                    told(trial, state=optuna.trial.TrialState.FAIL)
+            raise
     return made
 
 
@@ -247,8 +285,8 @@ class _Told:
 
 
 class _Copier:
-    """Adds ended trials to a stored study from a thread of its own, those queued together in one transaction;
-    leaving the block waits until all are in."""
+    """Adds ended trials to a stored study from a thread of its own, those ended within COPY_EVERY_S of each other
+    in one transaction; leaving the block waits until all are in."""
 
     def __init__(self, stored: optuna.Study | None):
         self.stored = stored
@@ -278,9 +316,13 @@ class _Copier:
     def _run(self) -> None:
         ended = False
         while not ended:
-            batch = [self._queue.get()]  # waits for the next trial, then takes every one queued behind it
-            while not self._queue.empty():
-                batch.append(self._queue.get())
+            batch = [self._queue.get()]  # waits for the next trial, then takes those that end within COPY_EVERY_S
+            until = time.monotonic() + COPY_EVERY_S
+            while batch[-1] is not None and (left := until - time.monotonic()) > 0:
+                try:
+                    batch.append(self._queue.get(timeout=left))
+                except queue.Empty:
+                    break
             ended = batch[-1] is None
             trials = [trial for trial in batch if trial is not None]
             if trials and self._error is None:
@@ -306,23 +348,41 @@ def budget_left(budget: Budget, made: int, start: float) -> bool:
     return made == 0 or budget.seconds is None or time.perf_counter() - start < budget.seconds
 
 
-def _run_batch(trials, told, base, method, space, train, tune, threads, seed, interrupt) -> None:
-    configs = []
-    for trial in trials:
-        values = {p.path: trial.suggest_float(p.path, p.low, p.high, log=p.log) for p in space}
-        configs.append(with_parameters(base, values))
-    tasks = [evaluation_task(config, method, reference, seed) for config in configs for reference in train]
-    evaluation = Evaluation(tasks)
-    refs = len(train)
-    open_trials = list(range(len(trials)))
+class _Asked(NamedTuple):
+    """A trial asked of the sampler, with its parameters, and its evaluation task on each training reference."""
+
+    trial: optuna.Trial
+    tasks: list[EvaluationTask]
+
+
+def _with_tasks(trial: optuna.Trial, base, method: Method, space: list[SearchParameter], train, seed: int) -> _Asked:
+    """`trial` with its parameters suggested (the sampler's work) and its tasks built."""
+    config = with_parameters(base, {p.path: trial.suggest_float(p.path, p.low, p.high, log=p.log) for p in space})
+    return _Asked(trial, [evaluation_task(config, method, reference, seed) for reference in train])
+
+
+def _run_batch(batch: list[_Asked], told, tune: TuneConfig, threads: int, interrupt, beside: Callable[[], None]):
+    """Run the batch's trials piece by piece, all their tasks in one evaluation, each trial told as it ends
+    (pruned, diverged or done). The kernel runs each piece on a thread of its own (`_piece_runner`), while this
+    thread calls `beside` (asks the next batch's trial: the sampler, in Python, beside the compiled loop that
+    releases the GIL); the trials are judged and told only after, so the order of the study's asks and tells,
+    and so its trials, do not depend on which of the two finished first."""
+    evaluation = Evaluation([task for asked in batch for task in asked.tasks])
+    refs = len(batch[0].tasks)
+    open_trials = list(range(len(batch)))
     for piece in range(1, tune.pieces + 1):
-        active = np.zeros(len(tasks), dtype=bool)
+        active = np.zeros(len(evaluation.tasks), dtype=bool)
         for j in open_trials:
             active[j * refs : (j + 1) * refs] = True
-        evaluation.advance(piece / tune.pieces, threads, active)
+        running = _piece_runner().submit(evaluation.advance, piece / tune.pieces, threads, active)
+        try:
+            beside()
+        finally:
+            futures.wait([running])
+        running.result()
         outcomes = evaluation.outcomes()
         for j in list(open_trials):
-            trial, mine = trials[j], outcomes[j * refs : (j + 1) * refs]
+            trial, mine = batch[j].trial, outcomes[j * refs : (j + 1) * refs]
             value = objective_value(mine, tune)
             diverged = next((o.diverged for o in mine if o.diverged), None)
             if diverged:
@@ -339,6 +399,13 @@ def _run_batch(trials, told, base, method, space, train, tune, threads, seed, in
         interrupt.check()
         if not open_trials:
             break
+
+
+@cache
+def _piece_runner() -> futures.ThreadPoolExecutor:
+    """The thread that runs a batch's piece (and hands its tasks to the evaluation's threads), kept for the
+    process."""
+    return futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="tune-piece")
 
 
 def record_fractions(trial: optuna.Trial, outcomes) -> None:
