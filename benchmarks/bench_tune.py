@@ -1,6 +1,6 @@
 """Speed of the evaluation path shared by sweep and tune.
 
-    python benchmarks/bench_tune.py
+    python benchmarks/bench_tune.py [--against PYTHON ...]
 
 Targets (issue: tune): the 5x5x5 sweep (5 x 5 points, five methods, 125 runs of 30 s,
 3750 simulated s) at >= 4000 simulated s per wall s on two cores, i.e. its evaluation
@@ -9,8 +9,16 @@ training references (the default SQLite storage, pruning on, the config's gains 
 trials asked in batches (`study.batch_trials`) with the same best value over SEEDS sampler seeds as sequential
 TPE (a Mann-Whitney U test). The figures are best of REPEATS, after a warm-up that loads the compiled code; the
 machine's other load shows in them (and less in the CPU seconds).
+
+--against PYTHON (repeatable): the same 2DoF tuning under PYTHON, an interpreter with another version of the
+package (the issue's 16.0 s was measured on commit e0f6164), and under this one, each in a process of its own,
+REPEATS times in turn so that all see the same load; the ratio of the best of each states the target on any
+machine: 6 s of 16.0 s is 0.375. Another version runs this script's `_tuned`, so this script imports only what
+that commit had.
 """
 
+import argparse
+import json
 import os
 import subprocess
 import sys
@@ -27,7 +35,7 @@ from pneubend_cli.config.loading import load_config
 from pneubend_cli.experiment.sweep import parse_axis, run_tasks, sweep_tasks
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.space import config_values
-from pneubend_cli.tuning.study import Budget, batch_trials, create_study, open_storage, optimise
+from pneubend_cli.tuning.study import Budget, create_study, open_storage, optimise
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper.yaml"
@@ -53,6 +61,8 @@ def sweep_evaluation() -> None:
 
 
 def tuning(method: Method, trials: int = 200) -> None:
+    from pneubend_cli.tuning.study import batch_trials
+
     wall, cpu, best, pruned = _tuned(method, trials, threads=2, seed=0)
     print(f"{trials}-trial tuning of {method.value} on two 30 s references, "
           f"2 threads ({batch_trials(2, 2)} trials a batch): {wall:.1f} s (cpu {cpu:.1f} s, cores used "
@@ -62,6 +72,8 @@ def tuning(method: Method, trials: int = 200) -> None:
 def batch_quality(method: Method, trials: int = 200, seeds: int = SEEDS) -> None:
     """The best objective over `seeds` sampler seeds, batched (2 threads) against sequential TPE (one trial a
     batch), and a two-sided Mann-Whitney U test of the two samples (same distribution unless p < 0.05)."""
+    from pneubend_cli.tuning.study import batch_trials
+
     best = {}
     for threads in (1, 2):
         best[threads] = [_tuned(method, trials, threads, seed)[2] for seed in range(seeds)]
@@ -106,6 +118,29 @@ def _tuned(method: Method, trials: int, threads: int, seed: int) -> tuple[float,
         return wall, cpu, study.best_value, pruned
 
 
+def against(pythons: list[str], method: Method = Method.TWO_DOF, trials: int = 200) -> None:
+    """The 2DoF tuning under each of `pythons` (other versions of the package) and under this one, in turn,
+    REPEATS times; each version's runs, and this one's best over the other's best."""
+    versions = {**{python: python for python in pythons}, "this version": sys.executable}
+    runs: dict[str, list[dict]] = {label: [] for label in versions}
+    for _ in range(REPEATS):
+        for label, interpreter in versions.items():
+            command = [interpreter, __file__, "--tuned", method.value, str(trials)]
+            done = subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True)
+            runs[label].append(json.loads(done.stdout.splitlines()[-1]))
+    for label, made in runs.items():
+        figures = ", ".join(f"{r['wall']:.1f} s (cpu {r['cpu']:.1f} s, best {r['best']:.3g})" for r in made)
+        print(f"{trials}-trial tuning of {method.value}, 2 threads, {label}: {figures}")
+    this = runs.pop("this version")
+    for label, made in runs.items():
+        wall = min(r["wall"] for r in this) / min(r["wall"] for r in made)
+        cpu = min(r["cpu"] for r in this) / min(r["cpu"] for r in made)
+        print(
+            f"this version / {label}, best of {REPEATS}: wall {wall:.3f}, cpu {cpu:.3f} (target wall < 0.375 of "
+            "the issue's commit)"
+        )
+
+
 def sweep_command() -> None:
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, "-m", "pneubend_cli", "sweep", str(CONFIG), "-t", "short_30s", "--jobs", "2",
@@ -128,7 +163,20 @@ def _timed(action) -> float:
 
 
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--against", metavar="PYTHON", action="append", default=[],
+                        help="compare the 2DoF tuning with another version's (repeatable)")  # fmt: skip
+    parser.add_argument("--tuned", nargs=2, metavar=("METHOD", "TRIALS"), help=argparse.SUPPRESS)  # one `against` run
+    options = parser.parse_args()
+    if options.tuned:
+        method, trials = Method(options.tuned[0]), int(options.tuned[1])
+        _tuned(method, 5, threads=2, seed=0)  # the compiled code loaded
+        wall, cpu, best, pruned = _tuned(method, trials, threads=2, seed=0)
+        print(json.dumps({"wall": wall, "cpu": cpu, "best": best, "pruned": pruned}))
+        sys.exit()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    if options.against:
+        against(options.against)
     sweep_evaluation()
     sweep_command()
     tuning(Method.PID)
