@@ -11,9 +11,9 @@ trial per piece: the sampler (Python, holding the GIL) beside the compiled loop 
 releases it), where it would otherwise leave the kernel threads idle. A trial so asked
 sees every trial told before it, and the batch in flight as running (TPE's constant
 liar); the study's asks and tells come in one order whichever of the two finishes first,
-so a seed gives the same study. The next batch's trials, which have not run, are failed
-by Ctrl-C only in a shared study, where they are already stored; an in-memory one's are
-never copied.
+so a seed and a thread count give one study. The next batch's trials, which have not
+run, are failed by Ctrl-C only in a shared study, where they are already stored; an
+in-memory one's are never copied.
 
 A study that only this process uses (the default SQLite file) is worked in memory and
 the ended trials are copied to the file by a writer thread (those ended within half a
