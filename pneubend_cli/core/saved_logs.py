@@ -65,7 +65,7 @@ def read_log(path: Path, columns: Sequence[str] | None = None, max_points: int |
             raise ValueError("an envelope (max_points) needs its columns, time first")
         rows = _row_count(path)
         if rows > max_points:
-            step = -(-rows // max(1, max_points // 2))
+            step = _envelope_step(rows, max_points)
             parts = [_envelope(chunk, step) for chunk in _chunks(path, columns, step * max(1, ENVELOPE_ROWS // step))]
             return pd.DataFrame(np.concatenate(parts), columns=list(columns))
     table = _read_table(path)
@@ -81,6 +81,19 @@ def read_log(path: Path, columns: Sequence[str] | None = None, max_points: int |
 
 # Rows read at a time for an envelope (rounded to whole bins).
 ENVELOPE_ROWS = 20_000
+
+
+def envelope(table: pd.DataFrame, max_points: int) -> pd.DataFrame:
+    """A log already read (time its first column) as `read_log` gives its envelope: the same bins, the same points."""
+    if len(table) <= max_points:
+        return table
+    values = _envelope(table.to_numpy(dtype=np.float64), _envelope_step(len(table), max_points))
+    return pd.DataFrame(values, columns=table.columns)
+
+
+def _envelope_step(rows: int, max_points: int) -> int:
+    """Rows per bin: two points a bin, at most `max_points` in all."""
+    return -(-rows // max(1, max_points // 2))
 
 
 def _envelope(values: np.ndarray, step: int) -> np.ndarray:

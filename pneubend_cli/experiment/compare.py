@@ -36,6 +36,7 @@ from pneubend_cli.experiment.run import (
 from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import Reference
 from pneubend_cli.report import write_report
+from pneubend_cli.report.page import svg_figure
 
 SUMMARY_COLUMNS = ("reference", "method", *TrackingMetrics._fields)
 
@@ -96,9 +97,9 @@ def run_compare(
                     runs.append(execute_run(run_config, backend, reference, sink, bar))
         result = CompareResult(compare_dir, runs, manifest)
         if compare_dir is not None:
-            write_compare_outputs(result)
+            figures = write_compare_outputs(result)
     if compare_dir is not None:
-        write_report(compare_dir)
+        write_report(compare_dir, figures)
     return result
 
 
@@ -139,11 +140,11 @@ def compare_final(run_names: list[str], planned: int, ticks: int, config: Experi
     }
 
 
-def write_compare_outputs(result: CompareResult) -> None:
-    """The compare directory's summary tables and figures, from its runs' saved directories."""
+def write_compare_outputs(result: CompareResult) -> dict[tuple[str, str], str]:
+    """The compare directory's summary tables and figures, from its runs' saved directories; returns the
+    figures as the report's SVGs, by reference and kind (none for runs kept without their logs)."""
     _write_summary(result)
-    if all(r.logged for r in result.runs):
-        _write_figures(result)
+    return _write_figures(result) if all(r.logged for r in result.runs) else {}
 
 
 def _write_summary(result: CompareResult) -> None:
@@ -158,11 +159,17 @@ def _write_summary(result: CompareResult) -> None:
     (result.compare_dir / "summary.tex").write_text("\n".join(latex))
 
 
-def _write_figures(result: CompareResult) -> None:
-    """Per reference, every method overlaid (one colour each), as `pneubend plot` draws them from the saved logs."""
+def _write_figures(result: CompareResult) -> dict[tuple[str, str], str]:
+    """Per reference, every method overlaid (one colour each), as `pneubend plot` draws them from the saved logs:
+    each figure drawn once, saved as PNG and returned as the report's SVG (the one `pneubend report` draws)."""
+    svgs = {}
     for reference in result.references:
         traces = [
             plots.Trace(r.method.label, r.method.label, r.read_log()) for r in result.runs if r.reference == reference
         ]
         title = plots.figure_title(reference, traces)
-        plots.write_trace_figures(traces, RUN_FIGURES, result.compare_dir, suffix=f"_{reference}", title=title)
+        for kind in RUN_FIGURES:
+            figure = plots.trace_figure(kind, traces, title)
+            plots.save_figure(figure, result.compare_dir / f"{kind}_{reference}.png", close=False)
+            svgs[reference, kind] = svg_figure(figure)
+    return svgs

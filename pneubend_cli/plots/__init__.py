@@ -12,8 +12,10 @@ _SOURCES = {
     "AxisLabels": "style",
     "Trace": "style",
     "figure_title": "tracking",
+    "save_figure": "style",
     "Identification": "kinds",
     "write_identify_figures": "kinds",
+    "trace_figure": "kinds",
     "write_trace_figures": "kinds",
 }
 __all__ = sorted(_SOURCES)

@@ -12,7 +12,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pneubend_cli.plots.hysteresis import deadzones_figure, fit_figure, hysteresis_figure, loop_figure
-from pneubend_cli.plots.style import PAPER_LABELS, AxisLabels, Trace, save_figure
+from pneubend_cli.plots.style import PAPER_LABELS, AxisLabels, Trace, laid_out, save_figure
 from pneubend_cli.plots.tracking import error_figure, gains_figure, pressure_figure, tracking_figure
 
 
@@ -57,10 +57,14 @@ def write_trace_figures(
     labels: AxisLabels = PAPER_LABELS,
 ) -> list[Path]:
     """One figure per kind, every trace overlaid. The logs must have each kind's columns."""
-    return [
-        save_figure(TRACE_KINDS[kind].figure(traces, title, labels), out_dir / f"{kind}{suffix}.{fmt}")
-        for kind in kinds
-    ]
+    return [save_figure(trace_figure(kind, traces, title, labels), out_dir / f"{kind}{suffix}.{fmt}") for kind in kinds]
+
+
+def trace_figure(
+    kind: str, traces: Sequence[Trace], title: str | None = None, labels: AxisLabels = PAPER_LABELS
+) -> Figure:
+    """One kind's figure of `traces`, laid out once (`style.laid_out`): every path that draws a kind draws it so."""
+    return laid_out(TRACE_KINDS[kind].figure(traces, title, labels))
 
 
 def write_identify_figures(

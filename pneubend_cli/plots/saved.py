@@ -22,7 +22,7 @@ from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.limits import FIGURE_MAX_ABS
 from pneubend_cli.core.output_dirs import output_directory
 from pneubend_cli.core.rundir import is_run_name, read_manifest
-from pneubend_cli.core.saved_logs import log_file, read_log
+from pneubend_cli.core.saved_logs import envelope, log_file, read_log
 from pneubend_cli.identification.columns import TableColumns
 from pneubend_cli.identification.modelfile import load_model
 from pneubend_cli.plots.hysteresis import model_loop_figure
@@ -104,9 +104,10 @@ def identification_figure(directory: Path, kind: str) -> Figure:
     return identify_figure(_identification(saved, [kind]), kind)
 
 
-def tracking_traces(directory: Path, kinds: Sequence[str]) -> dict[str, list[Trace]]:
+def tracking_traces(directory: Path, kinds: Sequence[str], max_points: int | None = None) -> dict[str, list[Trace]]:
     """The tracking runs of a run or compare directory as traces, grouped by reference in the order they
-    ran, each log checked for the columns of `kinds`."""
+    ran, each log checked for the columns of `kinds`; with `max_points`, each log's envelope (`envelope`:
+    what a run or compare draws its figures from)."""
     runs, identify = _read_directory(directory)
     if identify is not None:
         raise InputError(f"{directory}: an identify directory has no tracking runs")
@@ -115,6 +116,8 @@ def tracking_traces(directory: Path, kinds: Sequence[str]) -> dict[str, list[Tra
         for kind in kinds:
             for run in members:
                 _require(run.log, TRACE_KINDS[kind].columns, run.log_path, kind)
+        if max_points is not None:
+            members = [run._replace(log=envelope(run.log, max_points)) for run in members]
         groups[reference] = _traces(members)
     return groups
 

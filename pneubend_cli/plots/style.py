@@ -122,11 +122,25 @@ def legend_above(fig: Figure, axes: Sequence[Axes], title: str | None = None, ma
             fig.suptitle(user_text(title))
 
 
-def save_figure(fig: Figure, path: Path) -> Path:
-    """Save (format from the suffix: png, pdf, svg) and release the figure; never through a link at `path`."""
+def laid_out(fig: Figure) -> Figure:
+    """`fig` with its constrained layout computed now, once, and kept: each file saved from it (a PNG, then the
+    report's SVG) draws it without laying it out again, which costs as much as drawing it, and every format
+    places the axes and the legend alike."""
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        with plt.rc_context(STYLE):
+            engine.execute(fig)
+        fig.set_layout_engine("none")
+    return fig
+
+
+def save_figure(fig: Figure, path: Path, close: bool = True) -> Path:
+    """Save (format from the suffix: png, pdf, svg) and release the figure unless `close` is False (it is saved
+    again); never through a link at `path`."""
     try:
         with create_output(path) as handle, plt.rc_context(STYLE):
             fig.savefig(handle, format=path.suffix.lstrip(".").lower())
     finally:
-        plt.close(fig)
+        if close:
+            plt.close(fig)
     return path

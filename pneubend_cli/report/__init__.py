@@ -39,8 +39,12 @@ REPORT_NAME = "report.html"
 KINDS = ("compare", "sweep", "tune", "robust", "imported")
 
 
-def write_report(directory: Path) -> Path:
-    """Build `directory/report.html` from the directory's saved files; returns its path."""
+def write_report(directory: Path, figures: dict[tuple[str, str], str] | None = None) -> Path:
+    """Build `directory/report.html` from the directory's saved files; returns its path.
+
+    `figures`: a compare's figures as SVG by (reference, kind), drawn by the compare from the same files just
+    before (`compare_report` draws them so when they are not given), so that no figure is drawn twice.
+    """
     manifest = read_manifest(directory, "a compare, sweep, tune, robust or imported directory")
     kind = directory_kind(manifest)
     if kind not in KINDS:
@@ -55,7 +59,7 @@ def write_report(directory: Path) -> Path:
     path = directory / REPORT_NAME
     with signals_held():  # a command's report follows its recorded ending: a stop signal waits for the page
         build = getattr(importlib.import_module(f"{__name__}.{kind}"), f"{kind}_report")
-        page = render(build(directory, manifest))
+        page = render(build(directory, manifest) if figures is None else build(directory, manifest, figures))
         replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
     return path
 

@@ -8,8 +8,10 @@ from pathlib import Path
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
-from pneubend_cli.plots.kinds import TRACE_KINDS
+from pneubend_cli.core.limits import FIGURE_MAX_POINTS
+from pneubend_cli.plots.kinds import trace_figure
 from pneubend_cli.plots.saved import tracking_traces
+from pneubend_cli.plots.tracking import figure_title
 from pneubend_cli.report.common import (
     METRIC_FIELDS,
     METRICS_NOTE,
@@ -29,7 +31,9 @@ FIGURES = {
 }
 
 
-def compare_report(directory: Path, manifest: dict) -> Report:
+def compare_report(directory: Path, manifest: dict, figures: dict[tuple[str, str], str] | None = None) -> Report:
+    """The page of a compare directory; `figures` (SVG by reference and kind) are those the compare drew, else
+    they are drawn here as the compare draws them: from each log's envelope, titled and laid out alike."""
     summary_path = directory / "summary.csv"
     summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("reference", "method"))
     tables = []
@@ -43,12 +47,9 @@ def compare_report(directory: Path, manifest: dict) -> Report:
         else [
             Section(
                 f"Figures: reference {reference}",
-                [
-                    Figure(caption, svg_figure(TRACE_KINDS[kind].figure(traces, reference)))
-                    for kind, caption in FIGURES.items()
-                ],
+                [Figure(caption, svg) for caption, svg in zip(FIGURES.values(), svgs)],
             )
-            for reference, traces in tracking_traces(directory, list(FIGURES)).items()
+            for reference, svgs in _figures(directory, figures).items()
         ]
     )
     methods = list(dict.fromkeys(summary["method"]))
@@ -79,3 +80,14 @@ def compare_report(directory: Path, manifest: dict) -> Report:
             ),
         ],
     )
+
+
+def _figures(directory: Path, drawn: dict[tuple[str, str], str] | None) -> dict[str, list[str]]:
+    """Each reference's figures (SVG, in the order of FIGURES): those `drawn`, else drawn from the saved logs."""
+    if drawn is not None:
+        references = dict.fromkeys(reference for reference, _ in drawn)
+        return {reference: [drawn[reference, kind] for kind in FIGURES] for reference in references}
+    return {
+        reference: [svg_figure(trace_figure(kind, traces, figure_title(reference, traces))) for kind in FIGURES]
+        for reference, traces in tracking_traces(directory, list(FIGURES), FIGURE_MAX_POINTS).items()
+    }
