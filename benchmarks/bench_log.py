@@ -4,6 +4,10 @@
 
 Targets (issues 17 and 19): a logged 120 s run at least 1000x real time; a whole
 3600 s `pneubend run` (start-up, loop, log, metrics, figures) well under a minute.
+The Parquet writer's settings are measured against others on the same rows (size, and
+write and read CPU, each read back bit for bit); a whole compare's size is printed by
+bench_sim.py.
+
 The loop streams chunks from one reused buffer, as `pneubend run` does; the writer
 (pyarrow, without the interpreter lock) writes on its own thread beside the loop, so
 "loop writing" needs a second free core to reach "loop alone". Each figure is the best
@@ -29,7 +33,14 @@ from pneubend_cli.config.loading import load_config
 from pneubend_cli.control.cascade import controller_params
 from pneubend_cli.core.log_formats import LOG_FILES
 from pneubend_cli.core.log_schema import LOG_COLUMNS
-from pneubend_cli.core.logfile import CSV_OPTIONS, GZIP_LEVEL, LogWriter, record_batch
+from pneubend_cli.core.logfile import (
+    CSV_OPTIONS,
+    GZIP_LEVEL,
+    ROW_GROUP_ROWS,
+    LogWriter,
+    parquet_options,
+    record_batch,
+)
 from pneubend_cli.evaluation.closed_loop import CHUNK_TICKS, prepare_loop, run_closed_loop
 from pneubend_cli.references.config import SineReference
 from pneubend_cli.references.resolve import build_reference
@@ -62,6 +73,7 @@ def main() -> None:
         cpu_s = min(_timed(lambda: _written(rows, columns, fmt), time.thread_time) for _ in range(REPEATS))  # noqa: B023
         print(f"  writer alone, {fmt + ':':<17} {DURATION_S / cpu_s:7.0f} s of log per CPU s, "
               f"{cpu_s / rows.size * 1e9:5.0f} ns a value")  # fmt: skip
+    _parquet_settings(rows, columns)
     with tempfile.TemporaryDirectory() as tmp:
         for fmt, every in (("csv", 1), ("csv.gz", 1), ("parquet", 1), ("csv", 10)):
             path = Path(tmp) / LOG_FILES[fmt]
@@ -81,6 +93,34 @@ def _logged(loop, path: Path, columns: tuple[str, ...], fmt: str, every: int) ->
         loop(lambda rows, *_: log.append(rows))
 
 
+def _parquet_settings(rows, columns: tuple[str, ...]) -> None:
+    """The log's Parquet settings against others, on `rows`: size, write and read CPU (every thread, best of
+    REPEATS)."""
+    table = pa.Table.from_batches([record_batch(rows, pa.schema([(name, pa.float64()) for name in columns]))])
+    log = {**parquet_options(columns), "row_group_size": ROW_GROUP_ROWS}
+    settings = {
+        "the log's (zstd 1, split, dictionary)": log,
+        "zstd level 3": {**log, "compression_level": 3},
+        "zstd level 9": {**log, "compression_level": 9},
+        "zstd level 19": {**log, "compression_level": 19},
+        "one row group": {**log, "row_group_size": len(rows)},
+        "split every column, no dictionary": {**log, "use_dictionary": False, "use_byte_stream_split": True},
+        "no split (plain), zstd": {"compression": "zstd", "row_group_size": ROW_GROUP_ROWS},
+    }
+    print(f"  Parquet settings on these rows ({rows.size * 8 / 2**20:.1f} MiB of float64):")
+    for name, options in settings.items():
+        sink = pa.BufferOutputStream()
+        write_s = min(_timed(lambda o=options: pq.write_table(table, pa.BufferOutputStream(), **o), time.process_time)
+                      for _ in range(REPEATS))  # fmt: skip
+        pq.write_table(table, sink, **options)
+        data = sink.getvalue()
+        read_s = min(_timed(lambda: pq.read_table(pa.BufferReader(data)), time.process_time) for _ in range(REPEATS))  # noqa: B023
+        if not pq.read_table(pa.BufferReader(data)).equals(table):
+            raise SystemExit(f"{name}: the file does not read back as written")
+        print(f"    {name + ':':<38} {data.size / 2**20:6.2f} MiB, write {write_s * 1e3:6.0f} ms, "
+              f"read {read_s * 1e3:4.0f} ms CPU")  # fmt: skip
+
+
 def _timed(work, clock=time.perf_counter) -> float:
     start = clock()
     work()
@@ -92,7 +132,7 @@ def _written(rows, columns: tuple[str, ...], fmt: str) -> None:
     schema = pa.schema([(name, pa.float64()) for name in columns])
     sink = pa.BufferOutputStream()
     if fmt == "parquet":
-        writer = pq.ParquetWriter(sink, schema, compression="zstd", use_byte_stream_split=list(columns))
+        writer = pq.ParquetWriter(sink, schema, **parquet_options(columns))
     else:
         stream = gzip.GzipFile(fileobj=io.BytesIO(), mode="wb", compresslevel=GZIP_LEVEL) if fmt == "csv.gz" else sink
         writer = pa_csv.CSVWriter(stream, schema, write_options=CSV_OPTIONS)

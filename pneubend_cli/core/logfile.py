@@ -41,6 +41,11 @@ ROW_GROUP_ROWS = 50_000
 # float64 best (the bend sensor's 1/64 deg steps too: a default compare's logs take 25.6 MB so, against
 # 25.8 MB with them dictionary-encoded).
 FEW_VALUES = ("pressure_kpa", "direction", "segment")
+# zstd at Arrow's default level (1). Measured on a default compare's ten logs (24.5 MiB; benchmarks/bench_log.py
+# prints the same for one log): level 9 makes them 1 % smaller for 1.9x the writer's CPU, level 19 3.5 % for
+# 50x; one row group a log instead of ROW_GROUP_ROWS-row ones saves 0.4 %. What is left is the low bits of
+# computed float64 values, near random (xz -9 of the split bytes gives 23.3 MiB): no setting that keeps every
+# bit comes near half.
 CSV_OPTIONS = pa_csv.WriteOptions(quoting_style="none", quoting_header="none", batch_size=4096)
 # gzip's fastest level: a 120 s log in 4.1 s against 18 s at pyarrow's default (level 9), 6 % larger.
 GZIP_LEVEL = 1
@@ -115,14 +120,7 @@ class LogWriter:
 
     def _open_writer(self):
         if self.format == "parquet":
-            split = [name for name in self.columns if name not in FEW_VALUES]
-            return pq.ParquetWriter(
-                self._sink,
-                self._schema,
-                compression="zstd",
-                use_dictionary=[name for name in self.columns if name in FEW_VALUES],
-                use_byte_stream_split=split,
-            )
+            return pq.ParquetWriter(self._sink, self._schema, **parquet_options(self.columns))
         return pa_csv.CSVWriter(self._stream, self._schema, write_options=CSV_OPTIONS)
 
     def _raise_pending(self) -> None:
@@ -164,6 +162,15 @@ class LogWriter:
         self._pending = []
         self._writer.write_batch(record_batch(rows, self._schema), row_group_size=len(rows))
         self.rows_written += len(rows)
+
+
+def parquet_options(columns: tuple[str, ...]) -> dict:
+    """The Parquet writer's settings for a log of `columns` (FEW_VALUES dictionary-encoded, the rest split)."""
+    return {
+        "compression": "zstd",
+        "use_dictionary": [name for name in columns if name in FEW_VALUES],
+        "use_byte_stream_split": [name for name in columns if name not in FEW_VALUES],
+    }
 
 
 def record_batch(rows: np.ndarray, schema: pa.Schema) -> pa.RecordBatch:
