@@ -125,10 +125,12 @@ def legend_above(fig: Figure, axes: Sequence[Axes], title: str | None = None, ma
 def laid_out(fig: Figure) -> Figure:
     """`fig` with its constrained layout computed now, once, and kept: each file saved from it (a PNG, then the
     report's SVG) draws it without laying it out again, which costs as much as drawing it, and every format
-    places the axes and the legend alike."""
+    places the axes and the legend alike. Laid out at the PNG's resolution, as saving the PNG would lay it out
+    (and the PNG reuses the text measured for it)."""
     engine = fig.get_layout_engine()
     if engine is not None:
         with plt.rc_context(STYLE):
+            fig.set_dpi(STYLE["savefig.dpi"])
             engine.execute(fig)
         fig.set_layout_engine("none")
     return fig
