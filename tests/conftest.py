@@ -1,13 +1,19 @@
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+import traceback
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
+from unittest import mock
 
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.hil.library import SHM_ENV, build_library
@@ -86,11 +92,48 @@ def compare_dir(tmp_path_factory, short_reference) -> Path:
     return only_dir(out)
 
 
-def pneubend(*args, cwd=ROOT):
-    """The command line as a user runs it: a real process."""
-    return subprocess.run(
-        [sys.executable, "-m", "pneubend_cli", *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300
-    )
+@dataclass
+class Done:
+    """A finished command: its exit code and what it printed."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def pneubend(*args, cwd=ROOT) -> Done:
+    """The command line as a user runs it (`pneubend_cli.cli.main`: its parsing, endings and exit codes), in this
+    process: what a process adds (start-up, signals, the interpreter's own exit) is tested with processes of their
+    own. An exception that escapes it is printed on stderr as the interpreter would print it."""
+    from pneubend_cli.cli import main
+
+    with (
+        CliRunner().isolation(env={"MPLBACKEND": os.environ.get("MPLBACKEND")}) as (stdout, stderr, _),
+        contextlib.chdir(cwd),
+        mock.patch.object(sys, "argv", ["pneubend", *map(str, args)]),
+        mock.patch("pneubend_cli.cli.app.exit_on_late_signals"),  # its handlers would outlive the command
+        mock.patch.object(warnings, "formatwarning", warnings.formatwarning),
+        warnings.catch_warnings(),
+    ):
+        warnings.resetwarnings()  # a fresh interpreter's filters, not the test run's (which records warnings)
+        for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+            warnings.simplefilter("ignore", category)
+        warnings.showwarning = _show_warning
+        try:
+            main()
+            returncode = 0
+        except SystemExit as exc:
+            returncode = exc.code if isinstance(exc.code, int) else 0
+        except BaseException:
+            traceback.print_exc()
+            returncode = 1
+        sys.stdout.flush()
+        sys.stderr.flush()
+        return Done(returncode, stdout.getvalue().decode(), stderr.getvalue().decode())
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def only_dir(parent):

@@ -9,7 +9,6 @@ import codecs
 import json
 import os
 import re
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -456,8 +455,7 @@ def test_bad_inputs_through_the_command_line(tmp_path):
     work = tmp_path / "work"
     work.mkdir()
     cases = cli_cases(tmp_path)
-    with ThreadPoolExecutor(2) as pool:  # each process mostly waits on imports
-        results = list(pool.map(lambda case: pneubend(*case[0], cwd=work), cases))
+    results = [pneubend(*args, cwd=work) for args, _ in cases]
     for (args, location), done in zip(cases, results):
         context = f"pneubend {' '.join(map(str, args))}:\n{done.stderr}"
         assert done.returncode == 2, context

@@ -1,4 +1,4 @@
-"""The command line as a user meets it: real processes, real files, exit codes, no tracebacks."""
+"""The command line as a user meets it: real files, exit codes, no tracebacks; Ctrl-C sent to a real process."""
 
 import json
 import signal

@@ -1,4 +1,4 @@
-"""`identify` and `plot` as a user meets them: real processes, real files, exit codes, no tracebacks."""
+"""`identify` and `plot` as a user meets them: real files, exit codes, no tracebacks; Ctrl-C sent to a real process."""
 
 import json
 import signal
