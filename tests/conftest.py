@@ -21,26 +21,17 @@ from pneubend_cli.hil.library import SHM_ENV, build_library
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
 
-# The suite in processes (pytest-xdist, `--dist loadfile`): the tests of a module run one after another in one
-# process, so that its module-scoped set-ups (a study, a server, a cluster) are made once and the tutorials run in
-# order; the modules that pace ticks on this machine's clock (emulated rigs, the real-time clock) count as one, so
-# that they never compete with each other for the CPU.
+# The modules that pace ticks on this machine's clock (emulated rigs, the real-time clock): marked `realtime`, for
+# the README's test command to run them alone, after the rest of the suite has run in two processes.
 REALTIME_MODULES = {"test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_backend_conformance.py",
                     "test_realtime.py", "test_host_timing.py"}  # fmt: skip
 
 
-@pytest.hookimpl(optionalhook=True)
-def pytest_xdist_make_scheduler(config, log):
-    if config.getvalue("dist") != "loadfile":
-        return None
-    from xdist.scheduler import LoadScopeScheduling
-
-    class ModuleScheduling(LoadScopeScheduling):
-        def _split_scope(self, nodeid: str) -> str:
-            module = nodeid.split("::", 1)[0]
-            return "real-time modules" if Path(module).name in REALTIME_MODULES else module
-
-    return ModuleScheduling(config, log)
+@pytest.hookimpl(tryfirst=True)  # before `-m` selects by marker
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.path.name in REALTIME_MODULES:
+            item.add_marker(pytest.mark.realtime)
 
 
 @pytest.fixture(scope="session")
