@@ -16,11 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from typer.testing import CliRunner
 
 import pneubend_cli as pb
 from pneubend_cli.backends.factory import make_backend
-from pneubend_cli.cli import app
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.loading import load_config
 from pneubend_cli.core.csv_columns import read_numeric_columns, read_numeric_table
@@ -39,12 +37,6 @@ from pneubend_cli.references.resolve import build_reference, csv_reference_confi
 from pneubend_cli.report import write_report
 
 from conftest import PAPER_CONFIG, pneubend
-
-
-def invoke(*args):
-    """The command line in this process, for a refusal that comes before anything runs (the refusals of each
-    class in a process of their own: test_bad_inputs)."""
-    return CliRunner().invoke(app, [str(arg) for arg in args])
 
 
 def test_a_signal_noted_inside_the_guard_is_raised_when_the_guarded_work_ends():
@@ -324,9 +316,8 @@ def test_a_number_in_another_notation_is_refused_everywhere(tmp_path, text, word
 
 
 def test_a_number_option_in_another_notation_exits_2_naming_it():
-    done = invoke("run", PAPER_CONFIG, "--seed", "010")
-    shown = " ".join(re.sub("[│╭╮╰╯─]", " ", done.stderr).split())  # without the usage-error box
-    assert done.exit_code == 2 and "--seed '010': a whole number with a leading zero" in shown, done.stderr
+    done = pneubend("run", PAPER_CONFIG, "--seed", "010")
+    assert done.returncode == 2 and "--seed '010': a whole number with a leading zero" in done.stderr, done.stderr
 
 
 @pytest.mark.parametrize("text", ["yes", "no", "on", "off", "true", "False"])
@@ -355,8 +346,8 @@ def test_plain_numbers_and_words_are_not_refused(text):
     ],
 )
 def test_a_number_option_with_separators_exits_2_naming_it(args, option):
-    done = invoke(*args)
-    assert done.exit_code == 2 and option in done.stderr and "'_' is not allowed" in done.stderr, done.stderr
+    done = pneubend(*args)
+    assert done.returncode == 2 and option in done.stderr and "'_' is not allowed" in done.stderr, done.stderr
 
 
 # --- a single-valued option given twice ------------------------------------------------------------------------
@@ -409,20 +400,20 @@ def test_a_generated_reference_shorter_than_ten_ticks_is_refused_and_ten_are_tak
     ],
 )
 def test_emulate_rig_refuses_fault_options_without_a_fault(tmp_path, args, words):
-    done = invoke("emulate-rig", PAPER_CONFIG, "--shm", tmp_path / "shm", *args)
-    assert done.exit_code == 2 and words in done.stderr, done.stderr
+    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", tmp_path / "shm", *args)
+    assert done.returncode == 2 and words in done.stderr, done.stderr
 
 
 def test_identify_refuses_held_out_from_zero_without_from_csv():
-    done = invoke("identify", PAPER_CONFIG, "--held-out-from", "0")
-    assert done.exit_code == 2 and "--held-out-from: only with --from-csv FILE" in done.stderr
+    done = pneubend("identify", PAPER_CONFIG, "--held-out-from", "0")
+    assert done.returncode == 2 and "--held-out-from: only with --from-csv FILE" in done.stderr
 
 
 def test_compare_refuses_a_model_no_chosen_method_uses(tmp_path):
     model = tmp_path / "hysteresis_model.json"
     model.write_text("{}")  # refused before the model is read
-    done = invoke("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
-    assert done.exit_code == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
+    done = pneubend("compare", PAPER_CONFIG, "-m", "pid", "--model", model, "--out", tmp_path / "out")
+    assert done.returncode == 2 and "only the inverse-model methods use it" in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()
     with pytest.raises(InputError, match="methods \\(-m\\) lists none"):
         pb.compare(methods=["two_dof"], model=model)
@@ -436,13 +427,13 @@ def test_emulate_rig_names_why_its_shared_file_path_cannot_be_used(tmp_path, kin
         "missing parent": tmp_path / "no" / "shm",
         "parent is a file": tmp_path / "afile" / "shm",
     }
-    done = invoke("emulate-rig", PAPER_CONFIG, "--shm", shm[kind])
+    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm[kind])
     reason = {
         "directory": "is not a regular file",
         "missing parent": "does not exist",
         "parent is a file": "does not exist",
     }
-    assert done.exit_code == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
+    assert done.returncode == 2 and f"--shm {shm[kind]}: " in done.stderr and reason[kind] in done.stderr, done.stderr
     assert not list(tmp_path.glob("*.new"))
 
 
