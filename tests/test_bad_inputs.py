@@ -19,7 +19,7 @@ from pneubend_cli.config.loading import OptionValue, load_config
 from pneubend_cli.config.yaml_files import MAX_ALIASES, MAX_EXPANDED_NODES, MAX_YAML_BYTES, parse_yaml
 from pneubend_cli.core.csv_columns import read_numeric_columns, read_numeric_table
 from pneubend_cli.core.errors import InputError
-from pneubend_cli.core.limits import MAX_IDENTIFY_CSV_BYTES, MAX_IDENTIFY_SAMPLES, MAX_RUN_TICKS
+from pneubend_cli.core.limits import MAX_IDENTIFY_CSV_BYTES, MAX_RUN_TICKS
 from pneubend_cli.core.text_files import read_text
 from pneubend_cli.references.resolve import export_references, select_references
 
@@ -549,10 +549,12 @@ def test_the_controller_refuses_what_is_no_real_number_as_bad_input_and_keeps_it
     assert controller.step(11.0, 9.5, 31.0) == reference.step(11.0, 9.5, 31.0)
 
 
-def test_an_identification_csv_past_the_sample_limit_is_refused_before_any_fit(tmp_path):
-    csv = write(tmp_path / "long.csv", "p,a\n" + "0,0\n50,10\n100,20\n50,10\n" * (MAX_IDENTIFY_SAMPLES // 4 + 1))
+def test_an_identification_csv_past_the_sample_limit_is_refused_before_any_fit(tmp_path, monkeypatch):
+    limit = 4_000  # the rule at the limit's place, without reading MAX_IDENTIFY_SAMPLES rows
+    monkeypatch.setattr("pneubend_cli.experiment.identify.MAX_IDENTIFY_SAMPLES", limit)
+    csv = write(tmp_path / "long.csv", "p,a\n" + "0,0\n50,10\n100,20\n50,10\n" * (limit // 4 + 1))
     done = pneubend("identify", "--from-csv", csv, "--input-col", "p", "--output-col", "a", "--out", tmp_path / "o")
-    assert done.returncode == 2 and str(csv) in done.stderr and f"{MAX_IDENTIFY_SAMPLES:,}" in done.stderr
+    assert done.returncode == 2 and str(csv) in done.stderr and f"{limit:,}" in done.stderr
     assert not (tmp_path / "o").exists()
 
 
