@@ -23,8 +23,8 @@ PAPER_CONFIG = ROOT / "configs" / "paper.yaml"
 
 # The modules that pace ticks on this machine's clock (emulated rigs, the real-time clock): marked `realtime`, for
 # the README's test command to run them alone, after the rest of the suite has run in two processes.
-REALTIME_MODULES = {"test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_backend_conformance.py",
-                    "test_realtime.py", "test_host_timing.py"}  # fmt: skip
+REALTIME_MODULES = {"test_hil.py", "test_rig_safety.py", "test_serial_backend.py", "test_nidaqmx_backend.py",
+                    "test_backend_conformance.py", "test_realtime.py", "test_host_timing.py"}  # fmt: skip
 
 
 @pytest.hookimpl(tryfirst=True)  # before `-m` selects by marker
