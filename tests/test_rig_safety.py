@@ -86,8 +86,9 @@ def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulat
 @pytest.mark.parametrize("stall_s", [0.5, 2.0])
 def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(tmp_path, start_rig, emulator_library, stall_s):
     """The pressure interlock ends the run; the board stops the moment it is told the vent. The vent is
-    confirmed only once the board answers again, by a fresh reading below 5 kPa."""
-    rig = start_rig()
+    confirmed only once the board answers again, by a fresh reading below 5 kPa. The emulated valve exhausts at a
+    tenth of the paper's conductance, so that the vent takes longer than the test takes to stop the board."""
+    rig = start_rig(PAPER_CONFIG, "--set", "plant.valve.exhaust_conductance_dm3_per_s_bar=0.04")
     config = write_config(
         tmp_path, emulator_library, duration_s=30, daq={**READ_BACK, "limits": {"pressure_max_kpa": 60.0}}
     )
