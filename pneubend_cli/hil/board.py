@@ -6,9 +6,10 @@ the chamber pressure through the input board.
 import ctypes
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
-from unittest import mock
 
 from pneubend_cli.backends.caio import Caio, CaioError
 from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
@@ -38,7 +39,7 @@ def valve_command(library: Path, shm: Path) -> tuple[float, int]:
 def read_board(library: Path, shm: Path, within_s: float = 20.0) -> BoardReading:
     """The board once it answers again (a resumed emulator catches up with the clock first), polled until
     the chamber reads below VENTED_KPA or `within_s` has passed; CaioError if it never answers in that time."""
-    with mock.patch.dict(os.environ, {SHM_ENV: str(shm)}):  # how the library finds the shared file
+    with _shared_file(shm):
         caio = Caio(str(library))
         volts = (ctypes.c_float * INPUTS)()
         deadline = time.monotonic() + within_s
@@ -60,3 +61,17 @@ def read_board(library: Path, shm: Path, within_s: float = 20.0) -> BoardReading
         finally:
             caio.exit(board)
     return BoardReading(valve_command(library, shm)[0], float(volts[LOOPBACK_CHANNEL]), pressure_kpa)
+
+
+@contextmanager
+def _shared_file(shm: Path) -> Iterator[None]:
+    """The emulated library's shared file set to `shm` (the library finds it by SHM_ENV) while the block runs."""
+    previous = os.environ.get(SHM_ENV)
+    os.environ[SHM_ENV] = str(shm)
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ[SHM_ENV]
+        else:
+            os.environ[SHM_ENV] = previous
