@@ -204,5 +204,26 @@ def wait_for_log(parent: Path, rows: int, timeout_s: float = 120) -> Path:
     raise AssertionError(f"nothing under {parent} logged {rows} rows in {timeout_s:g} s")
 
 
+def start_run(config: Path, out: Path, rig, *options) -> subprocess.Popen:
+    """`pneubend run CONFIG --out OUT` in a process of its own against the rig (its environment), running."""
+    command = [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(out), *map(str, options)]
+    return subprocess.Popen(command, cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def ended_on_a_dead_board(run: subprocess.Popen, out: Path) -> tuple[dict, pd.DataFrame]:
+    """A run whose board process was killed mid-run, once it ends: its readings froze, the loop vented, nothing
+    answered to confirm it (exit 5, recorded). Returns the run's manifest and log."""
+    _, stderr = run.communicate(timeout=60)
+    assert run.returncode == 5, stderr
+    _, manifest, log = only_run_dir(out)
+    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "readings_frozen", stderr
+    assert manifest["ending"]["kind"] == "vent_unconfirmed" and manifest["ending"]["after"]["kind"] == "readings_frozen"
+    vent = manifest["vent"]
+    assert not vent["reached"] and vent["reason"] == "board_not_answering" and vent["writes"] >= 1
+    assert "fault (readings_frozen)" in stderr and "warning:" in stderr and "Traceback" not in stderr
+    assert 1000 <= len(log) == manifest["ticks_logged"]
+    return manifest, log
+
+
 def logged_rows(log_path: Path) -> int:
     return log_path.read_text().count("\n") - 1

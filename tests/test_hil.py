@@ -38,7 +38,7 @@ from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.space import with_parameters
 
-from conftest import PAPER_CONFIG, ROOT, logged_rows, only_run_dir, wait_for_log
+from conftest import PAPER_CONFIG, ROOT, ended_on_a_dead_board, logged_rows, only_run_dir, start_run, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
@@ -235,26 +235,11 @@ def test_the_emulator_dying_mid_run_leaves_its_valve_vented_whatever_the_pacing_
     and the run says so: exit 5, the vent unconfirmed in the manifest."""
     rig = start_rig()
     config = write_config(tmp_path, emulator_library, duration_s=20, daq={"pacing": {"max_overruns": 1000}})
-    run = subprocess.Popen(
-        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
-        cwd=ROOT,
-        env=rig.env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
     os.kill(rig.process.pid, signal.SIGKILL)
-    _, stderr = run.communicate(timeout=60)
-    assert run.returncode == 5, stderr
-    run_dir, manifest, log = only_run_dir(tmp_path / "out")
-    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "readings_frozen", stderr
-    assert manifest["ending"]["kind"] == "vent_unconfirmed" and manifest["ending"]["after"]["kind"] == "readings_frozen"
-    vent = manifest["vent"]
-    assert not vent["reached"] and vent["reason"] == "board_not_answering" and vent["writes"] >= 1
-    assert "fault (readings_frozen)" in stderr and "warning:" in stderr and "Traceback" not in stderr
+    ended_on_a_dead_board(run, tmp_path / "out")
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
-    assert 1000 <= len(log) == manifest["ticks_logged"]
 
 
 @pytest.mark.parametrize(
@@ -271,14 +256,7 @@ def test_a_stop_signal_vents_and_exits_with_its_code(
     """Ctrl-C, SIGTERM (a service manager, `kill`) and SIGHUP (the terminal closed) end alike: vented, recorded."""
     rig = start_rig()
     config = write_config(tmp_path, emulator_library, duration_s=60)
-    run = subprocess.Popen(
-        [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(tmp_path / "out")],
-        cwd=ROOT,
-        env=rig.env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    run = start_run(config, tmp_path / "out", rig)
     log_path = wait_for_log(tmp_path / "out", rows=1000)
     rows_before = logged_rows(log_path)
     run.send_signal(signum)

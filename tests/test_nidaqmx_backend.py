@@ -39,7 +39,7 @@ from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory, build_nidaqmx_library
 from pneubend_cli.references.resolve import build_reference
 
-from conftest import ROOT, Rig, only_run_dir, wait_for_log
+from conftest import ROOT, Rig, ended_on_a_dead_board, only_run_dir, start_run, wait_for_log
 
 DT = 0.002
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output range
@@ -85,11 +85,6 @@ def start_ni_rig(tmp_path, ni_library):
 def pneubend(*args, rig):
     command = [sys.executable, "-m", "pneubend_cli", *map(str, args)]
     return subprocess.run(command, cwd=ROOT, env=rig.env, capture_output=True, text=True, timeout=300)
-
-
-def start_run(config, out, rig):
-    command = [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(out)]
-    return subprocess.Popen(command, cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def valve_on_the_board(rig, library) -> float:
@@ -246,13 +241,7 @@ def test_the_emulator_dying_mid_run_freezes_the_readings_and_the_run_says_the_ve
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
     os.kill(rig.process.pid, signal.SIGKILL)
-    _, stderr = run.communicate(timeout=60)
-    assert run.returncode == 5, stderr
-    run_dir, manifest, log = only_run_dir(tmp_path / "out")
-    assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == "readings_frozen", stderr
-    assert manifest["ending"]["kind"] == "vent_unconfirmed"
-    assert not manifest["vent"]["reached"] and manifest["vent"]["reason"] == "board_not_answering"
-    assert "fault (readings_frozen)" in stderr and "Traceback" not in stderr
+    ended_on_a_dead_board(run, tmp_path / "out")
     assert valve_on_the_board(rig, ni_library) == VENT_ON_BOARD_V
 
 

@@ -9,8 +9,6 @@ input 15) and the chamber pressure through the input board.
 
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
@@ -18,15 +16,10 @@ from test_hil import VENT_ON_BOARD_V, only_run_dir, pneubend, write_config
 
 from pneubend_cli.hil import board
 
-from conftest import PAPER_CONFIG, ROOT, Rig, wait_for_log
+from conftest import PAPER_CONFIG, Rig, start_run, wait_for_log
 
 VENT_TIMEOUT_S = 5.0  # daq.vent.timeout_s by default
 READ_BACK = {"input": {"valve_readback_channel": board.LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
-
-
-def start_run(config, out, rig, *options):
-    command = [sys.executable, "-m", "pneubend_cli", "run", str(config), "--out", str(out), *map(str, options)]
-    return subprocess.Popen(command, cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def valve_command(rig, library) -> tuple[float, int]:
