@@ -111,8 +111,6 @@ def run_tune(
         "threads": request.threads,
     }
     write_json(tune_dir / "manifest.json", manifest)
-    if rig is None:
-        _warm_up(request)
     start = time.perf_counter()
     rows, studies, best, made, warnings, notes = [], [], {}, {}, [], []
 
@@ -126,7 +124,10 @@ def run_tune(
         return ended | ({"last_run": rig.run_report()} if rig is not None else {})
 
     objective = objective_name(request.config.tune)
-    with recorded(manifest, tune_dir / "manifest.json", final):
+    with recorded(manifest, tune_dir / "manifest.json", final):  # a stop while the compiled loop loads is recorded too
+        if rig is None:
+            _warm_up(request)
+            start = time.perf_counter()  # the studies' wall time, without the loading
         for method in request.methods:
             space = request.config.tune.search_space[method]
             if request.budget.trials is not None and (text := budget_warning(method.label, request.budget.trials,
