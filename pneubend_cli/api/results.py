@@ -298,9 +298,9 @@ class Comparison:
         saved: list[run_dir.RunOutcome] = []
         for (reference, method), run in self.runs.items():
             saved.append(_saved_outcome(run, run.save(directory / f"{reference}_{method}", figures=False)))
-        compare_dir.write_compare_outputs(compare_dir.CompareResult(directory, saved, self.manifest))
+        drawn = compare_dir.write_compare_outputs(compare_dir.CompareResult(directory, saved, self.manifest))
         write_json(directory / "manifest.json", self.manifest)
-        write_report(directory)
+        write_report(directory, drawn)
         return directory
 
     def plot(self, kind: str = "tracking", reference: str | None = None) -> "Figure":

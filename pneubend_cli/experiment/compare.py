@@ -36,7 +36,7 @@ from pneubend_cli.experiment.run import (
 from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import Reference
 from pneubend_cli.report import write_report
-from pneubend_cli.report.page import svg_figure
+from pneubend_cli.report.page import keep_figure
 
 SUMMARY_COLUMNS = ("reference", "method", *TrackingMetrics._fields)
 
@@ -140,9 +140,9 @@ def compare_final(run_names: list[str], planned: int, ticks: int, config: Experi
     }
 
 
-def write_compare_outputs(result: CompareResult) -> dict[tuple[str, str], str]:
+def write_compare_outputs(result: CompareResult) -> dict[str, str]:
     """The compare directory's summary tables and figures, from its runs' saved directories; returns the
-    figures as the report's SVGs, by reference and kind (none for runs kept without their logs)."""
+    figures as the report's SVGs, by file name (none for runs kept without their logs)."""
     _write_summary(result)
     return _write_figures(result) if all(r.logged for r in result.runs) else {}
 
@@ -159,10 +159,10 @@ def _write_summary(result: CompareResult) -> None:
     (result.compare_dir / "summary.tex").write_text("\n".join(latex))
 
 
-def _write_figures(result: CompareResult) -> dict[tuple[str, str], str]:
+def _write_figures(result: CompareResult) -> dict[str, str]:
     """Per reference, every method overlaid (one colour each), as `pneubend plot` draws them from the saved logs:
     each figure drawn once, saved as PNG and returned as the report's SVG (the one `pneubend report` draws)."""
-    svgs = {}
+    drawn: dict[str, str] = {}
     for reference in result.references:
         traces = [
             plots.Trace(r.method.label, r.method.label, r.read_log()) for r in result.runs if r.reference == reference
@@ -170,6 +170,5 @@ def _write_figures(result: CompareResult) -> dict[tuple[str, str], str]:
         title = plots.figure_title(reference, traces)
         for kind in RUN_FIGURES:
             figure = plots.trace_figure(kind, traces, title)
-            plots.save_figure(figure, result.compare_dir / f"{kind}_{reference}.png", close=False)
-            svgs[reference, kind] = svg_figure(figure)
-    return svgs
+            keep_figure(figure, result.compare_dir / plots.compare_figure_name(kind, reference), drawn)
+    return drawn

@@ -122,9 +122,9 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
     from pneubend_cli.analysis.robustness import markdown_summary
     from pneubend_cli.core.endings import recorded
     from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.plots.robust import ratio_figure, spread_figure
-    from pneubend_cli.plots.style import save_figure
+    from pneubend_cli.plots.robust import RATIOS_PNG, SPREAD_PNG, ratio_figure, spread_figure
     from pneubend_cli.report import write_report
+    from pneubend_cli.report.page import keep_figure
 
     write_resolved_config(out_dir / "nominal_config.yaml", plan.nominal)
     manifest = {
@@ -163,16 +163,17 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
         summary.to_csv(out_dir / "summary.csv", index=False)
         ratios.to_csv(out_dir / "ratios.csv", index=False)
         (out_dir / "summary.md").write_text(markdown_summary(summary, labels))
+        drawn: dict[str, str] = {}
         if (frame["status"] == "completed").any():
-            save_figure(spread_figure(frame, labels), out_dir / "metrics_by_method.png")
+            keep_figure(spread_figure(frame, labels), out_dir / SPREAD_PNG, drawn)
             if not ratios.empty:
-                save_figure(ratio_figure(frame, labels), out_dir / "rmse_ratios.png")
+                keep_figure(ratio_figure(frame, labels), out_dir / RATIOS_PNG, drawn)
         diverged = frame[frame["status"] == "diverged"].groupby("method", sort=False).size()
         manifest.update(
             diverged_runs={m: int(n) for m, n in diverged.items()}, undefined_medians=undefined_medians(summary)
         )
         finished["samples"] = True  # only now: stopped before, it keeps partial_samples.csv instead
-    write_report(out_dir)
+    write_report(out_dir, drawn)
     return RobustResult(frame, summary, ratios)
 
 

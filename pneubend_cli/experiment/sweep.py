@@ -266,9 +266,9 @@ def run_sweep(
     """
     from pneubend_cli.core.endings import recorded
     from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.plots.style import save_figure
-    from pneubend_cli.plots.sweep import sweep_figure
+    from pneubend_cli.plots.sweep import sweep_figure, sweep_figure_name
     from pneubend_cli.report import write_report
+    from pneubend_cli.report.page import keep_figure
 
     write_resolved_config(sweep_dir / "first_point_config.yaml", first)
     manifest = {
@@ -305,13 +305,10 @@ def run_sweep(
         frame, failed = summary_frame(axes, results), failed_frame(axes, results)
         frame.to_csv(sweep_dir / "summary.csv", index=False)
         failed.to_csv(sweep_dir / "failed.csv", index=False)
+        drawn: dict[str, str] = {}
         if not frame.empty:
             for axis in axes:
-                save_figure(sweep_figure(frame, axis.column), sweep_dir / f"rmse_vs_{_file_stem(axis.path)}.png")
+                keep_figure(sweep_figure(frame, axis.column), sweep_dir / sweep_figure_name(axis.path), drawn)
         finished["summary"] = True  # only now: stopped before, the sweep keeps partial_summary.csv instead
-    write_report(sweep_dir)
+    write_report(sweep_dir, drawn)
     return frame, failed
-
-
-def _file_stem(path: str) -> str:
-    return path.replace(".", "_")

@@ -80,8 +80,8 @@ def run_tune(
     every ended trial (repeat None with one repeat), `note` each warning as it arises."""
     from pneubend_cli.core.endings import recorded
     from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.plots.style import save_figure
     from pneubend_cli.report import write_report
+    from pneubend_cli.report.page import keep_figure
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(request.storage, tune_dir)
@@ -113,6 +113,7 @@ def run_tune(
     write_json(tune_dir / "manifest.json", manifest)
     start = time.perf_counter()
     rows, studies, best, made, warnings, notes = [], [], {}, {}, [], []
+    drawn: dict[str, str] = {}  # the figures, as the report shows them
 
     def warn(text: str) -> None:
         warnings.append(text)
@@ -161,7 +162,7 @@ def run_tune(
                 warn(text)
             paper = _judged(request, method, 0, "paper", request.config, rig)
             rows += [row | {"repeat": repeat} for repeat in range(request.repeats) for row in paper]
-            best[method], missing = _write_method_outputs(tune_dir, tuned_studies, method, initial, save_figure)
+            best[method], missing = _write_method_outputs(tune_dir, tuned_studies, method, initial, drawn)
             notes += [missing] if missing else []
         frame = pd.DataFrame(rows)
         frame.to_csv(tune_dir / "comparison.csv", index=False)
@@ -181,11 +182,11 @@ def run_tune(
             BEST_FILES,
         ]
         (tune_dir / "comparison.md").write_text(report.markdown_table(table, lines))
-        save_figure(report.tuned_vs_paper_figure(table, ranked_on), tune_dir / "tuned_vs_paper.png")
+        keep_figure(report.tuned_vs_paper_figure(table, ranked_on), tune_dir / report.TUNED_VS_PAPER_PNG, drawn)
         labels = {m.label: m.value for m in request.methods}
         manifest.update(ranking=ranking, ranked_on=ranked_on, summary_lines=lines,
                         worse_than_config=[labels[label] for label in worse])  # fmt: skip
-    write_report(tune_dir)
+    write_report(tune_dir, drawn)
     return TuneResult(tune_dir, table, ranking, best, ranked_on, lines, studies_frame)
 
 
@@ -254,11 +255,13 @@ def _outcomes(request: TuneRequest, config, method: Method, references, seed: in
 
 
 def _write_method_outputs(
-    tune_dir: Path, studies: list[optuna.Study], method: Method, initial: dict, save_figure
+    tune_dir: Path, studies: list[optuna.Study], method: Method, initial: dict, drawn: dict[str, str]
 ) -> tuple[dict[str, float], str | None]:
     """best_<method>.yaml (the best trial of all repeats), the trials, the history and, with enough completed
     trials, the importances (of the first repeat); returns the best parameters, and why the importances are
-    not drawn (None if they are)."""
+    not drawn (None if they are). The figures are kept in `drawn` for the report."""
+    from pneubend_cli.report.page import keep_figure
+
     chosen_study = min(studies, key=lambda s: s.best_value)
     best = chosen_study.best_trial
     kept = "the config's gains (no trial beat them)" if best.params == initial else f"trial {best.number}"
@@ -269,7 +272,7 @@ def _write_method_outputs(
     )  # fmt: skip
     trials = pd.concat([s.trials_dataframe().assign(repeat=k) for k, s in enumerate(studies)], ignore_index=True)
     trials.to_csv(tune_dir / f"trials_{method.value}.csv", index=False)
-    save_figure(report.history_figure(trials, method.label), tune_dir / f"history_{method.value}.png")
+    keep_figure(report.history_figure(trials, method.label), tune_dir / f"history_{method.value}.png", drawn)
     complete = [t for t in studies[0].trials if t.state == optuna.trial.TrialState.COMPLETE]
     missing = importance_note(method.label, len(complete))
     if not missing:
@@ -280,5 +283,7 @@ def _write_method_outputs(
         pd.DataFrame({"parameter": list(importances), "importance": list(importances.values())}).to_csv(
             tune_dir / f"importance_{method.value}.csv", index=False
         )
-        save_figure(report.importance_figure(importances, method.label), tune_dir / f"importance_{method.value}.png")
+        keep_figure(
+            report.importance_figure(importances, method.label), tune_dir / f"importance_{method.value}.png", drawn
+        )
     return best.params, missing

@@ -15,6 +15,7 @@ give bit for bit the same outcomes on every runner, however they are batched.
 """
 
 import concurrent.futures
+import gc
 import logging
 import multiprocessing
 import os
@@ -249,12 +250,14 @@ class DaskRunner(_ClosingRunner):
         except (TimeoutError, OSError):
             pass  # a scheduler already gone: nothing is left to close
         finally:
+            gc.collect()  # a gather the lost cluster left unfinished reports itself when collected: while still quiet
             for name, level in self._log_levels.items():
                 logging.getLogger(name).setLevel(level)
 
 
-# Dask's loggers that print on their own (each has its handler and level), and tornado's under them.
-_DASK_LOGS = ("distributed", "distributed.client", "tornado")
+# Dask's loggers that print on their own (each has its handler and level), tornado's under them, and asyncio's,
+# which prints a traceback for each of the client's gathers that a lost worker or scheduler ended unheard.
+_DASK_LOGS = ("distributed", "distributed.client", "tornado", "asyncio")
 _ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
 
 

@@ -12,6 +12,7 @@ _SOURCES = {
     "AxisLabels": "style",
     "Trace": "style",
     "figure_title": "tracking",
+    "compare_figure_name": "tracking",
     "save_figure": "style",
     "Identification": "kinds",
     "write_identify_figures": "kinds",

@@ -9,6 +9,7 @@ from pneubend_cli.analysis.robustness import BASELINES, METRICS, paired_ratios
 from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, user_text
 
 PANEL_HEIGHT_IN = 1.6
+SPREAD_PNG, RATIOS_PNG = "metrics_by_method.png", "rmse_ratios.png"  # the files robust saves them as
 
 
 def spread_figure(samples: pd.DataFrame, labels: dict[str, str]) -> Figure:

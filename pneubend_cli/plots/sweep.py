@@ -8,6 +8,11 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.plots.style import COLUMN_WIDTH_IN, METHOD_COLORS, STYLE, legend_above, user_text
 
 
+def sweep_figure_name(setting: str) -> str:
+    """The file a sweep saves the figure of `setting` as."""
+    return f"rmse_vs_{setting.replace('.', '_')}.png"
+
+
 def sweep_figure(summary: pd.DataFrame, setting: str) -> Figure:
     """With several swept settings, each point is the mean over the others (the marginal mean)."""
     references = list(dict.fromkeys(summary["reference"]))

@@ -22,6 +22,11 @@ from pneubend_cli.plots.style import (
 )
 
 
+def compare_figure_name(kind: str, reference: str) -> str:
+    """The file a compare saves its `kind` figure of `reference` as."""
+    return f"{kind}_{reference}.png"
+
+
 def figure_title(reference: str, traces: Sequence[Trace]) -> str:
     """The title of a run's figures: ``"2DoF, short_30s"`` for one method's run, the reference alone when
     several methods share the figure (their legend names them). `run`, `compare`, `plot` and the API's

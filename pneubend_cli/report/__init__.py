@@ -9,7 +9,7 @@ How it is built, so that a new kind of directory is one small module:
 - `common` reads a directory's files with clear errors and builds what kinds share: the
   metric table beside the paper's published values (`metric_table`), the resolved
   config (`config_section`) and the provenance from the manifest (`provenance_section`).
-- A kind is a function `<kind>_report(directory, manifest) -> Report` in its own module
+- A kind is a function `<kind>_report(directory, manifest, drawn) -> Report` in its own module
   `report/<kind>.py` (`compare`, `sweep`, `tune`, `robust`, `imported`), named in `KINDS`
   after the manifest's `kind` and imported only when its page is built (a robust report's
   statistics load nothing for a compare's page). It reads its tables from
@@ -17,7 +17,7 @@ How it is built, so that a new kind of directory is one small module:
   (`pneubend_cli.plots`), which build figures from saved data.
 
 To add a kind (identify, say): write `report/<kind>.py` with its
-`<kind>_report(directory, manifest)`, put `"kind": "<kind>"` in the directory's
+`<kind>_report(directory, manifest, drawn)`, put `"kind": "<kind>"` in the directory's
 manifest, add it to `KINDS`, and call `write_report(directory)` when the command's work
 has completed.
 
@@ -39,11 +39,11 @@ REPORT_NAME = "report.html"
 KINDS = ("compare", "sweep", "tune", "robust", "imported")
 
 
-def write_report(directory: Path, figures: dict[tuple[str, str], str] | None = None) -> Path:
+def write_report(directory: Path, drawn: dict[str, str] | None = None) -> Path:
     """Build `directory/report.html` from the directory's saved files; returns its path.
 
-    `figures`: a compare's figures as SVG by (reference, kind), drawn by the compare from the same files just
-    before (`compare_report` draws them so when they are not given), so that no figure is drawn twice.
+    `drawn`: the figures the command just drew from the same data, as SVG by the file name it saved them under
+    (`page.keep_figure`); the page draws the others itself, so no figure is drawn twice.
     """
     manifest = read_manifest(directory, "a compare, sweep, tune, robust or imported directory")
     kind = directory_kind(manifest)
@@ -59,7 +59,7 @@ def write_report(directory: Path, figures: dict[tuple[str, str], str] | None = N
     path = directory / REPORT_NAME
     with signals_held():  # a command's report follows its recorded ending: a stop signal waits for the page
         build = getattr(importlib.import_module(f"{__name__}.{kind}"), f"{kind}_report")
-        page = render(build(directory, manifest) if figures is None else build(directory, manifest, figures))
+        page = render(build(directory, manifest, drawn or {}))
         replace_output(path, page.encode("utf-8"))  # a reader never sees half a page; never written through a link
     return path
 

@@ -11,7 +11,7 @@ from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.core.limits import FIGURE_MAX_POINTS
 from pneubend_cli.plots.kinds import trace_figure
 from pneubend_cli.plots.saved import tracking_traces
-from pneubend_cli.plots.tracking import figure_title
+from pneubend_cli.plots.tracking import compare_figure_name, figure_title
 from pneubend_cli.report.common import (
     METHOD_COLUMN,
     METRIC_FIELDS,
@@ -31,9 +31,9 @@ FIGURES = {
 }
 
 
-def compare_report(directory: Path, manifest: dict, figures: dict[tuple[str, str], str] | None = None) -> Report:
-    """The page of a compare directory; `figures` (SVG by reference and kind) are those the compare drew, else
-    they are drawn here as the compare draws them: from each log's envelope, titled and laid out alike."""
+def compare_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
+    """The page of a compare directory; the figures are those the compare `drawn`, else drawn here as the compare
+    draws them: from each log's envelope, titled and laid out alike."""
     summary_path = directory / "summary.csv"
     summary = read_table(summary_path, numbers=METRIC_FIELDS, texts=("reference",), choices=METHOD_COLUMN)
     tables = []
@@ -49,7 +49,7 @@ def compare_report(directory: Path, manifest: dict, figures: dict[tuple[str, str
                 f"Figures: reference {reference}",
                 [Figure(caption, svg) for caption, svg in zip(FIGURES.values(), svgs)],
             )
-            for reference, svgs in _figures(directory, figures).items()
+            for reference, svgs in _figures(directory, list(dict.fromkeys(summary["reference"])), drawn).items()
         ]
     )
     methods = list(dict.fromkeys(summary["method"]))
@@ -82,11 +82,11 @@ def compare_report(directory: Path, manifest: dict, figures: dict[tuple[str, str
     )
 
 
-def _figures(directory: Path, drawn: dict[tuple[str, str], str] | None) -> dict[str, list[str]]:
+def _figures(directory: Path, references: list[str], drawn: dict[str, str]) -> dict[str, list[str]]:
     """Each reference's figures (SVG, in the order of FIGURES): those `drawn`, else drawn from the saved logs."""
-    if drawn is not None:
-        references = dict.fromkeys(reference for reference, _ in drawn)
-        return {reference: [drawn[reference, kind] for kind in FIGURES] for reference in references}
+    names = {reference: [compare_figure_name(kind, reference) for kind in FIGURES] for reference in references}
+    if all(name in drawn for kept in names.values() for name in kept):
+        return {reference: [drawn[name] for name in kept] for reference, kept in names.items()}
     return {
         reference: [svg_figure(trace_figure(kind, traces, figure_title(reference, traces))) for kind in FIGURES]
         for reference, traces in tracking_traces(directory, list(FIGURES), FIGURE_MAX_POINTS).items()

@@ -20,7 +20,7 @@ NOTE = (
 )
 
 
-def imported_report(directory: Path, manifest: dict) -> Report:
+def imported_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
     summary_path = directory / "summary.csv"
     summary = read_table(summary_path, numbers=(*METRIC_FIELDS, "sample_rate_hz", "rows"), texts=("label", "source"))
     metrics = [TrackingMetrics(*(None if row[f] != row[f] else float(row[f]) for f in METRIC_FIELDS))

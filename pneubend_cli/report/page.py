@@ -11,8 +11,9 @@ style sheet is in the page (no fetched CSS, scripts or fonts) and has print rule
 import html
 import io
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -103,6 +104,24 @@ def svg_figure(fig: "MplFigure") -> str:
     plt.close(fig)
     text = buffer.getvalue()
     return text[text.index("<svg") :]
+
+
+def keep_figure(fig: "MplFigure", path: Path, drawn: dict[str, str]) -> Path:
+    """Save the figure at `path` and keep it in `drawn`, by file name, as the report's SVG; release it.
+
+    A command draws each figure once: the file it saves and the figure its report shows. The SVG is drawn first,
+    from the fresh figure, so it is the one `pneubend report` draws again from the saved files (a figure laid out
+    for the file's resolution first can end a rounding apart).
+    """
+    from pneubend_cli.plots.style import save_figure
+
+    drawn[path.name] = svg_figure(fig)
+    return save_figure(fig, path)
+
+
+def drawn_svg(drawn: dict[str, str], name: str, draw: "Callable[[], MplFigure]") -> str:
+    """The SVG of the figure a command saved as `name`: the one it kept in `drawn`, else `draw()`n now."""
+    return drawn[name] if name in drawn else svg_figure(draw())
 
 
 def render(report: Report) -> str:

@@ -5,6 +5,7 @@ Reads summary.csv, ratios.csv and samples.csv (as `robust` wrote them), nominal_
 manifest.json (the variation and the seed).
 """
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +27,12 @@ from pneubend_cli.report.page import (
     Report,
     Section,
     Table,
-    svg_figure,
+    drawn_svg,
 )
 
 
-def robust_report(directory: Path, manifest: dict) -> Report:
-    from pneubend_cli.plots.robust import ratio_figure, spread_figure
+def robust_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
+    from pneubend_cli.plots.robust import RATIOS_PNG, SPREAD_PNG, ratio_figure, spread_figure
 
     summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate", "tied"),
                          texts=("reference",), choices=METHOD_COLUMN, other_numbers=True)  # fmt: skip
@@ -44,11 +45,13 @@ def robust_report(directory: Path, manifest: dict) -> Report:
     figures = []
     wide = samples["reference"].nunique() > 1  # a column of panels per reference
     if (samples["status"] == "completed").any():
-        figures.append(Figure("RMSE, Var and max |e| over the sampled plants, one violin per method.",
-                              svg_figure(spread_figure(samples, labels)), wide=wide))  # fmt: skip
+        spread = drawn_svg(drawn, SPREAD_PNG, partial(spread_figure, samples, labels))
+        figures.append(Figure("RMSE, Var and max |e| over the sampled plants, one violin per method.", spread,
+                              wide=wide))  # fmt: skip
         if any(b in set(samples["method"]) for b in BASELINES):
             figures.append(Figure("Per-plant RMSE ratio of each method to each baseline; 1 is no change.",
-                                  svg_figure(ratio_figure(samples, labels)), wide=wide))  # fmt: skip
+                                  drawn_svg(drawn, RATIOS_PNG, partial(ratio_figure, samples, labels)),
+                                  wide=wide))  # fmt: skip
     variations = manifest.get("variations") or {}
     facts = Facts(
         [

@@ -6,6 +6,7 @@ swept settings and their values) and first_point_config.yaml. A sweep in which e
 diverged completed too (every point has a result): its page lists the diverged runs.
 """
 
+from functools import partial
 from pathlib import Path
 
 from pneubend_cli.analysis.metrics import METRIC_LABELS
@@ -13,7 +14,7 @@ from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.core.errors import InputError
-from pneubend_cli.plots.sweep import sweep_figure
+from pneubend_cli.plots.sweep import sweep_figure, sweep_figure_name
 from pneubend_cli.report.common import (
     METHOD_COLUMN,
     METRIC_FIELDS,
@@ -23,10 +24,10 @@ from pneubend_cli.report.common import (
     metrics_of,
     provenance_section,
 )
-from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
+from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, drawn_svg
 
 
-def sweep_report(directory: Path, manifest: dict) -> Report:
+def sweep_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
     axes = manifest.get("axes")
     if not isinstance(axes, dict) or not axes:
         raise InputError(f"{directory / 'manifest.json'}: 'axes' (the swept settings and their values) missing")
@@ -70,7 +71,7 @@ def sweep_report(directory: Path, manifest: dict) -> Report:
             Figure(
                 f"RMSE against {path}, one line per method, one panel per reference"
                 + ("; each point the mean over the other settings." if len(axes) > 1 else "."),
-                svg_figure(sweep_figure(summary, path)),
+                drawn_svg(drawn, sweep_figure_name(path), partial(sweep_figure, summary, path)),
                 wide=wide,
             )
             for path in axes

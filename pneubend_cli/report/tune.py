@@ -7,6 +7,7 @@ study's trials and wall time), trials_<method>.csv and importance_<method>.csv (
 studies as tune saved them), config.yaml and manifest.json (its budget, warnings and ranking lines).
 """
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -17,14 +18,14 @@ from pneubend_cli.analysis.tables import format_value
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.csv_columns import read_table
 from pneubend_cli.report.common import METHOD_COLUMN, config_section, provenance_section
-from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, svg_figure
+from pneubend_cli.report.page import Cell, Collapsible, Facts, Figure, Paragraph, Report, Section, Table, drawn_svg
 
 METRICS = {"rmse_deg": "RMSE [deg]", "var_deg2": "Var [deg^2]", "max_abs_e_deg": "max |e| [deg]"}
 # Optuna's trial states, as its trials table names them (not imported: a report needs no optimiser).
 TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING", "WAITING")
 
 
-def tune_report(directory: Path, manifest: dict) -> Report:
+def tune_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
     from pneubend_cli.tuning import report as figures
 
     path = directory / "comparison.csv"
@@ -39,14 +40,16 @@ def tune_report(directory: Path, manifest: dict) -> Report:
     for method in methods:
         trials = read_table(directory / f"trials_{method.value}.csv", numbers=("number", "value"),
                             choices={"state": TRIAL_STATES})  # fmt: skip
+        history = drawn_svg(drawn, f"history_{method.value}.png", partial(figures.history_figure, trials, method.label))
         blocks = [Figure(f"{method.label}: every trial's objective and each repeat's best so far; trial 0 is the "
-                         "config's gains.", svg_figure(figures.history_figure(trials, method.label)))]  # fmt: skip
+                         "config's gains.", history)]  # fmt: skip
         importance_path = directory / f"importance_{method.value}.csv"
         if importance_path.is_file():
             importance = read_table(importance_path, numbers=("importance",), texts=("parameter",))
             importances = dict(zip(importance["parameter"], importance["importance"]))
             blocks.append(Figure(f"{method.label}: parameter importances.",
-                                 svg_figure(figures.importance_figure(importances, method.label))))  # fmt: skip
+                                 drawn_svg(drawn, f"importance_{method.value}.png",
+                                           partial(figures.importance_figure, importances, method.label))))  # fmt: skip
         optimisation.append(Section(f"Optimisation: {method.label}", blocks))
     budget = manifest.get("budget") or {}
     facts = Facts(
@@ -78,7 +81,9 @@ def tune_report(directory: Path, manifest: dict) -> Report:
                     Figure(
                         f"Mean RMSE on {figures.SET_NAMES[ranked_on]}: paper gains (hatched) and tuned, with the "
                         "interval across repeats.",
-                        svg_figure(figures.tuned_vs_paper_figure(table, ranked_on)),
+                        drawn_svg(
+                            drawn, figures.TUNED_VS_PAPER_PNG, partial(figures.tuned_vs_paper_figure, table, ranked_on)
+                        ),
                     ),
                 ],
             ),  # fmt: skip

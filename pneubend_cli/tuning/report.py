@@ -51,6 +51,7 @@ UNITS = (
     f"with the {CONFIDENCE:.0%} t interval across repeats in brackets (the paper's gains: one evaluation)"
 )
 SET_NAMES = {"test": "the held-out references", "train": "the training references"}
+TUNED_VS_PAPER_PNG = "tuned_vs_paper.png"
 
 
 def repeat_means(rows: pd.DataFrame) -> pd.DataFrame:
