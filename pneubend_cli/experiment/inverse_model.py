@@ -14,8 +14,12 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.version import package_version
+from pneubend_cli.experiment.identify import identify_on_backend
+from pneubend_cli.identification.inverse import configured_model
+from pneubend_cli.identification.modelfile import MODEL_FILE
 
 CACHE_DIR = "model_cache"
 
@@ -25,8 +29,6 @@ def ready_inverse_model(
 ) -> ExperimentConfig:
     """`config` with a checked inverse model: its file, or (writing under `out_dir`) the twin's cached or newly
     identified model; a missing or unusable file is named before anything runs."""
-    from pneubend_cli.identification.inverse import configured_model
-
     if out_dir is not None:
         config = with_inverse_model(config, out_dir, tell)
     configured_model(config)
@@ -35,8 +37,6 @@ def ready_inverse_model(
 
 def with_inverse_model(config: ExperimentConfig, out_dir: Path, tell: Callable[[str], None]) -> ExperimentConfig:
     """`config` with `controller.inverse_model.path` set: as given, or the cached or newly identified twin model."""
-    from pneubend_cli.identification.modelfile import MODEL_FILE
-
     if config.controller.inverse_model.path is not None:
         return config
     cached = out_dir / CACHE_DIR / identification_key(config)
@@ -72,9 +72,6 @@ def identification_key(config: ExperimentConfig) -> str:
 
 def _identify_into(config: ExperimentConfig, cached: Path) -> None:
     """Identify the twin into a scratch directory, moved to `cached` only once complete."""
-    from pneubend_cli.backends.factory import make_backend
-    from pneubend_cli.experiment.identify import identify_on_backend
-
     scratch = cached.with_name(cached.name + ".partial")
     shutil.rmtree(scratch, ignore_errors=True)
     scratch.mkdir(parents=True)

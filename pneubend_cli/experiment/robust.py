@@ -26,13 +26,17 @@ import pandas as pd
 from pneubend_cli.analysis.robustness import ratio_table, summary_table, undefined_medians
 from pneubend_cli.config.controller import INVERSE_METHODS, PAPER_METHODS, Method
 from pneubend_cli.config.experiment import ExperimentConfig
+from pneubend_cli.core.endings import recorded
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import Outcome, evaluation_task
 from pneubend_cli.experiment.variation import PlantSample, Variation, check_variations, sample_plants
 from pneubend_cli.experiment.workers import Runner
 from pneubend_cli.identification.inverse import configured_model, feedforward_pressure_kpa
 from pneubend_cli.references.resolve import build_reference, select_references
+from pneubend_cli.report import write_report
+from pneubend_cli.report.page import keep_figure
 
 # More samples than this is refused (about an hour for the five methods on two cores).
 MAX_SAMPLES = 20_000
@@ -119,12 +123,9 @@ def run_robust(plan: RobustPlan, runner: Runner, out_dir: Path, progress_factory
     However it ends other than completed, it writes the samples that finished to
     partial_samples.csv (never samples.csv) and a manifest that says how it ended.
     """
+    # scipy.stats and matplotlib (about 1.3 s): only once the plan is made and the runs start
     from pneubend_cli.analysis.robustness import markdown_summary
-    from pneubend_cli.core.endings import recorded
-    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
     from pneubend_cli.plots.robust import RATIOS_PNG, SPREAD_PNG, ratio_figure, spread_figure
-    from pneubend_cli.report import write_report
-    from pneubend_cli.report.page import keep_figure
 
     write_resolved_config(out_dir / "nominal_config.yaml", plan.nominal)
     manifest = {

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pneubend_cli import plots
 from pneubend_cli.analysis.metrics import (
     ABS_AVE_DEFINITION,
     RunningMetrics,
@@ -323,8 +324,6 @@ def metrics_document(metrics: TrackingMetrics, skip_s: float = 0.0) -> dict:
 
 def write_run_figures(result: RunOutcome) -> None:
     """A run's figures (RUN_FIGURES), drawn from its saved log."""
-    from pneubend_cli import plots
-
     trace = plots.Trace(result.method.label, result.method.label, result.read_log())
     title = plots.figure_title(result.reference, [trace])
     plots.write_trace_figures([trace], RUN_FIGURES, result.run_dir, title=title)

@@ -28,13 +28,17 @@ from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, load_config, override_path
 from pneubend_cli.config.yaml_files import parse_yaml
+from pneubend_cli.core.endings import recorded
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task, max_threads
 from pneubend_cli.experiment.workers import Runner, ThreadRunner
 from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import build_reference, select_references
+from pneubend_cli.report import write_report
+from pneubend_cli.report.page import keep_figure
 
 # Runs per compiled batch and thread: large enough to amortise a call, small enough
 # that progress and Ctrl-C are seen every few tenths of a second.
@@ -264,11 +268,7 @@ def run_sweep(
     Returns (summary, failed). Interrupted, it writes what finished to
     partial_summary.csv (never summary.csv) and a manifest that says so.
     """
-    from pneubend_cli.core.endings import recorded
-    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.plots.sweep import sweep_figure, sweep_figure_name
-    from pneubend_cli.report import write_report
-    from pneubend_cli.report.page import keep_figure
+    from pneubend_cli.plots.sweep import sweep_figure, sweep_figure_name  # matplotlib: only once the runs are done
 
     write_resolved_config(sweep_dir / "first_point_config.yaml", first)
     manifest = {

@@ -30,10 +30,14 @@ import pandas as pd
 from pneubend_cli.analysis.metrics import settling_ticks
 from pneubend_cli.backends.base import Backend
 from pneubend_cli.config.controller import Method
+from pneubend_cli.core.endings import recorded
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import evaluate, evaluation_task
 from pneubend_cli.experiment.variation import PlantSample, default_variations, sample_plants
+from pneubend_cli.report import write_report
+from pneubend_cli.report.page import keep_figure
 from pneubend_cli.tuning import report
 from pneubend_cli.tuning.objective import objective_name
 from pneubend_cli.tuning.repeats import repeat_seeds
@@ -78,10 +82,6 @@ def run_tune(
     """Tune every method of `request`: on the twin's evaluation path, or with `rig` (the opened daq backend)
     on the rig, one trial at a time (`rig.py`). `on_trial(method, repeat, objective, trial, best)` is told
     every ended trial (repeat None with one repeat), `note` each warning as it arises."""
-    from pneubend_cli.core.endings import recorded
-    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.report import write_report
-    from pneubend_cli.report.page import keep_figure
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(request.storage, tune_dir)
@@ -260,7 +260,6 @@ def _write_method_outputs(
     """best_<method>.yaml (the best trial of all repeats), the trials, the history and, with enough completed
     trials, the importances (of the first repeat); returns the best parameters, and why the importances are
     not drawn (None if they are). The figures are kept in `drawn` for the report."""
-    from pneubend_cli.report.page import keep_figure
 
     chosen_study = min(studies, key=lambda s: s.best_value)
     best = chosen_study.best_trial

@@ -96,7 +96,7 @@ def svg_figure(fig: "MplFigure") -> str:
     """The figure as an <svg> element (no XML prolog) and release it. Dated nothing: the page is reproducible."""
     import matplotlib.pyplot as plt  # a page of tables alone loads no plotting library
 
-    from pneubend_cli.plots.style import STYLE
+    from pneubend_cli.plots.style import STYLE  # matplotlib's too
 
     buffer = io.StringIO()
     with plt.rc_context({**STYLE, **SVG_STYLE}):
@@ -113,7 +113,7 @@ def keep_figure(fig: "MplFigure", path: Path, drawn: dict[str, str]) -> Path:
     from the fresh figure, so it is the one `pneubend report` draws again from the saved files (a figure laid out
     for the file's resolution first can end a rounding apart).
     """
-    from pneubend_cli.plots.style import save_figure
+    from pneubend_cli.plots.style import save_figure  # matplotlib: only a page with figures loads it
 
     drawn[path.name] = svg_figure(fig)
     return save_figure(fig, path)

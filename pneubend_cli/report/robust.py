@@ -32,6 +32,7 @@ from pneubend_cli.report.page import (
 
 
 def robust_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
+    # scipy.stats and matplotlib: loaded for this kind's page alone
     from pneubend_cli.plots.robust import RATIOS_PNG, SPREAD_PNG, ratio_figure, spread_figure
 
     summary = read_table(directory / "summary.csv", numbers=("samples", "failed", "win_rate", "tied"),

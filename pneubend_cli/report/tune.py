@@ -26,7 +26,7 @@ TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING", "WAITING")
 
 
 def tune_report(directory: Path, manifest: dict, drawn: dict[str, str]) -> Report:
-    from pneubend_cli.tuning import report as figures
+    from pneubend_cli.tuning import report as figures  # optuna and matplotlib: this kind's page alone
 
     path = directory / "comparison.csv"
     rows = read_table(path, numbers=[*METRICS, "repeat"], texts=("reference",),

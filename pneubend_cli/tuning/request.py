@@ -11,6 +11,7 @@ import optuna
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import timestamp
 from pneubend_cli.references.resolve import Reference, build_reference, select_references
 from pneubend_cli.tuning.space import check_paths, with_parameters
 from pneubend_cli.tuning.study import Budget, open_storage
@@ -82,7 +83,7 @@ def prepare_request(
         raise InputError(f"--repeats {repeats}: expected 1..{REPEATS_MAX}")
     if seed is not None and seed < 0:
         raise InputError(f"--seed {seed}: expected a non-negative integer")
-    name = _default_study_name() if study is None else study
+    name = timestamp() if study is None else study
     if not STUDY_NAME.match(name):
         raise InputError(f"--study {name!r}: expected 1-100 letters, digits, '_', '.' or '-'")
     check_search_space(config, methods)
@@ -229,9 +230,3 @@ def _check_held_out(train: list[Reference], test: list[Reference], named: bool) 
 def _sampled(config: ExperimentConfig, references, base_dir: Path) -> list[Reference]:
     dt_s, theta_max_deg = config.controller.dt_s, config.controller.tuner.theta_max_deg
     return [build_reference(r, dt_s, theta_max_deg, base_dir) for r in references]
-
-
-def _default_study_name() -> str:
-    from pneubend_cli.core.rundir import timestamp
-
-    return timestamp()

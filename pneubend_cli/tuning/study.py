@@ -41,6 +41,7 @@ from typing import NamedTuple
 import numpy as np
 import optuna
 import sqlalchemy.exc
+from optuna.storages.journal import JournalFileBackend, JournalStorage
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
@@ -82,8 +83,6 @@ def open_storage(url: str | None, out_dir: Path) -> optuna.storages.BaseStorage 
     if url is None:
         return sqlite_storage(out_dir / STUDY_FILE)
     if url.startswith("journal:"):
-        from optuna.storages.journal import JournalFileBackend, JournalStorage
-
         named = url.removeprefix("journal:")
         path = Path(named)
         if not named.strip() or path.is_dir():
