@@ -1,6 +1,5 @@
 """A trial's parameters as config: apply them to a validated config, write them as a fragment `run` accepts."""
 
-import copy
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +37,7 @@ def config_values(config: ExperimentConfig, parameters: list[SearchParameter]) -
 
 def with_parameters(config: ExperimentConfig, values: dict[str, float]) -> ExperimentConfig:
     """`config` with its controller settings at `values` (dotted paths), validated like the file."""
-    raw = copy.deepcopy(config.controller.model_dump(by_alias=True))
+    raw = config.controller.model_dump(by_alias=True)  # a fresh mapping, changed in place
     for path, value in values.items():
         *sections, key = path.split(".")[1:]
         node = raw
