@@ -51,6 +51,21 @@ def test_grid_is_the_cartesian_product_of_points_references_and_methods():
     assert {t.point for t in tasks} == {(d, k) for d in (0.6, 0.8) for k in (0.1, 0.2, 0.3)}
 
 
+def test_a_sweep_reads_its_config_and_plant_fragment_once_for_all_its_points(tmp_path, monkeypatch):
+    from pneubend_cli.config import yaml_files
+
+    fragment = tmp_path / "plant.yaml"
+    fragment.write_text("plant:\n  mechanics:\n    natural_frequency_hz: 4.0\n")
+    reads = []
+    real_read_text = yaml_files.read_text
+    monkeypatch.setattr(yaml_files, "read_text", lambda path, *a: reads.append(path) or real_read_text(path, *a))
+    axes = [parse_axis("plant.mechanics.damping_ratio=0.6,0.7,0.8,0.9")]
+    _, tasks = sweep_tasks(PAPER_CONFIG, [], [fragment], axes, [Method.PID], ["short_30s"], 0)
+    assert sorted(map(str, reads)) == sorted([str(PAPER_CONFIG), str(fragment)])
+    assert {t.evaluation.plant.mechanics.natural_frequency_rad_s for t in tasks} == {2 * np.pi * 4.0}
+    assert sorted(t.evaluation.plant.mechanics.damping_ratio for t in tasks) == [0.6, 0.7, 0.8, 0.9]
+
+
 def test_parallel_results_equal_serial_results():
     axes = [parse_axis("plant.mechanics.damping_ratio=0.6,0.9")]
     _, tasks = sweep_tasks(PAPER_CONFIG, [], [], axes, [Method.PID, Method.FB_ADAPTIVE], ["short_30s"], 3)

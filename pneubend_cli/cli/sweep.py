@@ -21,6 +21,7 @@ from pneubend_cli.cli.app import (
     reported_errors,
 )
 from pneubend_cli.config.controller import PAPER_METHODS, Method
+from pneubend_cli.config.yaml_files import read_once
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.rundir import new_run_dir, timestamp
 from pneubend_cli.core.sizes import check_study_runs
@@ -68,11 +69,12 @@ def sweep(
             raise InputError("--jobs sets this machine's threads; with --scheduler the cluster's workers run the tasks")
         jobs = check_jobs(default_jobs() if jobs is None else jobs)
         fixed = fixed or []
-        points, references, runs = sweep_size(config_path, fixed, plant or [], axes, methods, reference)
+        read = read_once()  # the config and its fragments, read once for the sweep's every point
+        points, references, runs = sweep_size(config_path, fixed, plant or [], axes, methods, reference, read)
         typer.echo(f"sweep: {points} points x {references} references x {len(methods)} methods = {runs} runs", err=True)
         check_study_runs(runs, yes, "sweep")
         # Every point is validated here, before any directory is made.
-        first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, reference, seed)
+        first, tasks = sweep_tasks(config_path, fixed, plant or [], axes, methods, reference, seed, read)
         runner = DaskRunner(scheduler) if scheduler else None
         sweep_dir = new_run_dir(out, f"{timestamp()}_sweep")
     progress = CommandProgress()

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 from pydantic import ValidationError
 
 from pneubend_cli.config.experiment import ExperimentConfig
-from pneubend_cli.config.yaml_files import YamlDocument, parse_yaml, read_yaml
+from pneubend_cli.config.yaml_files import YamlDocument, YamlReader, parse_yaml, read_yaml
 from pneubend_cli.core.errors import InputError, printable
 from pneubend_cli.core.models import FieldsError
 
@@ -47,6 +47,7 @@ def load_config(
     options: Sequence[OptionValue] = (),
     params_files: Sequence[Path] = (),
     source: str = "config mapping",
+    read: YamlReader = read_yaml,
 ) -> ExperimentConfig:
     """Read (a file) or take (a mapping, as a YAML file reads, named `source` in errors), layer and validate a config.
 
@@ -54,16 +55,17 @@ def load_config(
     `plant_fit.yaml` that `identify` writes) is merged over the config's plant section,
     key by key; then each settings file (`--params`, such as the `best_<method>.yaml` that
     `tune` writes: nested sections, or dotted paths as keys), then the `--set` overrides and
-    the options are applied, in that order. A mapping given is not modified.
+    the options are applied, in that order. A mapping given is not modified. `read` reads the YAML files
+    (`yaml_files.read_once` for a study that loads many points over the same files).
     """
     if isinstance(config, dict):
         raw, path, layers = copy.deepcopy(config), Path(source), [_Layer(source, {})]
     else:
         path = Path(config)
-        document = read_yaml(path, "config")
+        document = read(path, "config")
         raw, layers = _top_mapping(path, document.data), [_Layer(str(path), document.key_lines)]
     for fragment_path in plant_fragments:
-        fragment_doc = read_yaml(fragment_path, "plant fragment")
+        fragment_doc = read(fragment_path, "plant fragment")
         fragment = _top_mapping(fragment_path, fragment_doc.data)
         unexpected = sorted(set(fragment) - {"plant", FRAGMENT_UNITS_KEY})
         if unexpected or "plant" not in fragment:
@@ -75,7 +77,7 @@ def load_config(
         layers.append(_Layer(str(fragment_path), fragment_doc.key_lines))
     params_leaves = []
     for params_path in params_files:
-        params_doc = read_yaml(params_path, "--params file")
+        params_doc = read(params_path, "--params file")
         params = _top_mapping(params_path, params_doc.data)
         if not params:
             raise InputError(f"{params_path}: no settings in the --params file")

@@ -25,6 +25,7 @@ Parsing also gives the line of every key, by its path, for error messages.
 
 import copy
 import functools
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -54,6 +55,22 @@ class YamlDocument(NamedTuple):
 def read_yaml(path: Path, what: str) -> YamlDocument:
     """Read and parse one YAML file, a `what` ("config", "plant fragment") for messages."""
     return parse_yaml(read_text(path, what, MAX_YAML_BYTES), str(path))
+
+
+YamlReader = Callable[[Path, str], YamlDocument]
+
+
+def read_once() -> YamlReader:
+    """A `read_yaml` that reads each file once and then gives a fresh copy of its document: a study that
+    layers each of its points over one config (a sweep) reads its files as they were when it started."""
+    texts: dict[Path, str] = {}
+
+    def read(path: Path, what: str) -> YamlDocument:
+        if path not in texts:
+            texts[path] = read_text(path, what, MAX_YAML_BYTES)
+        return parse_yaml(texts[path], str(path))
+
+    return read
 
 
 def parse_yaml(text: str, source: str) -> YamlDocument:

@@ -27,7 +27,7 @@ from pneubend_cli.analysis.metrics import TrackingMetrics
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, load_config, override_path
-from pneubend_cli.config.yaml_files import parse_yaml
+from pneubend_cli.config.yaml_files import YamlReader, parse_yaml, read_once, read_yaml
 from pneubend_cli.core.endings import recorded
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
@@ -105,8 +105,10 @@ def sweep_size(
     axes: list[SweepAxis],
     methods: list[Method],
     reference_choices: list[str] | None,
+    read: YamlReader = read_yaml,
 ) -> tuple[int, int, int]:
-    """(points, references, runs) of the grid, from the base config alone, before any point is validated."""
+    """(points, references, runs) of the grid, from the base config alone, before any point is validated;
+    `read` reads the YAML files (as `sweep_tasks`: pass both one `read_once`, and the files are read once)."""
     paths = [a.path for a in axes]
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
@@ -114,7 +116,7 @@ def sweep_size(
         path = override_path(setting)
         if path in paths:
             raise InputError(f"--fix {setting!r}: {path} is also swept by --set; give it once")
-    base = load_config(config_path, fixed, plant_fragments)
+    base = load_config(config_path, fixed, plant_fragments, read=read)
     references = select_references(base.references, config_path.resolve().parent, reference_choices)
     points = math.prod(len(a.values) for a in axes)
     return points, len(references), points * len(references) * len(methods)
@@ -128,8 +130,12 @@ def sweep_tasks(
     methods: list[Method],
     reference_choices: list[str] | None,
     seed: int | None,
+    read: YamlReader | None = None,
 ) -> tuple[ExperimentConfig, list[SweepTask]]:
     """Validate every point (so a bad value fails before anything runs) and list the runs.
+
+    The config and its fragments are read once (`read`, a `read_once` by default) and each point is layered
+    over that document: an edit to a file while the points are validated changes none of them.
 
     Two points whose configs are the same once validated (`seed=1,1`, or `0.1` and `1e-1`,
     which YAML reads as text and validation as 0.1) are refused: each would run twice.
@@ -139,6 +145,7 @@ def sweep_tasks(
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
     base_dir = config_path.resolve().parent
+    read = read or read_once()
     tasks = []
     first: ExperimentConfig | None = None
     settings_of: dict[str, str] = {}  # a point's validated config: its settings as given
@@ -148,7 +155,7 @@ def sweep_tasks(
         try:
             # --seed is validated as the config's `seed` field is (a negative seed is bad input).
             options = [OptionValue("--seed", "seed", seed)] if seed is not None else []
-            config = load_config(config_path, overrides, plant_fragments, options)
+            config = load_config(config_path, overrides, plant_fragments, options, read=read)
             if config.backend != "sim":
                 raise InputError("sweep runs on the sim backend only; set backend: sim")
             validated = config.model_dump_json()
