@@ -381,6 +381,48 @@ def test_csv_rows_are_checked_field_by_field(tmp_path, rows, message):
 
 
 @pytest.mark.parametrize(
+    "body, lines",
+    [
+        ("{rows}", None),  # plain numbers: read at C speed
+        ("{rows}\n", None),
+        ("{rows}".replace("\n", "\r\n"), None),
+        ("{rows}\n\n", None),  # a blank line at the end: read line by line
+        ("\n{rows}", [3]),  # a blank line first: every row's line one further down
+        ("{rows}".replace(",", " , "), None),
+    ],
+    ids=["plain", "newline-at-end", "crlf", "blank-at-end", "blank-first", "spaces"],
+)
+def test_numeric_columns_are_each_cell_as_float_reads_it_on_its_line(tmp_path, body, lines):
+    rng = np.random.default_rng(7)
+    times = np.cumsum(rng.uniform(1e-4, 1.0, 300))
+    angles = rng.normal(0.0, 1.0, 300) * 10.0 ** rng.integers(-300, 300, 300)
+    cells = [(repr(float(t)), f"{a:.17g}" if k % 2 else f"{a:.3e}") for k, (t, a) in enumerate(zip(times, angles))]
+    rows = "\n".join(f"{t},{a}" for t, a in cells)
+    path = write(tmp_path / "x.csv", "t_s,angle_deg\n" + body.format(rows=rows))
+    columns, line_numbers = read_numeric_columns(path, ["angle_deg", "t_s"], increasing="t_s")
+    assert columns["t_s"].tolist() == [float(t) for t, _ in cells]
+    assert columns["angle_deg"].tolist() == [float(a) for _, a in cells]
+    first = 2 + (lines[0] - 2 if lines else 0)
+    assert line_numbers.tolist() == list(range(first, first + len(cells)))
+
+
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        ("0,1\n0.002,007\n", r"x.csv:3: angle_deg: '007': a whole number with a leading zero"),
+        ("0,1\n0.002,1e999\n", r"x.csv:3: angle_deg='1e999' is not finite"),
+        ("0,1\n0,2\n", r"x.csv:3: t_s=0 is not after the previous 0"),
+        ("0,1\n0.002,1.5 2\n", r"x.csv:3: angle_deg='1.5 2' is not a number"),
+        ("0,1\n0.002,,\n", r"x.csv:3: an extra field"),
+    ],
+    ids=["leading-zero", "overflow", "not-increasing", "space-inside", "empty-cells"],
+)
+def test_plain_looking_rows_that_are_wrong_are_named_at_their_line(tmp_path, rows, message):
+    with pytest.raises(InputError, match=message):
+        read_numeric_columns(write(tmp_path / "x.csv", "t_s,angle_deg\n" + rows), ["t_s", "angle_deg"], "t_s")
+
+
+@pytest.mark.parametrize(
     "row, message",
     [
         ("0.002,1,abc,0,5\n", r"log.csv:3: angle_deg='abc' is not a number"),

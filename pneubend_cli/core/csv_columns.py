@@ -11,6 +11,7 @@ increase and does not.
 import csv
 import io
 import math
+import re
 from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -124,7 +125,8 @@ def read_numeric_columns(
     `increasing` names a column (time) that must rise strictly from row to row;
     `finite=False` lets `nan` and `inf` cells through; `text`, if given, is read instead of `path`.
     """
-    reader = csv.reader(io.StringIO(read_text(path, what) if text is None else text, newline=""))
+    text_read = read_text(path, what) if text is None else text
+    reader = csv.reader(io.StringIO(text_read, newline=""))
     header = _next_row(reader, path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header '{','.join(columns)}'")
@@ -133,6 +135,9 @@ def read_numeric_columns(
     if missing:
         raise InputError(f"{path}:1: missing column(s) {', '.join(missing)}; header is {','.join(header)}")
     positions = {name: header.index(name) for name in columns}
+    plain = _plain_columns(text_read, len(header), positions, increasing, finite)
+    if plain is not None:
+        return plain
     values: dict[str, list[float]] = {name: [] for name in columns}
     lines = []
     while True:
@@ -160,6 +165,39 @@ def read_numeric_columns(
     if len(lines) < 2:
         raise InputError(f"{path}: needs at least two data rows, found {len(lines)}")
     return {name: np.asarray(v) for name, v in values.items()}, np.asarray(lines)
+
+
+# A table whose cells are all plain decimal numbers (as every CSV this package writes is, and most recorded
+# ones): read at C speed, each value as float() reads it. Anything else is read line by line, to say where.
+_PLAIN_TEXT = re.compile(r"[0-9eE.+\-, \t\r\n]*")
+_LEADING_ZERO_CELL = re.compile(r"(?:^|,)[ \t]*[-+]?0[0-9]+[ \t]*(?:,|\r?$)", re.MULTILINE)
+
+
+def _plain_columns(
+    text: str, fields: int, positions: dict[str, int], increasing: str | None, finite: bool
+) -> tuple[dict[str, np.ndarray], np.ndarray] | None:
+    """`read_numeric_columns`' result for a table of plain numbers with no blank, short or long row and every
+    check passed; None when the line-by-line reading must find what is wrong (or what it skips)."""
+    body = text.partition("\n")[2]
+    if not _PLAIN_TEXT.fullmatch(body) or text.count("\r") != text.count("\r\n") or _LEADING_ZERO_CELL.search(body):
+        return None
+    rows = body.split("\n")
+    if rows and not rows[-1]:
+        rows.pop()  # the last line's end
+    if len(rows) < 2 or not all(row.strip(" \t\r,") for row in rows):
+        return None
+    try:
+        table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, ndmin=2)
+    except ValueError:
+        return None
+    if table.shape != (len(rows), fields):
+        return None
+    values = {name: table[:, position] for name, position in positions.items()}
+    if finite and not all(np.isfinite(v).all() for v in values.values()):
+        return None
+    if increasing is not None and not (np.diff(values[increasing]) > 0).all():
+        return None
+    return {name: np.ascontiguousarray(v) for name, v in values.items()}, np.arange(2, len(rows) + 2)
 
 
 def _next_row(reader, path: Path) -> list[str] | None:
