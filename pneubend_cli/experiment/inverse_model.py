@@ -14,10 +14,8 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.core.version import package_version
-from pneubend_cli.experiment.identify import identify_on_backend
 from pneubend_cli.identification.inverse import configured_model
 from pneubend_cli.identification.modelfile import MODEL_FILE
 
@@ -72,6 +70,10 @@ def identification_key(config: ExperimentConfig) -> str:
 
 def _identify_into(config: ExperimentConfig, cached: Path) -> None:
     """Identify the twin into a scratch directory, moved to `cached` only once complete."""
+    # identify's fitting and figures (about 0.6 s to load): only when the twin's model is not cached yet
+    from pneubend_cli.backends.factory import make_backend
+    from pneubend_cli.experiment.identify import identify_on_backend
+
     scratch = cached.with_name(cached.name + ".partial")
     shutil.rmtree(scratch, ignore_errors=True)
     scratch.mkdir(parents=True)
