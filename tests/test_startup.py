@@ -61,15 +61,15 @@ def test_the_light_kind_names_match_the_figures():
     assert not set(IDENTIFY_RUN_KINDS) - set(TRACE_KIND_NAMES) - {"hysteresis", "deadzones", "fit"}
 
 
-def test_a_compare_or_sweep_and_its_page_load_no_statistics_and_the_report_alone_no_figures():
+def test_a_compare_or_sweep_and_its_page_load_no_statistics_nor_fitting_and_the_report_alone_no_figures():
     probe = """
 import json, sys
 import pneubend_cli.report
 drawing = "matplotlib" in sys.modules
 import pneubend_cli.experiment.compare, pneubend_cli.experiment.sweep, pneubend_cli.report.compare
 import pneubend_cli.report.sweep
-print(json.dumps([drawing, "scipy.stats" in sys.modules]))
+print(json.dumps([drawing, [m for m in ("scipy.stats", "scipy.optimize", "scipy.linalg") if m in sys.modules]]))
 """
     done = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout.splitlines()[-1]) == [False, False]
+    assert json.loads(done.stdout.splitlines()[-1]) == [False, []]

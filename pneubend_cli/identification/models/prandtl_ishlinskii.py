@@ -63,7 +63,6 @@ of a few thresholds across the lower input range, each with its NNLS weights.
 import math
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pneubend_cli.config.identify import PlayRadiiConfig
 from pneubend_cli.core.compiled import njit
@@ -246,6 +245,8 @@ class GeneralisedPIModel(HysteresisModel):
 
     @classmethod
     def fit(cls, data: FitData, plays: int = GPI_PLAYS) -> Fitted:
+        from scipy.optimize import least_squares  # ~0.2 s to import: only when a fit runs
+
         u, y, fitted = data.input_values, data.output_values, data.fitted
         run_starts = starts(data.run_starts)
         low, span = float(u[fitted].min()), max(float(np.ptp(u[fitted])), 1e-12)
@@ -287,7 +288,8 @@ class GeneralisedPIModel(HysteresisModel):
             return x[2] + envelope(v, math.exp(x[1])) - target
 
         def jacobian(x: np.ndarray) -> np.ndarray:
-            """Analytic in ln(saturation), offset and weights; a forward difference in the threshold."""
+            """Analytic in ln(saturation), offset and weights; a forward difference in the threshold. The whole
+            Jacobian by forward differences took 7.9 s against 3.4 s for a 14,001-sample fit, to the same model."""
             plays_at = columns(x[0])[fitted]
             v, saturation = plays_at @ x[3:], math.exp(x[1])
             decay = np.exp(-v / saturation)

@@ -33,7 +33,6 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pneubend_cli.config.identify import HysteresisFitConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
@@ -163,6 +162,8 @@ def fit_hysteresis(
 ) -> HysteresisFit:
     """Fit by least squares on the fitted samples of `data` (module docstring). `on_evaluation` runs before
     every model evaluation (a progress bar; a Ctrl-C check, which must raise between compiled calls)."""
+    from scipy.optimize import least_squares  # ~0.2 s to import: only when a fit runs
+
     problem = _Problem(data, config, mechanics)
     start, lower, upper = problem.start_and_bounds()
 
