@@ -17,7 +17,6 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from pneubend_cli.config.plant import HysteresisConfig
 from pneubend_cli.core.errors import InputError
 from pneubend_cli.core.rundir import write_json
 from pneubend_cli.core.text_files import read_json_object
@@ -153,10 +152,8 @@ def load_model(path: Path) -> tuple[HysteresisModel, dict]:
     except ValidationError as exc:
         raise _field_error(path, exc, parameters, "parameters", f"the {family.family} family's parameters") from None
     try:
-        if "hysteresis" in checked:  # the twin's: the plant's own model, as a config's plant section takes it
-            checked["hysteresis"] = HysteresisConfig.model_validate(checked["hysteresis"])
         model = family.from_parameters(checked)
-    except ValidationError as exc:
+    except ValidationError as exc:  # the twin's hysteresis: the plant's own model, as a config's plant section takes it
         raise _field_error(
             path, exc, parameters["hysteresis"], "parameters.hysteresis", "the twin's hysteresis"
         ) from None

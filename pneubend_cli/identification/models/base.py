@@ -10,9 +10,11 @@ numbers are a plain dict (`parameters`, `from_parameters`), so the model file
 """
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, NamedTuple
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
+from pydantic import BaseModel
 
 # Added to the Gram matrix's diagonal, relative to its mean: far below any ridge, enough for Cholesky.
 GRAM_JITTER = 1e-13
@@ -37,7 +39,10 @@ class Fitted(NamedTuple):
     evaluations: int  # model evaluations the fit took (1 for a linear solve)
 
 
+@dataclass(eq=False)
 class HysteresisModel(ABC):
+    """A family's model; its parameters are its dataclass fields taken as arguments."""
+
     family: ClassVar[str]
     description: ClassVar[str]
     has_inverse: ClassVar[bool] = False
@@ -48,13 +53,13 @@ class HysteresisModel(ABC):
     @abstractmethod
     def fit(cls, data: FitData) -> Fitted: ...
 
-    @abstractmethod
     def parameters(self) -> dict:
         """JSON-ready numbers that `from_parameters` turns back into the same model."""
+        return {f.name: _json_ready(getattr(self, f.name)) for f in fields(self) if f.init}
 
     @classmethod
-    @abstractmethod
-    def from_parameters(cls, parameters: dict) -> "HysteresisModel": ...
+    def from_parameters(cls, parameters: dict) -> "HysteresisModel":
+        return cls(**{name: value for name, value in parameters.items() if name not in cls.descriptive_parameters})
 
     @abstractmethod
     def simulate(
@@ -65,6 +70,14 @@ class HysteresisModel(ABC):
     def inverse(self, output_values: np.ndarray, run_starts: np.ndarray | None = None) -> np.ndarray:
         """The input that makes the model produce `output_values` (clipped to what it can reach)."""
         raise NotImplementedError(f"the {self.family} family has no inverse")
+
+
+def _json_ready(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, BaseModel):
+        return value.model_dump()
+    return value
 
 
 def starts(run_starts: np.ndarray | None) -> np.ndarray:

@@ -61,6 +61,7 @@ of a few thresholds across the lower input range, each with its NNLS weights.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -102,15 +103,18 @@ ASYMPTOTE_MARGIN = 1e-3
 MAX_EVALUATIONS = 400
 
 
+@dataclass(eq=False)
 class PrandtlIshlinskiiModel(HysteresisModel):
     family = "pi"
     description = "classical Prandtl-Ishlinskii: weighted play operators (NNLS), analytic inverse"
     has_inverse = True
+    radii: np.ndarray
+    weights: np.ndarray
+    offset: float
 
-    def __init__(self, radii: np.ndarray, weights: np.ndarray, offset: float):
-        self.radii = np.asarray(radii, dtype=float)
-        self.weights = np.asarray(weights, dtype=float)
-        self.offset = float(offset)
+    def __post_init__(self) -> None:
+        self.radii, self.weights = np.asarray(self.radii, dtype=float), np.asarray(self.weights, dtype=float)
+        self.offset = float(self.offset)
         if self.radii.size != self.weights.size or self.radii.size == 0:
             raise ValueError("radii and weights must be non-empty and of one length")
         if self.radii[0] != 0 or np.any(np.diff(self.radii) <= 0) or np.any(self.weights < 0):
@@ -127,13 +131,6 @@ class PrandtlIshlinskiiModel(HysteresisModel):
         columns = play_matrix(u, radii, starts(data.run_starts))
         weights, offset, condition = fit_weights(columns, u, data.output_values, data.fitted)
         return Fitted(cls(radii, weights, offset), conditioning_warning(cls.family, condition), 1)
-
-    def parameters(self) -> dict:
-        return {"radii": self.radii.tolist(), "weights": self.weights.tolist(), "offset": self.offset}
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "PrandtlIshlinskiiModel":
-        return cls(parameters["radii"], parameters["weights"], parameters["offset"])
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         u = np.ascontiguousarray(input_values, dtype=float)
@@ -227,17 +224,20 @@ def play_matrix(input_values, radii, run_starts):
     return out
 
 
+@dataclass(eq=False)
 class GeneralisedPIModel(HysteresisModel):
     family = "gpi"
     description = "generalised Prandtl-Ishlinskii: input dead band, PI plays, saturating envelope; analytic inverse"
     has_inverse = True
+    threshold: float
+    radii: np.ndarray
+    weights: np.ndarray
+    saturation: float
+    offset: float
 
-    def __init__(self, threshold: float, radii, weights, saturation: float, offset: float):
-        self.threshold = float(threshold)
-        self.radii = np.asarray(radii, dtype=float)
-        self.weights = np.asarray(weights, dtype=float)
-        self.saturation = float(saturation)
-        self.offset = float(offset)
+    def __post_init__(self) -> None:
+        self.radii, self.weights = np.asarray(self.radii, dtype=float), np.asarray(self.weights, dtype=float)
+        self.threshold, self.saturation, self.offset = float(self.threshold), float(self.saturation), float(self.offset)
         if not self.saturation > 0:
             raise ValueError("saturation must be positive")
         if self.radii.size != self.weights.size or np.any(self.weights < 0):
@@ -309,20 +309,6 @@ class GeneralisedPIModel(HysteresisModel):
             cls.family, ["threshold", "ln(saturation)", "offset"], x[:3], lower[:3], upper[:3]
         )
         return Fitted(model, notes, int(solution.nfev))
-
-    def parameters(self) -> dict:
-        return {
-            "threshold": self.threshold,
-            "radii": self.radii.tolist(),
-            "weights": self.weights.tolist(),
-            "saturation": self.saturation,
-            "offset": self.offset,
-        }
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "GeneralisedPIModel":
-        p = parameters
-        return cls(p["threshold"], p["radii"], p["weights"], p["saturation"], p["offset"])
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         shaped = np.maximum(np.asarray(input_values, dtype=float) - self.threshold, 0.0)

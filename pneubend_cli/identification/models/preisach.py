@@ -26,6 +26,8 @@ relays would give there (60 halvings, to ~1e-18 of the range). Where the output 
 beyond what the model can reach, the input is clipped to the grid's end.
 """
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from pneubend_cli.core.compiled import njit
@@ -43,18 +45,25 @@ DEFAULT_RIDGE = 1e-6
 BISECTION_STEPS = 60
 
 
+@dataclass(eq=False)
 class PreisachModel(HysteresisModel):
     family = "preisach"
     description = "discrete Preisach: relay grid (regularised NNLS), inverse by bisection on the monotone branch"
     has_inverse = True
     descriptive_parameters = frozenset({"relay_order"})
+    input_min: float
+    input_max: float
+    levels: int
+    relay_weights: np.ndarray
+    linear_weight: float
+    offset: float
+    alphas: np.ndarray = field(init=False)
+    betas: np.ndarray = field(init=False)
 
-    def __init__(
-        self, input_min: float, input_max: float, levels: int, relay_weights, linear_weight: float, offset: float
-    ):
-        self.input_min, self.input_max, self.levels = float(input_min), float(input_max), int(levels)
-        self.relay_weights = np.asarray(relay_weights, dtype=float)
-        self.linear_weight, self.offset = float(linear_weight), float(offset)
+    def __post_init__(self) -> None:
+        self.input_min, self.input_max, self.levels = float(self.input_min), float(self.input_max), int(self.levels)
+        self.relay_weights = np.asarray(self.relay_weights, dtype=float)
+        self.linear_weight, self.offset = float(self.linear_weight), float(self.offset)
         self.alphas, self.betas = relay_grid(self.input_min, self.input_max, self.levels)
         if self.relay_weights.size != self.alphas.size or np.any(self.relay_weights < 0):
             raise ValueError(f"relay_weights must be {self.alphas.size} values >= 0 for {self.levels} levels")
@@ -77,21 +86,11 @@ class PreisachModel(HysteresisModel):
         return Fitted(model, conditioning_warning(cls.family, condition), 1)
 
     def parameters(self) -> dict:
-        return {
-            "input_min": self.input_min,
-            "input_max": self.input_max,
-            "levels": self.levels,
-            "relay_weights": self.relay_weights.tolist(),
-            "linear_weight": self.linear_weight,
-            "offset": self.offset,
-            "relay_order": "(i, j) for i in range(levels) for j in range(i + 1): on at level i's centre, off half "
-            "a level below level j's centre",
-        }
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "PreisachModel":
-        p = parameters
-        return cls(p["input_min"], p["input_max"], p["levels"], p["relay_weights"], p["linear_weight"], p["offset"])
+        relay_order = (
+            "(i, j) for i in range(levels) for j in range(i + 1): on at level i's centre, off half a level below "
+            "level j's centre"
+        )
+        return {**super().parameters(), "relay_order": relay_order}
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         u = np.ascontiguousarray(input_values, dtype=float)
@@ -163,12 +162,8 @@ def relay_matrix(input_values, alphas, betas, run_starts):
             for i in range(count):
                 states[i] = 1.0 if alphas[i] <= u else 0.0
             next_run += 1
-        for i in range(count):
-            if u >= alphas[i]:
-                states[i] = 1.0
-            elif u <= betas[i]:
-                states[i] = 0.0
-            out[k, i] = states[i]
+        relay_step(states, alphas, betas, u)
+        out[k] = states
     return out
 
 

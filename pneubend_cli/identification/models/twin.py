@@ -30,6 +30,7 @@ numerically since the pressure-widening bands have no closed-form inverse operat
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -84,23 +85,24 @@ class HysteresisFit(NamedTuple):
     warnings: list[str]  # parameters at bounds, an early stop
 
 
+@dataclass(eq=False)
 class TwinModel(HysteresisModel):
     family = "twin"
     description = "the twin's family: pressure-widening play bank, static map, second-order lag (least squares)"
     has_inverse = True
+    hysteresis: HysteresisConfig
+    pressure_offset: float
+    natural_frequency_hz: float | None = None
+    damping_ratio: float | None = None
+    # The full fit, for plant_fit.yaml and fit.json; None when loaded from a file.
+    fit_result: HysteresisFit | None = field(default=None, init=False)
 
-    def __init__(
-        self,
-        hysteresis: HysteresisConfig,
-        pressure_offset: float,
-        natural_frequency_hz: float | None,
-        damping_ratio: float | None,
-        fit: HysteresisFit | None = None,
-    ):
-        self.hysteresis = hysteresis
-        self.pressure_offset = float(pressure_offset)
-        self.natural_frequency_hz, self.damping_ratio = natural_frequency_hz, damping_ratio
-        self.fit_result = fit  # the full fit, for plant_fit.yaml and fit.json; None when loaded from a file
+    def __post_init__(self) -> None:
+        self.hysteresis = HysteresisConfig.model_validate(self.hysteresis)
+        self.pressure_offset = float(self.pressure_offset)
+        for name in ("natural_frequency_hz", "damping_ratio"):  # the lag's second-order mechanics, if fitted
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be above 0 (got {getattr(self, name)!r})")
 
     @classmethod
     def fit(
@@ -111,30 +113,9 @@ class TwinModel(HysteresisModel):
         on_evaluation: Callable[[], None] = lambda: None,
     ) -> Fitted:
         result = fit_hysteresis(data, config or HysteresisFitConfig(), mechanics or MechanicsConfig(), on_evaluation)
-        model = cls(
-            result.hysteresis, result.pressure_offset_kpa, result.natural_frequency_hz, result.damping_ratio, result
-        )
+        model = cls(result.hysteresis, result.pressure_offset_kpa, result.natural_frequency_hz, result.damping_ratio)
+        model.fit_result = result
         return Fitted(model, result.warnings, result.evaluations)
-
-    def parameters(self) -> dict:
-        return {
-            "hysteresis": self.hysteresis.model_dump(),
-            "pressure_offset": self.pressure_offset,
-            "natural_frequency_hz": self.natural_frequency_hz,
-            "damping_ratio": self.damping_ratio,
-        }
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "TwinModel":
-        for name in ("natural_frequency_hz", "damping_ratio"):  # the lag's second-order mechanics, if fitted
-            if parameters.get(name) is not None and not parameters[name] > 0:
-                raise ValueError(f"{name} must be above 0 (got {parameters[name]!r})")
-        return cls(
-            HysteresisConfig.model_validate(parameters["hysteresis"]),
-            parameters["pressure_offset"],
-            parameters.get("natural_frequency_hz"),
-            parameters.get("damping_ratio"),
-        )
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         pressure = np.ascontiguousarray(input_values, dtype=float) - self.pressure_offset
