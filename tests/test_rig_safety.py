@@ -7,6 +7,7 @@ command from the shared file, the voltage the valve is driven with (looped back 
 input 15) and the chamber pressure through the input board.
 """
 
+import ctypes
 import os
 import signal
 import time
@@ -14,22 +15,55 @@ import time
 import pytest
 from test_hil import VENT_ON_BOARD_V, only_run_dir, pneubend, write_config
 
-from pneubend_cli.hil import board
+from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
+from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 
 from conftest import PAPER_CONFIG, Rig, start_run, wait_for_log
 
 VENT_TIMEOUT_S = 5.0  # daq.vent.timeout_s by default
-READ_BACK = {"input": {"valve_readback_channel": board.LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
+READ_BACK = {"input": {"valve_readback_channel": LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
+PRESSURE_CHANNEL, KPA_PER_V, ZERO_V = 1, 250.0, 1.0  # the paper's pressure sensor: 1-5 V for 0-1 MPa
+VENTED_KPA = 5.0  # a chamber below this reads as vented
+INPUTS = 16
 
 
 def valve_command(rig, library) -> tuple[float, int]:
     """(the valve command the output board holds, writes so far), from the emulator's side of the shared file."""
-    return board.valve_command(library, rig.shm_path)
+    shared = RigSharedMemory(library)
+    shared.attach(rig.shm_path)
+    outputs, _, writes = shared.read_ao(1, 8)
+    return outputs[0], writes
 
 
-def board_after(rig, library) -> dict:
-    """The board once it answers again, polled until the chamber reads below 5 kPa (at most 20 s)."""
-    return board.read_board(library, rig.shm_path)._asdict()
+def board_after(rig, library, within_s: float = 20.0) -> dict:
+    """The board once it answers again (a resumed emulator catches up with the clock first), polled until the
+    chamber reads below VENTED_KPA or `within_s` has passed: the valve command, the valve's driven voltage (looped
+    back onto an input) and the pressure. CaioError if the board never answers in that time."""
+    with pytest.MonkeyPatch.context() as patch:  # the emulated library finds its shared file by SHM_ENV
+        patch.setenv(SHM_ENV, str(rig.shm_path))
+        caio = Caio(str(library))
+        volts = (ctypes.c_float * INPUTS)()
+        deadline = time.monotonic() + within_s
+        while True:
+            try:
+                board = caio.init("AIO000")
+                break
+            except CaioError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+        try:
+            while True:
+                caio.multi_ai(board, INPUTS, volts)
+                pressure_kpa = (volts[PRESSURE_CHANNEL] - ZERO_V) * KPA_PER_V
+                if pressure_kpa < VENTED_KPA or time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+        finally:
+            caio.exit(board)
+    driven_v = float(volts[LOOPBACK_CHANNEL])
+    return {"valve_command_v": valve_command(rig, library)[0], "valve_driven_v": driven_v, "pressure_kpa": pressure_kpa}
 
 
 def stall(pid: int, seconds: float) -> None:

@@ -123,7 +123,6 @@ class SerialBoardEmulator(EmulatedTwin):
             # A late tick: it begins without the command answering the previous sample (the valve holds).
             # Before the loop's first command the host is waiting at vent, and nothing is late.
             self._late += self._command[0] < self._tick
-        if self._command is not None and not self._flags & proto.FLAG_VENTING:
             self.valve_v = self._command[1]
         if self._streaming:
             self.left_vent(self.valve_v, now_ns)
@@ -166,7 +165,7 @@ class SerialBoardEmulator(EmulatedTwin):
             elif frame.type == proto.COMMAND and len(frame.payload) == proto.COMMAND_PAYLOAD.size:
                 answered, valve_mv = proto.COMMAND_PAYLOAD.unpack(frame.payload)
                 if self._streaming and not self._flags & proto.FLAG_VENTING:  # ignored while venting
-                    self._command = (answered, _dac_v(valve_mv * 1e-3))
+                    self._command = (answered, _converted(valve_mv * 1e-3, DAC_FULL_SCALE_V))
             elif frame.type == proto.VENT:
                 self._flags |= proto.FLAG_VENTING
                 self.valve_v = self.settings.vent_v
@@ -180,8 +179,8 @@ class SerialBoardEmulator(EmulatedTwin):
         voltages = self.voltages(now_ns, lambda text: self.say(f"{text} from board tick {self._tick}"))
         sample = proto.Sample(
             self._tick,
-            round(_adc_v(voltages["angle"]) * 1e4),
-            round(_adc_v(voltages["pressure"]) * 1e4),
+            round(_converted(voltages["angle"], ADC_FULL_SCALE_V) * 1e4),
+            round(_converted(voltages["pressure"], ADC_FULL_SCALE_V) * 1e4),
             round(self.valve_v * 1e3),
             self._late,
             self._reader.dropped - self._rx_dropped_at_start,
@@ -227,11 +226,7 @@ class SerialBoardEmulator(EmulatedTwin):
             )
 
 
-def _adc_v(volts: float) -> float:
-    step = ADC_FULL_SCALE_V / CONVERTER_LEVELS
-    return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step
-
-
-def _dac_v(volts: float) -> float:
-    step = DAC_FULL_SCALE_V / CONVERTER_LEVELS
+def _converted(volts: float, full_scale_v: float) -> float:
+    """What a 12-bit converter over [0, full_scale_v] makes of `volts`."""
+    step = full_scale_v / CONVERTER_LEVELS
     return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step
