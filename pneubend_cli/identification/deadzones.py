@@ -2,20 +2,9 @@
 the output moves.
 
 A maximum is an `up_to_down` reversal (pressurising -> depressurising), a minimum a
-`down_to_up` one. Between reversals the signal is on a loading (rising) or an unloading
-(falling) branch of its hysteresis loop.
-
-After a reversal, the reversal input is the input's extreme between the neighbouring
-reversals (never beyond them, however sparse the record); the dead zone ends at the first
-sample where the output has moved `threshold` in the new direction from its own extreme
-since the reversal (so a mechanical lag that carries the output on for a moment is not
-counted as motion back). `up_to_down` follows a rising -> falling reversal, `down_to_up`
-the opposite. The threshold is in the output's units; by default a fraction of the
-output's range (`threshold_from_range`), so rescaling the data does not change the widths.
-
-Noise is averaged by a centred moving average before extremes are taken, of a width
-chosen from the sampling (`choose_smoothing`): a few percent of the shortest branch's
-samples, and never so wide that it moves a reversal's extreme.
+`down_to_up` one. A dead zone ends where the output has moved `threshold` back from its
+own extreme since the reversal, so a mechanical lag that carries the output on for a
+moment is not counted as motion back. docs/identification.md says it whole.
 """
 
 from typing import NamedTuple

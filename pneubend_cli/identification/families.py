@@ -1,19 +1,10 @@
-"""Which families an identification fits, with what settings, and which one it chooses.
+"""Which families an identification fits, with what settings, and which one it chooses (docs/identification.md).
 
-`identify.model` is `auto` (every family, the best on validation chosen) or one family
-(that one, beside the linear baseline). The twin's family is fitted only to data it can
-describe (`record.twin_misfit`): in `auto` it is otherwise left out with a warning.
-
-Each family is fitted on the record's fitted samples and simulated over the whole
-record (so held-out samples follow their own history). It is judged on the held-out
-samples; where nothing is held out, by a branch-wise cross-validation: the fitted
-samples are cut at the input's reversals into branches, branch b going to fold b mod k
-(k = min(4, branches)); each fold is predicted by the family fitted on the others, and
-the figures are over all folds' samples. The first branch, the loading curve from rest,
-is always fitted, never a fold: without it the output at rest (the models' offset) is
-not identifiable, as every later rest keeps some of the operators' memory. The family
-with the lowest validation RMSE is chosen; the linear baseline is in the table but never
-chosen.
+Each family is fitted on the record's fitted samples and simulated over the whole record,
+so held-out samples follow their own history. With nothing held out, the branches between
+the input's reversals are dealt into folds; the first branch, the loading curve from rest,
+is always fitted, never a fold: without it the output at rest (the models' offset) is not
+identifiable, as every later rest keeps some of the operators' memory.
 """
 
 import json

@@ -1,15 +1,9 @@
 """The files an identification writes (deadzones.csv, fit.csv, families.csv, hysteresis_model.json and, when
 the twin's family was fitted, fit.json and plant_fit.yaml), their columns, and the tables `identify` prints.
 
-Data first: the figures are drawn from these tables (and log.csv), and `pneubend plot`
-redraws them from the files alone.
-
-A backend's identification names the columns as its pressure loop logs them (`t_s`,
-`pressure_kpa`, `angle_deg`, ...); a CSV's uses its own names and units ("time [ms]",
-"voltage [V]", "stroke [mm]", "model stroke [mm]", "width [V]"), its time in its own
-unit. The analysis and the figures work on the backend's names (the roles, whatever the
-units): `TableColumns.to_files` renames a table for its file, `from_files` reads one
-back, so every reader (the figures, `plot`, the API) takes either.
+The analysis and the figures work on the backend's column names (`t_s`, `pressure_kpa`,
+...); a CSV's files use its own names and units ("time [ms]", "stroke [mm]"):
+`TableColumns.to_files` renames a table for its file, `from_files` reads one back.
 """
 
 import math

@@ -1,12 +1,9 @@
 """The interface every hysteresis model family shares, the linear-in-weights solver several use, and the
 fits' diagnostics stated as warnings (parameters at bounds, early stops, ill-conditioning).
 
-A model maps a recorded input (one value per sample) to an output: `simulate`. Its
-numbers are a plain dict (`parameters`, `from_parameters`), so the model file
-`hysteresis_model.json` holds all a controller needs. Families with an inverse
-(`has_inverse`) give the input that makes the model produce a desired output
-(`inverse`), for inverse-hysteresis feedforward. A family is fitted by
-`fit(data)`, which returns the model and what the fit had to say (`warnings`).
+A model maps a recorded input to an output (`simulate`); its parameters, a plain dict,
+are all a controller needs from the model file; a family with an inverse gives the input
+for a desired output (`inverse`), for inverse-hysteresis feedforward.
 """
 
 from abc import ABC, abstractmethod
@@ -80,8 +77,13 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
-def starts(run_starts: np.ndarray | None) -> np.ndarray:
-    return np.zeros(1, dtype=np.int64) if run_starts is None else np.asarray(run_starts, dtype=np.int64)
+def restarts(run_starts: np.ndarray | None, samples: int) -> np.ndarray:
+    """True at the first sample and at each of `run_starts`: where the actuator starts a run at rest."""
+    mask = np.zeros(samples, dtype=np.bool_)
+    mask[:1] = True
+    if run_starts is not None:
+        mask[np.asarray(run_starts, dtype=np.int64)] = True
+    return mask
 
 
 def nonnegative_least_squares(

@@ -7,7 +7,7 @@ envelope).
 F_r is the play (backlash) operator of radius r, which keeps its output z inside
 [u - r, u + r]: z(k) = min(u(k) + r, max(u(k) - r, z(k-1))) (Krasnosel'skii & Pokrovskii
 1989; Krejci 1996), starting at z = u (at rest on its own input) at each index of
-`run_starts`, as a backend restarts a run vented and at rest (`play_matrix`). F_0 is the
+`run_starts`, as a backend starts a run vented and at rest (`play_matrix`). F_0 is the
 identity, so w_0 is the slope of the initial loading curve. The radii come from the data
 (`identify.fit.pi_radii`, placement `data`): NNLS on a fine grid of FINE_RADII radii from
 0 to half the fitted input's range (a wider play never moves), then each group of at
@@ -76,7 +76,7 @@ from pneubend_cli.identification.models.base import (
     conditioning_warning,
     nonnegative_least_squares,
     optimiser_warnings,
-    starts,
+    restarts,
 )
 
 # The fine grid that data placement fits first, and how many of its neighbours make one radius.
@@ -128,18 +128,18 @@ class PrandtlIshlinskiiModel(HysteresisModel):
             radii = even_radii(u[data.fitted], settings.count, settings.spacing_input_units)
         else:
             radii = data_radii(data, settings.count)
-        columns = play_matrix(u, radii, starts(data.run_starts))
+        columns = play_matrix(u, radii, restarts(data.run_starts, u.size))
         weights, offset, condition = fit_weights(columns, u, data.output_values, data.fitted)
         return Fitted(cls(radii, weights, offset), conditioning_warning(cls.family, condition), 1)
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         u = np.ascontiguousarray(input_values, dtype=float)
-        return self.offset + play_matrix(u, self.radii, starts(run_starts)) @ self.weights
+        return self.offset + play_matrix(u, self.radii, restarts(run_starts, u.size)) @ self.weights
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
         radii, weights = inverse_operator(self.radii, self.weights)
         y = np.ascontiguousarray(output_values, dtype=float) - self.offset
-        return play_matrix(y, radii, starts(run_starts)) @ weights
+        return play_matrix(y, radii, restarts(run_starts, y.size)) @ weights
 
 
 def data_radii(data: FitData, count: int) -> np.ndarray:
@@ -147,7 +147,7 @@ def data_radii(data: FitData, count: int) -> np.ndarray:
     u = data.input_values
     half_span = float(np.ptp(u[data.fitted])) / 2.0
     grid = np.linspace(0.0, half_span if half_span > 0 else 1.0, FINE_RADII + 1)
-    weights, _offset, _condition = fit_weights(play_matrix(u, grid, starts(data.run_starts)), u,
+    weights, _offset, _condition = fit_weights(play_matrix(u, grid, restarts(data.run_starts, u.size)), u,
                                                data.output_values, data.fitted)  # fmt: skip
     weighty = weights[1:] > NEGLIGIBLE_WEIGHT_FRACTION * weights.sum()
     groups: list[list[int]] = []
@@ -207,17 +207,15 @@ def inverse_operator(radii: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray
 
 
 @njit(cache=True)
-def play_matrix(input_values, radii, run_starts):
+def play_matrix(input_values, radii, restarts):
     """Output of each play operator (columns) at each sample (rows)."""
     samples, count = input_values.size, radii.size
     out = np.empty((samples, count))
     states = np.empty(count)
-    next_run = 0
     for k in range(samples):
         u = input_values[k]
-        if next_run < run_starts.size and k == run_starts[next_run]:
+        if restarts[k]:
             states[:] = u
-            next_run += 1
         for i in range(count):
             states[i] = min(u + radii[i], max(u - radii[i], states[i]))
             out[k, i] = states[i]
@@ -248,7 +246,7 @@ class GeneralisedPIModel(HysteresisModel):
         from scipy.optimize import least_squares  # ~0.2 s to import: only when a fit runs
 
         u, y, fitted = data.input_values, data.output_values, data.fitted
-        run_starts = starts(data.run_starts)
+        at_rest = restarts(data.run_starts, u.size)
         low, span = float(u[fitted].min()), max(float(np.ptp(u[fitted])), 1e-12)
         y_span = max(float(np.ptp(y[fitted])), 1e-12)
 
@@ -256,7 +254,7 @@ class GeneralisedPIModel(HysteresisModel):
             return fitted_radii(np.maximum(u[fitted] - threshold, 0.0), plays)
 
         def columns(threshold: float) -> np.ndarray:
-            return play_matrix(np.maximum(u - threshold, 0.0), radii(threshold), run_starts)
+            return play_matrix(np.maximum(u - threshold, 0.0), radii(threshold), at_rest)
 
         def start_for(fraction: float, saturation_multiple: float):
             """NNLS weights for the envelope's inverse of the output (offset at the output's minimum)."""
@@ -312,7 +310,7 @@ class GeneralisedPIModel(HysteresisModel):
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         shaped = np.maximum(np.asarray(input_values, dtype=float) - self.threshold, 0.0)
-        v = play_matrix(shaped, self.radii, starts(run_starts)) @ self.weights
+        v = play_matrix(shaped, self.radii, restarts(run_starts, shaped.size)) @ self.weights
         return self.offset + envelope(v, self.saturation)
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
@@ -320,7 +318,7 @@ class GeneralisedPIModel(HysteresisModel):
         above = np.clip(np.asarray(output_values, dtype=float) - self.offset, 0.0, reach)
         v = -self.saturation * np.log1p(-above / self.saturation)
         radii, weights = inverse_operator(self.radii, self.weights)
-        shaped = play_matrix(np.ascontiguousarray(v), radii, starts(run_starts)) @ weights
+        shaped = play_matrix(np.ascontiguousarray(v), radii, restarts(run_starts, v.size)) @ weights
         return self.threshold + np.maximum(shaped, 0.0)
 
 

@@ -6,15 +6,10 @@ optionally, the second-order mechanical lag. So a fitted parameter set means exa
 what it means in the twin, and it is the only family whose fit becomes a `plant:`
 fragment (plant_fit.yaml) that `run --plant` puts into the twin.
 
-Fit (`fit_hysteresis`), by least squares on the fitted samples: the play operators' band
-fractions and weights, the bands' saturation pressure, the static map's gain and
-saturation, the pressure sensor's zero error (it shifts the whole loop and is otherwise
-taken for hysteresis), and, with `mechanical_lag: fit`, the lag's natural frequency (its
-damping held at plant.mechanics: slow sweeps reveal only the lag's delay, 2 zeta / omega_n).
-The start is generic, derived from the data alone (bands spread over [0, 0.9], equal
-weights, scales from the record's ranges), never from the config's twin, so fitting a
-twin's own data is a real test. The model is simulated over the whole record, so the
-held-out samples follow their history; their RMSE tests the fit.
+Fit (`fit_hysteresis`, docs/identification.md "Twin fit"): least squares on the fitted
+samples, from a start derived from the data alone, never from the config's twin, so that
+fitting a twin's own data is a real test. The lag's damping is held at plant.mechanics:
+slow sweeps reveal only the lag's delay, 2 zeta / omega_n.
 
 Inverse (`inverse`): of the rate-independent part, the mechanical lag left out (a
 feedforward cannot undo a lag without differentiating the reference twice). The static
@@ -44,8 +39,8 @@ from pneubend_cli.identification.models.base import (
     HysteresisModel,
     bound_warnings,
     optimiser_warnings,
+    restarts,
     rms,
-    starts,
 )
 from pneubend_cli.plant.hysteresis import HysteresisParams, hysteresis_params, output_map_deg, update_play_bank
 from pneubend_cli.plant.mechanics import MechanicsParams, advance_mechanics
@@ -124,15 +119,14 @@ class TwinModel(HysteresisModel):
         mechanics = MechanicsParams(2.0 * math.pi * frequency, self.damping_ratio or 1.0, 0.0, 1.0)
         params = hysteresis_params(self.hysteresis.model_copy(update={"creep_fraction": 0.0}))
         intervals = np.zeros(pressure.size) if interval_s is None else np.ascontiguousarray(interval_s, dtype=float)
-        return simulate_angle_deg(
-            params, mechanics, pressure, intervals, starts(run_starts), max_lag_step_s(frequency), lagged
-        )
+        at_rest = restarts(run_starts, pressure.size)
+        return simulate_angle_deg(params, mechanics, pressure, intervals, at_rest, max_lag_step_s(frequency), lagged)
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
         """Measured pressure (kPa, the sensor's zero error included) giving each angle quasi-statically."""
         params = hysteresis_params(self.hysteresis.model_copy(update={"creep_fraction": 0.0}))
         wanted = np.ascontiguousarray(output_values, dtype=float)
-        return self.pressure_offset + _invert_bank(params, wanted, starts(run_starts))
+        return self.pressure_offset + _invert_bank(params, wanted, restarts(run_starts, wanted.size))
 
 
 def fit_hysteresis(
@@ -180,7 +174,7 @@ class _Problem:
         self.block_starts = np.arange(0, self.target.size, block)
         self.block_sizes = np.diff(np.append(self.block_starts, self.target.size))
         self.lag = config.mechanical_lag if data.interval_s is not None else "none"
-        self.run_starts = starts(data.run_starts)
+        self.restarts = restarts(data.run_starts, self.pressure.size)
         self.damping_ratio = mechanics.damping_ratio
         self.config_frequency_hz = mechanics.natural_frequency_hz
         self.interval_s = np.zeros(self.pressure.size) if data.interval_s is None else data.interval_s
@@ -246,7 +240,7 @@ class _Problem:
             mechanics,
             input_kpa,
             self.interval_s[until],
-            self.run_starts,
+            self.restarts,
             self.max_step_s,
             self.lag != "none",
         )
@@ -278,10 +272,10 @@ def max_lag_step_s(natural_frequency_hz: float) -> float:
 
 
 @njit(cache=True)
-def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, run_starts, max_step_s, lagged):
+def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, restarts, max_step_s, lagged):
     """Angle at each sample for this pressure record.
 
-    Each run (from each index of `run_starts`, the first 0) starts in equilibrium at its
+    Each run (from each sample where `restarts` holds, the first always) starts in equilibrium at its
     first pressure, every operator centred on it and the lag at rest: at rest at 0 kPa
     after a backend's reset, which vents the actuator. Between samples k and k+1
     (`interval_s[k]` apart) the static angle of sample k drives the lag, in steps of at
@@ -292,16 +286,14 @@ def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, run_star
     states = np.zeros(hysteresis.band_fractions.size)
     out = np.empty(pressure_kpa.size)
     angle = rate = 0.0
-    next_run = 0
     omega = mechanics.natural_frequency_rad_s
     zeta = max(mechanics.damping_ratio, 1e-3)
     settle_s = SETTLED_DECAY_TIMES * max(1.0 / zeta, 2.0 * zeta) / omega
     for k in range(pressure_kpa.size):
-        if next_run < run_starts.size and k == run_starts[next_run]:
+        if restarts[k]:
             states[:] = max(pressure_kpa[k], 0.0)
             angle = output_map_deg(hysteresis, update_play_bank(hysteresis, states, pressure_kpa[k]))
             rate = 0.0
-            next_run += 1
         static = output_map_deg(hysteresis, update_play_bank(hysteresis, states, pressure_kpa[k]))
         if not lagged:
             out[k] = static
@@ -322,18 +314,16 @@ ASYMPTOTE_MARGIN = 1e-6
 
 
 @njit(cache=True)
-def _invert_bank(params, wanted_deg, run_starts):
+def _invert_bank(params, wanted_deg, restarts):
     """Pressure (kPa, gauge at the actuator) per sample that makes the bank and map give `wanted_deg`."""
     n_ops = params.weights.size
     states = np.zeros(n_ops)
     trial = np.empty(n_ops)
     pressure = np.zeros(wanted_deg.size)
     reach = (1.0 - ASYMPTOTE_MARGIN) * params.angle_gain_deg_per_kpa * params.saturation_pressure_kpa
-    next_start = 0
     for k in range(wanted_deg.size):
-        if next_start < run_starts.size and k == run_starts[next_start]:
+        if restarts[k]:
             states[:] = 0.0
-            next_start += 1
         angle = min(max(wanted_deg[k], 0.0), reach)
         scale = params.saturation_pressure_kpa
         bank_target = -scale * math.log1p(-angle / (params.angle_gain_deg_per_kpa * scale))
