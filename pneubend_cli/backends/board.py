@@ -1,24 +1,16 @@
 """What the backends on hardware share: the loop's endings, the interlocks, the confirmed vent, claimed boards.
 
-`RigBackend` is the Backend protocol on a rig: `reset` vents until at rest and reads tick
-0; `step(u)` clamps u, has the rig hold it for a tick and checks the reading
-(backends/safety.py); a RigFault stops the loop where it is raised and is kept for the
-manifest. The `serial` backend builds on it; `BoardBackend` adds analog boards (`daq`:
-CONTEC's CAIO, paced on the host; `nidaqmx`: paced by the board's sample clock), whose
-subclass opens the boards, writes the valve, reads the inputs and waits for the next tick.
-
-The boards are claimed before anything is written to them, so a second run on them is
-refused (exit 2) naming the process that holds them. From any ending on only the vent
-command is written until the next `reset`, and `vent` confirms it: a fresh reading (a
-board that stopped converting repeats itself) of the pressure below `vent.below_kpa`
-and, where the valve line is wired back to an input, that line at the vent voltage.
-Until then the vent is rewritten every `vent.rewrite_interval_s`; past `vent.timeout_s`
-`vent` raises VentUnconfirmed (exit 5). A failed pressure sensor confirms nothing.
-docs/rig-safety.md says it whole.
+`RigBackend` is the Backend protocol on a rig (the `serial` backend builds on it);
+`BoardBackend` adds analog boards (`daq`, `nidaqmx`), claimed before anything is written to
+them. From any ending on only the vent is commanded until the next `reset`, and it is
+confirmed by a fresh reading of the pressure below `vent.below_kpa` and, where the valve
+line is wired back to an input, that line at the vent voltage; a failed pressure sensor
+confirms nothing. docs/rig-safety.md says it whole.
 """
 
 import math
 import time
+from collections.abc import Iterator
 from typing import Any, ClassVar, NamedTuple
 
 from pneubend_cli.backends.base import SensorReading, VentOutcome
@@ -41,6 +33,13 @@ class ChannelReading(NamedTuple):
     in_range: bool  # inside the sensor's electrical range
 
 
+class VentProblem(NamedTuple):
+    """Why the vent is not confirmed yet, as a name (errors.VentUnconfirmed) and a note."""
+
+    reason: str
+    note: str
+
+
 class RigBackend:
     """The Backend protocol on a rig; a subclass supplies how a tick is held and read (the methods raising
     NotImplementedError).
@@ -49,17 +48,19 @@ class RigBackend:
     ----------
     config : BoardRigConfig or SerialConfig
         The backend's section (`daq`, `nidaqmx`, `serial`).
-    dt_s, valve_neutral_v : float
-        The loop's tick and the controller's valve neutral.
+    dt_s, valve_neutral_v, vent_v : float
+        The loop's tick, the controller's valve neutral and the valve voltage that vents.
     """
 
     name: ClassVar[str]
     extra_columns: ClassVar[tuple[str, ...]]
     _tick: int
 
-    def __init__(self, config: BoardRigConfig | SerialConfig, dt_s: float, valve_neutral_v: float):
+    def __init__(self, config: BoardRigConfig | SerialConfig, dt_s: float, valve_neutral_v: float, vent_v: float):
         self.config = config
         self.dt_s = dt_s
+        self._vent_v = vent_v
+        self._vent_writes = 0
         self.safety = SafetyMonitor(config, dt_s, valve_neutral_v)
         self._running = False
         self._fault: dict[str, Any] | None = None
@@ -114,8 +115,8 @@ class RigBackend:
         """Have the rig hold the clamped `command_v` for one tick; the reading after it, checked."""
         raise NotImplementedError
 
-    def _wait_vented(self, settle_s: float) -> VentOutcome:
-        """Vent and confirm it; confirmed once it has held for `settle_s`, or given up after `vent.timeout_s`."""
+    def _vent_polls(self) -> Iterator["VentProblem | tuple[float, float, bool] | None"]:
+        """Hold the vent; at each poll a problem, a reading (pressure V, valve readback V or NaN, fresh), or None."""
         raise NotImplementedError
 
     def _timing_report(self) -> dict[str, Any]:
@@ -123,33 +124,48 @@ class RigBackend:
 
     # ---- helpers ------------------------------------------------------------------------
 
-    def _vent_problem(
-        self, pressure_v: float, readback_v: float = math.nan, vent_v: float = math.nan
-    ) -> tuple[str, str] | None:
-        """Why a fresh reading does not confirm the vent, as (reason, note); None if it does. `readback_v` is the
-        valve line read back (NaN: not wired), `vent_v` the voltage it should read."""
+    def _wait_vented(self, settle_s: float) -> VentOutcome:
+        """Hold the vent and confirm it (the module's docstring): confirmed once fresh readings have confirmed it
+        for `settle_s`, given up after `vent.timeout_s` with the last problem as the reason."""
         vent = self.config.vent
-        if not self._pressure_trusted(pressure_v):
-            return (
-                "pressure_not_trusted",
-                f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout",
-            )
-        if not math.isnan(readback_v) and abs(readback_v - vent_v) > vent.valve_tolerance_v:
-            return (
-                "valve_not_at_vent",
-                f"the valve line reads {readback_v:.3f} V on channel {self.config.input.valve_readback_channel}, "
-                f"not the vent's {vent_v:g} V",
-            )
-        pressure_kpa = scale(self.config, math.nan, pressure_v).pressure_kpa
-        if pressure_kpa >= vent.below_kpa:
-            return "pressure_above_threshold", self._still_pressurised(pressure_kpa)
-        return None
-
-    def _still_pressurised(self, pressure_kpa: float) -> str:
-        vent = self.config.vent
-        return (
-            f"pressure still {pressure_kpa:.1f} kPa after {vent.timeout_s:g} s at vent (threshold {vent.below_kpa:g})"
-        )
+        start = time.perf_counter()
+        self._vent_writes = 0
+        pressure = readback = math.nan
+        problem, below_since = VentProblem("board_not_answering", "no reading came back"), None
+        polls = self._vent_polls()
+        while time.perf_counter() - start < vent.timeout_s:
+            polled = next(polls)
+            if polled is None:
+                continue
+            if isinstance(polled, VentProblem):
+                problem, below_since = polled, None
+                continue
+            pressure_v, readback, fresh = polled
+            trusted = self._pressure_trusted(pressure_v)
+            pressure = scale(self.config, math.nan, pressure_v).pressure_kpa if trusted else math.nan
+            if not fresh:  # polled before the board converted again, or a board that stopped converting
+                continue
+            if not trusted:
+                note = f"pressure sensor not trusted ({pressure_v:.3f} V): valve held at vent for the whole timeout"
+                problem, below_since = VentProblem("pressure_not_trusted", note), None
+            elif not math.isnan(readback) and abs(readback - self._vent_v) > vent.valve_tolerance_v:
+                channel = self.config.input.valve_readback_channel
+                note = f"the valve line reads {readback:.3f} V on channel {channel}, not the vent's {self._vent_v:g} V"
+                problem, below_since = VentProblem("valve_not_at_vent", note), None
+            elif pressure >= vent.below_kpa:
+                note = f"pressure still {pressure:.1f} kPa after {vent.timeout_s:g} s at vent "
+                note += f"(threshold {vent.below_kpa:g})"
+                problem, below_since = VentProblem("pressure_above_threshold", note), None
+            else:
+                now = time.perf_counter()
+                below_since = below_since or now
+                if now - below_since >= settle_s:
+                    how = f"pressure read below {vent.below_kpa:g} kPa"
+                    if not math.isnan(readback):
+                        how += f", valve line at {readback:.3f} V"
+                    return VentOutcome(True, pressure, now - start, how, None, readback, self._vent_writes)
+        waited_s = time.perf_counter() - start
+        return VentOutcome(False, pressure, waited_s, problem.note, problem.reason, readback, self._vent_writes)
 
     def _pressure_trusted(self, pressure_v: float) -> bool:
         sensor = self.config.input.pressure
@@ -177,7 +193,7 @@ class BoardBackend(RigBackend):
     config: BoardRigConfig
 
     def __init__(self, config: BoardRigConfig, dt_s: float, valve_neutral_v: float, process: RealtimeProcess):
-        super().__init__(config, dt_s, valve_neutral_v)
+        super().__init__(config, dt_s, valve_neutral_v, config.output.vent_v)
         self.process = process
         self._claims: dict[str, Claim] = {}  # by device name
         self._tick = 0
@@ -290,48 +306,30 @@ class BoardBackend(RigBackend):
             )
         return self.safety.reading(*volts, valve_v, self._tick)
 
-    def _wait_vented(self, settle_s: float) -> VentOutcome:
-        """Write the vent and confirm it (the module's docstring), polling once a tick."""
-        vent, output = self.config.vent, self.config.output
-        start = time.perf_counter()
-        next_write, writes = start, 0
-        pressure = readback = math.nan
-        previous, below_since, last_fresh = None, None, start
-        reason, note = "board_not_answering", "no reading came back"
-        while (now := time.perf_counter()) - start < vent.timeout_s:
-            if now >= next_write:
-                next_write = now + vent.rewrite_interval_s
+    def _vent_polls(self) -> Iterator[VentProblem | tuple[float, float, bool] | None]:
+        """Write the vent, again every `vent.rewrite_interval_s` whether or not the board answered, and read once a
+        tick; a reading is fresh if it differs from the one before (a board that stopped converting repeats it)."""
+        next_write, previous, last_fresh = 0.0, None, time.perf_counter()
+        while True:
+            if time.perf_counter() >= next_write:
+                next_write = time.perf_counter() + self.config.vent.rewrite_interval_s
                 try:
-                    self._write_valve(output.vent_v)
-                    writes += 1
+                    self._write_valve(self.config.output.vent_v)
+                    self._vent_writes += 1
                 except self.driver_error as exc:
-                    reason, note = "board_not_answering", f"the vent command was refused ({exc})"
+                    yield VentProblem("board_not_answering", f"the vent command was refused ({exc})")
             time.sleep(self.dt_s)
             try:
                 volts = self._read_volts()
             except self.driver_error as exc:
-                reason, note, below_since = "board_not_answering", f"the inputs could not be read ({exc})", None
+                yield VentProblem("board_not_answering", f"the inputs could not be read ({exc})")
                 continue
             fresh, previous = previous is not None and volts != previous, volts
-            readback = self._readback_v()
-            pressure = scale(self.config, *volts).pressure_kpa if self._pressure_trusted(volts[1]) else math.nan
-            if not fresh:  # polled before the board converted again, or a board that stopped converting
-                if time.perf_counter() - last_fresh > self.config.sanity.frozen_after_s:
-                    reason, note, below_since = "board_not_answering", "the input board repeats its last reading", None
-                continue
-            last_fresh = time.perf_counter()
-            problem = self._vent_problem(volts[1], readback, output.vent_v)
-            if problem is not None:
-                (reason, note), below_since = problem, None
-                continue
-            now = time.perf_counter()
-            below_since = below_since or now
-            if now - below_since >= settle_s:
-                how = f"pressure read below {vent.below_kpa:g} kPa"
-                if not math.isnan(readback):
-                    how += f", valve line at {readback:.3f} V"
-                return VentOutcome(True, pressure, now - start, how, None, readback, writes)
-        return VentOutcome(False, pressure, time.perf_counter() - start, note, reason, readback, writes)
+            if fresh:
+                last_fresh = time.perf_counter()
+            elif time.perf_counter() - last_fresh > self.config.sanity.frozen_after_s:
+                yield VentProblem("board_not_answering", "the input board repeats its last reading")
+            yield volts[1], self._readback_v(), fresh
 
 
 def _json_safe(values: dict[str, Any]) -> dict[str, Any]:

@@ -9,7 +9,6 @@ silently. Voltages travel as C floats (the `...Ex` functions).
 import ctypes
 from ctypes import POINTER, c_char_p, c_float, c_long, c_short
 
-from pneubend_cli.backends.claim import RIG_NAME_FUNCTION, emulated_rig_name
 from pneubend_cli.core.errors import RigFault
 
 # CAIO range constants (caio.h), by the config's names.
@@ -52,20 +51,6 @@ class Caio:
             function.restype = c_long
         self._message = ctypes.create_string_buffer(ERROR_STRING_BYTES)
         self._value = c_float()
-        self._rig_name = getattr(self._lib, RIG_NAME_FUNCTION, None)
-
-    def rig_name(self) -> str:
-        """Which rig this library's boards belong to, for claiming them (`backends.claim`).
-
-        CONTEC's driver serves the boards of this host: "". The rig emulator's library
-        names the rig it serves (`claim.emulated_rig_name`).
-        """
-        if self._rig_name is None:
-            return ""
-        try:
-            return emulated_rig_name(self._rig_name)
-        except OSError as exc:
-            raise OSError(f"{self.path}: {exc}") from None
 
     def init(self, device_name: str) -> int:
         """Open a device by its CAIO name; returns its id."""

@@ -3,12 +3,9 @@
     open      load libcaio, claim the boards, open and reset them, set their ranges, valve to vent
     step(u)   clamp u, write it, sleep and spin to the next deadline, read both sensors, check them
 
-Everything else (reset, the confirmed vent, the interlocks, close) is the boards' common
-part (backends/board.py). CAIO has no sample clock of its own: the host keeps the period
-against absolute deadlines (backends/realtime.py), and a tick whose write lands after the
-next deadline is a missed deadline, past `pacing.max_overruns` of which the run stops
-safely (fault). Timing per tick (lateness and compute time, in microseconds) goes to the
-log as this backend's extra columns and, summarised, to the manifest through `run_report`.
+Everything else is the boards' common part (backends/board.py). CAIO has no sample clock
+of its own: the host keeps the period against absolute deadlines (backends/realtime.py;
+docs/rig.md says it whole).
 """
 
 import ctypes
@@ -16,6 +13,7 @@ from typing import Any
 
 from pneubend_cli.backends.board import BoardBackend
 from pneubend_cli.backends.caio import Caio, CaioError
+from pneubend_cli.backends.claim import RIG_NAME_FUNCTION, emulated_rig_name
 from pneubend_cli.backends.realtime import RealtimeProcess, TickClock, host_check
 from pneubend_cli.config.daq import DaqConfig
 from pneubend_cli.core.errors import InputError, RigFault
@@ -36,11 +34,14 @@ class DaqBackend(BoardBackend):
         self._ai_count = max(c for c in channels if c is not None) + 1
         self._ai_volts = (ctypes.c_float * self._ai_count)()
         self._device_ids: dict[str, int] = {}
+        # Which rig the boards belong to, for claiming them: CONTEC's driver serves this host's (""), the rig
+        # emulator's library names the rig it serves.
+        rig_function = getattr(self._caio._lib, RIG_NAME_FUNCTION, None)
         try:
-            rig = self._caio.rig_name()
+            self._rig = "" if rig_function is None else emulated_rig_name(rig_function)
         except OSError as exc:
-            raise InputError(f"daq.library_path: {exc}") from None
-        self._open(rig, config.library_path)
+            raise InputError(f"daq.library_path: {config.library_path}: {exc}") from None
+        self._open(self._rig, config.library_path)
 
     def extra_values(self) -> tuple[float, ...]:
         """(lateness_us, compute_us) of the tick just stepped."""
@@ -48,16 +49,9 @@ class DaqBackend(BoardBackend):
 
     def host_check(self, run_ticks: int) -> dict[str, Any]:
         """Before a run: measure this host's pacing and warn if it cannot keep the limit (backends.realtime)."""
-        rehearsal = hasattr(self._caio._lib, "RigEmuAttach")  # the rig emulator's library, not CONTEC's
         pacing = self.config.pacing
-        return host_check(
-            self.dt_s,
-            run_ticks,
-            pacing.max_overruns,
-            "daq.pacing.max_overruns",
-            rehearsal,
-            spin_s=pacing.spin_us * 1e-6,
-        )
+        limit, setting = pacing.max_overruns, "daq.pacing.max_overruns"
+        return host_check(self.dt_s, run_ticks, limit, setting, self._rig != "", spin_s=pacing.spin_us * 1e-6)
 
     # ---- the driver ---------------------------------------------------------------------
 

@@ -4,12 +4,9 @@
               through NI's `nidaqmx` package, both hardware-timed single point at the loop's rate; valve to vent
     step(u)   clamp u, write it, wait for the board's next sample clock, read both sensors, check them
 
-Everything else is the boards' common part (backends/board.py). The host waits on the
-board's clock (DAQmxWaitForNextSampleClock) and counts the clocks the driver reports it
-missed (`isLate`, made a warning rather than an error); past `max_late_ticks` the run
-stops safely (fault). NI's package (1.7) wraps neither that wait nor the late-to-warning
-attribute: `_DriverCalls` calls both in the C library the package loaded. docs/backends.md
-says it whole.
+Everything else is the boards' common part (backends/board.py). NI's package (1.7) wraps
+neither DAQmxWaitForNextSampleClock nor the late-to-warning attribute: `_DriverCalls` calls
+both in the C library the package loaded. docs/backends.md says it whole.
 """
 
 import ctypes

@@ -1,24 +1,14 @@
 """Real-time pacing for a backend on hardware: absolute deadlines, sleep then spin, per-tick timing; and the
 probe of whether this host can keep the loop's period.
 
-Tick k's deadline is start + k * period, so lateness never accumulates into drift.
-Before each deadline the loop sleeps until `spin` before it (timer slack set to 1 ns
-so the kernel does not round the wake-up late), then busy-waits to the deadline:
-a sleep alone wakes tens to hundreds of microseconds late; the spin absorbs that.
+Tick k's deadline is start + k * period, so lateness never accumulates into drift. The
+loop sleeps until `spin` before it (timer slack set to 1 ns), then busy-waits to it: a
+sleep alone wakes tens to hundreds of microseconds late; the spin absorbs that.
+docs/rig.md says it whole.
 
-Per tick the clock records lateness (when the tick's read began, minus its deadline)
-and compute time (from that moment to the valve write). A tick misses its deadline
-when its write lands after the next tick's deadline.
-
-The process settings (real-time priority, locked memory, frozen garbage collector)
-are applied for the duration of a loop and undone after; what the system refuses is
-said in a RealtimeWarning and recorded, and the loop runs without it.
-
-Before a run, a probe of the host's own pacing (`measure_host`: `PROBE_S` of ticks slept
-to deadlines) projects its late ticks over the run; past the backend's limit it warns,
-naming the setting, since the run would end in a fault (overruns). The limit is never
-changed here: for a rehearsal on an emulator the warning says how far to relax it, on
-the rig to free the machine.
+The probe before a run (`measure_host`) never changes the late-tick limit it warns about:
+for a rehearsal on an emulator the warning says how far to relax it, on the rig to free
+the machine.
 """
 
 import ctypes
@@ -27,6 +17,7 @@ import math
 import os
 import time
 import warnings
+from contextlib import ExitStack
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -179,7 +170,7 @@ class RealtimeProcess:
         self.config = config
         self.report: dict[str, Any] = {}
         self._libc = ctypes.CDLL(None, use_errno=True)
-        self._undo: list = []
+        self._undo = ExitStack()
 
     def enter(self) -> dict[str, Any]:
         self.leave()
@@ -192,13 +183,12 @@ class RealtimeProcess:
         return self.report
 
     def leave(self) -> None:
-        while self._undo:
-            self._undo.pop()()
+        self._undo.close()
 
     def _minimise_timer_slack(self) -> int:
         previous = self._libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
         self._libc.prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0)
-        self._undo.append(lambda: self._libc.prctl(_PR_SET_TIMERSLACK, previous, 0, 0, 0))
+        self._undo.callback(self._libc.prctl, _PR_SET_TIMERSLACK, previous, 0, 0, 0)
         return self._libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
 
     def _raise_priority(self) -> str:
@@ -210,7 +200,7 @@ class RealtimeProcess:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except OSError as exc:
             return _refused(f"real-time priority SCHED_FIFO {priority}", exc)
-        self._undo.append(lambda: os.sched_setscheduler(0, policy, param))
+        self._undo.callback(os.sched_setscheduler, 0, policy, param)
         return f"SCHED_FIFO {priority}"
 
     def _lock_memory(self) -> str:
@@ -219,22 +209,17 @@ class RealtimeProcess:
         if self._libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
             errno = ctypes.get_errno()
             return _refused("memory locking (mlockall)", OSError(errno, os.strerror(errno)))
-        self._undo.append(self._libc.munlockall)
+        self._undo.callback(self._libc.munlockall)
         return "locked"
 
     def _freeze_gc(self) -> str:
         if not self.config.freeze_gc:
             return "running (not requested)"
-        was_enabled = gc.isenabled()
+        if gc.isenabled():
+            self._undo.callback(gc.enable)
+        self._undo.callback(gc.unfreeze)  # last in, first out: unfrozen, then enabled
         gc.freeze()
         gc.disable()
-
-        def thaw() -> None:
-            gc.unfreeze()
-            if was_enabled:
-                gc.enable()
-
-        self._undo.append(thaw)
         return "frozen and disabled"
 
 

@@ -6,33 +6,25 @@
     vent      VENT, then watch the pressure fall below the threshold (bounded)
     close     STOP (valve to vent), close the port
 
-The board keeps the period (its own timer), so the host never sleeps to a deadline: it
-blocks on the next sample. A tick that begins on the board before the command answering
-the previous sample has arrived is counted by the board (`late_commands`) -- the late-tick
-figure comes from the board's clock, not the host's. Samples that queued while the host was held up are skipped to the
-newest (`stale_samples`); samples lost to a corrupted frame show as gaps in the board's
-tick count (`lost_samples`), tolerated up to `link.max_lost_samples`.
-
-Faults (RigFault): the interlocks of backends/safety.py on every reading; the board
-restarting mid-run (`board_reset`, a HELLO arrives); the board's watchdog having vented
-(`board_watchdog`); no valid sample for `link.sample_timeout_s` (`link_lost`); too many
-lost samples or late commands (`link_lost`, `overruns`).
+The host never sleeps to a deadline: it blocks on the next sample, and late ticks are
+counted on the board's clock (`late_commands`). docs/serial-protocol.md says it whole,
+timing and faults included.
 """
 
 import math
 import os
 import select
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import serial
 
 from pneubend_cli.backends import serial_protocol as proto
 from pneubend_cli.backends.base import SensorReading, VentOutcome
-from pneubend_cli.backends.board import RigBackend
+from pneubend_cli.backends.board import RigBackend, VentProblem
 from pneubend_cli.backends.claim import board_lock_path, claim
 from pneubend_cli.backends.realtime import host_check
-from pneubend_cli.backends.safety import scale
 from pneubend_cli.config.serial import SerialConfig
 from pneubend_cli.core.errors import InputError, RigFault
 
@@ -43,7 +35,7 @@ class SerialBackend(RigBackend):
     config: SerialConfig
 
     def __init__(self, config: SerialConfig, dt_s: float, valve_neutral_v: float):
-        super().__init__(config, dt_s, valve_neutral_v)
+        super().__init__(config, dt_s, valve_neutral_v, config.vent_v)
         self._reader = proto.FrameReader()
         self._seq = 0
         self._sample: proto.Sample | None = None
@@ -222,38 +214,19 @@ class SerialBackend(RigBackend):
     def _checked(self, sample: proto.Sample, valve_v: float) -> SensorReading:
         return self.safety.reading(sample.angle_100uv * 1e-4, sample.pressure_100uv * 1e-4, valve_v, sample.tick)
 
-    def _wait_vented(self, settle_s: float) -> VentOutcome:
-        """Read the stream until the pressure has read below the threshold for `settle_s`, or time out."""
-        vent = self.config.vent
-        start = time.monotonic()
-        pressure, note, below_since = math.nan, "no sample from the board", None
+    def _vent_polls(self) -> Iterator[VentProblem | tuple[float, float, bool] | None]:
+        """Heartbeats (no commands while venting: the board's watchdog needs them) and the stream's newest sample."""
         heartbeat_s = self.config.link.watchdog_ms * 1e-3 / 4
-        next_heartbeat = start
-        while time.monotonic() - start < vent.timeout_s:
-            if time.monotonic() >= next_heartbeat:  # no commands while venting: the board's watchdog needs these
+        next_heartbeat = 0.0
+        while True:
+            if time.perf_counter() >= next_heartbeat:
                 self._send(proto.HEARTBEAT)
-                next_heartbeat = time.monotonic() + heartbeat_s
+                next_heartbeat = time.perf_counter() + heartbeat_s
             frames = self._frames(min(self.config.link.sample_timeout_s, heartbeat_s))
             # While venting every sample counts, whatever the board's flags (a watchdog vent is a vent).
             samples = [s for s in map(proto.sample_of, frames) if s is not None]
             if not samples:
-                note = "no sample from the board"
+                yield VentProblem("board_not_answering", "no sample from the board")
                 continue
             self._sample = samples[-1]
-            pressure_v = self._sample.pressure_100uv * 1e-4
-            pressure = (
-                scale(self.config, math.nan, pressure_v).pressure_kpa
-                if self._pressure_trusted(pressure_v)
-                else math.nan
-            )
-            problem = self._vent_problem(pressure_v)
-            if problem is not None:
-                note, below_since = problem[1], None
-                continue
-            now = time.monotonic()
-            below_since = below_since or now
-            if now - below_since >= settle_s:
-                return VentOutcome(True, pressure, now - start, f"pressure read below {vent.below_kpa:g} kPa")
-        if not math.isnan(pressure):
-            note = self._still_pressurised(pressure)
-        return VentOutcome(False, pressure, time.monotonic() - start, note)
+            yield self._sample.pressure_100uv * 1e-4, math.nan, True

@@ -1,18 +1,11 @@
 """The rig emulator: the project's twin, at real time, behind the emulated driver libraries' shared file.
 
-`pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick it reads the
-valve voltage a client (through the CAIO or the NI-DAQmx library) last wrote, advances
-the twin one tick with it, and publishes the sensors' voltages, noise included, for the
-library to convert as the input board would; after a stall it catches up tick by tick.
-Its ticks lock on half a period after the client's valve writes, so a client that reads
-at its deadline steps the twin in the sim backend's order. The bend sensor's voltage
-follows the rig's configured calibration (`input.angle`), the pressure sensor's is the
-twin's.
-
-A sensor fault (over range, or frozen) can be injected `after_s` after the valve first
-leaves vent. The output board has a watchdog (`watchdog_s`, in emulated time): while the
-host has written nothing for that long the valve is driven at vent. The driven voltage is
-looped back onto an input (`input.valve_readback_channel`, else LOOPBACK_CHANNEL) so a
+`pneubend emulate-rig CONFIG` runs it in a process of its own. Every tick it advances
+the twin with the valve voltage a client (through the CAIO or the NI-DAQmx library) last
+wrote and publishes the sensors' voltages, noise included; after a stall it catches up
+tick by tick. Its ticks lock on half a period after the client's valve writes, so a
+client that reads at its deadline steps the twin in the sim backend's order. The valve's
+driven voltage (the output board's watchdog vents it) is looped back onto an input so a
 client can read the vent back. docs/rig.md and docs/rig-safety.md say more.
 """
 

@@ -1,18 +1,13 @@
 """The rig emulator's driver libraries: built from the shipped C sources, and their emulator side through ctypes.
 
-`build_library` compiles `caio_emulator.c` with the machine's C compiler (`$CC`, else
-`cc`) into a file named after the sources' hash, so a build is reused until a source
-changes. The result stands in for CONTEC's libcaio.so: point `daq.library_path` at it.
-`build_nidaqmx_library` compiles `nidaqmx_emulator.c` likewise into a directory of its
-own, as `libnidaqmx.so`, the name NI's `nidaqmx` package looks for on the loader's path
-(put the directory on LD_LIBRARY_PATH). Both libraries share `rig_shared.h`, the
-protocol of the shared file, and either serves as the emulator's side of it.
+Each is compiled with the machine's C compiler (`$CC`, else `cc`) into a file named after
+the sources' hash, so a build is reused until a source changes: `libcaio-emulator-*.so`
+stands in for CONTEC's libcaio.so, `nidaqmx-*/libnidaqmx.so` for NI's driver (on
+LD_LIBRARY_PATH). Both share `rig_shared.h`, the protocol of the shared file.
 
-`RigSharedMemory` is the other end of that library: the emulator process creates the
-shared file and publishes connector voltages through it; a test attaches to it to see
-what the valve was last told. One emulator serves a shared file at a time: it holds a
-claim on the lock file beside it (`<file>.lock`) while it runs, so a second emulator on
-the same file is refused, and a file left by a dead one is taken over.
+`RigSharedMemory` is the emulator's end of it. One emulator serves a shared file at a
+time: it holds a claim on the lock file beside it (`<file>.lock`), so a second emulator
+on the same file is refused, and a file left by a dead one is taken over.
 """
 
 import ctypes
