@@ -1,15 +1,11 @@
-"""The serial link to a microcontroller rig: frames, checksums, messages (docs/serial-protocol.md).
+"""The serial link to a microcontroller rig: frames, checksums, messages (docs/serial-protocol.md says it whole).
 
 A frame is
 
     0xA5 | type | seq | length | payload (length bytes) | CRC-16 (2 bytes, big-endian)
 
-with the CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF) over type, seq,
-length and payload. Integers in payloads are little-endian. `seq` counts each sender's
-frames modulo 256. A receiver that meets a bad CRC or an impossible length drops the
-sync byte and searches for the next one, so a lost or corrupted byte costs the frames it
-touched and nothing after them.
-
+and a receiver that meets a bad CRC or an impossible length drops the sync byte and
+searches for the next one, so a lost or corrupted byte costs only the frames it touched.
 Both ends use this module: the host backend (backends/serial.py) and the board emulator
 (hil/serial_emulator.py); the firmware in firmware/ implements the same frames in C.
 """

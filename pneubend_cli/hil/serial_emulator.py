@@ -1,15 +1,11 @@
 """The serial board emulator: the twin at real time behind a pseudo-terminal, speaking the board's protocol.
 
-`pneubend emulate-rig CONFIG --kind serial` runs it in a process of its own; the host's
-`serial` backend opens the terminal end with pyserial as it opens a board's /dev/ttyACM0.
-It is the board of firmware/pneubend_serial: each tick of its timer advances the twin with
-the valve it holds and sends the tick's SAMPLE. A COMMAND answering sample k applies from
-tick k+1 on; a tick that begins without it is late, counted by the board. Its converters
-are the firmware board's (a 12-bit ADC over 0-6.6 V, a 12-bit DAC over 0-10 V). With no
-valid frame for the START's watchdog_ms it vents by itself and flags every later sample
-until the next START. Faults, `after_s` after the valve first leaves vent: a byte dropped
-from a sample frame, a bit flipped in one, the board restarting, a sensor over range or
-frozen (docs/serial-protocol.md).
+It is the board of firmware/pneubend_serial (`pneubend emulate-rig CONFIG --kind serial`):
+each tick of its timer advances the twin with the valve it holds and sends the tick's
+SAMPLE; a COMMAND answering sample k applies from tick k+1 on, and a tick that begins
+without it is late, counted by the board. With no valid frame for the START's watchdog_ms
+it vents by itself and flags every later sample until the next START.
+docs/serial-protocol.md says the rest: its converters and the faults it injects.
 """
 
 import os
