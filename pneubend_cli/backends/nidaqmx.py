@@ -26,7 +26,7 @@ from nidaqmx.stream_writers import AnalogSingleChannelWriter
 
 from pneubend_cli.backends.board import BoardBackend
 from pneubend_cli.backends.claim import emulated_rig_name
-from pneubend_cli.backends.realtime import RealtimeProcess, host_check, percentiles
+from pneubend_cli.backends.realtime import RealtimeProcess, compute_figures, host_check
 from pneubend_cli.config.daq import PacingConfig
 from pneubend_cli.config.nidaqmx import NidaqmxConfig
 from pneubend_cli.config.rig import RANGE_LIMITS_V
@@ -161,13 +161,12 @@ class NidaqmxBackend(BoardBackend):
             )
 
     def _timing_report(self) -> dict[str, Any]:
-        compute = np.asarray(self._compute_ns, dtype=float) * 1e-3
         timing = {
             "pacing": "board sample clock",
             "ticks": len(self._compute_ns),
             "period_us": self.dt_s * 1e6,
             "late_ticks": self._late_ticks,
-            "compute_us": {**percentiles(compute), "mean": float(compute.mean()) if compute.size else None},
+            "compute_us": compute_figures(self._compute_ns),
         }
         return {"realtime": {**timing, "process": self.process.report}}
 

@@ -88,13 +88,12 @@ class TickClock:
         """Lateness and compute time percentiles (us) over the completed ticks, and missed deadlines."""
         ticks = len(self.compute_ns)
         lateness = np.asarray(self.lateness_ns[:ticks], dtype=float) * 1e-3
-        compute = np.asarray(self.compute_ns, dtype=float) * 1e-3
         return {
             "ticks": ticks,
             "period_us": self.period_ns * 1e-3,
             "spin_us": self.spin_ns * 1e-3,
             "lateness_us": percentiles(lateness),
-            "compute_us": {**percentiles(compute), "mean": float(compute.mean()) if ticks else None},
+            "compute_us": compute_figures(self.compute_ns),
             "missed_deadlines": self.missed_deadlines,
         }
 
@@ -154,6 +153,12 @@ def host_check(
     timing = measure_host(dt_s, spin_s=spin_s)
     warning = warn_if_host_too_slow(timing, run_ticks, limit, setting, rehearsal, also)
     return {**timing._asdict(), "rehearsal": rehearsal, "warning": warning}
+
+
+def compute_figures(compute_ns: list[int]) -> dict[str, float | None]:
+    """Percentiles and mean (us) of per-tick compute times (ns)."""
+    compute = np.asarray(compute_ns, dtype=float) * 1e-3
+    return {**percentiles(compute), "mean": float(compute.mean()) if compute.size else None}
 
 
 def percentiles(values_us: np.ndarray) -> dict[str, float | None]:

@@ -9,13 +9,8 @@ F_r is the play (backlash) operator of radius r, which keeps its output z inside
 1989; Krejci 1996), starting at z = u (at rest on its own input) at each index of
 `run_starts`, as a backend starts a run vented and at rest (`play_matrix`). F_0 is the
 identity, so w_0 is the slope of the initial loading curve. The radii come from the data
-(`identify.fit.pi_radii`, placement `data`): NNLS on a fine grid of FINE_RADII radii from
-0 to half the fitted input's range (a wider play never moves), then each group of at
-most MERGED_NEIGHBOURS neighbouring grid radii that took weight becomes one radius at
-their weight-averaged value (a play between two grid radii is fitted by the two), and
-the heaviest `count` - 1 of those, with 0, are fitted again. A record made by one play
-of radius r so gives back r, not weights on the nearest points of a fixed grid. Or they
-are spread evenly (placement `even`: r_i = i span / count, or a given spacing).
+(`data_radii`: a fine grid's weights merged, so that a record made by one play of radius
+r gives back r; docs/identify-csv-units.md) or are spread evenly (`even_radii`).
 The output is linear in the weights: they are found by non-negative least squares,
 a global optimum with no start value (Kuhnen & Janocha 2001, "Inverse feedforward
 controller for complex hysteretic nonlinearities in smart-material systems", Control
@@ -143,7 +138,10 @@ class PrandtlIshlinskiiModel(HysteresisModel):
 
 
 def data_radii(data: FitData, count: int) -> np.ndarray:
-    """Radii from the record (module docstring): 0 and at most `count` - 1 merged groups of a fine grid's."""
+    """0 and at most `count` - 1 radii from the record: NNLS on a fine grid of FINE_RADII radii up to half the
+    input's range (a wider play never moves), each group of at most MERGED_NEIGHBOURS neighbouring radii that took
+    weight merged into one at their weight-averaged value (a play between two grid radii is fitted by the two), the
+    heaviest kept."""
     u = data.input_values
     half_span = float(np.ptp(u[data.fitted])) / 2.0
     grid = np.linspace(0.0, half_span if half_span > 0 else 1.0, FINE_RADII + 1)
