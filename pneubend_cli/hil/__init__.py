@@ -1,6 +1,8 @@
-"""Hardware in the loop without hardware: a CAIO-compatible library and the twin behind it at real time.
+"""Hardware in the loop without hardware: the rig's driver libraries and its serial board, emulated, with the twin
+behind them at real time (`pneubend emulate-rig`).
 
-`caio_emulator.c` is the library (built by `library.build_library` with the machine's C
-compiler); `emulator.RigEmulator` is the process that keeps the twin running behind
-it (`pneubend emulate-rig`). Together they let `--backend daq` run for real.
+`library` builds the CAIO and NI-DAQmx libraries from the shipped C sources and is the
+emulator's end of their shared file; `emulator.RigEmulator` keeps the twin running behind
+it, `serial_emulator.SerialBoardEmulator` behind a pseudo-terminal. Together they let
+`--backend daq`, `nidaqmx` and `serial` run for real.
 """
