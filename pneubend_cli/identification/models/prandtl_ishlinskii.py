@@ -7,15 +7,10 @@ envelope).
 F_r is the play (backlash) operator of radius r, which keeps its output z inside
 [u - r, u + r]: z(k) = min(u(k) + r, max(u(k) - r, z(k-1))) (Krasnosel'skii & Pokrovskii
 1989; Krejci 1996), starting at z = u (at rest on its own input) at each index of
-`run_starts`, as a backend restarts a run vented and at rest (`play_matrix`). F_0 is the
+`run_starts`, as a backend starts a run vented and at rest (`play_matrix`). F_0 is the
 identity, so w_0 is the slope of the initial loading curve. The radii come from the data
-(`identify.fit.pi_radii`, placement `data`): NNLS on a fine grid of FINE_RADII radii from
-0 to half the fitted input's range (a wider play never moves), then each group of at
-most MERGED_NEIGHBOURS neighbouring grid radii that took weight becomes one radius at
-their weight-averaged value (a play between two grid radii is fitted by the two), and
-the heaviest `count` - 1 of those, with 0, are fitted again. A record made by one play
-of radius r so gives back r, not weights on the nearest points of a fixed grid. Or they
-are spread evenly (placement `even`: r_i = i span / count, or a given spacing).
+(`data_radii`: a fine grid's weights merged, so that a record made by one play of radius
+r gives back r; docs/identify-csv-units.md) or are spread evenly (`even_radii`).
 The output is linear in the weights: they are found by non-negative least squares,
 a global optimum with no start value (Kuhnen & Janocha 2001, "Inverse feedforward
 controller for complex hysteretic nonlinearities in smart-material systems", Control
@@ -61,9 +56,9 @@ of a few thresholds across the lower input range, each with its NNLS weights.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pneubend_cli.config.identify import PlayRadiiConfig
 from pneubend_cli.core.compiled import njit
@@ -76,7 +71,7 @@ from pneubend_cli.identification.models.base import (
     conditioning_warning,
     nonnegative_least_squares,
     optimiser_warnings,
-    starts,
+    restarts,
 )
 
 # The fine grid that data placement fits first, and how many of its neighbours make one radius.
@@ -103,15 +98,18 @@ ASYMPTOTE_MARGIN = 1e-3
 MAX_EVALUATIONS = 400
 
 
+@dataclass(eq=False)
 class PrandtlIshlinskiiModel(HysteresisModel):
     family = "pi"
     description = "classical Prandtl-Ishlinskii: weighted play operators (NNLS), analytic inverse"
     has_inverse = True
+    radii: np.ndarray
+    weights: np.ndarray
+    offset: float
 
-    def __init__(self, radii: np.ndarray, weights: np.ndarray, offset: float):
-        self.radii = np.asarray(radii, dtype=float)
-        self.weights = np.asarray(weights, dtype=float)
-        self.offset = float(offset)
+    def __post_init__(self) -> None:
+        self.radii, self.weights = np.asarray(self.radii, dtype=float), np.asarray(self.weights, dtype=float)
+        self.offset = float(self.offset)
         if self.radii.size != self.weights.size or self.radii.size == 0:
             raise ValueError("radii and weights must be non-empty and of one length")
         if self.radii[0] != 0 or np.any(np.diff(self.radii) <= 0) or np.any(self.weights < 0):
@@ -125,33 +123,29 @@ class PrandtlIshlinskiiModel(HysteresisModel):
             radii = even_radii(u[data.fitted], settings.count, settings.spacing_input_units)
         else:
             radii = data_radii(data, settings.count)
-        columns = play_matrix(u, radii, starts(data.run_starts))
+        columns = play_matrix(u, radii, restarts(data.run_starts, u.size))
         weights, offset, condition = fit_weights(columns, u, data.output_values, data.fitted)
         return Fitted(cls(radii, weights, offset), conditioning_warning(cls.family, condition), 1)
 
-    def parameters(self) -> dict:
-        return {"radii": self.radii.tolist(), "weights": self.weights.tolist(), "offset": self.offset}
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "PrandtlIshlinskiiModel":
-        return cls(parameters["radii"], parameters["weights"], parameters["offset"])
-
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         u = np.ascontiguousarray(input_values, dtype=float)
-        return self.offset + play_matrix(u, self.radii, starts(run_starts)) @ self.weights
+        return self.offset + play_matrix(u, self.radii, restarts(run_starts, u.size)) @ self.weights
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
         radii, weights = inverse_operator(self.radii, self.weights)
         y = np.ascontiguousarray(output_values, dtype=float) - self.offset
-        return play_matrix(y, radii, starts(run_starts)) @ weights
+        return play_matrix(y, radii, restarts(run_starts, y.size)) @ weights
 
 
 def data_radii(data: FitData, count: int) -> np.ndarray:
-    """Radii from the record (module docstring): 0 and at most `count` - 1 merged groups of a fine grid's."""
+    """0 and at most `count` - 1 radii from the record: NNLS on a fine grid of FINE_RADII radii up to half the
+    input's range (a wider play never moves), each group of at most MERGED_NEIGHBOURS neighbouring radii that took
+    weight merged into one at their weight-averaged value (a play between two grid radii is fitted by the two), the
+    heaviest kept."""
     u = data.input_values
     half_span = float(np.ptp(u[data.fitted])) / 2.0
     grid = np.linspace(0.0, half_span if half_span > 0 else 1.0, FINE_RADII + 1)
-    weights, _offset, _condition = fit_weights(play_matrix(u, grid, starts(data.run_starts)), u,
+    weights, _offset, _condition = fit_weights(play_matrix(u, grid, restarts(data.run_starts, u.size)), u,
                                                data.output_values, data.fitted)  # fmt: skip
     weighty = weights[1:] > NEGLIGIBLE_WEIGHT_FRACTION * weights.sum()
     groups: list[list[int]] = []
@@ -211,34 +205,35 @@ def inverse_operator(radii: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray
 
 
 @njit(cache=True)
-def play_matrix(input_values, radii, run_starts):
+def play_matrix(input_values, radii, restarts):
     """Output of each play operator (columns) at each sample (rows)."""
     samples, count = input_values.size, radii.size
     out = np.empty((samples, count))
     states = np.empty(count)
-    next_run = 0
     for k in range(samples):
         u = input_values[k]
-        if next_run < run_starts.size and k == run_starts[next_run]:
+        if restarts[k]:
             states[:] = u
-            next_run += 1
         for i in range(count):
             states[i] = min(u + radii[i], max(u - radii[i], states[i]))
             out[k, i] = states[i]
     return out
 
 
+@dataclass(eq=False)
 class GeneralisedPIModel(HysteresisModel):
     family = "gpi"
     description = "generalised Prandtl-Ishlinskii: input dead band, PI plays, saturating envelope; analytic inverse"
     has_inverse = True
+    threshold: float
+    radii: np.ndarray
+    weights: np.ndarray
+    saturation: float
+    offset: float
 
-    def __init__(self, threshold: float, radii, weights, saturation: float, offset: float):
-        self.threshold = float(threshold)
-        self.radii = np.asarray(radii, dtype=float)
-        self.weights = np.asarray(weights, dtype=float)
-        self.saturation = float(saturation)
-        self.offset = float(offset)
+    def __post_init__(self) -> None:
+        self.radii, self.weights = np.asarray(self.radii, dtype=float), np.asarray(self.weights, dtype=float)
+        self.threshold, self.saturation, self.offset = float(self.threshold), float(self.saturation), float(self.offset)
         if not self.saturation > 0:
             raise ValueError("saturation must be positive")
         if self.radii.size != self.weights.size or np.any(self.weights < 0):
@@ -246,8 +241,10 @@ class GeneralisedPIModel(HysteresisModel):
 
     @classmethod
     def fit(cls, data: FitData, plays: int = GPI_PLAYS) -> Fitted:
+        from scipy.optimize import least_squares  # ~0.2 s to import: only when a fit runs
+
         u, y, fitted = data.input_values, data.output_values, data.fitted
-        run_starts = starts(data.run_starts)
+        at_rest = restarts(data.run_starts, u.size)
         low, span = float(u[fitted].min()), max(float(np.ptp(u[fitted])), 1e-12)
         y_span = max(float(np.ptp(y[fitted])), 1e-12)
 
@@ -255,7 +252,7 @@ class GeneralisedPIModel(HysteresisModel):
             return fitted_radii(np.maximum(u[fitted] - threshold, 0.0), plays)
 
         def columns(threshold: float) -> np.ndarray:
-            return play_matrix(np.maximum(u - threshold, 0.0), radii(threshold), run_starts)
+            return play_matrix(np.maximum(u - threshold, 0.0), radii(threshold), at_rest)
 
         def start_for(fraction: float, saturation_multiple: float):
             """NNLS weights for the envelope's inverse of the output (offset at the output's minimum)."""
@@ -287,7 +284,8 @@ class GeneralisedPIModel(HysteresisModel):
             return x[2] + envelope(v, math.exp(x[1])) - target
 
         def jacobian(x: np.ndarray) -> np.ndarray:
-            """Analytic in ln(saturation), offset and weights; a forward difference in the threshold."""
+            """Analytic in ln(saturation), offset and weights; a forward difference in the threshold. The whole
+            Jacobian by forward differences took 7.9 s against 3.4 s for a 14,001-sample fit, to the same model."""
             plays_at = columns(x[0])[fitted]
             v, saturation = plays_at @ x[3:], math.exp(x[1])
             decay = np.exp(-v / saturation)
@@ -308,23 +306,9 @@ class GeneralisedPIModel(HysteresisModel):
         )
         return Fitted(model, notes, int(solution.nfev))
 
-    def parameters(self) -> dict:
-        return {
-            "threshold": self.threshold,
-            "radii": self.radii.tolist(),
-            "weights": self.weights.tolist(),
-            "saturation": self.saturation,
-            "offset": self.offset,
-        }
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "GeneralisedPIModel":
-        p = parameters
-        return cls(p["threshold"], p["radii"], p["weights"], p["saturation"], p["offset"])
-
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         shaped = np.maximum(np.asarray(input_values, dtype=float) - self.threshold, 0.0)
-        v = play_matrix(shaped, self.radii, starts(run_starts)) @ self.weights
+        v = play_matrix(shaped, self.radii, restarts(run_starts, shaped.size)) @ self.weights
         return self.offset + envelope(v, self.saturation)
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
@@ -332,7 +316,7 @@ class GeneralisedPIModel(HysteresisModel):
         above = np.clip(np.asarray(output_values, dtype=float) - self.offset, 0.0, reach)
         v = -self.saturation * np.log1p(-above / self.saturation)
         radii, weights = inverse_operator(self.radii, self.weights)
-        shaped = play_matrix(np.ascontiguousarray(v), radii, starts(run_starts)) @ weights
+        shaped = play_matrix(np.ascontiguousarray(v), radii, restarts(run_starts, v.size)) @ weights
         return self.threshold + np.maximum(shaped, 0.0)
 
 
