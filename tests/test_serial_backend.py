@@ -215,3 +215,17 @@ def test_a_second_run_on_a_board_in_use_is_refused_and_leaves_the_first_alone(bo
     _, err = first.communicate(timeout=300)
     assert first.returncode == 0, err + made.stop()
     assert manifest_of(tmp_path / "first")["status"] == "completed"
+
+
+def test_a_vent_the_board_cannot_confirm_ends_the_run_with_exit_code_5(board, tmp_path):
+    # The exhaust all but shut: the chamber fills at rest, so neither the vent before the run nor the one after
+    # it brings the pressure below the threshold.
+    made = board("--set", "plant.valve.exhaust_conductance_dm3_per_s_bar=0.0001")
+    run = run_against(made, tmp_path, "--set", "serial.vent.timeout_s=1")
+    _, err = run.communicate(timeout=300)
+    assert run.returncode == 5 and "warning:" in err and "Traceback" not in err, err
+    manifest = manifest_of(tmp_path)
+    vent = manifest["vent"]
+    assert not vent["reached"] and vent["reason"] == "pressure_above_threshold" and vent["pressure_kpa"] > 5.0, vent
+    assert manifest["status"] == "fault" and manifest["ending"]["kind"] == "vent_unconfirmed"
+    assert manifest["ending"]["after"]["kind"] == "not_at_rest", manifest["ending"]

@@ -124,6 +124,13 @@ class RigBackend:
 
     # ---- helpers ------------------------------------------------------------------------
 
+    def _confirmed(self, outcome: VentOutcome) -> VentOutcome:
+        """`vent`'s end on every rig: the outcome kept for the run report, VentUnconfirmed if it was not reached."""
+        self._vent_outcome = outcome
+        if not outcome.reached:
+            raise VentUnconfirmed(outcome.reason or "board_not_answering", outcome.note, outcome.pressure_kpa)
+        return outcome
+
     def _wait_vented(self, settle_s: float) -> VentOutcome:
         """Hold the vent and confirm it (the module's docstring): confirmed once fresh readings have confirmed it
         for `settle_s`, given up after `vent.timeout_s` with the last problem as the reason."""
@@ -220,10 +227,7 @@ class BoardBackend(RigBackend):
             outcome = self._wait_vented(settle_s=0.0)
         finally:
             self.process.leave()
-        self._vent_outcome = outcome
-        if not outcome.reached:
-            raise VentUnconfirmed(outcome.reason, outcome.note, outcome.pressure_kpa)
-        return outcome
+        return self._confirmed(outcome)
 
     def close(self) -> None:
         """Valve to vent (best effort) and release every board and claim; harmless twice."""

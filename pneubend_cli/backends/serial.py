@@ -65,7 +65,8 @@ class SerialBackend(RigBackend):
         return float(self._sample.tick), float(self._sample.late_commands)
 
     def vent(self) -> VentOutcome:
-        """VENT, then wait until the pressure reads below `vent.below_kpa` (at most `vent.timeout_s`)."""
+        """VENT, then wait until the pressure reads below `vent.below_kpa`; VentUnconfirmed if not in
+        `vent.timeout_s` (the board's watchdog vents it by itself once the host is silent)."""
         self._running = False
         try:
             if self._fault is not None and self._fault["kind"] == "board_reset":
@@ -74,9 +75,8 @@ class SerialBackend(RigBackend):
             self._send(proto.VENT)
             outcome = self._wait_vented(0.0)
         except (serial.SerialException, OSError) as exc:
-            outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}")
-        self._vent_outcome = outcome
-        return outcome
+            outcome = VentOutcome(False, math.nan, 0.0, f"could not command the vent: {exc}", "board_not_answering")
+        return self._confirmed(outcome)
 
     def close(self) -> None:
         """STOP (the board vents) and close the port; harmless twice."""
