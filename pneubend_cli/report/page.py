@@ -109,19 +109,21 @@ def svg_figure(fig: "MplFigure") -> str:
 def keep_figure(fig: "MplFigure", path: Path, drawn: dict[str, str]) -> Path:
     """Save the figure at `path` and keep it in `drawn`, by file name, as the report's SVG; release it.
 
-    A command draws each figure once: the file it saves and the figure its report shows. The SVG is drawn first,
-    from the fresh figure, so it is the one `pneubend report` draws again from the saved files (a figure laid out
-    for the file's resolution first can end a rounding apart).
+    A command draws each figure once, laid out once (`plots.style.laid_out`): the file it saves and the figure
+    its report shows, the one `pneubend report` draws again from the saved files (`drawn_svg`).
     """
-    from pneubend_cli.plots.style import save_figure  # matplotlib: only a page with figures loads it
+    from pneubend_cli.plots.style import laid_out, save_figure  # matplotlib: only a page with figures loads it
 
-    drawn[path.name] = svg_figure(fig)
+    drawn[path.name] = svg_figure(laid_out(fig))
     return save_figure(fig, path)
 
 
 def drawn_svg(drawn: dict[str, str], name: str, draw: "Callable[[], MplFigure]") -> str:
-    """The SVG of the figure a command saved as `name`: the one it kept in `drawn`, else `draw()`n now."""
-    return drawn[name] if name in drawn else svg_figure(draw())
+    """The SVG of the figure a command saved as `name`: the one it kept in `drawn`, else `draw()`n and laid out
+    as `keep_figure` lays it out."""
+    from pneubend_cli.plots.style import laid_out  # matplotlib's
+
+    return drawn[name] if name in drawn else svg_figure(laid_out(draw()))
 
 
 def render(report: Report) -> str:
