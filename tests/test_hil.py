@@ -38,21 +38,23 @@ from pneubend_cli.identification.waveforms import ramps_through
 from pneubend_cli.references.resolve import build_reference
 from pneubend_cli.tuning.space import with_parameters
 
+import conftest
 from conftest import PAPER_CONFIG, ROOT, ended_on_a_dead_board, logged_rows, only_run_dir, start_run, wait_for_log
 
 DT = 0.002
+VENT_TIMEOUT_S = 2.0  # daq.vent.timeout_s where a test waits for a vent that nothing confirms (5 s by default)
 VENT_ON_BOARD_V = ctypes.c_float(-10.0 + 32768 * 20.0 / 65535).value  # 0 V through the ±10 V output board
-SINE_10S = {
-    "name": "sine10",
+SINE = {
+    "name": "sine",
     "kind": "sine",
-    "duration_s": 10,
+    "duration_s": 5,
     "offset_deg": 25,
     "amplitude_deg": 15,
     "frequency_hz": 0.3,
 }
 
 
-def write_config(tmp_path, library, duration_s=10.0, daq=None, name="rig.yaml"):
+def write_config(tmp_path, library, duration_s=5.0, daq=None, name="rig.yaml"):
     """A daq config on the paper's defaults, made to survive a machine that cannot keep time.
 
     Such a machine (a loaded or oversubscribed VM) stalls the loop for tens of ms: missed
@@ -68,7 +70,7 @@ def write_config(tmp_path, library, duration_s=10.0, daq=None, name="rig.yaml"):
     }
     for key, value in (daq or {}).items():
         section[key] = {**section.get(key, {}), **value}
-    reference = SINE_10S | {"duration_s": duration_s}
+    reference = SINE | {"duration_s": duration_s}
     path = tmp_path / name
     path.write_text(yaml.safe_dump({"backend": "daq", "daq": section, "references": [reference]}))
     return path
@@ -111,7 +113,7 @@ def sim_runs(tmp_path_factory, emulator_library):
 
 
 def test_hil_run_tracks_as_the_sim_does(tmp_path, start_rig, emulator_library, sim_runs):
-    """A 10 s real-time run of the paper's config (2DoF) against the emulator, then the same config and seed on sim.
+    """A 5 s real-time run of the paper's config (2DoF) against the emulator, then the same config and seed on sim.
 
     Tolerance: with the emulator phase-locked to the loop, HIL and sim step the same plant
     in the same order (the lock-step test below shows the signal path itself adds only
@@ -130,7 +132,7 @@ def test_hil_run_tracks_as_the_sim_does(tmp_path, start_rig, emulator_library, s
     assert manifest["status"] == "completed" and manifest["backend"] == "daq"
     assert manifest["safety"]["fault"] is None and manifest["vent"]["reached"]
     realtime = manifest["realtime"]
-    assert realtime["ticks"] == len(log) == 5001 and realtime["lateness_us"]["p50"] < 1000
+    assert realtime["ticks"] == len(log) == 2501 and realtime["lateness_us"]["p50"] < 1000
     assert {"p50", "p99", "max", "mean"} <= realtime["compute_us"].keys()
     assert list(log.columns[len(LOG_COLUMNS) :]) == ["lateness_us", "compute_us"]
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
@@ -191,7 +193,7 @@ def test_hil_signal_path_reproduces_the_sim_in_lock_step(tmp_path, emulator_libr
         (
             "pressure sensor over range",
             ["--fault", "over-range", "--fault-sensor", "pressure"],
-            None,
+            {"vent": {"timeout_s": VENT_TIMEOUT_S}},
             "sensor_out_of_range",
         ),
         ("bend sensor stuck", ["--fault", "stuck", "--fault-sensor", "angle"], None, "sensor_stuck"),
@@ -212,7 +214,7 @@ def test_a_fault_vents_keeps_the_log_and_exits_3_or_5_if_unconfirmed(
     assert manifest["status"] == "fault" and manifest["safety"]["fault"]["kind"] == kind
     vent = manifest["vent"]
     if unconfirmed:  # held at vent for the whole timeout, and said so: a distinct ending and a warning
-        assert not vent["reached"] and vent["reason"] == "pressure_not_trusted" and vent["waited_s"] >= 5.0
+        assert not vent["reached"] and vent["reason"] == "pressure_not_trusted" and vent["waited_s"] >= VENT_TIMEOUT_S
         assert vent["pressure_kpa"] is None and "venting not confirmed: pressure sensor not trusted" in done.stderr
         assert manifest["ending"]["kind"] == "vent_unconfirmed" and manifest["ending"]["after"]["kind"] == kind
         assert "warning:" in done.stderr and "check the rig by hand" in done.stderr.lower()
@@ -234,7 +236,8 @@ def test_the_emulator_dying_mid_run_leaves_its_valve_vented_whatever_the_pacing_
     board: the dead board's valve command is the vent, not the loop's last. Nothing answers to confirm it,
     and the run says so: exit 5, the vent unconfirmed in the manifest."""
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=20, daq={"pacing": {"max_overruns": 1000}})
+    daq = {"pacing": {"max_overruns": 1000}, "vent": {"timeout_s": VENT_TIMEOUT_S}}
+    config = write_config(tmp_path, emulator_library, duration_s=20, daq=daq)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
     os.kill(rig.process.pid, signal.SIGKILL)
@@ -257,7 +260,7 @@ def test_a_stop_signal_vents_and_exits_with_its_code(
     rig = start_rig()
     config = write_config(tmp_path, emulator_library, duration_s=60)
     run = start_run(config, tmp_path / "out", rig)
-    log_path = wait_for_log(tmp_path / "out", rows=1000)
+    log_path = wait_for_log(tmp_path / "out", rows=500)
     rows_before = logged_rows(log_path)
     run.send_signal(signum)
     _, stderr = run.communicate(timeout=60)
@@ -298,7 +301,7 @@ def test_tune_on_the_rig_with_no_rig_running_is_bad_input(tmp_path, emulator_lib
         env = {**os.environ, SHM_ENV: str(tmp_path / "nothing.shm")}
 
     config = write_config(tmp_path, emulator_library)
-    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "2", "--train", "sine10",
+    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "2", "--train", "sine",
                     "--out", tmp_path / "out", rig=NoRig)  # fmt: skip
     assert done.returncode == 2 and "emulator is not running" in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()
@@ -327,14 +330,14 @@ def test_pressure_loop_runs_on_the_rig(tmp_path, start_rig, emulator_library, mo
 
 def test_compare_on_the_rig_vents_and_rests_between_runs(tmp_path, start_rig, emulator_library):
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=3)
-    done = pneubend("compare", config, "-m", "pid", "-m", "ff_static", "--out", tmp_path / "out", rig=rig)
+    config = write_config(tmp_path, emulator_library, duration_s=1)
+    done = pneubend("compare", config, "-m", "pid", "-m", "ff_static", "--no-log", "--out", tmp_path / "out", rig=rig)
     assert done.returncode == 0, done.stderr
     (compare_dir,) = (tmp_path / "out").iterdir()
     assert list(pd.read_csv(compare_dir / "summary.csv")["method"]) == ["pid", "ff_static"]
     for method in ("pid", "ff_static"):
-        manifest = json.loads((compare_dir / f"sine10_{method}" / "manifest.json").read_text())
-        assert manifest["status"] == "completed" and manifest["realtime"]["ticks"] == 1501
+        manifest = json.loads((compare_dir / f"sine_{method}" / "manifest.json").read_text())
+        assert manifest["status"] == "completed" and manifest["realtime"]["ticks"] == 501
         assert manifest["vent"]["reached"]
     assert valve_on_the_rig(rig, emulator_library) == VENT_ON_BOARD_V
 
@@ -362,7 +365,7 @@ def test_identify_runs_on_the_rig(tmp_path, start_rig, emulator_library):
 
 
 def test_tune_on_the_rig_runs_its_trials_vented_between_them(tmp_path, start_rig, emulator_library):
-    """`tune --allow-rig`: two trials of PID on a 2 s sine, each a real-time closed loop through the boards.
+    """`tune --allow-rig`: two trials of PID on a 1 s sine, each a real-time closed loop through the boards.
 
     Each run ends vented (the backend's own report, confirmed by the pressure sensor, and
     the chamber read by the emulator at the end), the next starts from rest. The last run
@@ -370,8 +373,8 @@ def test_tune_on_the_rig_runs_its_trials_vented_between_them(tmp_path, start_rig
     must score as that trial did, up to the noise (both are rig runs, different noise).
     """
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=2)
-    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "2", "--train", "sine10",
+    config = write_config(tmp_path, emulator_library, duration_s=1)
+    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "2", "--train", "sine",
                     "--study", "rig", "--out", tmp_path / "out", rig=rig)  # fmt: skip
     assert done.returncode == 0, done.stderr
     tune_dir = tmp_path / "out" / "tune_rig"
@@ -409,7 +412,7 @@ def test_tune_on_the_rig_stops_at_a_fault_and_keeps_the_finished_trials(tmp_path
     rig = start_rig(ROOT / "configs" / "paper.yaml", "--fault", "stuck", "--fault-sensor", "angle",
                     "--fault-after-s", "3.5")  # fmt: skip
     config = write_config(tmp_path, emulator_library, duration_s=2)
-    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "4", "--train", "sine10",
+    done = pneubend("tune", config, "--allow-rig", "-m", "pid", "--trials", "4", "--train", "sine",
                     "--study", "rig", "--out", tmp_path / "out", rig=rig)  # fmt: skip
     assert done.returncode == 3, done.stderr
     assert "fault (" in done.stderr and "valve vented" in done.stderr and "Traceback" not in done.stderr
@@ -428,7 +431,7 @@ def test_tune_on_the_rig_stopped_by_sigterm_vents_and_keeps_the_finished_trials(
     config = write_config(tmp_path, emulator_library, duration_s=2)
     tune = subprocess.Popen(
         [sys.executable, "-m", "pneubend_cli", "tune", str(config), "--allow-rig", "-m", "pid", "--trials", "20",
-         "--train", "sine10", "--study", "rig", "--out", str(tmp_path / "out")],
+         "--train", "sine", "--study", "rig", "--out", str(tmp_path / "out")],
         cwd=ROOT, env=rig.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     while " trial " not in (line := tune.stdout.readline()):  # the first trial finished and reported
@@ -453,17 +456,11 @@ def test_the_emulator_never_replaces_a_file_that_is_not_its_own(tmp_path, emulat
     """--shm names the file the emulator makes and removes at exit: any other existing file is refused, untouched."""
     precious = tmp_path / "notes.txt"
     precious.write_text("precious")
-
-    class AnyEnvironment:
-        env = dict(os.environ)
-
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", precious, "--library-dir", emulator_library.parent,
-                    rig=AnyEnvironment)  # fmt: skip
+    done = conftest.pneubend("emulate-rig", PAPER_CONFIG, "--shm", precious, "--library-dir", emulator_library.parent)
     assert done.returncode == 2 and "exists and is not a rig emulator's shared file" in done.stderr, done.stderr
     assert precious.read_text() == "precious"
     dangling = tmp_path / "link"
     dangling.symlink_to(tmp_path / "nowhere")  # removed at exit, it would be lost; a link is never replaced
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", dangling, "--library-dir", emulator_library.parent,
-                    rig=AnyEnvironment)  # fmt: skip
+    done = conftest.pneubend("emulate-rig", PAPER_CONFIG, "--shm", dangling, "--library-dir", emulator_library.parent)
     assert done.returncode == 2 and "exists and is not a rig emulator's shared file" in done.stderr, done.stderr
     assert dangling.is_symlink()

@@ -52,14 +52,14 @@ def ni_library(tmp_path_factory):
     return build_nidaqmx_library(tmp_path_factory.mktemp("nidaqmx"))
 
 
-def write_config(tmp_path, duration_s=10.0, section=None, name="ni.yaml"):
+def write_config(tmp_path, duration_s=5.0, section=None, name="ni.yaml"):
     settings = {
         "max_late_ticks": 10**6,
         "input": {"angle": {"max_v": 9.9}, "valve_readback_channel": LOOPBACK_CHANNEL},
         "limits": {"pressure_max_kpa": 490.0, "angle_max_deg": 170.0},
     }
     for key, value in (section or {}).items():
-        settings[key] = {**settings[key], **value} if isinstance(value, dict) else value
+        settings[key] = {**settings.get(key, {}), **value} if isinstance(value, dict) else value
     path = tmp_path / name
     reference = SINE | {"duration_s": duration_s}
     path.write_text(yaml.safe_dump({"backend": "nidaqmx", "nidaqmx": settings, "references": [reference]}))
@@ -125,7 +125,7 @@ def test_the_printed_rehearsal_command_runs_a_loop_that_tracks_as_the_sim_does(t
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     assert manifest["status"] == "completed" and manifest["backend"] == "nidaqmx" and manifest["vent"]["reached"]
     realtime = manifest["realtime"]
-    assert realtime["pacing"] == "board sample clock" and realtime["ticks"] == len(log) == 5001
+    assert realtime["pacing"] == "board sample clock" and realtime["ticks"] == len(log) == 2501
     assert list(log.columns[len(LOG_COLUMNS) :]) == ["late_ticks", "compute_us"]
     late = log["late_ticks"].to_numpy()
     assert (np.diff(late) >= 0).all() and late[-1] == realtime["late_ticks"]
@@ -235,8 +235,9 @@ def test_the_emulator_dying_mid_run_freezes_the_readings_and_the_run_says_the_ve
 ):
     """The emulator killed mid-run: the board's clock (in the library) ticks on, its inputs hold their last
     voltages. The freshness watchdog (both sensors unchanged with the valve open, 0.2 s) stops the loop while the
-    library still takes writes, so the vent reaches the board; nothing answers to confirm it: exit 5."""
-    config = write_config(tmp_path, duration_s=30)
+    library still takes writes, so the vent reaches the board; nothing answers to confirm it: exit 5 (after a
+    vent timeout of 2 s)."""
+    config = write_config(tmp_path, duration_s=30, section={"vent": {"timeout_s": 2.0}})
     rig = start_ni_rig(config)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
@@ -275,7 +276,7 @@ def test_sigterm_vents_and_exits_143(tmp_path, start_ni_rig, ni_library):
     config = write_config(tmp_path, duration_s=60)
     rig = start_ni_rig(config)
     run = start_run(config, tmp_path / "out", rig)
-    wait_for_log(tmp_path / "out", rows=1000)
+    wait_for_log(tmp_path / "out", rows=500)
     run.send_signal(signal.SIGTERM)
     _, stderr = run.communicate(timeout=60)
     assert run.returncode == 143 and "terminated by SIGTERM; valve vented" in stderr, stderr

@@ -16,9 +16,11 @@ from test_hil import VENT_ON_BOARD_V, only_run_dir, pneubend, write_config
 
 from pneubend_cli.hil import board
 
+import conftest
 from conftest import PAPER_CONFIG, Rig, start_run, wait_for_log
 
 VENT_TIMEOUT_S = 5.0  # daq.vent.timeout_s by default
+SHORT_VENT_TIMEOUT_S = 2.0  # where a test waits out a vent that nothing can confirm
 READ_BACK = {"input": {"valve_readback_channel": board.LOOPBACK_CHANNEL}}  # the vent confirmed by the valve line too
 
 
@@ -50,13 +52,17 @@ def wait_for_vent(rig, library, timeout_s=60.0) -> None:
     raise AssertionError("the loop never vented after filling")
 
 
-@pytest.mark.parametrize("stall_s", [0.5, 2.0, 10.0])
-def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, stall_s):
+@pytest.mark.parametrize(
+    "stall_s, vent_timeout_s", [(0.5, VENT_TIMEOUT_S), (2.0, VENT_TIMEOUT_S), (4.0, SHORT_VENT_TIMEOUT_S)]
+)
+def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, stall_s, vent_timeout_s):
     """The board (the emulator's process) stops mid-run with the valve open. The loop sees its readings frozen
     and vents; the vent is rewritten until the board answers and the pressure confirms it. Past the vent's
-    timeout (5 s) the run ends unconfirmed (exit 5) -- and the board vents once it answers again all the same."""
+    timeout (5 s; 2 s for the longest stall) the run ends unconfirmed (exit 5) -- and the board vents once it
+    answers again all the same."""
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=30, daq=READ_BACK)
+    daq = {**READ_BACK, "vent": {"timeout_s": vent_timeout_s}}
+    config = write_config(tmp_path, emulator_library, duration_s=30, daq=daq)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
     stall(rig.process.pid, stall_s)
@@ -64,7 +70,7 @@ def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulat
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     vent = manifest["vent"]
     assert manifest["status"] == "fault" and "Traceback" not in stderr, stderr
-    if stall_s < VENT_TIMEOUT_S:
+    if stall_s < vent_timeout_s:
         assert run.returncode == 3 and vent["reached"] and vent["pressure_kpa"] < 5.0, stderr
         assert abs(vent["valve_readback_v"]) < 0.01  # the valve line read back at the vent's 0 V
     else:
@@ -100,9 +106,8 @@ def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(tmp_path, sta
 
 def test_a_board_killed_during_the_vent_is_recorded_unconfirmed(tmp_path, start_rig, emulator_library):
     rig = start_rig()
-    config = write_config(
-        tmp_path, emulator_library, duration_s=30, daq={**READ_BACK, "limits": {"pressure_max_kpa": 60.0}}
-    )
+    daq = {**READ_BACK, "vent": {"timeout_s": SHORT_VENT_TIMEOUT_S}, "limits": {"pressure_max_kpa": 60.0}}
+    config = write_config(tmp_path, emulator_library, duration_s=30, daq=daq)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_vent(rig, emulator_library)
     os.kill(rig.process.pid, signal.SIGKILL)
@@ -110,7 +115,9 @@ def test_a_board_killed_during_the_vent_is_recorded_unconfirmed(tmp_path, start_
     assert run.returncode == 5 and "fault (pressure_over_limit)" in stderr and "warning:" in stderr, stderr
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     vent = manifest["vent"]
-    assert not vent["reached"] and vent["reason"] == "board_not_answering" and vent["waited_s"] >= 5.0, vent
+    assert (
+        not vent["reached"] and vent["reason"] == "board_not_answering" and vent["waited_s"] >= SHORT_VENT_TIMEOUT_S
+    ), vent
     assert manifest["ending"] == {
         "kind": "vent_unconfirmed",
         "reason": "board_not_answering",
@@ -187,11 +194,8 @@ def test_one_emulator_per_shared_file(tmp_path, start_rig, emulator_library):
 
 @pytest.mark.parametrize("watchdog_s", ["0", "-1", "nan", "61"])
 def test_a_watchdog_time_that_is_not_a_time_is_refused(tmp_path, emulator_library, watchdog_s):
-    class AnyEnvironment:
-        env = dict(os.environ)
-
     shm = tmp_path / "rig.shm"
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm, "--watchdog-s", watchdog_s,
-                    "--library-dir", emulator_library.parent, rig=AnyEnvironment)  # fmt: skip
+    done = conftest.pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm, "--watchdog-s", watchdog_s,
+                             "--library-dir", emulator_library.parent)  # fmt: skip
     assert done.returncode == 2 and "--watchdog-s" in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert not any(tmp_path.iterdir())

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -27,7 +28,7 @@ REHEARSAL = [
     "serial.link.watchdog_ms=5000",
     "serial.link.sample_timeout_s=1.0",
 ]
-SHORT = "references.0={name: s, kind: sine, duration_s: 6, amplitude_deg: 15, offset_deg: 15}"
+SINE = "references.0={{name: s, kind: sine, duration_s: {}, amplitude_deg: 15, offset_deg: 15}}"
 
 
 # --- the protocol ------------------------------------------------------------------------------
@@ -56,7 +57,8 @@ def test_frames_survive_a_lost_byte_and_a_corrupted_frame_around_them():
 
 
 class Board:
-    """`pneubend emulate-rig --kind serial` in its own process; `port` is its pseudo-terminal."""
+    """`pneubend emulate-rig --kind serial` in its own process; `port` is its pseudo-terminal, `lines` what it
+    printed so far."""
 
     def __init__(self, *options: str):
         command = [sys.executable, "-m", "pneubend_cli", "emulate-rig", str(PAPER_CONFIG), "--kind", "serial"]
@@ -64,19 +66,30 @@ class Board:
             [*command, *options], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
         self.lines: list[str] = []
-        deadline = time.monotonic() + 180
-        while not any("--set serial.port=" in line for line in self.lines):
-            line = self.process.stdout.readline()
-            if not line or time.monotonic() > deadline:
-                raise RuntimeError(f"the board emulator did not start:\n{self.stop()}")
-            self.lines.append(line)
-        self.port = self.lines[-1].rsplit("serial.port=", 1)[1].strip()
+        self._reader = threading.Thread(target=lambda: self.lines.extend(self.process.stdout), daemon=True)
+        self._reader.start()
+        self._output: str | None = None
+        line = self.wait_for("--set serial.port=", timeout_s=180)
+        self.port = line.rsplit("serial.port=", 1)[1].strip()
+
+    def wait_for(self, words: str, timeout_s: float) -> str:
+        """The first line printed that holds `words`, once printed."""
+        deadline = time.monotonic() + timeout_s
+        while not (found := [line for line in self.lines if words in line]):
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f"the board emulator never printed {words!r}:\n{self.stop()}")
+            time.sleep(0.05)
+        return found[0]
 
     def stop(self) -> str:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        out, err = self.process.communicate(timeout=60)
-        return "".join(self.lines) + out + err
+        """Ctrl-C the emulator (if still running); returns all it printed. Harmless twice."""
+        if self._output is None:
+            if self.process.poll() is None:
+                self.process.send_signal(signal.SIGINT)
+            self.process.wait(timeout=60)
+            self._reader.join()
+            self._output = "".join(self.lines) + self.process.stderr.read()
+        return self._output
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +102,7 @@ def compiled(tmp_path_factory):
     out = tmp_path_factory.mktemp("warm")
     done = subprocess.run(
         [sys.executable, "-m", "pneubend_cli", "run", str(PAPER_CONFIG), "--method", "pid", "--out", str(out),
-         "--set", SHORT.replace("duration_s: 6", "duration_s: 1")],
+         "--set", SINE.format(1)],
         cwd=ROOT, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -108,8 +121,8 @@ def board(compiled):
         made.stop()
 
 
-def run_against(board: Board, out, *options: str) -> subprocess.Popen:
-    sets = [f"serial.port={board.port}", *REHEARSAL, SHORT]
+def run_against(board: Board, out, *options: str, duration_s: float = 6) -> subprocess.Popen:
+    sets = [f"serial.port={board.port}", *REHEARSAL, SINE.format(duration_s)]
     command = ["run", str(PAPER_CONFIG), "--backend", "serial", "--method", "pid", "--out", str(out)]
     command += [arg for value in sets for arg in ("--set", value)]
     return subprocess.Popen(
@@ -151,7 +164,7 @@ def test_no_board_on_the_port_is_bad_input(tmp_path):
 @pytest.mark.parametrize("fault", ["drop-byte", "corrupt-frame"])
 def test_a_damaged_frame_costs_one_sample_and_the_run_goes_on(board, tmp_path, fault):
     made = board("--fault", fault, "--fault-after-s", "1")
-    run = run_against(made, tmp_path)
+    run = run_against(made, tmp_path, duration_s=2)
     out, err = run.communicate(timeout=300)
     assert run.returncode == 0, err + made.stop()
     serial = manifest_of(tmp_path)["serial"]
@@ -196,10 +209,9 @@ def test_a_host_that_stops_mid_run_is_vented_by_the_board(board, tmp_path):
     log = wait_for_log(tmp_path, 1000)  # two seconds in, the valve has left vent
     run.kill()  # SIGKILL: the host says nothing more, vents nothing
     run.communicate(timeout=60)
-    time.sleep(8.0)  # the watchdog's 5 s, then the exhaust
+    made.wait_for("watchdog: no frame from the host", timeout_s=30)  # the watchdog's 5 s
+    made.wait_for("watchdog: chamber below 5 kPa", timeout_s=30)  # then the exhaust
     lines = made.stop()
-    assert "watchdog: no frame from the host" in lines
-    assert "watchdog: chamber below 5 kPa" in lines
     assert "chamber at" in lines.splitlines()[-1] and log.exists()
 
 

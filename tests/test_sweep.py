@@ -59,11 +59,11 @@ def test_parallel_results_equal_serial_results():
     assert serial == parallel
 
 
-def test_sweep_command_writes_summary_and_matches_a_single_run(tmp_path):
+def test_sweep_command_writes_summary_and_matches_a_single_run(tmp_path, short_reference):
     command = [sys.executable, "-m", "pneubend_cli"]
     done = subprocess.run(
         [*command, "sweep", str(PAPER_CONFIG), "--set", "plant.mechanics.damping_ratio=0.6,0.8",
-         "-m", "pid", "-m", "two_dof", "-t", "short_30s", "--jobs", "2", "--out", str(tmp_path / "sweep")],
+         "-m", "pid", "-m", "two_dof", "-t", str(short_reference), "--jobs", "2", "--out", str(tmp_path / "sweep")],
         cwd=ROOT, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -78,7 +78,7 @@ def test_sweep_command_writes_summary_and_matches_a_single_run(tmp_path):
     assert json.loads((sweep_dir / "manifest.json").read_text())["status"] == "completed"
 
     single = subprocess.run(
-        [*command, "run", str(PAPER_CONFIG), "-m", "two_dof", "-t", "short_30s",
+        [*command, "run", str(PAPER_CONFIG), "-m", "two_dof", "-t", str(short_reference),
          "--set", "plant.mechanics.damping_ratio=0.6", "--out", str(tmp_path / "run")],
         cwd=ROOT, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
