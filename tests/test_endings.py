@@ -96,8 +96,9 @@ def test_sigterm_ends_a_compare_with_the_completed_runs_named_and_no_summary(tmp
     assert not any((compare_dir / name).exists() for name in ("summary.csv", "summary.md", "summary.tex"))
 
 
-@pytest.mark.parametrize("signum, code, name", SIGNALS)
-def test_a_signal_ends_identify_keeping_the_log(tmp_path, signum, code, name):
+def test_a_signal_ends_identify_keeping_the_log(tmp_path):
+    """SIGTERM for all signals: a signal's code and name are the run's test above (and the rig run's)."""
+    signum, code, name = SIGNALS[0]
     config = write_config(tmp_path, identify={"rate_kpa_s": 0.5})  # a long major loop
     process = start("identify", config, "--out", tmp_path)
     log_path = wait_for_log(tmp_path, rows=1000)

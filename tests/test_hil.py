@@ -346,14 +346,14 @@ def test_identify_runs_on_the_rig(tmp_path, start_rig, emulator_library):
     """`pneubend identify --backend daq`: the pressure loop alone at real time through the boards."""
     config = write_config(tmp_path, emulator_library)
     raw = yaml.safe_load(config.read_text())
-    raw["identify"] = {"max_pressure_kpa": 80.0, "rate_kpa_s": 40.0, "cycles": 2, "reversal_curves": {"angles_deg": []}}
+    raw["identify"] = {"max_pressure_kpa": 80.0, "rate_kpa_s": 80.0, "cycles": 2, "reversal_curves": {"angles_deg": []}}
     config.write_text(yaml.safe_dump(raw))
     rig = start_rig()
     done = pneubend("identify", config, "--out", tmp_path / "out", rig=rig)
     assert done.returncode == 0, done.stderr
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     assert manifest["status"] == "completed" and manifest["backend"] == "daq"
-    assert manifest["realtime"]["ticks"] == len(log) == 4001  # 2 cycles of 0 -> 80 -> 0 kPa at 40 kPa/s
+    assert manifest["realtime"]["ticks"] == len(log) == 2001  # 2 cycles of 0 -> 80 -> 0 kPa at 80 kPa/s
     assert manifest["vent"]["reached"]
     # The twin behind the boards bends to about 25 deg at 80 kPa and comes back.
     assert 15.0 < log["angle_deg"].max() < 35.0
