@@ -19,6 +19,7 @@ from pneubend_cli.backends.caio import Caio, CaioError
 from pneubend_cli.hil.emulator import LOOPBACK_CHANNEL
 from pneubend_cli.hil.library import SHM_ENV, RigSharedMemory
 
+import conftest
 from conftest import PAPER_CONFIG, Rig, start_run, wait_for_log
 
 VENT_TIMEOUT_S = 5.0  # daq.vent.timeout_s by default
@@ -26,6 +27,7 @@ READ_BACK = {"input": {"valve_readback_channel": LOOPBACK_CHANNEL}}  # the vent 
 PRESSURE_CHANNEL, KPA_PER_V, ZERO_V = 1, 250.0, 1.0  # the paper's pressure sensor: 1-5 V for 0-1 MPa
 VENTED_KPA = 5.0  # a chamber below this reads as vented
 INPUTS = 16
+SHORT_VENT_TIMEOUT_S = 2.0  # where a test waits out a vent that nothing can confirm
 
 
 def valve_command(rig, library) -> tuple[float, int]:
@@ -84,13 +86,17 @@ def wait_for_vent(rig, library, timeout_s=60.0) -> None:
     raise AssertionError("the loop never vented after filling")
 
 
-@pytest.mark.parametrize("stall_s", [0.5, 2.0, 10.0])
-def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, stall_s):
+@pytest.mark.parametrize(
+    "stall_s, vent_timeout_s", [(0.5, VENT_TIMEOUT_S), (2.0, VENT_TIMEOUT_S), (4.0, SHORT_VENT_TIMEOUT_S)]
+)
+def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulator_library, stall_s, vent_timeout_s):
     """The board (the emulator's process) stops mid-run with the valve open. The loop sees its readings frozen
     and vents; the vent is rewritten until the board answers and the pressure confirms it. Past the vent's
-    timeout (5 s) the run ends unconfirmed (exit 5) -- and the board vents once it answers again all the same."""
+    timeout (5 s; 2 s for the longest stall) the run ends unconfirmed (exit 5) -- and the board vents once it
+    answers again all the same."""
     rig = start_rig()
-    config = write_config(tmp_path, emulator_library, duration_s=30, daq=READ_BACK)
+    daq = {**READ_BACK, "vent": {"timeout_s": vent_timeout_s}}
+    config = write_config(tmp_path, emulator_library, duration_s=30, daq=daq)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_log(tmp_path / "out", rows=1000)
     stall(rig.process.pid, stall_s)
@@ -98,7 +104,7 @@ def test_a_board_stalled_during_a_run_is_left_vented(tmp_path, start_rig, emulat
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     vent = manifest["vent"]
     assert manifest["status"] == "fault" and "Traceback" not in stderr, stderr
-    if stall_s < VENT_TIMEOUT_S:
+    if stall_s < vent_timeout_s:
         assert run.returncode == 3 and vent["reached"] and vent["pressure_kpa"] < 5.0, stderr
         assert abs(vent["valve_readback_v"]) < 0.01  # the valve line read back at the vent's 0 V
     else:
@@ -134,9 +140,8 @@ def test_a_board_stalled_during_the_vent_is_vented_once_it_answers(tmp_path, sta
 
 def test_a_board_killed_during_the_vent_is_recorded_unconfirmed(tmp_path, start_rig, emulator_library):
     rig = start_rig()
-    config = write_config(
-        tmp_path, emulator_library, duration_s=30, daq={**READ_BACK, "limits": {"pressure_max_kpa": 60.0}}
-    )
+    daq = {**READ_BACK, "vent": {"timeout_s": SHORT_VENT_TIMEOUT_S}, "limits": {"pressure_max_kpa": 60.0}}
+    config = write_config(tmp_path, emulator_library, duration_s=30, daq=daq)
     run = start_run(config, tmp_path / "out", rig)
     wait_for_vent(rig, emulator_library)
     os.kill(rig.process.pid, signal.SIGKILL)
@@ -144,7 +149,9 @@ def test_a_board_killed_during_the_vent_is_recorded_unconfirmed(tmp_path, start_
     assert run.returncode == 5 and "fault (pressure_over_limit)" in stderr and "warning:" in stderr, stderr
     run_dir, manifest, log = only_run_dir(tmp_path / "out")
     vent = manifest["vent"]
-    assert not vent["reached"] and vent["reason"] == "board_not_answering" and vent["waited_s"] >= 5.0, vent
+    assert (
+        not vent["reached"] and vent["reason"] == "board_not_answering" and vent["waited_s"] >= SHORT_VENT_TIMEOUT_S
+    ), vent
     assert manifest["ending"] == {
         "kind": "vent_unconfirmed",
         "reason": "board_not_answering",
@@ -221,11 +228,8 @@ def test_one_emulator_per_shared_file(tmp_path, start_rig, emulator_library):
 
 @pytest.mark.parametrize("watchdog_s", ["0", "-1", "nan", "61"])
 def test_a_watchdog_time_that_is_not_a_time_is_refused(tmp_path, emulator_library, watchdog_s):
-    class AnyEnvironment:
-        env = dict(os.environ)
-
     shm = tmp_path / "rig.shm"
-    done = pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm, "--watchdog-s", watchdog_s,
-                    "--library-dir", emulator_library.parent, rig=AnyEnvironment)  # fmt: skip
+    done = conftest.pneubend("emulate-rig", PAPER_CONFIG, "--shm", shm, "--watchdog-s", watchdog_s,
+                             "--library-dir", emulator_library.parent)  # fmt: skip
     assert done.returncode == 2 and "--watchdog-s" in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert not any(tmp_path.iterdir())
