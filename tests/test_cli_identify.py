@@ -271,7 +271,7 @@ def test_identify_a_sparse_record_by_cross_validation_and_draw_its_model_over_ne
         (["--held-out-from", "nan"], "--held-out-from nan: expected a finite number in the 0-based row index"),
         (["--held-out-from", "1e6"], "--held-out-from 1e+06 holds nothing out"),
         (["--time-unit", "ms"], "--time-unit gives the unit of --time-col NAME"),
-        (["--smoothing", "0"], "--smoothing: Value error, a moving-average width is at least 1"),
+        (["--smoothing", "0"], "--smoothing 0: identify.smoothing_samples: a moving-average width is at least 1"),
         (["--model", "twin", "--output-col", "falling"], "--model twin: column 'falling' falls as 'voltage [V]' rises"),
     ],
 )
@@ -411,3 +411,23 @@ def test_run_refuses_a_plant_fragment_identified_in_other_units(tmp_path):
     from pneubend_cli.config.loading import load_config
 
     assert load_config(PAPER_CONFIG, [], [fragment]).plant.hysteresis.angle_gain_deg_per_kpa == 2.47
+
+
+def test_identify_analysis_options_set_the_identify_section(tmp_path):
+    """--dead-zone-fraction, --smoothing and --model set their identify fields over the config's; the fraction
+    replaces an absolute threshold the config gives; both thresholds at once are refused."""
+    csv = tmp_path / "sma.csv"
+    sma_like_csv(csv)
+    config = tmp_path / "config.yaml"
+    config.write_text("references: [{kind: sine, name: s, duration_s: 2}]\nidentify: {dead_zone_threshold: 0.5}\n")
+    base = ["--from-csv", csv, "--input-col", "voltage [V]", "--output-col", "stroke [mm]"]
+    options = ["--dead-zone-fraction", "0.05", "--smoothing", "3", "--model", "pi"]
+    done = pneubend("identify", config, *base, *options, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    identify = yaml.safe_load((only_dir(tmp_path / "out") / "config.yaml").read_text())["identify"]
+    assert (identify["dead_zone_threshold"], identify["dead_zone_threshold_fraction"]) == (None, 0.05)
+    assert (identify["smoothing_samples"], identify["model"]) == (3, "pi")
+    both = pneubend("identify", config, *base, "--dead-zone-threshold", "1", "--dead-zone-fraction", "0.1",
+                    "--out", tmp_path / "both")  # fmt: skip
+    assert both.returncode == 2 and "--dead-zone-threshold and --dead-zone-fraction" in both.stderr, both.stderr
+    assert not (tmp_path / "both").exists()

@@ -25,7 +25,7 @@ from pneubend_cli.api.configs import (
 from pneubend_cli.api.study_results import STUDY_UNITS, IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
-from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.errors import InputError, only_with
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
 from pneubend_cli.core.rundir import new_run_dir, timestamp
@@ -98,6 +98,9 @@ def identify(
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if from_csv is None:
         identify_config = configured(config, overrides, plant, None, backend, seed).config
+        csv_options = {"--input-col": input_col, "--output-col": output_col, "--time-col": time_col,
+                       "--time-unit": time_unit, "--held-out-from": held_out_from}  # fmt: skip
+        only_with("--from-csv FILE", False, csv_options)
         identify_study.check_identify_size(identify_config, parent)
         identify_backend = make_backend(identify_config)
         try:
@@ -114,6 +117,8 @@ def identify(
     csv_config = configured(config, overrides, plant, None, None).config
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
+    if time_unit and not time_col:
+        raise InputError("--time-unit gives the unit of --time-col NAME; without a time column rows are samples")
     path, settings = Path(from_csv), csv_config.identify
     identify_study.check_identify_csv_file(path)
     time_unit = identify_study.time_unit_of(time_col, time_unit) if time_col else "s"

@@ -284,22 +284,21 @@ def load(
     seed: int | None = None,
     params_files: list[Path] | None = None,
     methods: list[Method] | list[str] | None = None,
+    options: list[OptionValue] | None = None,
 ) -> LoadedConfig:
     """The config as the API loads it (`loaded_config`) with the command line's plant fragments, --params
-    files, --set overrides, --backend and --seed applied, in that order; each option is validated as the
-    config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error.
+    files, --set overrides, then --backend, --seed and the command's own `options` applied, in that order;
+    each option is validated as the config field it sets, so `--seed -3` fails as `seed: -3` would, and is
+    named in the error.
 
     `methods` (`-m`) name the method in place of `controller.method`: one a --params file or --set sets
     too is refused, naming both (`-m` would win silently); the command runs the methods it names."""
-    options = [
-        OptionValue(flag, field, value)
-        for flag, field, value in (("--backend", "backend", backend), ("--seed", "seed", seed))
-        if value is not None
-    ]
+    given = [OptionValue(f, field, v) for f, field, v in (("--backend", "backend", backend), ("--seed", "seed", seed))
+             if v is not None] + (options or [])  # fmt: skip
     if methods:
         named = ", ".join(dict.fromkeys(getattr(m, "value", m) for m in methods))
-        options.append(OptionValue("--method", "controller.method", named, sets=False))
-    return loaded_config(config_path, overrides, plant_fragments, params_files, options)
+        given.append(OptionValue("--method", "controller.method", named, sets=False))
+    return loaded_config(config_path, overrides, plant_fragments, params_files, given)
 
 
 def checked_option(flag: str, value: Any, constraint: Any) -> Any:
@@ -312,14 +311,6 @@ def checked_option(flag: str, value: Any, constraint: Any) -> Any:
     except ValidationError as exc:
         problems = "; ".join(error["msg"] for error in exc.errors())
         raise InputError(f"{flag} {value!r}: {problems}") from None
-
-
-def only_with(needed: str, present: bool, options: dict[str, Any]) -> None:
-    """Refuse `options` (flag -> value, None when not given) that mean something only with `needed`, when
-    `needed` is absent: an InputError naming them, never an option silently ignored."""
-    given = [flag for flag, value in options.items() if value is not None]
-    if given and not present:
-        raise InputError(f"{', '.join(given)}: only with {needed}; give {needed} or drop {' and '.join(given)}")
 
 
 def new_file_path(flag: str, path: Path) -> Path:

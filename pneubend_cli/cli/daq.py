@@ -19,11 +19,10 @@ from pneubend_cli.cli.app import (
     console,
     load,
     new_file_path,
-    only_with,
     output_dir,
     reported_errors,
 )
-from pneubend_cli.core.errors import InputError, RigFault
+from pneubend_cli.core.errors import InputError, RigFault, only_with
 from pneubend_cli.hil import faults
 
 

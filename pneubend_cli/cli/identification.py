@@ -4,9 +4,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from pydantic import ValidationError
 
-from pneubend_cli.api.configs import LoadedConfig
 from pneubend_cli.cli.app import (
     BackendOption,
     CommandProgress,
@@ -18,13 +16,11 @@ from pneubend_cli.cli.app import (
     app,
     console,
     load,
-    only_with,
     reported,
 )
-from pneubend_cli.config.identify import IdentifyConfig
+from pneubend_cli.config.loading import OptionValue
 from pneubend_cli.config.shipped import DEFAULT_CONFIG_NAME, config_file
 from pneubend_cli.core.errors import InputError
-from pneubend_cli.core.number_text import number_problem, parse_int
 
 
 @app.command()
@@ -85,62 +81,26 @@ def identify(
     hysteresis_model.json and (twin family) plant_fit.yaml for `run/compare --plant`."""
     progress = CommandProgress()
     with reported(progress):
-        loaded = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed)
-        config = _with_analysis_options(loaded.config, model, smoothing, threshold, threshold_fraction)
-        if from_csv is None:
-            csv_options = {"--input-col": input_col, "--output-col": output_col, "--time-col": time_col,
-                           "--time-unit": time_unit, "--held-out-from": held_out_from}  # fmt: skip
-            only_with("--from-csv FILE", False, csv_options)
-        else:
-            if backend_name or seed is not None:
-                raise InputError("--backend and --seed drive a backend; --from-csv fits recorded data instead")
-            if time_unit and not time_col:
-                raise InputError(
-                    "--time-unit gives the unit of --time-col NAME; without a time column rows are samples"
-                )
+        if threshold is not None and threshold_fraction is not None:
+            raise InputError("--dead-zone-threshold and --dead-zone-fraction: give one (absolute or relative)")
+        analysis = [("--model", "model", model), ("--smoothing", "smoothing_samples", smoothing),
+                    ("--dead-zone-threshold", "dead_zone_threshold", threshold),
+                    ("--dead-zone-fraction", "dead_zone_threshold_fraction", threshold_fraction)]  # fmt: skip
+        options = [OptionValue(flag, f"identify.{field}", v) for flag, field, v in analysis if v is not None]
+        if threshold_fraction is not None:  # the fraction given replaces the config's absolute threshold
+            options.append(OptionValue("--dead-zone-fraction", "identify.dead_zone_threshold", None))
+        loaded = load(config_path or config_file(DEFAULT_CONFIG_NAME), overrides, plant, backend_name, seed,
+                      options=options)  # fmt: skip
+        if from_csv is not None and (backend_name or seed is not None):
+            raise InputError("--backend and --seed drive a backend; --from-csv fits recorded data instead")
         # numba, pandas, scipy and matplotlib load once the config is valid, so an input error answers at once.
         from pneubend_cli.api.studies import identify as identify_hysteresis
 
         result = identify_hysteresis(
-            LoadedConfig(config, loaded.anchor), out=out, from_csv=from_csv, input_col=input_col,
-            output_col=output_col, time_col=time_col, time_unit=time_unit, held_out_from=held_out_from,
-            progress=progress,
+            loaded, out=out, from_csv=from_csv, input_col=input_col, output_col=output_col, time_col=time_col,
+            time_unit=time_unit, held_out_from=held_out_from, progress=progress,
         )  # fmt: skip
     _report(result.analysis)
-
-
-def _with_analysis_options(config, model, smoothing, threshold, threshold_fraction):
-    """The config with identify's analysis options applied, validated as the config's own fields."""
-    update = {}
-    if model is not None:
-        update["model"] = model
-    if smoothing is not None:
-        update["smoothing_samples"] = smoothing if smoothing == "auto" else _integer("--smoothing", smoothing)
-    if threshold is not None and threshold_fraction is not None:
-        raise InputError("--dead-zone-threshold and --dead-zone-fraction: give one (absolute or relative)")
-    if threshold is not None:
-        update["dead_zone_threshold"] = threshold
-    if threshold_fraction is not None:
-        update |= {"dead_zone_threshold_fraction": threshold_fraction, "dead_zone_threshold": None}
-    if not update:
-        return config
-    options = {"model": "--model", "smoothing_samples": "--smoothing", "dead_zone_threshold": "--dead-zone-threshold",
-               "dead_zone_threshold_fraction": "--dead-zone-fraction"}  # fmt: skip
-    try:
-        identify = IdentifyConfig.model_validate(config.identify.model_dump() | update)
-    except ValidationError as exc:
-        error = exc.errors()[0]
-        option = options.get(str(error["loc"][0]), str(error["loc"][0]))
-        raise InputError(f"{option}: {error['msg']}") from None
-    return config.model_copy(update={"identify": identify})
-
-
-def _integer(option: str, text: str) -> int:
-    try:
-        return parse_int(text)
-    except ValueError:
-        problem = number_problem(text) or f"{text!r}: expected a whole number of samples or auto"
-        raise InputError(f"{option} {problem}") from None
 
 
 def _report(result) -> None:

@@ -11,7 +11,7 @@ orders of magnitude (exit code 4); the log up to the tick before is kept.
 """
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 
 class InputError(Exception):
@@ -76,6 +76,14 @@ class Diverged(Exception):
     def details(self) -> dict:
         finite = math.isfinite(self.value)
         return {**self.where._asdict(), "value": self.value if finite else repr(self.value), "bound": self.bound}
+
+
+def only_with(needed: str, present: bool, options: dict[str, Any]) -> None:
+    """Refuse `options` (flag -> value, None when not given) that mean something only with `needed`, when
+    `needed` is absent: an InputError naming them, never an option silently ignored."""
+    given = [flag for flag, value in options.items() if value is not None]
+    if given and not present:
+        raise InputError(f"{', '.join(given)}: only with {needed}; give {needed} or drop {' and '.join(given)}")
 
 
 def a_or_an(noun: str) -> str:
