@@ -25,7 +25,7 @@ import pneubend_cli.core.rundir as rundir
 
 when = sys.argv[1]
 sent = []
-write_json, ended = rundir.write_json, endings._ended
+write_json, recorded_ending = rundir.write_json, endings.ending_recorded
 
 def manifest_written(path, data):
     top = endings._open_blocks[0] == 0 and path.name == "manifest.json" and data.get("status") == "completed"
@@ -33,12 +33,12 @@ def manifest_written(path, data):
         sent.append(os.kill(os.getpid(), signal.SIGTERM))
     write_json(path, data)
 
-def after_ending(ending, path):
-    ended(ending, path)
-    if when == "after" and endings._open_blocks[0] == 0 and path is not None and not sent:
+def after_ending(exit_code, ending):  # told once the outermost ending is recorded
+    recorded_ending(exit_code, ending)
+    if when == "after" and ", in " in ending and not sent:  # the ending's manifest is written
         sent.append(os.kill(os.getpid(), signal.SIGTERM))
 
-rundir.write_json, endings._ended = manifest_written, after_ending
+rundir.write_json, endings.ending_recorded = manifest_written, after_ending
 sys.argv = ["pneubend", *sys.argv[2:]]
 from pneubend_cli.__main__ import main
 main()

@@ -1,16 +1,10 @@
 """The `daq` backend's settings: the real rig through CONTEC's CAIO driver, paced on the host at the control rate.
 
-Defaults describe the paper's rig (Sec. II.B): an AI-1616L-LPE input board (16-bit,
-±10 V) reading the bend sensor and an SMC PSE540 pressure sensor (1-5 V for 0-1 MPa),
-and an AO-1608L-LPE output board (16-bit, ±10 V) driving a Festo MPYE-5-M5-010B valve
-(0-10 V, 5 V neutral, 0 V full exhaust). Device names are the ones CONTEC's device
-configuration tool assigns (AIO000, AIO001, ...). The boards, sensors, limits and vent
-are the shared rig settings (config/rig.py).
-
-The paper's bend sensor (BendLabs 1-axis) has no analog output of its own; the
-defaults assume it reaches the input board through a converter giving 1 V at 0 deg
-and 20 deg/V. Calibrate and set `input.angle` for your rig; `pneubend check-daq`
-prints what each channel reads before any experiment.
+Defaults describe the paper's rig (Sec. II.B): an AI-1616L-LPE input board and an AO-1608L-LPE output
+board (16-bit, ±10 V), named as CONTEC's device tool names them (AIO000, AIO001); the boards, sensors,
+limits and vent are the shared rig settings (config/rig.py). The defaults assume the bend sensor reaches
+the board through a converter giving 1 V at 0 deg and 20 deg/V: calibrate `input.angle` for your rig, and
+check it with `pneubend check-daq`.
 """
 
 from pydantic import Field

@@ -1,12 +1,9 @@
 """Load a YAML config into the strict models; every problem becomes one InputError naming its source.
 
-A config is built in layers: the file, then each plant fragment (`--plant`), then the
-`--set` overrides, then the command line's options that stand for a config field
-(`--seed`, `--backend`). All are applied to the raw mapping before validation, so each
-is checked exactly like the file itself, and an error names the layer that gave the
-value: the file and line, the fragment and line, or the option. Within a layer a path
-is set once: a settings file's `a.b: 1` beside `a: {b: 2}`, or `--set a.b=1 --set a.b=2`,
-is an error (last-wins would hide one), as a YAML key given twice is.
+A config is built in layers, applied to the raw mapping before validation so each is checked as the file
+is: the file, each plant fragment (`--plant`), each settings file (`--params`), the `--set` overrides, then
+the options that stand for a config field (`--seed`, `--backend`). An error names the layer that gave the
+value (file and line, or option). Within a layer a path is set once, as a YAML key is.
 """
 
 import copy

@@ -1,16 +1,10 @@
-"""The settings every rig backend shares: sensor scaling and channels, interlocks, sensor sanity, venting.
+"""The settings every rig backend shares, so that scaling, limits and the confirmed vent mean the same on each.
 
-One model per concern, used by the `daq` (CAIO), `nidaqmx` and `serial` sections alike,
-so that scaling, limits and the confirmed vent mean the same on every rig:
-
-- `RigSafetyConfig`: `limits`, `sanity`, `vent` (the serial section's base);
-- `BoardRigConfig`: those plus an input board (`input`: the sensors' channels and scaling,
-  the valve readback) and an output board (`output`: the valve's channel and vent
-  voltage), the base of the `daq` and `nidaqmx` sections.
-
-Defaults describe the paper's rig (Sec. II.B): the bend sensor through a converter
-giving 1 V at 0 deg and 20 deg/V, an SMC PSE540 pressure sensor (1-5 V for 0-1 MPa), a
-Festo MPYE-5-M5-010B valve (0-10 V, 5 V neutral, 0 V full exhaust).
+`RigSafetyConfig` (`limits`, `sanity`, `vent`) is the serial section's base; `BoardRigConfig` adds an input
+board (the sensors' channels and scaling, the valve readback) and an output board (the valve's channel and
+vent voltage), the base of the `daq` and `nidaqmx` sections. Defaults describe the paper's rig (Sec. II.B):
+a bend sensor through a converter giving 1 V at 0 deg and 20 deg/V, an SMC PSE540 pressure sensor (1-5 V
+for 0-1 MPa), a Festo MPYE-5-M5-010B valve (0-10 V, 5 V neutral, 0 V full exhaust).
 """
 
 from typing import Literal

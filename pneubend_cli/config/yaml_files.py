@@ -1,26 +1,11 @@
 """Every YAML document the project reads (configs, plant fragments, `--set` values), parsed strictly.
 
-PyYAML's safe loader, with what it lets through closed:
-
-- a key given twice in one mapping is an error naming both lines (YAML forbids it;
-  PyYAML keeps the last silently);
-- a key that YAML reads as something other than text (`null:`, `true:`, `1:`, a list)
-  is an error at its line: every key the project reads is a name, and such a key
-  would otherwise reach validation as `None` or `True`, matched to no line;
-- aliases are bounded: at most `MAX_ALIASES` uses, and the document expanded (each alias
-  counted as often as it is used) at most `MAX_EXPANDED_NODES` nodes and `MAX_DEPTH`
-  levels, so nested aliases (a "billion laughs" document) and recursive ones fail at
-  once instead of exhausting time and memory;
-- a number written with `_` separators (`1_0`) or in base 60 (`1:30`), which YAML 1.1
-  reads as 10 and 90, is an error (see number_text);
-- a file is at most `MAX_YAML_BYTES` and must be a regular UTF-8 file (see text_files); a
-  character YAML does not allow (a control character such as DEL or ESC, U+FFFE) is an
-  error at its line and column;
-- a whole number too long for Python to convert (over 4300 digits) is an error, not a crash;
-- binary data, dates (`2024-01-01` unquoted), sets and ordered maps, which the safe loader
-  makes of some values, are errors at their line: no config value is one.
-
-Parsing also gives the line of every key, by its path, for error messages.
+PyYAML's safe loader, with what it lets through closed, each an error at its line: a key given twice in
+one mapping; a key YAML reads as other than text (`null:`, `1:`, a list); aliases past `MAX_ALIASES` uses
+or expanding past `MAX_EXPANDED_NODES` nodes or `MAX_DEPTH` levels (a "billion laughs"); numbers with `_`
+or in base 60 (number_text), or too long to convert; characters YAML does not allow; binary data, dates,
+sets and ordered maps. A file is at most `MAX_YAML_BYTES` of UTF-8 (text_files). Parsing also gives the
+line of every key, by its path, for error messages.
 """
 
 import copy

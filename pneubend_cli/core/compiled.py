@@ -1,10 +1,8 @@
 """numba's compiler for every kernel of the package, its on-disk cache keyed to the kernels' source.
 
-Kernel modules import `njit` (and `prange`) from here, never from numba directly, so the
-cache directory is chosen (`compiled_cache.use_keyed_cache`) before the first kernel is
-decorated, and only once something actually needs numba: importing the package, or
-asking the command line for help, stays cheap and never hashes the source. A compilation
-(a cache miss) is announced once on stderr (`compiled_cache.CompileNotice`).
+Kernel modules import `njit` (and `prange`) from here, never from numba directly, so that the cache
+directory is chosen (`compiled_cache.use_keyed_cache`) before the first kernel is decorated, and only
+once something needs numba.
 """
 
 from numba import njit, prange

@@ -1,25 +1,12 @@
 """Where numba keeps the compiled kernels: a directory keyed to the source the kernels are built from.
 
-Every kernel is `@njit(cache=True)`. numba checks a cached function against its own
-source file only, never against the functions it calls in other modules, so after an
-edit to control/tuner.py the cached step of control/cascade.py would go on running the
-old tuner. The cache is therefore kept in a directory named by a hash of the kernel
-sources (`kernel_sources`): every module that defines kernels (it imports its `njit`
-from `pneubend_cli.core.compiled`), and every package module such a module imports a
-constant (an UPPER_CASE name) or a whole module from, whose values compiled code
-freezes in. An edit to any of them compiles afresh and never runs stale code; an edit
-to any other module (a command, a report, a config reader) keeps the cache. Compiled
-code can call only compiled functions, so nothing else can end up inside a kernel.
-
-The first compilation in a process (a kernel not found in the cache) says so once on
-stderr, with how long the last compilation on this machine took (`CompileNotice`).
-
-The directory is `pneubend-<key>` inside `$NUMBA_CACHE_DIR` if the user set it, else
-inside the user cache directory (`$XDG_CACHE_HOME/pneubend/numba`, by default
-`~/.cache/pneubend/numba`). When a new key is first used, all but the most recently
-used few of the other keyed directories there are removed. The key is computed once
-per process, before the first kernel is decorated (`pneubend_cli.core.compiled`, which every
-kernel module imports its `njit` from).
+numba checks a cached kernel against its own source file only, never against the modules it calls into, so
+an edit to control/tuner.py would leave control/cascade.py's cached step running the old tuner. The cache
+therefore lives in `pneubend-<key>`, keyed by a hash of the kernel sources (`kernel_sources`): every module
+that takes its `njit` from `pneubend_cli.core.compiled`, and every package module such a module imports a
+constant (an UPPER_CASE name) or a whole module from. It sits in `$NUMBA_CACHE_DIR` if set, else in
+`$XDG_CACHE_HOME/pneubend/numba` (`~/.cache/...`); a new key prunes all but the few most recently used
+others. The first compilation in a process says so once on stderr (`CompileNotice`).
 """
 
 import atexit

@@ -1,11 +1,7 @@
-"""Reading the CSV tables the project takes in and writes: numeric columns chosen by header name and
-checked line by line, a saved log's all-numeric table, and a command's typed table (`read_table`).
+"""Reading the CSV tables the project takes in and writes, every problem an InputError at file, line and column.
 
-Every problem is an InputError naming the file, the line and the column: a file that
-is not UTF-8 text (see text_files), an empty first line, a column named twice in the
-header, a missing column, a row with more or fewer fields
-than the header, an empty or non-numeric or non-finite cell, a column that must
-increase and does not.
+Numeric columns chosen by header name (`read_numeric_columns`), a saved log's all-numeric table
+(`read_numeric_table`), a command's typed table (`read_table`).
 """
 
 import csv

@@ -1,20 +1,9 @@
-"""How a command ended: one mapping from the way the work stopped to a status and an exit code.
+"""How a command ended: one mapping from the way the work stopped to a status and an exit code (design §5).
 
-Design reference §5. Every command that writes a directory records its ending in the
-manifest through `recorded`; the command line turns the same ending into one line on
-stderr and the exit code (`pneubend_cli.cli.app.reported_ending`).
-
-The exit codes are one table, `EXIT_TABLE` (status -> code: `EXIT_CODES`); how each
-ending is raised: InputError (bad_input, before anything is written), RigFault (fault),
-VentUnconfirmed (the vent after any ending not confirmed), Diverged, KeyboardInterrupt
-(SIGINT: interrupted), Terminated (SIGTERM / SIGHUP: terminated); any other exception
-is failed, its traceback saved to traceback.txt.
-
-Exit code 5 is no status of its own: the rig's vent could not be confirmed, so the rig
-may be left pressurised and needs a person, whatever ended the work (the run completed,
-faulted, was interrupted). It overrides the ending it interrupted, which its details
-keep (`ending.kind` is `vent_unconfirmed`, `ending.after` the interrupted ending; the
-manifest's `vent` says why and the last pressure read).
+Every command that writes a directory records its ending in the manifest through `recorded`; the command
+line turns the same ending into one line on stderr and the exit code (`cli.app.reported_ending`). The codes
+are one table, `EXIT_TABLE`. Exit code 5 is no status of its own: the rig's vent could not be confirmed
+after whatever ended the work, which its details keep (`ending.kind: vent_unconfirmed`, `ending.after`).
 """
 
 import errno
@@ -177,42 +166,34 @@ def recorded(
     """Context: however the block ends, record its ending in the manifest (`record_ending`); an exception
     propagates. With no `manifest_path` (work kept in memory) only the mapping is updated.
 
-    `final()` supplies fields known only at the end (wall time, what ran); it runs
-    before the manifest is written, on every ending. With `prune_unfinished`, an ending
-    other than completed removes the outputs only completed work has (metrics, tables,
-    model files, figures: see `prune_unfinished_outputs`), so nothing partial looks complete.
-    The outermost block's ending is the command's: from then on a stop signal ends the
-    process with its exit code (`stop_signals.ending_recorded`).
+    `final()` supplies fields known only at the end (wall time, what ran), on every ending. With
+    `prune_unfinished`, an ending other than completed removes the outputs only completed work has
+    (`prune_unfinished_outputs`). A stop signal while the ending is recorded waits for the manifest
+    (`signals_held`); once the outermost block's ending is recorded, a stop signal exits with its code
+    (`stop_signals.ending_recorded`).
     """
     _open_blocks[0] += 1
+    exc: BaseException | None = None
     try:
         if manifest_path is not None:
             _reserve(manifest_path)
         yield
-    except BaseException as exc:
-        _record(manifest, manifest_path, final, exc, prune_unfinished)
+    except BaseException as raised:
+        exc = raised
         raise
-    _record(manifest, manifest_path, final, None, prune_unfinished)
-
-
-def _record(
-    manifest: dict[str, Any],
-    manifest_path: Path | None,
-    final: Callable[[], dict[str, Any]] | None,
-    exc: BaseException | None,
-    prune_unfinished: bool,
-) -> None:
-    """The one rule for a stop signal at the ending: one that arrives while the ending is recorded waits for the
-    manifest, then ends the process as any later one does, with the recorded ending's code (`signals_held`)."""
-    with signals_held():
-        _open_blocks[0] -= 1
-        if manifest_path is not None:
-            _reserved(manifest_path).unlink(missing_ok=True)  # its room is the ending's
-        if final is not None:
-            manifest.update(final())
-        if exc is not None and prune_unfinished and manifest_path is not None:
-            prune_unfinished_outputs(manifest_path.parent)
-        _ended(record_ending(manifest, manifest_path, exc), manifest_path)
+    finally:
+        with signals_held():
+            _open_blocks[0] -= 1
+            if manifest_path is not None:
+                _reserved(manifest_path).unlink(missing_ok=True)  # its room is the ending's
+            if final is not None:
+                manifest.update(final())
+            if exc is not None and prune_unfinished and manifest_path is not None:
+                prune_unfinished_outputs(manifest_path.parent)
+            ending = record_ending(manifest, manifest_path, exc)
+            if _open_blocks[0] == 0:
+                where = ending.status if manifest_path is None else f"{ending.status}, in {manifest_path}"
+                ending_recorded(ending.exit_code, where)
 
 
 # Room held for the ending while the work runs, so that a full disk still lets it be recorded.
@@ -243,10 +224,3 @@ def prune_unfinished_outputs(directory: Path) -> None:
     for path in directory.iterdir():
         if path.is_file() and not any(path.match(pattern) for pattern in UNFINISHED_KEEPS):
             path.unlink(missing_ok=True)
-
-
-def _ended(ending: Ending, manifest_path: Path | None) -> None:
-    if _open_blocks[0] == 0:
-        ending_recorded(
-            ending.exit_code, ending.status if manifest_path is None else f"{ending.status}, in {manifest_path}"
-        )

@@ -1,13 +1,8 @@
-"""Errors a user meets. The CLI prints them without a traceback (see experiment/endings.py).
+"""Errors a user meets, each printed without a traceback with its exit code (core/endings.py).
 
-InputError: bad input, fixed by editing a config, CSV or option (exit code 2).
-RigFault: the rig stopped a run for safety: an interlock, a sensor that makes no
-sense, too many missed deadlines, a driver error mid-run (exit code 3). The valve
-was vented and the log so far kept before it reaches the user.
-VentUnconfirmed: the rig's vent could not be confirmed (exit code 5): the chamber may
-still be under pressure, and a person must check the rig by hand.
-Diverged: the loop's state or output became non-finite or left physical bounds by
-orders of magnitude (exit code 4); the log up to the tick before is kept.
+InputError: bad input in a config, CSV or option (2). RigFault: the rig's safety logic stopped a run (3).
+VentUnconfirmed: the vent could not be confirmed; check the rig by hand (5). Diverged: the loop left
+physics (4).
 """
 
 import math

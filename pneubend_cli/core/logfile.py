@@ -1,20 +1,10 @@
 """A run's log, written chunk by chunk as the run goes, so an interrupted or failed run keeps what it logged.
 
-Written by pyarrow, in one of `log_formats.LOG_FORMATS`: CSV (its writer gives every
-float64 in the shortest text that reads back as the same value), CSV compressed with
-gzip (Python's, at GZIP_LEVEL), or Parquet (the binary values, zstd-compressed). Every value therefore reads back
-exactly as the loop computed it: `err_deg` in the file equals `ref_deg - angle_deg` of
-the file's own values. With `every` = n only the ticks 0, n, 2n, ... are written (a
-thinned log); what reads the rows (the metrics) sees every tick before that.
-
-Writing runs on a writer thread while the loop computes the next chunk (pyarrow writes
-without the interpreter lock), at most QUEUE_CHUNKS chunks behind. `close` waits for
-every chunk to be in the file. A CSV log is on disk chunk by chunk, a compressed one
-too (each chunk ends in a gzip sync flush, so `zcat` reads what was written); a Parquet
-file is readable once closed (its footer comes last), which a stop signal, a fault or an
-error still does. A write that fails (a full
-disk) leaves a CSV log at its last whole chunk, and is raised by the next `append` or by
-`close`.
+Written by pyarrow in one of `log_formats.LOG_FORMATS`: CSV (shortest round-trip text for every float64),
+gzip-compressed CSV (each chunk sync-flushed, so `zcat` reads what was written) or Parquet (zstd; readable
+once closed, which every ending does). With `every` = n only ticks 0, n, 2n, ... are written. A writer
+thread writes while the loop computes the next chunk, at most QUEUE_CHUNKS behind; a failed write (a full
+disk) leaves a CSV log at its last whole chunk and is raised by the next `append` or by `close`.
 """
 
 import gzip

@@ -1,12 +1,8 @@
 """Numbers written as text (CSV cells, options, YAML scalars, config strings): the one rule for all of them.
 
-Python's `float` and `int` accept `_` between digits (`"1_0"` reads as 10) and digits of
-any script (`"١"` reads as 1); YAML 1.1 reads `1_0` as 10, `1:30` as 90 (base 60), `010`
-as 8 (octal), `0x10` as 16 and `0b10` as 2, where Python's `int` reads `010` as 10; and
-YAML reads `yes`, `no`, `on`, `off` as booleans, which pydantic would take as 1 and 0. A
-typo or a habit of another language then passes as a different number. A number here
-is written with ASCII digits, a sign, a point and an exponent only, and a whole number
-has no leading zero; a boolean is never a number (see `boolean_problem`).
+Python reads `"1_0"` as 10 and digits of any script; YAML 1.1 reads `1_0` as 10, `1:30` as 90, `010` as 8
+and `yes`/`on` as booleans. So a number here has ASCII digits, a sign, a point and an exponent only, a whole
+number no leading zero, and a boolean is never a number.
 """
 
 import re

@@ -1,19 +1,9 @@
-"""A saved log in any of its formats, and the one function that reads it back (`read_log`).
+"""A saved log in any of its formats (`LOG_FILES`), and the one function that reads it back (`read_log`).
 
-A run directory holds its log as log.csv (the default), log.csv.gz or log.parquet
-(`LOG_FILES`); `plot`, `report` and `load_run` all read it through `read_log`, which
-finds the file (`log_file`) and returns every value as the loop computed it (the
-writers keep float64 exactly: shortest round-trip text in CSV, the binary value in
-Parquet). A CSV log is checked line by line as any numeric table (`csv_columns`), so a
-damaged or edited file is refused at its line; a Parquet log must hold float64 columns.
-
-For figures of a long log, `max_points` gives its min/max envelope instead of every
-row: bins of k rows, each drawn as two points at the bin's first time, the minimum and
-the maximum of each column over the bin. A line through them covers exactly what every
-row drawn would (peaks included, no aliasing), in at most `max_points` points. The
-envelope is read in chunks of whole bins, so it takes no more memory than a chunk and
-the points kept, whatever the log's length (the log is the run's own, written by this
-package, so it is not checked line by line on this path).
+Every value reads back as the loop computed it. A CSV log is checked line by line as any numeric table
+(`csv_columns`); a Parquet log must hold float64 columns. For figures of a long log, `max_points` gives its
+min/max envelope: bins of k rows, each two points at the bin's first time (the minimum and the maximum of
+each column), read in chunks of whole bins so the memory stays that of a chunk.
 """
 
 import gzip

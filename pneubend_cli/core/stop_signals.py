@@ -1,17 +1,10 @@
 """SIGINT, SIGTERM and SIGHUP: each ends a command as Ctrl-C does, taken only at safe points.
 
-Python runs a signal handler at whatever bytecode runs when the signal arrives. Inside
-a loop that can be the Python-level constructor numba calls while boxing a result
-tuple, and numba does not survive an exception there (the process segfaults). So while
-a loop runs (`StopFlag`), the signals only set a flag, and the loop raises itself
-between chunks, after the finished rows are written. Outside loops SIGTERM and SIGHUP
-raise `Terminated` at once (`raise_on_termination`), as SIGINT raises
-KeyboardInterrupt. Neither is an `Exception`, so no `except Exception` swallows them.
-
-Once a command's ending is recorded in its manifest, the ending is final (design §5: the
-status picks the exit code). In the command line (`exit_on_late_signals`), a stop signal
-that lands later (while the summary prints, during interpreter exit) ends the process at
-once with that ending's exit code and a one-line note, never a traceback nor another code.
+numba does not survive an exception raised by a signal handler inside a loop (the process segfaults), so
+while a loop runs (`StopFlag`) a signal only sets a flag, and the loop raises it between chunks. Outside
+loops SIGTERM and SIGHUP raise `Terminated` (`raise_on_termination`), as SIGINT raises KeyboardInterrupt;
+neither is an `Exception`. Once a command's ending is recorded it is final: in the command line
+(`exit_on_late_signals`) a later stop signal exits at once with that ending's code and a one-line note.
 """
 
 import os

@@ -1,16 +1,9 @@
 """The one place that reads a text file the user gives: config, plant fragment, CSV, saved log or manifest.
 
-Every input is UTF-8 (a UTF-8 byte-order mark, as spreadsheet programs write, is
-accepted and dropped). Anything else fails as an InputError naming the file, the line
-and the byte offset: a file in another encoding, a binary file, something that is not a
-regular file (a directory, a device such as /dev/zero, a FIFO) -- refused before it is
-opened, so reading can never block or run forever -- and, where the caller states a
-limit, a file larger than that limit.
-
-A JSON file (a manifest, metrics, a model file) is read strictly by `read_json_object`:
-an object at the top, no `NaN` or `Infinity` (the project writes strict JSON: an
-undefined figure is null), no key given twice in one object (which `json` would keep
-last-wins); every problem names the file (and the line and column where the parser tells).
+Every input is UTF-8 (a UTF-8 byte-order mark is dropped). A file in another encoding, binary data, a file
+that is not a regular file (refused before it is opened, so reading never blocks) or one over the caller's
+limit is an InputError naming the file, line and byte offset. `read_json_object` reads strict JSON: an
+object at the top, no `NaN` or `Infinity`, no key given twice in one object.
 """
 
 import codecs
