@@ -109,14 +109,14 @@ def loaded_config(
     """`load_config`, with the directory that relative CSV paths in it are relative to; `options` are the
     command line's options that set a config field (`--seed 3`), applied last and named in errors."""
     fragments, params_files = _paths(plant), _paths(params)
-    overrides = list(overrides or ())
     layered = bool(overrides or fragments or params_files or options)
+    anchor = None
     if isinstance(config, LoadedConfig):  # layered further as a config model, still anchored where it was read
-        inner = loaded_config(config.config, overrides, fragments, params_files, options) if layered else config
-        return LoadedConfig(inner.config, config.anchor)
+        if not layered:
+            return config
+        config, anchor = config
     if config is None:
-        shipped = [r.model_dump(mode="json") for r in SHIPPED_REFERENCES]
-        raw, source = {"references": shipped}, "built-in defaults"
+        raw, source = {"references": [r.model_dump(mode="json") for r in SHIPPED_REFERENCES]}, "built-in defaults"
     elif isinstance(config, ExperimentConfig):
         if not layered:
             return LoadedConfig(config, Path.cwd() / "config model")
@@ -126,7 +126,8 @@ def loaded_config(
     else:
         path = config_file(config)
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
-    return LoadedConfig(load_config_file(raw, overrides, fragments, options, params_files, source), Path.cwd() / source)
+    loaded = load_config_file(raw, list(overrides), fragments, options, params_files, source)
+    return LoadedConfig(loaded, anchor or Path.cwd() / source)
 
 
 def configured(
@@ -156,12 +157,8 @@ def new_work_dir(
     return directory
 
 
-def _paths(plant: PlantSource) -> list[Path]:
-    if plant is None:
-        return []
-    if isinstance(plant, str | PathLike):
-        return [Path(plant)]
-    return [Path(p) for p in plant]
+def _paths(files: PlantSource) -> list[Path]:
+    return [] if files is None else [Path(files)] if isinstance(files, str | PathLike) else [Path(p) for p in files]
 
 
 def method_of(method: Method | str) -> Method:

@@ -105,15 +105,20 @@ VENT_UNCONFIRMED_WARNING = (
 )
 
 
-def config_argument(text: str | Path) -> Path:
-    """Parse a CONFIG argument: a YAML file, or a shipped config by name (`paper`), as the file it names
-    (`config_file`); a name that is neither is refused at once."""
-    try:
-        return config_file(text)
-    except InputError as exc:
-        raise typer.BadParameter(str(exc)) from None
+def _parser(parse: Callable[[Any], Path]) -> Callable[[Any], Path]:
+    """`parse` as a typer parser: what it refuses (an InputError) is a usage error, refused at once."""
+
+    def parsed(text: Any) -> Path:
+        try:
+            return parse(text)
+        except InputError as exc:
+            raise typer.BadParameter(str(exc)) from None
+
+    return parsed
 
 
+# A CONFIG argument: a YAML file, or a shipped config by name (`paper`); `--out` and other output directories.
+config_argument, output_dir = _parser(config_file), _parser(output_parent)
 _CONFIG_HELP = "Experiment config: a YAML file, or a shipped config by name (paper, rig_example)."
 ConfigArgument = Annotated[Path, typer.Argument(parser=config_argument, help=_CONFIG_HELP, show_default=False)]
 OptionalConfigArgument = Annotated[
@@ -127,18 +132,6 @@ ReferencesOption = Annotated[
         help="A reference name from the config, or a CSV file (t_s,angle_deg); --trajectory is the former name.",
     ),
 ]  # fmt: skip
-
-
-def output_dir(text: str | Path) -> Path:
-    """Parse a directory option that output goes to (`--out`): refused at once if it cannot be a directory.
-
-    An empty value (which would mean the working directory) and an existing file, or a
-    path through one, are errors before anything runs.
-    """
-    try:
-        return output_parent(text)
-    except InputError as exc:
-        raise typer.BadParameter(str(exc)) from None
 
 
 MethodsOption = Annotated[

@@ -67,8 +67,7 @@ def source_key() -> str:
 
 
 def kernel_sources() -> list[Path]:
-    """The package's modules that compiled code is built from, sorted: those that define kernels, and the
-    package modules they import constants or modules from (see the module)."""
+    """The package's modules that compiled code is built from, sorted (see the module)."""
     modules = {_module_name(path): path for path in PACKAGE_DIR.rglob("*.py")}
     sources = set()
     for name, path in modules.items():
@@ -95,8 +94,8 @@ _IMPORT = re.compile(r"^import (pneubend_cli(?:\.\w+)*)", re.MULTILINE)
 
 
 def _package_imports(text: str, modules: dict[str, Path]) -> dict[str, set[str]]:
-    """The package modules a module's `text` imports at its top level: from which it takes UPPER_CASE names
-    ("constants"), and which it imports whole, by `import` or `from package import module` ("modules")."""
+    """The package modules `text` imports at its top level: those it takes UPPER_CASE names from ("constants"),
+    and those it imports whole ("modules")."""
     found: dict[str, set[str]] = {"constants": set(), "modules": set(_IMPORT.findall(text)) & set(modules)}
     for module, names in _FROM_IMPORT.findall(text):
         if module == COMPILER_MODULE:
@@ -136,12 +135,9 @@ def _prune(keyed: Path) -> None:
 
 
 class CompileNotice(event.Listener):
-    """Says on stderr, at the first compilation in this process, that kernels are being compiled and about how
-    long it takes (the last compilation's seconds, recorded in `record`); records this process's at its exit.
-
-    numba announces a compilation ("numba:compile") only when the cache has no kernel for the call: loading
-    from the cache says nothing. Compilations nest (a kernel compiles its callees); only the outermost count.
-    """
+    """At the first compilation in this process (numba announces "numba:compile" only on a cache miss), says on
+    stderr about how long it takes (the last one's seconds, in `record`); records this process's at its exit.
+    Compilations nest (a kernel compiles its callees); only the outermost count."""
 
     def __init__(self, record: Path) -> None:
         self.record = record

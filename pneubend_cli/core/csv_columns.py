@@ -23,12 +23,8 @@ if TYPE_CHECKING:
 
 
 def read_numeric_table(path: Path, what: str, text: str | None = None) -> "pd.DataFrame":
-    """Every column of an all-numeric CSV (a saved log) as a frame; `nan` cells are kept, as a log may hold them.
-
-    Parsed fast by pandas; if that finds anything amiss (a short or long row, a cell that
-    is not a number), the text is read again line by line to report where. `text` is the
-    file's text when the caller has it already (a decompressed log), else `path` is read.
-    """
+    """Every column of an all-numeric CSV (a saved log) as a frame, `nan` cells kept; parsed by pandas, and read
+    again line by line to say where if anything is amiss. `text`: the file's text, if the caller has it."""
     import pandas as pd  # only the commands that read saved logs need it
 
     text = read_text(path, what) if text is None else text
@@ -58,14 +54,10 @@ def read_table(
     other_numbers: bool = False,
     allow_empty: bool = False,
 ) -> "pd.DataFrame":
-    """A table (CSV) a command wrote, with at least one row and the named columns, each checked to be what the
-    report reads it as.
-
-    `columns` may hold anything; `numbers` (and, with `other_numbers`, every column not named) are numbers,
-    an empty cell for an undefined one; `texts` stay text (a reference named 1 stays "1"), never empty;
-    `choices` are text from their set. A cell that is not what its column needs is an InputError at its line.
-    `allow_empty` takes a header without rows (a list of what diverged, when nothing did).
-    """
+    """A table a command wrote, with the named columns and at least one row (any with `allow_empty`), each cell
+    what its column needs or an InputError at its line: `numbers` (and, with `other_numbers`, every column not
+    named) numbers or empty for undefined; `texts` non-empty text (a reference named 1 stays "1"); `choices`
+    text from their set; `columns` anything."""
     import pandas as pd
 
     choices = dict(choices or {})
@@ -159,8 +151,7 @@ def read_numeric_columns(
 
 
 def _next_row(reader, path: Path) -> list[str] | None:
-    """The reader's next row, None at the end; what the csv module refuses (a cell over its 128 KiB limit, a
-    quote left open at the end) is an InputError at the line it reached."""
+    """The reader's next row, None at the end; what the csv module refuses is an InputError at its line."""
     try:
         return next(reader, None)
     except csv.Error as exc:

@@ -131,8 +131,7 @@ def _vent_unconfirmed(exc: VentUnconfirmed) -> Ending:
 
 
 def record_ending(manifest: dict[str, Any], manifest_path: Path | None, exc: BaseException | None) -> Ending:
-    """`manifest` with how the work ended, written to `manifest_path` (and, for a bug, its traceback beside
-    it); with no path (work kept in memory) only the mapping is updated."""
+    """`manifest` with how the work ended, written to `manifest_path` (a bug's traceback beside it), if any."""
     from pneubend_cli.core.rundir import write_json
 
     ending = ending_of(exc)

@@ -10,8 +10,6 @@ MAX_RUN_TICKS = 24 * 3600 * 500
 # An identification's ramp from 0 to its top pressure takes at least this many ticks: a loop
 # sampled more coarsely has too few points per branch to fit (or cross-validate) a model.
 MIN_IDENTIFY_RAMP_TICKS = 50
-# Bytes of memory per tick that grow with a run: its reference (float64).
-RUN_BYTES_PER_TICK = 8
 # An identification (of the twin or rig, or of a CSV) keeps its whole record and fits every family to it, with
 # cross-validation: measured, about 5.5 KiB per sample at the peak (100,000 CSV rows: 800 MB RSS, 250 MB of which
 # the interpreter), so the memory check is what bounds most machines. It takes at most this many samples (4000 s

@@ -21,22 +21,6 @@ def holds_numbers(annotation: Any) -> bool:
     return False
 
 
-def parse_float(text: str) -> float:
-    """`text` as a float; ValueError if it is not a number as the project writes them (see `number_problem`)."""
-    problem = number_problem(text)
-    if problem:
-        raise ValueError(problem)
-    return float(text)
-
-
-def parse_int(text: str) -> int:
-    """`text` as a whole number; ValueError if it is not one, or is written with `_` separators."""
-    problem = number_problem(text)
-    if problem:
-        raise ValueError(problem)
-    return int(text)
-
-
 _PREFIXED = re.compile(r"[-+]?0([xXoObB])[0-9a-fA-F_]+")
 _LEADING_ZERO = re.compile(r"[-+]?0[0-9_]+")
 _BASES = {"x": "hexadecimal (0x)", "o": "octal (0o)", "b": "binary (0b)"}

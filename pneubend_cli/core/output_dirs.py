@@ -13,10 +13,8 @@ MAX_NAME_BYTES = 255
 
 
 def output_parent(text: str | PathLike[str], what: str | None = None) -> Path:
-    """`text`, a directory that output goes to (`--out`, an API's `out`), as a path: refused at once if it cannot
-    be a directory. An empty value (which `Path` would read as the working directory) and an existing file, or
-    a path through one, are InputErrors (naming `what`, the option or parameter, if given), before anything runs.
-    """
+    """`text`, a directory that output goes to (`--out`, an API's `out`), as a path; an InputError naming `what`
+    if it cannot be one: empty (which `Path` reads as the working directory), a file, or a path through one."""
     named = f"{what} " if what else ""
     if not str(text).strip():
         raise InputError(f"{named}{text!r}: empty path; give a directory (use . for the working directory)")
@@ -53,9 +51,8 @@ def output_directory(path: Path) -> Path:
     return path
 
 
-# A result directory is input too: a file in it may have been replaced by a link to somewhere else. Every
-# writer into one opens its file through `create_output` or `replace_output`, and every reader that copies a
-# file into a page checks it with `own_file`.
+# A file in a result directory may have been replaced by a link elsewhere: writers open through `create_output`
+# or `replace_output`, readers that copy a file into a page check it with `own_file`.
 _NO_FOLLOW_CREATE = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 
 
@@ -72,9 +69,7 @@ def create_output(path: Path) -> BinaryIO:
 
 
 def replace_output(path: Path, data: bytes) -> None:
-    """`data` as the whole of `path`, atomically (a reader sees the old file or the new one, never half): written
-    to a new temporary file beside it (never through a link: a stale one is removed first, not followed),
-    then renamed over `path` (which replaces a link there, never writes through it)."""
+    """`data` as the whole of `path`, atomically: a temporary file beside it (never through a link) renamed over it."""
     tmp = path.with_name(path.name + ".tmp")
     tmp.unlink(missing_ok=True)
     try:
@@ -88,8 +83,7 @@ def replace_output(path: Path, data: bytes) -> None:
 
 
 def own_file(directory: Path, name: str, what: str) -> Path:
-    """`directory/name`, checked to be a file of the directory itself: not a symbolic link, not resolving to a
-    file elsewhere (an InputError naming it otherwise), so that nothing outside is read into a page."""
+    """`directory/name`, checked to be the directory's own file: no symbolic link, not resolving elsewhere."""
     path = directory / name
     if path.is_symlink():
         raise InputError(f"{path}: the {what} is a symbolic link; a result directory's files are read only as its own")

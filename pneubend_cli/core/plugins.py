@@ -1,8 +1,6 @@
 """Objects that installed packages register under an entry-point group, by name (`importlib.metadata`).
 
-Low in the package on purpose: the config reads a backend's settings model through it, and
-the backend factory the backend itself, so both see the same registry. It knows nothing of
-what the objects are; each group's users check what they need of them.
+Low in the package so that the config (a backend's settings model) and the backend factory see one registry.
 """
 
 from functools import cache
@@ -16,11 +14,8 @@ BACKENDS_GROUP = "pneubend.backends"
 
 @cache
 def registered(group: str) -> dict[str, Any]:
-    """Every object registered under `group`, loaded, by entry-point name (sorted).
-
-    A package whose entry point cannot be loaded is an InputError naming it and its target,
-    since every later step (a config naming that backend, say) would fail less clearly.
-    """
+    """Every object registered under `group`, loaded, by entry-point name (sorted); one that cannot be loaded is
+    an InputError naming it and its target."""
     found = {}
     for point in sorted(entry_points(group=group), key=lambda p: p.name):
         if point.name in found:

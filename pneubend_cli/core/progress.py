@@ -1,8 +1,7 @@
 """A progress bar on stderr that appears only once work has run longer than about a second.
 
-The bar is redrawn from `advance` (at most REFRESH_S apart), never from a background
-thread: a real-time loop must not share the interpreter lock with a renderer that can
-hold it for milliseconds just as a tick is due.
+The bar is redrawn from `advance`, never from a background thread: a real-time loop must not share the
+interpreter lock with a renderer that can hold it for milliseconds just as a tick is due.
 """
 
 import time
@@ -80,10 +79,8 @@ class LazyProgress:
 class Progress:
     """What long work tells whoever started it: a bar per stretch of work, the directory it writes, notes.
 
-    This one draws the bars on stderr (`LazyProgress`: only once a stretch takes longer
-    than about a second) if `bars`, and keeps the notes to itself; the command line's
-    (`pneubend_cli.cli.app.CommandProgress`) prints them and keeps where the work went, to
-    report how it ended.
+    This one draws the bars (`LazyProgress`) if `bars` and keeps the rest to itself; the command line's
+    (`cli.app.CommandProgress`) prints the notes and keeps where the work went, to report its ending.
     """
 
     def __init__(self, bars: bool = False):

@@ -70,8 +70,7 @@ def _git_state() -> dict[str, Any]:
 
 
 def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
-    """The manifest of a saved directory that `plot`, `report` or `load_run` reads: `expected` names what
-    the directory should be ("a run, compare or identify directory"), in the error when it is not one."""
+    """The manifest of a saved directory `plot`, `report` or `load_run` reads; `expected` names what it should be."""
     if directory.is_file():
         raise InputError(f"{directory}: is a file; expected {expected}")
     if not directory.is_dir():
@@ -91,8 +90,7 @@ def read_manifest(directory: Path, expected: str) -> dict[str, Any]:
 
 
 class SavedManifest(BaseModel):
-    """The fields every manifest has (`provenance`, the ending), as written: what every reader of a saved
-    directory checks before it uses any (the rest is the kind's own, checked by its reader)."""
+    """The fields every manifest has (`provenance`, the ending), checked by every reader of a saved directory."""
 
     model_config = ConfigDict(extra="allow", strict=True)
     kind: str | None = None
@@ -151,13 +149,9 @@ _MANIFESTS: dict[Any, type[SavedManifest]] = {"tune": TuneManifest, "robust": Ro
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write strict JSON (no NaN or Infinity) atomically, so a reader never sees half a manifest.
-
-    A non-finite number becomes null, its key listed under "undefined" with what it was
-    (unless the data already gives a reason there). If the directory takes no new file
-    (a full disk, say), the file is rewritten in place instead: a manifest must not stay
-    at "running" because its final version found no room for a temporary copy.
-    """
+    """Write strict JSON atomically: a non-finite number becomes null, its key listed under "undefined" (unless
+    the data gives a reason there). With no room for a new file (a full disk) the file is rewritten in place, so
+    a manifest never stays "running" for want of room for a temporary copy."""
     undefined: dict[str, str] = {}
     strict = _finite_or_null(data, "", undefined)
     if undefined:
@@ -194,6 +188,5 @@ def write_resolved_config(path: Path, config: BaseModel) -> None:
 
 
 def is_run_name(name: object) -> bool:
-    """Whether `name` (a compare manifest's entry) names a run directory inside its compare directory: one
-    plain path component, never `.`, `..` or a path elsewhere."""
+    """Whether `name` (a compare manifest's entry) is one plain path component, never `.`, `..` or a path."""
     return isinstance(name, str) and bool(name) and "/" not in name and "\\" not in name and name not in (".", "..")

@@ -33,23 +33,9 @@ def log_file(directory: Path) -> Path:
 
 
 def read_log(path: Path, columns: Sequence[str] | None = None, max_points: int | None = None) -> pd.DataFrame:
-    """The log at `path` (any of `LOG_FILES`) as float64 columns, each value as the loop computed it.
-
-    Parameters
-    ----------
-    path : Path
-        A log file; its name says its format.
-    columns : sequence of str, optional
-        The columns to return, in this order (needed with `max_points`, time first); default every
-        column of the file. A missing one is an InputError naming the file.
-    max_points : int, optional
-        With more rows than this, the log's min/max envelope in at most this many rows (see the module).
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per logged tick (or envelope point), float64.
-    """
+    """The log at `path` (any of `LOG_FILES`, its name says which) as float64 columns: `columns` in this order
+    (default all; time first, and needed, with `max_points`), or with more rows than `max_points` its min/max
+    envelope in at most that many (see the module)."""
     if max_points is not None:
         if not columns:
             raise ValueError("an envelope (max_points) needs its columns, time first")

@@ -30,8 +30,7 @@ def planned_ticks(duration_s: float, dt_s: float, what: str) -> int:
 
 
 def check_ticks(ticks: int, dt_s: float, what: str) -> None:
-    """Refuse `ticks` ticks (a reference given tick by tick: an array, a CSV at the control rate) past
-    MAX_RUN_TICKS, before anything of that size is allocated."""
+    """Refuse a reference given tick by tick (an array, a CSV) of `ticks` ticks past MAX_RUN_TICKS."""
     if ticks > MAX_RUN_TICKS:
         raise InputError(
             f"{what}: {ticks:,} ticks, more than the limit of {MAX_RUN_TICKS:,} ticks "
@@ -40,9 +39,8 @@ def check_ticks(ticks: int, dt_s: float, what: str) -> None:
 
 
 def check_study_runs(runs: int, yes: bool, what: str) -> None:
-    """A study of `runs` runs (a sweep's grid, robust's samples) from the command line: refused past
-    MAX_STUDY_RUNS; above CONFIRM_STUDY_RUNS only with --yes (``yes``), since it would run for a long time
-    unasked."""
+    """A study of `runs` runs from the command line: refused past MAX_STUDY_RUNS, past CONFIRM_STUDY_RUNS unless
+    `yes` (--yes)."""
     check_study_limit(runs, what)
     if runs > CONFIRM_STUDY_RUNS and not yes:
         raise InputError(f"{what} of {runs} runs (more than {CONFIRM_STUDY_RUNS}): pass --yes to run it")

@@ -58,14 +58,9 @@ def ending_recorded(exit_code: int, ending: str) -> None:
 
 @contextmanager
 def signals_held() -> Iterator[None]:
-    """(Main thread.) A stop signal that arrives inside the block is only noted, then delivered again to the
-    handlers before the block when it ends: work that follows a recorded ending (a completed study's report
-    page) is finished, never cut half-way, and the signal then ends the process as `ending_recorded` says (or
-    raises, before any ending is recorded). Handlers, not a signal mask: a signal sent to the process reaches
-    whichever of its threads does not block it.
-
-    The ending itself is recorded inside such a block (`endings.recorded`): a signal during the manifest's
-    write waits for it, and then exits with the code of the ending just recorded, as every later one does."""
+    """(Main thread.) A stop signal inside the block is only noted, and delivered again to the handlers before
+    the block when it ends: the block (the manifest's write, a report page) is never cut half-way. Handlers, not
+    a signal mask: a signal sent to the process reaches whichever of its threads does not block it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
