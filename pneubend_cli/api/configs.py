@@ -108,7 +108,7 @@ def loaded_config(
 ) -> LoadedConfig:
     """`load_config`, with the directory that relative CSV paths in it are relative to; `options` are the
     command line's options that set a config field (`--seed 3`), applied last and named in errors."""
-    fragments, params_files = _paths(plant), _paths(params)
+    fragments, params_files, overrides = _paths(plant), _paths(params), list(overrides or ())
     layered = bool(overrides or fragments or params_files or options)
     anchor = None
     if isinstance(config, LoadedConfig):  # layered further as a config model, still anchored where it was read
@@ -126,7 +126,7 @@ def loaded_config(
     else:
         path = config_file(config)
         return LoadedConfig(load_config_file(path, overrides, fragments, options, params_files), path)
-    loaded = load_config_file(raw, list(overrides), fragments, options, params_files, source)
+    loaded = load_config_file(raw, overrides, fragments, options, params_files, source)
     return LoadedConfig(loaded, anchor or Path.cwd() / source)
 
 

@@ -8,6 +8,7 @@ disk) leaves a CSV log at its last whole chunk and is raised by the next `append
 """
 
 import gzip
+import io
 import os
 import queue
 import threading
@@ -60,7 +61,7 @@ class LogWriter:
             self._sink = path.open("wb")
             self._stream = gzip.GzipFile(fileobj=self._sink, mode="wb", compresslevel=GZIP_LEVEL, mtime=0)
         elif fmt == "csv":  # unbuffered: each chunk is in the file once written, and a failed write is cut back
-            self._sink = self._stream = WholeWrites(path.open("wb", buffering=0))
+            self._sink = self._stream = WholeWrites(path, "wb")
         else:
             self._sink = self._stream = pa.OSFile(str(path), "wb")
         self._writer = self._open_writer()
@@ -168,38 +169,13 @@ def record_batch(rows: np.ndarray, schema: pa.Schema) -> pa.RecordBatch:
     return pa.RecordBatch.from_arrays([pa.array(rows[:, j]) for j in range(rows.shape[1])], schema=schema)
 
 
-class WholeWrites:
+class WholeWrites(io.FileIO):
     """An unbuffered file whose `write` writes every byte or raises: the OS may write part of a buffer (at a
     size limit, on a full disk) and say so only by the count, which pyarrow's writers do not check."""
-
-    def __init__(self, raw) -> None:
-        self.raw = raw
 
     def write(self, data) -> int:
         view = memoryview(data).cast("B")
         done = 0
         while done < len(view):
-            done += self.raw.write(view[done:])
+            done += super().write(view[done:])
         return done
-
-    def tell(self) -> int:
-        return self.raw.tell()
-
-    def seek(self, offset: int) -> int:
-        return self.raw.seek(offset)
-
-    def fileno(self) -> int:
-        return self.raw.fileno()
-
-    def flush(self) -> None:
-        self.raw.flush()
-
-    def close(self) -> None:
-        self.raw.close()
-
-    @property
-    def closed(self) -> bool:
-        return self.raw.closed
-
-    def writable(self) -> bool:
-        return True
