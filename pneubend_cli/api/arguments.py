@@ -1,10 +1,8 @@
 """The API's boundary: every public function's arguments validated against its annotations by pydantic.
 
-`validated` is pydantic's `validate_call` in strict mode (a bool is no number, a string
-no sequence of its letters, a text no number), its `ValidationError` an InputError that
-names the function and each argument it refuses, before anything runs. numpy's scalars
-are taken as the Python numbers they hold; an array stands for itself (its dtype is
-checked where its values are read).
+`validated` is `validate_call` in strict mode (a bool is no number, a text no number nor a sequence of its
+letters); its ValidationError becomes an InputError naming the function and each argument refused. numpy
+scalars are taken as the Python numbers they hold.
 """
 
 import functools
@@ -43,15 +41,14 @@ def validated(function: F) -> F:
 
 
 def _python(value: Any) -> Any:
-    """A numpy scalar as the Python number it holds (a numpy bool as a bool, refused where a number is due);
-    numpy is looked up, not imported, so that the command line, which loads configs here, starts without it."""
+    """A numpy scalar as the Python number it holds (numpy looked up, not imported: the command line starts
+    without it)."""
     np = sys.modules.get("numpy")
     return value.item() if np is not None and isinstance(value, np.generic) else value
 
 
 def _problems(exc: ValidationError, parameters: list[str], given: dict[str, Any]) -> str:
-    """Each refused argument once (by name, also when given by position), its value, and what pydantic says
-    of each kind it could have been."""
+    """Each refused argument once (by name, also when given by position), its value, and pydantic's reasons."""
     by_argument: dict[str, list[str]] = {}
     for error in exc.errors(include_url=False):
         where = error["loc"][0] if error["loc"] else "arguments"

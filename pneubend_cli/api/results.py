@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from html import escape
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -375,13 +375,11 @@ def load_run(directory: str | PathLike[str]) -> RunResult | Comparison:
         raise InputError(f"{directory}: its work ended with status {status!r}, not 'completed'; nothing to load")
     config = load_config(directory / "config.yaml")
     if manifest.get("kind") == "compare":
-        listed: object = manifest.get("completed_runs")
-        entries = cast(list[object], listed) if isinstance(listed, list) else []
-        names = [name for name in entries if isinstance(name, str) and is_run_name(name)]
-        if not names or len(names) != len(entries):
+        names = manifest.get("completed_runs")
+        if not isinstance(names, list) or not names or not all(is_run_name(name) for name in names):
             raise InputError(
                 f"{directory / 'manifest.json'}: completed_runs: expected the names of the run directories in it, "
-                f"at least one (got {listed!r})"
+                f"at least one (got {names!r})"
             )
         runs: dict[tuple[str, str], RunResult] = {}
         for name in names:

@@ -1,11 +1,8 @@
 """`simulate` and `compare`: the closed loop on the config's backend, in memory or streamed to a directory.
 
-A run here is exactly what `pneubend run` does, which calls `simulate`: the same
-resolved config, the one loop wrapper (`experiment.run.execute_run`), the same metrics
-and manifest. Only the sink differs: memory (the log kept) unless ``out`` names the
-parent of a new run directory, which then gets log.csv chunk by chunk (flat memory),
-the manifest with how the run ended, metrics.json and figures. `compare` (and
-`pneubend compare`) runs `experiment.compare.run_compare` the same way.
+`pneubend run` and `pneubend compare` call these: the same resolved config, loop wrapper
+(`experiment.run.execute_run`), metrics and manifest. Only the sink differs: memory, unless ``out`` names
+the parent of a new directory, which then gets the log chunk by chunk, the manifest, metrics and figures.
 """
 
 from collections.abc import Sequence

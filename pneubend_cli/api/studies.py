@@ -1,11 +1,8 @@
 """`identify`, `tune` and `robust`: the library functions those commands call, with the API's arguments.
 
-Each study writes its directory, as its command does (an identification's model file is
-what `--plant` and the inverse-model controllers read; a tuning study lives in its
-storage; a robustness study keeps what finished): `out` is its parent, ``results`` in the
-working directory if None. Each returns its result (`study_results`), which names that
-directory. The arguments every API function shares (``config``, ``seed``, ``jobs``,
-``out``, ``progress``) mean the same everywhere and default the same.
+Each study writes its directory under ``out`` (``results`` if None), as its command does, and returns its
+result (`study_results`), which names that directory. The arguments every API function shares mean the
+same everywhere and default the same.
 """
 
 from collections.abc import Sequence

@@ -1,10 +1,7 @@
 """What `identify`, `tune` and `robust` return: each study's directory and its tables, shaped as `RunResult`.
 
-Every result of the API has the same face: ``directory`` (where the work was written),
-``table`` (its summary as a DataFrame, units in the column names), ``units`` (each
-column's unit), ``to_pandas()`` (all its data in long form), ``plot(kind)`` (a figure,
-never shown) and ``save(directory)`` (the directory, written again elsewhere). A study
-always writes its directory while it runs, so ``save`` copies it.
+Each has ``directory``, ``table`` (a DataFrame, units in the column names), ``units``, ``to_pandas()``,
+``plot(kind)`` (a figure, never shown) and ``save(directory)`` (a copy of the directory the study wrote).
 """
 
 import shutil

@@ -1,12 +1,9 @@
 """The `pneubend` Typer app, the options its commands share, and how errors reach the user.
 
-Each command (in the sibling modules) gathers options and calls one library function,
-with the config loaded here and a `CommandProgress`. Every ending prints one line on
-stderr and exits with its code (core/endings.py; design reference §5): bad input `error: ...` naming
-the file, field, line or option (exit 2); an unexpected error with the path of its saved
-traceback, never the traceback itself; on the rig, how venting went, and a warning to
-check the rig by hand when the vent was not confirmed (exit 5). Warnings print as
-`warning: ...`.
+Each command (in the sibling modules) gathers options and calls one library function. Every ending prints
+one line on stderr and exits with its code (core/endings.py): bad input `error: ...` naming the file,
+field, line or option; a bug with the path of its saved traceback, never the traceback; on the rig, how
+venting went, and a warning to check the rig by hand when the vent was not confirmed.
 """
 
 import os

@@ -1,9 +1,8 @@
 """The configs and references shipped with the package: addressable by name from any directory.
 
-The repository's top-level `configs/` and `trajectories/` are the one source of these
-files. The package's `shipped/` directory links to them, so that an editable install
-reads them in place, and a built wheel carries copies in the same layout, so that the
-relative CSV paths in `paper.yaml` (`../trajectories/short_30s.csv`) hold in both.
+The repository's `configs/` and `trajectories/` are their one source: the package's `shipped/` links to
+them in an editable install, and a wheel carries copies in the same layout, so the relative CSV paths in
+`paper.yaml` hold in both.
 """
 
 import os
@@ -26,19 +25,9 @@ def shipped_config_names() -> list[str]:
 
 
 def config_file(config: str | PathLike) -> Path:
-    """The file a config argument names: a path that exists as given, else a shipped config by its name.
-
-    A bare name (no directory, no suffix) that is no file in the working directory names
-    the shipped config of that name, so ``pneubend run paper`` works anywhere; a file of
-    that name in the working directory wins. Any other path is returned as given, for
-    the reader to report if it is missing.
-
-    Raises
-    ------
-    InputError
-        A bare name that is neither a file nor a shipped config; the message lists the
-        shipped names.
-    """
+    """The file a config argument names: a path as given (its reader reports it if missing), or, for a bare name
+    (no directory, no suffix) that is no file here, the shipped config of that name (``pneubend run paper``
+    anywhere); an InputError listing the shipped names for a bare name that is neither."""
     path = Path(config)
     bare = str(path) == path.name and not path.suffix and str(path) not in ("", ".", "..")
     if not bare or path.exists():
@@ -50,22 +39,9 @@ def config_file(config: str | PathLike) -> Path:
 
 
 def write_starter(directory: Path) -> list[Path]:
-    """Copy the shipped configs and references into `directory`, as ``configs/`` and ``trajectories/``.
-
-    The copies are a project to edit: the configs' relative CSV paths name the copied
-    references. Nothing is replaced: if any of the files exists already, or `directory`
-    cannot be a directory, nothing is written.
-
-    Returns
-    -------
-    list of Path
-        The files written, in the order written.
-
-    Raises
-    ------
-    InputError
-        A file to write exists, or a path on the way is a file; the message names it.
-    """
+    """Copy the shipped configs and references into `directory` (``configs/``, ``trajectories/``, so the configs'
+    relative CSV paths hold) and return the files written; if any exists already, or a path on the way is a
+    file, nothing is written (an InputError naming it)."""
     copies = [
         (source, directory / folder / source.name)
         for folder, patterns in _STARTER_FILES.items()

@@ -13,7 +13,8 @@ from pydantic import Field, field_validator, model_validator
 
 from pneubend_cli.config.controller import Method
 from pneubend_cli.core.models import FieldsError, StrictModel
-from pneubend_cli.references.config import ReferenceConfig, WaypointsReference
+from pneubend_cli.references.config import ReferenceConfig
+from pneubend_cli.references.shipped import SHIPPED_REFERENCES
 
 
 class SearchParameter(StrictModel):
@@ -72,18 +73,10 @@ DEFAULT_SPACE = {
 }
 
 
-def _waypoints(name: str, seconds: float, seed: int, segment_min_s: float, segment_max_s: float) -> WaypointsReference:
-    return WaypointsReference(
-        kind="waypoints", name=name, duration_s=seconds, seed=seed, start_deg=0.0, low_deg=5.0, high_deg=55.0,
-        min_swing_deg=10.0, segment_min_s=segment_min_s, segment_max_s=segment_max_s,
-    )  # fmt: skip
-
-
-# Training references: the shipped references' kinds (trajectories/shipped.yaml) with other seeds,
-# so tuned gains are judged on the shipped ones they never saw.
+# Training references: the shipped references (trajectories/shipped.yaml) with other seeds, so tuned gains are
+# judged on the shipped ones they never saw.
 DEFAULT_TRAIN = [
-    _waypoints("train_short_30s", 30.0, 101, 1.0, 2.5),
-    _waypoints("train_long_120s", 120.0, 102, 1.5, 4.0),
+    ref.model_copy(update={"name": f"train_{ref.name}", "seed": 101 + i}) for i, ref in enumerate(SHIPPED_REFERENCES)
 ]
 
 
