@@ -25,6 +25,7 @@ from pneubend_cli.core.rundir import is_run_name, read_manifest, write_json, wri
 from pneubend_cli.core.saved_logs import log_file, read_log
 from pneubend_cli.core.text_files import read_json_object
 from pneubend_cli.experiment import run as run_dir
+from pneubend_cli.plots.names import TRACE_KIND_NAMES
 from pneubend_cli.references.csv_io import write_reference_csv
 
 if TYPE_CHECKING:
@@ -422,15 +423,15 @@ def _saved_outcome(run: RunResult, directory: Path) -> run_dir.RunOutcome:
 
 
 def trace_figure(kind: str, runs: list[RunResult], reference: str) -> "Figure":
-    """A figure of `kind` of `runs` on `reference`, titled as `run`, `compare` and `plot` title theirs."""
-    from pneubend_cli.plots.kinds import TRACE_KINDS  # matplotlib: on use
-    from pneubend_cli.plots.style import PAPER_LABELS, Trace
+    """A figure of `kind` of `runs` on `reference`, drawn and titled as `run`, `compare` and `plot` draw theirs."""
+    from pneubend_cli.plots import kinds  # matplotlib: on use
+    from pneubend_cli.plots.style import Trace
     from pneubend_cli.plots.tracking import figure_title
 
-    if kind not in TRACE_KINDS:
-        raise InputError(f"figure kind {kind!r}: expected one of {', '.join(TRACE_KINDS)}")
+    if kind not in TRACE_KIND_NAMES:
+        raise InputError(f"figure kind {kind!r}: expected one of {', '.join(TRACE_KIND_NAMES)}")
     traces = [Trace(Method(r.method).label, Method(r.method).label, r.log) for r in runs]
-    return TRACE_KINDS[kind].figure(traces, figure_title(reference, traces), PAPER_LABELS)
+    return kinds.trace_figure(kind, traces, figure_title(reference, traces))
 
 
 def metrics_table(runs: list[RunResult]) -> pd.DataFrame:
