@@ -4,9 +4,10 @@ Every default is the paper's value in the paper's unit; the unit is in the field
 """
 
 from enum import Enum
+from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from pneubend_cli.core.models import FieldsError, FilePath, StrictModel
 
@@ -164,6 +165,12 @@ class InverseModelConfig(StrictModel):
         description="A hysteresis_model.json from `identify` (any family with an inverse), relative to the config; "
         "unset: the twin is identified first (cached by plant and identify settings)",
     )
+
+    @field_validator("path")
+    @classmethod
+    def _relative_to_the_config(cls, path: Path | None, info: ValidationInfo) -> Path | None:
+        base_dir = (info.context or {}).get("base_dir")  # the config file's directory, when loaded from one
+        return path if path is None or path.is_absolute() or base_dir is None else base_dir / path
 
 
 class ControllerConfig(StrictModel):

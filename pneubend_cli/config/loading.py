@@ -58,22 +58,22 @@ def load_config(
     else:
         path = Path(config)
         document = read_yaml(path, "config")
-        raw, layers = _top_mapping(path, document.data), [_Layer(str(path), document.key_lines)]
+        raw, layers = _mapping(document.data, path, _TOP), [_Layer(str(path), document.key_lines)]
     for fragment_path in plant_fragments:
         fragment_doc = read_yaml(fragment_path, "plant fragment")
-        fragment = _top_mapping(fragment_path, fragment_doc.data)
+        fragment = _mapping(fragment_doc.data, fragment_path, _TOP)
         unexpected = sorted(set(fragment) - {"plant", FRAGMENT_UNITS_KEY})
         if unexpected or "plant" not in fragment:
             raise InputError(f"{fragment_path}: expected a single top-level 'plant:' section, found {sorted(fragment)}")
         _check_fragment_units(fragment_path, fragment_doc.key_lines, fragment.get(FRAGMENT_UNITS_KEY))
-        base = _section(raw.get("plant"), f"{path}:{layers[0].key_lines.get(('plant',), '')}".rstrip(":"))
-        update = _section(fragment["plant"], f"{fragment_path}:{fragment_doc.key_lines.get(('plant',), 1)}")
+        base = _mapping(raw.get("plant"), f"{path}:{layers[0].key_lines.get(('plant',), '')}".rstrip(":"), _PLANT)
+        update = _mapping(fragment["plant"], f"{fragment_path}:{fragment_doc.key_lines.get(('plant',), 1)}", _PLANT)
         raw["plant"] = _merged(base, update)
         layers.append(_Layer(str(fragment_path), fragment_doc.key_lines))
     params_leaves = []
     for params_path in params_files:
         params_doc = read_yaml(params_path, "--params file")
-        params = _top_mapping(params_path, params_doc.data)
+        params = _mapping(params_doc.data, params_path, _TOP)
         if not params:
             raise InputError(f"{params_path}: no settings in the --params file")
         leaves = _checked_leaves(params_path, params_doc, params)
@@ -101,18 +101,7 @@ def load_config(
         keys = tuple(option.field.split("."))
         _set_path(raw, keys, option.value, f"{option.flag} {option.value}")
         layers.append(_Layer(f"{option.flag} {option.value}", _option_paths(keys, {})))
-    return _with_absolute_paths(_validated(raw, path, layers), path.resolve().parent)
-
-
-def _with_absolute_paths(config: ExperimentConfig, base_dir: Path) -> ExperimentConfig:
-    """File paths in the config made absolute, relative to the config file's directory (so a resolved
-    config.yaml written into a run directory still names the same files)."""
-    model_path = config.controller.inverse_model.path
-    if model_path is None or model_path.is_absolute():
-        return config
-    inverse_model = config.controller.inverse_model.model_copy(update={"path": base_dir / model_path})
-    controller = config.controller.model_copy(update={"inverse_model": inverse_model})
-    return config.model_copy(update={"controller": controller})
+    return _validated(raw, path, layers)
 
 
 def override_path(override: str) -> str:
@@ -143,12 +132,16 @@ class _Layer(NamedTuple):
     key_lines: dict[ConfigPath, int]  # the paths it sets; 0: no line (an option)
 
 
-def _top_mapping(path: Path, data: Any) -> dict:
-    if data is None:
+_TOP, _PLANT = "expected a mapping of sections at the top level", "plant: expected a mapping of plant sections"
+
+
+def _mapping(value: Any, where: Path | str, problem: str) -> dict:
+    """`value`, a mapping (None: empty); an InputError naming `where` and the `problem` if it is not one."""
+    if value is None:
         return {}
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a mapping of sections at the top level, got {type(data).__name__}")
-    return data
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: {problem}, got {type(value).__name__}")
+    return value
 
 
 def _check_fragment_units(path: Path, key_lines: dict, units: Any) -> None:
@@ -156,25 +149,14 @@ def _check_fragment_units(path: Path, key_lines: dict, units: Any) -> None:
     map a pressure in kPa to an angle in deg, the plant's own quantities: a fit of other data is refused."""
     if units is None:
         return
-    line = key_lines.get((FRAGMENT_UNITS_KEY,), 1)
-    recorded = {}
     for side, unit in FRAGMENT_UNITS.items():
         entry = units.get(side) if isinstance(units, dict) else None
-        recorded[side] = entry.get("unit") if isinstance(entry, dict) else None
-        if recorded[side] != unit:
+        recorded = entry.get("unit") if isinstance(entry, dict) else None
+        if recorded != unit:
             raise InputError(
-                f"{path}:{line}: {FRAGMENT_UNITS_KEY}.{side}.unit is {recorded[side]!r}; a plant fragment maps "
-                f"a pressure in kPa to an angle in deg (this one was identified from other data)"
+                f"{path}:{key_lines.get((FRAGMENT_UNITS_KEY,), 1)}: {FRAGMENT_UNITS_KEY}.{side}.unit is {recorded!r}; "
+                "a plant fragment maps a pressure in kPa to an angle in deg (this one was identified from other data)"
             )
-
-
-def _section(value: Any, where: str) -> dict:
-    """A `plant:` section to merge a fragment with: a mapping (None: empty); an InputError naming `where` if not."""
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise InputError(f"{where}: plant: expected a mapping of plant sections, got {type(value).__name__}")
-    return value
 
 
 def _merged(base: dict, update: dict) -> dict:
@@ -271,8 +253,10 @@ def _option_paths(keys: ConfigPath, value_lines: dict[ConfigPath, int]) -> dict[
 
 
 def _validated(raw: dict, path: Path, layers: list[_Layer]) -> ExperimentConfig:
+    """The validated config; file paths in it relative to the config file's directory made absolute (a resolved
+    config.yaml written into a run directory names the same files)."""
     try:
-        return ExperimentConfig.model_validate(raw)
+        return ExperimentConfig.model_validate(raw, context={"base_dir": path.resolve().parent})
     except ValidationError as exc:
         messages = []
         for error in exc.errors():
