@@ -43,11 +43,12 @@ class _StudyResult:
     """What every study's result shares: the directory the study wrote, its columns' units, and `save`."""
 
     directory: Path
+    column_units: dict[str, str] = STUDY_UNITS  # an identification of a CSV: in the record's own names
 
     @property
     def units(self) -> dict[str, str]:
         """The unit of each column of the study's tables (a column not named has no unit)."""
-        return dict(STUDY_UNITS)
+        return dict(self.column_units)
 
     @validated
     def save(self, directory: str | PathLike[str]) -> Path:
@@ -95,11 +96,6 @@ class IdentifyResult(_StudyResult):
     directory: Path
     analysis: identify_study.IdentifyResult
     column_units: dict[str, str] = field(default_factory=lambda: dict(STUDY_UNITS))
-
-    @property
-    def units(self) -> dict[str, str]:
-        """The unit of each column of the identification's tables, in the record's own names."""
-        return dict(self.column_units)
 
     @property
     def table(self) -> pd.DataFrame:

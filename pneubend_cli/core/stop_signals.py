@@ -80,13 +80,6 @@ def signals_held() -> Iterator[None]:
             signal.raise_signal(noted[0])
 
 
-def raise_for(signum: int) -> None:
-    """Raise what `signum` stands for: KeyboardInterrupt for SIGINT, else Terminated."""
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise Terminated(signum)
-
-
 class StopFlag:
     """Context: while inside, a stop signal only records itself; `check` raises it at a safe point.
 
@@ -117,7 +110,9 @@ class StopFlag:
         """Raise KeyboardInterrupt or Terminated here if a stop signal arrived since the loop began."""
         if self.signum is not None:
             signum, self.signum = self.signum, None  # raised once: the signal is then the exception's to carry
-            raise_for(signum)
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise Terminated(signum)
 
     def _note(self, signum: int, _frame: object) -> None:
         if self.signum is None:
