@@ -197,7 +197,7 @@ def reported_errors() -> Iterator[None]:
 
 class CommandProgress(Progress):
     """What a command shows of its work: bars and notes on stderr, trials on stdout; and where the work went,
-    for `reported_ending`."""
+    for `reported`."""
 
     def __init__(self, yes: bool = False) -> None:
         super().__init__(bars=True)
@@ -226,35 +226,28 @@ class CommandProgress(Progress):
 
 
 @contextmanager
-def reported_ending(progress: CommandProgress) -> Iterator[None]:
-    """However the work ends other than completed once it has a directory (`progress.started`): one line
-    (how it ended, how venting went, what is kept: by default the log so far) and the ending's exit code.
-    An ending before that propagates (an input error is reported by `reported_errors`)."""
-    try:
-        yield
-    except typer.Exit:
-        raise
-    except BaseException as exc:
-        if progress.directory is None:
-            raise
-        ending = ending_of(exc)
-        kept = progress.kept() if callable(progress.kept) else progress.kept
-        where = kept or f"the log so far is kept in {progress.directory}"
-        if ending.failed:
-            where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
-        vented = _vented(progress.backend) if progress.backend is not None else ""
-        typer.echo(f"{ending.message}{vented}; {where}", err=True)
-        if ending.exit_code == EXIT_VENT_UNCONFIRMED:
-            typer.echo(VENT_UNCONFIRMED_WARNING, err=True)
-        raise typer.Exit(ending.exit_code) from None
-
-
-@contextmanager
 def reported(progress: CommandProgress) -> Iterator[None]:
-    """A command's work, whatever its ending: bad input before anything is written (`reported_errors`), or
-    any ending once it writes its directory (`reported_ending`)."""
-    with reported_errors(), reported_ending(progress):
-        yield
+    """A command's work, whatever its ending other than completed: bad input before it has a directory
+    (`progress.started`) as `reported_errors` reports it; once it has one, one line (how it ended, how venting
+    went, what is kept: by default the log so far) and the ending's exit code."""
+    with reported_errors():
+        try:
+            yield
+        except typer.Exit:
+            raise
+        except BaseException as exc:
+            if progress.directory is None:
+                raise
+            ending = ending_of(exc)
+            kept = progress.kept() if callable(progress.kept) else progress.kept
+            where = kept or f"the log so far is kept in {progress.directory}"
+            if ending.failed:
+                where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
+            vented = _vented(progress.backend) if progress.backend is not None else ""
+            typer.echo(f"{ending.message}{vented}; {where}", err=True)
+            if ending.exit_code == EXIT_VENT_UNCONFIRMED:
+                typer.echo(VENT_UNCONFIRMED_WARNING, err=True)
+            raise typer.Exit(ending.exit_code) from None
 
 
 def _vented(backend: Backend) -> str:

@@ -17,7 +17,7 @@ from pneubend_cli.cli.app import (
     ThreadsOption,
     YesOption,
     app,
-    reported_ending,
+    reported,
     reported_errors,
 )
 from pneubend_cli.config.controller import PAPER_METHODS, Method
@@ -78,7 +78,7 @@ def sweep(
     progress = CommandProgress()
     progress.started(sweep_dir, kept=f"finished runs are in {sweep_dir / 'partial_summary.csv'}")
     try:
-        with reported_ending(progress):
+        with reported(progress):
             frame, failed = run_sweep(
                 first, tasks, axes, methods, fixed, jobs, sweep_dir, lambda total: progress.bar("sweep", total), runner
             )

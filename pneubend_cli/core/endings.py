@@ -1,7 +1,7 @@
 """How a command ended: one mapping from the way the work stopped to a status and an exit code (design §5).
 
 Every command that writes a directory records its ending in the manifest through `recorded`; the command
-line turns the same ending into one line on stderr and the exit code (`cli.app.reported_ending`). The codes
+line turns the same ending into one line on stderr and the exit code (`cli.app.reported`). The codes
 are one table, `EXIT_TABLE`. Exit code 5 is no status of its own: the rig's vent could not be confirmed
 after whatever ended the work, which its details keep (`ending.kind: vent_unconfirmed`, `ending.after`).
 """

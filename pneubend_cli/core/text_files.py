@@ -52,8 +52,9 @@ def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dic
         data = json.loads(text, parse_constant=_refuse_constant, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}:{exc.lineno}:{exc.colno}: {what} is not valid JSON ({exc.msg})") from None
-    except _ConstantError as exc:
-        line, column = _first_constant(text, str(exc))
+    except _ConstantError as exc:  # where the first one starts a value (the parser stops there)
+        first = re.search(rf"[\[:,]\s*({re.escape(str(exc))})", text)
+        line, column = line_and_column(text, first.start(1) if first else 0)
         raise InputError(
             f"{path}:{line}:{column}: {what} is not strict JSON: {exc} is not a number (an undefined figure is null)"
         ) from None
@@ -87,12 +88,6 @@ def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
             raise _DuplicateKeyError(key)
         data[key] = value
     return data
-
-
-def _first_constant(text: str, name: str) -> tuple[int, int]:
-    """1-based line and column of the first `name` where a value starts (the parser stops at the first)."""
-    match = re.search(rf"[\[:,]\s*({re.escape(name)})", text)
-    return line_and_column(text, match.start(1) if match else 0)
 
 
 def regular_file_size(path: Path, what: str) -> int:
