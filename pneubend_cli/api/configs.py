@@ -145,13 +145,9 @@ def configured(
     return loaded if seed is None else loaded._replace(config=loaded.config.model_copy(update={"seed": seed}))
 
 
-def new_work_dir(
-    out_dir: Path | None, stem: str, progress: "Progress", backend: "Backend | None" = None
-) -> Path | None:
+def new_work_dir(out_dir: Path, stem: str, progress: "Progress", backend: "Backend | None" = None) -> Path:
     """A new directory `<timestamp>_<stem>` under `out_dir` for an API function's work, told to `progress`
-    (`Progress.started`); None (in memory) for no `out_dir`."""
-    if out_dir is None:
-        return None
+    (`Progress.started`)."""
     directory = new_run_dir(out_dir, f"{timestamp()}_{stem}")
     progress.started(directory, backend)
     return directory

@@ -126,7 +126,8 @@ def simulate(
     run_config = resolve_run_config(base, ref_config, chosen, base.seed)
     run_backend = make_backend(run_config)
     try:
-        run_dir = new_work_dir(out_dir, f"{chosen.value}_{built.name}", shown, run_backend)
+        stem = f"{chosen.value}_{built.name}"
+        run_dir = None if out_dir is None else new_work_dir(out_dir, stem, shown, run_backend)
         sink = MemorySink() if run_dir is None else DirectorySink(run_dir, keep_log=keep_log)
         with shown.bar("run", built.angle_deg.size) as bar:
             outcome = execute_run(run_config, run_backend, built, sink, bar)
@@ -213,7 +214,7 @@ def compare(
     out_dir = _out_dir(out, ticks, f"compare of {len(chosen)} methods on {len(tracked)} references")
     compare_backend = make_backend(base)
     try:
-        compare_dir = new_work_dir(out_dir, "compare", shown, compare_backend)
+        compare_dir = None if out_dir is None else new_work_dir(out_dir, "compare", shown, compare_backend)
         result = run_compare(base, compare_backend, tracked, chosen, compare_dir, shown, keep_log)
     finally:
         compare_backend.close()

@@ -102,7 +102,6 @@ def identify(
         identify_backend = make_backend(identify_config)
         try:
             run_dir = new_work_dir(parent, "identify", shown, identify_backend)
-            assert run_dir is not None  # a parent directory is always given
             analysis = identify_study.identify_on_backend(
                 identify_config, identify_backend, run_dir, show_progress=shown.bars
             )
@@ -130,7 +129,6 @@ def identify(
             raise InputError(f"--model twin: {misfit}")
     source = identify_study.CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
     run_dir = new_work_dir(parent, f"identify_{path.stem}", shown)
-    assert run_dir is not None  # a parent directory is always given
     analysis = identify_study.identify_from_csv(csv_config, record, source, run_dir)
     return IdentifyResult(analysis.run_dir, analysis, analysis.columns.units(analysis.signals) | STUDY_UNITS)
 
