@@ -27,14 +27,18 @@ from pneubend_cli.analysis.metrics import TrackingMetrics
 from pneubend_cli.config.controller import Method
 from pneubend_cli.config.experiment import ExperimentConfig
 from pneubend_cli.config.loading import OptionValue, load_config, override_path
-from pneubend_cli.config.yaml_files import parse_yaml
+from pneubend_cli.config.yaml_files import YamlReader, parse_yaml, read_once, read_yaml
+from pneubend_cli.core.endings import recorded
 from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
 from pneubend_cli.core.stop_signals import StopFlag
 from pneubend_cli.evaluation import EvaluationTask, Outcome, evaluation_task, max_threads
 from pneubend_cli.experiment.workers import Runner, ThreadRunner
 from pneubend_cli.identification.inverse import method_feedforward
 from pneubend_cli.references.config import ReferenceConfig
 from pneubend_cli.references.resolve import build_reference, select_references
+from pneubend_cli.report import write_report
+from pneubend_cli.report.page import keep_figure
 
 # Runs per compiled batch and thread: large enough to amortise a call, small enough
 # that progress and Ctrl-C are seen every few tenths of a second.
@@ -101,8 +105,10 @@ def sweep_size(
     axes: list[SweepAxis],
     methods: list[Method],
     reference_choices: list[str] | None,
+    read: YamlReader = read_yaml,
 ) -> tuple[int, int, int]:
-    """(points, references, runs) of the grid, from the base config alone, before any point is validated."""
+    """(points, references, runs) of the grid, from the base config alone, before any point is validated;
+    `read` reads the YAML files (as `sweep_tasks`: pass both one `read_once`, and the files are read once)."""
     paths = [a.path for a in axes]
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
@@ -110,7 +116,7 @@ def sweep_size(
         path = override_path(setting)
         if path in paths:
             raise InputError(f"--fix {setting!r}: {path} is also swept by --set; give it once")
-    base = load_config(config_path, fixed, plant_fragments)
+    base = load_config(config_path, fixed, plant_fragments, read=read)
     references = select_references(base.references, config_path.resolve().parent, reference_choices)
     points = math.prod(len(a.values) for a in axes)
     return points, len(references), points * len(references) * len(methods)
@@ -124,8 +130,12 @@ def sweep_tasks(
     methods: list[Method],
     reference_choices: list[str] | None,
     seed: int | None,
+    read: YamlReader | None = None,
 ) -> tuple[ExperimentConfig, list[SweepTask]]:
     """Validate every point (so a bad value fails before anything runs) and list the runs.
+
+    The config and its fragments are read once (`read`, a `read_once` by default) and each point is layered
+    over that document: an edit to a file while the points are validated changes none of them.
 
     Two points whose configs are the same once validated (`seed=1,1`, or `0.1` and `1e-1`,
     which YAML reads as text and validation as 0.1) are refused: each would run twice.
@@ -135,6 +145,7 @@ def sweep_tasks(
     if len(set(paths)) != len(paths):
         raise InputError(f"--set: a setting is swept twice ({', '.join(paths)})")
     base_dir = config_path.resolve().parent
+    read = read or read_once()
     tasks = []
     first: ExperimentConfig | None = None
     settings_of: dict[str, str] = {}  # a point's validated config: its settings as given
@@ -144,7 +155,7 @@ def sweep_tasks(
         try:
             # --seed is validated as the config's `seed` field is (a negative seed is bad input).
             options = [OptionValue("--seed", "seed", seed)] if seed is not None else []
-            config = load_config(config_path, overrides, plant_fragments, options)
+            config = load_config(config_path, overrides, plant_fragments, options, read=read)
             if config.backend != "sim":
                 raise InputError("sweep runs on the sim backend only; set backend: sim")
             validated = config.model_dump_json()
@@ -264,11 +275,7 @@ def run_sweep(
     Returns (summary, failed). Interrupted, it writes what finished to
     partial_summary.csv (never summary.csv) and a manifest that says so.
     """
-    from pneubend_cli.core.endings import recorded
-    from pneubend_cli.core.rundir import provenance, write_json, write_resolved_config
-    from pneubend_cli.plots.style import save_figure
-    from pneubend_cli.plots.sweep import sweep_figure
-    from pneubend_cli.report import write_report
+    from pneubend_cli.plots.sweep import sweep_figure, sweep_figure_name  # matplotlib: only once the runs are done
 
     write_resolved_config(sweep_dir / "first_point_config.yaml", first)
     manifest = {
@@ -305,13 +312,10 @@ def run_sweep(
         frame, failed = summary_frame(axes, results), failed_frame(axes, results)
         frame.to_csv(sweep_dir / "summary.csv", index=False)
         failed.to_csv(sweep_dir / "failed.csv", index=False)
+        drawn: dict[str, str] = {}
         if not frame.empty:
             for axis in axes:
-                save_figure(sweep_figure(frame, axis.column), sweep_dir / f"rmse_vs_{_file_stem(axis.path)}.png")
+                keep_figure(sweep_figure(frame, axis.column), sweep_dir / sweep_figure_name(axis.path), drawn)
         finished["summary"] = True  # only now: stopped before, the sweep keeps partial_summary.csv instead
-    write_report(sweep_dir)
+    write_report(sweep_dir, drawn)
     return frame, failed
-
-
-def _file_stem(path: str) -> str:
-    return path.replace(".", "_")

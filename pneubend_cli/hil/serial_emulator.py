@@ -1,15 +1,11 @@
 """The serial board emulator: the twin at real time behind a pseudo-terminal, speaking the board's protocol.
 
-`pneubend emulate-rig CONFIG --kind serial` runs it in a process of its own; the host's
-`serial` backend opens the terminal end with pyserial as it opens a board's /dev/ttyACM0.
-It is the board of firmware/pneubend_serial: each tick of its timer advances the twin with
-the valve it holds and sends the tick's SAMPLE. A COMMAND answering sample k applies from
-tick k+1 on; a tick that begins without it is late, counted by the board. Its converters
-are the firmware board's (a 12-bit ADC over 0-6.6 V, a 12-bit DAC over 0-10 V). With no
-valid frame for the START's watchdog_ms it vents by itself and flags every later sample
-until the next START. Faults, `after_s` after the valve first leaves vent: a byte dropped
-from a sample frame, a bit flipped in one, the board restarting, a sensor over range or
-frozen (docs/serial-protocol.md).
+It is the board of firmware/pneubend_serial (`pneubend emulate-rig CONFIG --kind serial`):
+each tick of its timer advances the twin with the valve it holds and sends the tick's
+SAMPLE; a COMMAND answering sample k applies from tick k+1 on, and a tick that begins
+without it is late, counted by the board. With no valid frame for the START's watchdog_ms
+it vents by itself and flags every later sample until the next START.
+docs/serial-protocol.md says the rest: its converters and the faults it injects.
 """
 
 import os
@@ -123,7 +119,6 @@ class SerialBoardEmulator(EmulatedTwin):
             # A late tick: it begins without the command answering the previous sample (the valve holds).
             # Before the loop's first command the host is waiting at vent, and nothing is late.
             self._late += self._command[0] < self._tick
-        if self._command is not None and not self._flags & proto.FLAG_VENTING:
             self.valve_v = self._command[1]
         if self._streaming:
             self.left_vent(self.valve_v, now_ns)
@@ -166,7 +161,7 @@ class SerialBoardEmulator(EmulatedTwin):
             elif frame.type == proto.COMMAND and len(frame.payload) == proto.COMMAND_PAYLOAD.size:
                 answered, valve_mv = proto.COMMAND_PAYLOAD.unpack(frame.payload)
                 if self._streaming and not self._flags & proto.FLAG_VENTING:  # ignored while venting
-                    self._command = (answered, _dac_v(valve_mv * 1e-3))
+                    self._command = (answered, _converted(valve_mv * 1e-3, DAC_FULL_SCALE_V))
             elif frame.type == proto.VENT:
                 self._flags |= proto.FLAG_VENTING
                 self.valve_v = self.settings.vent_v
@@ -180,8 +175,8 @@ class SerialBoardEmulator(EmulatedTwin):
         voltages = self.voltages(now_ns, lambda text: self.say(f"{text} from board tick {self._tick}"))
         sample = proto.Sample(
             self._tick,
-            round(_adc_v(voltages["angle"]) * 1e4),
-            round(_adc_v(voltages["pressure"]) * 1e4),
+            round(_converted(voltages["angle"], ADC_FULL_SCALE_V) * 1e4),
+            round(_converted(voltages["pressure"], ADC_FULL_SCALE_V) * 1e4),
             round(self.valve_v * 1e3),
             self._late,
             self._reader.dropped - self._rx_dropped_at_start,
@@ -227,11 +222,7 @@ class SerialBoardEmulator(EmulatedTwin):
             )
 
 
-def _adc_v(volts: float) -> float:
-    step = ADC_FULL_SCALE_V / CONVERTER_LEVELS
-    return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step
-
-
-def _dac_v(volts: float) -> float:
-    step = DAC_FULL_SCALE_V / CONVERTER_LEVELS
+def _converted(volts: float, full_scale_v: float) -> float:
+    """What a 12-bit converter over [0, full_scale_v] makes of `volts`."""
+    step = full_scale_v / CONVERTER_LEVELS
     return min(max(round(volts / step), 0), CONVERTER_LEVELS) * step

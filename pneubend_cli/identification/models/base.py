@@ -1,20 +1,17 @@
 """The interface every hysteresis model family shares, the linear-in-weights solver several use, and the
 fits' diagnostics stated as warnings (parameters at bounds, early stops, ill-conditioning).
 
-A model maps a recorded input (one value per sample) to an output: `simulate`. Its
-numbers are a plain dict (`parameters`, `from_parameters`), so the model file
-`hysteresis_model.json` holds all a controller needs. Families with an inverse
-(`has_inverse`) give the input that makes the model produce a desired output
-(`inverse`), for inverse-hysteresis feedforward. A family is fitted by
-`fit(data)`, which returns the model and what the fit had to say (`warnings`).
+A model maps a recorded input to an output (`simulate`); its parameters, a plain dict,
+are all a controller needs from the model file; a family with an inverse gives the input
+for a desired output (`inverse`), for inverse-hysteresis feedforward.
 """
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, NamedTuple
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.optimize import nnls
+from pydantic import BaseModel
 
 # Added to the Gram matrix's diagonal, relative to its mean: far below any ridge, enough for Cholesky.
 GRAM_JITTER = 1e-13
@@ -39,7 +36,10 @@ class Fitted(NamedTuple):
     evaluations: int  # model evaluations the fit took (1 for a linear solve)
 
 
+@dataclass(eq=False)
 class HysteresisModel(ABC):
+    """A family's model; its parameters are its dataclass fields taken as arguments."""
+
     family: ClassVar[str]
     description: ClassVar[str]
     has_inverse: ClassVar[bool] = False
@@ -50,13 +50,13 @@ class HysteresisModel(ABC):
     @abstractmethod
     def fit(cls, data: FitData) -> Fitted: ...
 
-    @abstractmethod
     def parameters(self) -> dict:
         """JSON-ready numbers that `from_parameters` turns back into the same model."""
+        return {f.name: _json_ready(getattr(self, f.name)) for f in fields(self) if f.init}
 
     @classmethod
-    @abstractmethod
-    def from_parameters(cls, parameters: dict) -> "HysteresisModel": ...
+    def from_parameters(cls, parameters: dict) -> "HysteresisModel":
+        return cls(**{name: value for name, value in parameters.items() if name not in cls.descriptive_parameters})
 
     @abstractmethod
     def simulate(
@@ -69,8 +69,21 @@ class HysteresisModel(ABC):
         raise NotImplementedError(f"the {self.family} family has no inverse")
 
 
-def starts(run_starts: np.ndarray | None) -> np.ndarray:
-    return np.zeros(1, dtype=np.int64) if run_starts is None else np.asarray(run_starts, dtype=np.int64)
+def _json_ready(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, BaseModel):
+        return value.model_dump()
+    return value
+
+
+def restarts(run_starts: np.ndarray | None, samples: int) -> np.ndarray:
+    """True at the first sample and at each of `run_starts`: where the actuator starts a run at rest."""
+    mask = np.zeros(samples, dtype=np.bool_)
+    mask[:1] = True
+    if run_starts is not None:
+        mask[np.asarray(run_starts, dtype=np.int64)] = True
+    return mask
 
 
 def nonnegative_least_squares(
@@ -85,8 +98,14 @@ def nonnegative_least_squares(
     1974, Solving Least Squares Problems, ch. 23) works on R whatever the record's length,
     and forming G is one matrix product. G gets GRAM_JITTER of its mean diagonal added, so
     columns a record never excites (zero, or equal to others) do not stop the factorisation.
-    The condition number is that of the scaled columns (with the ridge term, if any).
+    The condition number is that of the scaled columns (with the ridge term, if any). On a
+    14,001-sample Preisach fit (212 columns) this took 0.12 s against 0.81 s for
+    scipy.optimize.lsq_linear (bvls) on the tall problem, to the same weights (7e-13).
     """
+    # scipy.linalg and scipy.optimize cost ~0.4 s to import: only where a fit runs, not for every command.
+    from scipy.linalg import solve_triangular
+    from scipy.optimize import nnls
+
     norms = np.linalg.norm(columns, axis=0)
     norms[norms == 0] = 1.0
     scaled = columns / norms

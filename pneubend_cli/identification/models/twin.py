@@ -6,15 +6,10 @@ optionally, the second-order mechanical lag. So a fitted parameter set means exa
 what it means in the twin, and it is the only family whose fit becomes a `plant:`
 fragment (plant_fit.yaml) that `run --plant` puts into the twin.
 
-Fit (`fit_hysteresis`), by least squares on the fitted samples: the play operators' band
-fractions and weights, the bands' saturation pressure, the static map's gain and
-saturation, the pressure sensor's zero error (it shifts the whole loop and is otherwise
-taken for hysteresis), and, with `mechanical_lag: fit`, the lag's natural frequency (its
-damping held at plant.mechanics: slow sweeps reveal only the lag's delay, 2 zeta / omega_n).
-The start is generic, derived from the data alone (bands spread over [0, 0.9], equal
-weights, scales from the record's ranges), never from the config's twin, so fitting a
-twin's own data is a real test. The model is simulated over the whole record, so the
-held-out samples follow their history; their RMSE tests the fit.
+Fit (`fit_hysteresis`, docs/identification.md "Twin fit"): least squares on the fitted
+samples, from a start derived from the data alone, never from the config's twin, so that
+fitting a twin's own data is a real test. The lag's damping is held at plant.mechanics:
+slow sweeps reveal only the lag's delay, 2 zeta / omega_n.
 
 Inverse (`inverse`): of the rate-independent part, the mechanical lag left out (a
 feedforward cannot undo a lag without differentiating the reference twice). The static
@@ -30,10 +25,10 @@ numerically since the pressure-widening bands have no closed-form inverse operat
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pneubend_cli.config.identify import HysteresisFitConfig
 from pneubend_cli.config.plant import HysteresisConfig, MechanicsConfig
@@ -44,8 +39,8 @@ from pneubend_cli.identification.models.base import (
     HysteresisModel,
     bound_warnings,
     optimiser_warnings,
+    restarts,
     rms,
-    starts,
 )
 from pneubend_cli.plant.hysteresis import HysteresisParams, hysteresis_params, output_map_deg, update_play_bank
 from pneubend_cli.plant.mechanics import MechanicsParams, advance_mechanics
@@ -85,23 +80,24 @@ class HysteresisFit(NamedTuple):
     warnings: list[str]  # parameters at bounds, an early stop
 
 
+@dataclass(eq=False)
 class TwinModel(HysteresisModel):
     family = "twin"
     description = "the twin's family: pressure-widening play bank, static map, second-order lag (least squares)"
     has_inverse = True
+    hysteresis: HysteresisConfig
+    pressure_offset: float
+    natural_frequency_hz: float | None = None
+    damping_ratio: float | None = None
+    # The full fit, for plant_fit.yaml and fit.json; None when loaded from a file.
+    fit_result: HysteresisFit | None = field(default=None, init=False)
 
-    def __init__(
-        self,
-        hysteresis: HysteresisConfig,
-        pressure_offset: float,
-        natural_frequency_hz: float | None,
-        damping_ratio: float | None,
-        fit: HysteresisFit | None = None,
-    ):
-        self.hysteresis = hysteresis
-        self.pressure_offset = float(pressure_offset)
-        self.natural_frequency_hz, self.damping_ratio = natural_frequency_hz, damping_ratio
-        self.fit_result = fit  # the full fit, for plant_fit.yaml and fit.json; None when loaded from a file
+    def __post_init__(self) -> None:
+        self.hysteresis = HysteresisConfig.model_validate(self.hysteresis)
+        self.pressure_offset = float(self.pressure_offset)
+        for name in ("natural_frequency_hz", "damping_ratio"):  # the lag's second-order mechanics, if fitted
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be above 0 (got {getattr(self, name)!r})")
 
     @classmethod
     def fit(
@@ -112,30 +108,9 @@ class TwinModel(HysteresisModel):
         on_evaluation: Callable[[], None] = lambda: None,
     ) -> Fitted:
         result = fit_hysteresis(data, config or HysteresisFitConfig(), mechanics or MechanicsConfig(), on_evaluation)
-        model = cls(
-            result.hysteresis, result.pressure_offset_kpa, result.natural_frequency_hz, result.damping_ratio, result
-        )
+        model = cls(result.hysteresis, result.pressure_offset_kpa, result.natural_frequency_hz, result.damping_ratio)
+        model.fit_result = result
         return Fitted(model, result.warnings, result.evaluations)
-
-    def parameters(self) -> dict:
-        return {
-            "hysteresis": self.hysteresis.model_dump(),
-            "pressure_offset": self.pressure_offset,
-            "natural_frequency_hz": self.natural_frequency_hz,
-            "damping_ratio": self.damping_ratio,
-        }
-
-    @classmethod
-    def from_parameters(cls, parameters: dict) -> "TwinModel":
-        for name in ("natural_frequency_hz", "damping_ratio"):  # the lag's second-order mechanics, if fitted
-            if parameters.get(name) is not None and not parameters[name] > 0:
-                raise ValueError(f"{name} must be above 0 (got {parameters[name]!r})")
-        return cls(
-            HysteresisConfig.model_validate(parameters["hysteresis"]),
-            parameters["pressure_offset"],
-            parameters.get("natural_frequency_hz"),
-            parameters.get("damping_ratio"),
-        )
 
     def simulate(self, input_values, run_starts=None, interval_s=None) -> np.ndarray:
         pressure = np.ascontiguousarray(input_values, dtype=float) - self.pressure_offset
@@ -144,15 +119,14 @@ class TwinModel(HysteresisModel):
         mechanics = MechanicsParams(2.0 * math.pi * frequency, self.damping_ratio or 1.0, 0.0, 1.0)
         params = hysteresis_params(self.hysteresis.model_copy(update={"creep_fraction": 0.0}))
         intervals = np.zeros(pressure.size) if interval_s is None else np.ascontiguousarray(interval_s, dtype=float)
-        return simulate_angle_deg(
-            params, mechanics, pressure, intervals, starts(run_starts), max_lag_step_s(frequency), lagged
-        )
+        at_rest = restarts(run_starts, pressure.size)
+        return simulate_angle_deg(params, mechanics, pressure, intervals, at_rest, max_lag_step_s(frequency), lagged)
 
     def inverse(self, output_values, run_starts=None) -> np.ndarray:
         """Measured pressure (kPa, the sensor's zero error included) giving each angle quasi-statically."""
         params = hysteresis_params(self.hysteresis.model_copy(update={"creep_fraction": 0.0}))
         wanted = np.ascontiguousarray(output_values, dtype=float)
-        return self.pressure_offset + _invert_bank(params, wanted, starts(run_starts))
+        return self.pressure_offset + _invert_bank(params, wanted, restarts(run_starts, wanted.size))
 
 
 def fit_hysteresis(
@@ -163,6 +137,8 @@ def fit_hysteresis(
 ) -> HysteresisFit:
     """Fit by least squares on the fitted samples of `data` (module docstring). `on_evaluation` runs before
     every model evaluation (a progress bar; a Ctrl-C check, which must raise between compiled calls)."""
+    from scipy.optimize import least_squares  # ~0.2 s to import: only when a fit runs
+
     problem = _Problem(data, config, mechanics)
     start, lower, upper = problem.start_and_bounds()
 
@@ -198,7 +174,7 @@ class _Problem:
         self.block_starts = np.arange(0, self.target.size, block)
         self.block_sizes = np.diff(np.append(self.block_starts, self.target.size))
         self.lag = config.mechanical_lag if data.interval_s is not None else "none"
-        self.run_starts = starts(data.run_starts)
+        self.restarts = restarts(data.run_starts, self.pressure.size)
         self.damping_ratio = mechanics.damping_ratio
         self.config_frequency_hz = mechanics.natural_frequency_hz
         self.interval_s = np.zeros(self.pressure.size) if data.interval_s is None else data.interval_s
@@ -264,7 +240,7 @@ class _Problem:
             mechanics,
             input_kpa,
             self.interval_s[until],
-            self.run_starts,
+            self.restarts,
             self.max_step_s,
             self.lag != "none",
         )
@@ -296,10 +272,10 @@ def max_lag_step_s(natural_frequency_hz: float) -> float:
 
 
 @njit(cache=True)
-def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, run_starts, max_step_s, lagged):
+def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, restarts, max_step_s, lagged):
     """Angle at each sample for this pressure record.
 
-    Each run (from each index of `run_starts`, the first 0) starts in equilibrium at its
+    Each run (from each sample where `restarts` holds, the first always) starts in equilibrium at its
     first pressure, every operator centred on it and the lag at rest: at rest at 0 kPa
     after a backend's reset, which vents the actuator. Between samples k and k+1
     (`interval_s[k]` apart) the static angle of sample k drives the lag, in steps of at
@@ -310,16 +286,14 @@ def simulate_angle_deg(hysteresis, mechanics, pressure_kpa, interval_s, run_star
     states = np.zeros(hysteresis.band_fractions.size)
     out = np.empty(pressure_kpa.size)
     angle = rate = 0.0
-    next_run = 0
     omega = mechanics.natural_frequency_rad_s
     zeta = max(mechanics.damping_ratio, 1e-3)
     settle_s = SETTLED_DECAY_TIMES * max(1.0 / zeta, 2.0 * zeta) / omega
     for k in range(pressure_kpa.size):
-        if next_run < run_starts.size and k == run_starts[next_run]:
+        if restarts[k]:
             states[:] = max(pressure_kpa[k], 0.0)
             angle = output_map_deg(hysteresis, update_play_bank(hysteresis, states, pressure_kpa[k]))
             rate = 0.0
-            next_run += 1
         static = output_map_deg(hysteresis, update_play_bank(hysteresis, states, pressure_kpa[k]))
         if not lagged:
             out[k] = static
@@ -340,18 +314,16 @@ ASYMPTOTE_MARGIN = 1e-6
 
 
 @njit(cache=True)
-def _invert_bank(params, wanted_deg, run_starts):
+def _invert_bank(params, wanted_deg, restarts):
     """Pressure (kPa, gauge at the actuator) per sample that makes the bank and map give `wanted_deg`."""
     n_ops = params.weights.size
     states = np.zeros(n_ops)
     trial = np.empty(n_ops)
     pressure = np.zeros(wanted_deg.size)
     reach = (1.0 - ASYMPTOTE_MARGIN) * params.angle_gain_deg_per_kpa * params.saturation_pressure_kpa
-    next_start = 0
     for k in range(wanted_deg.size):
-        if next_start < run_starts.size and k == run_starts[next_start]:
+        if restarts[k]:
             states[:] = 0.0
-            next_start += 1
         angle = min(max(wanted_deg[k], 0.0), reach)
         scale = params.saturation_pressure_kpa
         bank_target = -scale * math.log1p(-angle / (params.angle_gain_deg_per_kpa * scale))
