@@ -1,11 +1,8 @@
 """`identify`, `tune` and `robust`: the library functions those commands call, with the API's arguments.
 
-Each study writes its directory, as its command does (an identification's model file is
-what `--plant` and the inverse-model controllers read; a tuning study lives in its
-storage; a robustness study keeps what finished): `out` is its parent, ``results`` in the
-working directory if None. Each returns its result (`study_results`), which names that
-directory. The arguments every API function shares (``config``, ``seed``, ``jobs``,
-``out``, ``progress``) mean the same everywhere and default the same.
+Each study writes its directory under ``out`` (``results`` if None), as its command does, and returns its
+result (`study_results`), which names that directory. The arguments every API function shares mean the
+same everywhere and default the same.
 """
 
 from collections.abc import Sequence
@@ -25,7 +22,7 @@ from pneubend_cli.api.configs import (
 from pneubend_cli.api.study_results import STUDY_UNITS, IdentifyResult, RobustResult, TuneResult
 from pneubend_cli.backends.factory import make_backend
 from pneubend_cli.config.controller import PAPER_METHODS, Method
-from pneubend_cli.core.errors import InputError
+from pneubend_cli.core.errors import InputError, only_with
 from pneubend_cli.core.output_dirs import output_parent
 from pneubend_cli.core.progress import Progress, progress_of
 from pneubend_cli.core.rundir import new_run_dir, timestamp
@@ -98,11 +95,13 @@ def identify(
     parent = output_parent(DEFAULT_OUT if out is None else out, "out")
     if from_csv is None:
         identify_config = configured(config, overrides, plant, None, backend, seed).config
+        csv_options = {"--input-col": input_col, "--output-col": output_col, "--time-col": time_col,
+                       "--time-unit": time_unit, "--held-out-from": held_out_from}  # fmt: skip
+        only_with("--from-csv FILE", False, csv_options)
         identify_study.check_identify_size(identify_config, parent)
         identify_backend = make_backend(identify_config)
         try:
             run_dir = new_work_dir(parent, "identify", shown, identify_backend)
-            assert run_dir is not None  # a parent directory is always given
             analysis = identify_study.identify_on_backend(
                 identify_config, identify_backend, run_dir, show_progress=shown.bars
             )
@@ -114,6 +113,8 @@ def identify(
     csv_config = configured(config, overrides, plant, None, None).config
     if not input_col or not output_col:
         raise InputError("--from-csv needs --input-col NAME and --output-col NAME")
+    if time_unit and not time_col:
+        raise InputError("--time-unit gives the unit of --time-col NAME; without a time column rows are samples")
     path, settings = Path(from_csv), csv_config.identify
     identify_study.check_identify_csv_file(path)
     time_unit = identify_study.time_unit_of(time_col, time_unit) if time_col else "s"
@@ -128,7 +129,6 @@ def identify(
             raise InputError(f"--model twin: {misfit}")
     source = identify_study.CsvSource(path, input_col, output_col, time_col, held_out_from, time_unit)
     run_dir = new_work_dir(parent, f"identify_{path.stem}", shown)
-    assert run_dir is not None  # a parent directory is always given
     analysis = identify_study.identify_from_csv(csv_config, record, source, run_dir)
     return IdentifyResult(analysis.run_dir, analysis, analysis.columns.units(analysis.signals) | STUDY_UNITS)
 

@@ -1,10 +1,7 @@
 """What `identify`, `tune` and `robust` return: each study's directory and its tables, shaped as `RunResult`.
 
-Every result of the API has the same face: ``directory`` (where the work was written),
-``table`` (its summary as a DataFrame, units in the column names), ``units`` (each
-column's unit), ``to_pandas()`` (all its data in long form), ``plot(kind)`` (a figure,
-never shown) and ``save(directory)`` (the directory, written again elsewhere). A study
-always writes its directory while it runs, so ``save`` copies it.
+Each has ``directory``, ``table`` (a DataFrame, units in the column names), ``units``, ``to_pandas()``,
+``plot(kind)`` (a figure, never shown) and ``save(directory)`` (a copy of the directory the study wrote).
 """
 
 import shutil
@@ -46,11 +43,12 @@ class _StudyResult:
     """What every study's result shares: the directory the study wrote, its columns' units, and `save`."""
 
     directory: Path
+    column_units: dict[str, str] = STUDY_UNITS  # an identification of a CSV: in the record's own names
 
     @property
     def units(self) -> dict[str, str]:
         """The unit of each column of the study's tables (a column not named has no unit)."""
-        return dict(STUDY_UNITS)
+        return dict(self.column_units)
 
     @validated
     def save(self, directory: str | PathLike[str]) -> Path:
@@ -98,11 +96,6 @@ class IdentifyResult(_StudyResult):
     directory: Path
     analysis: identify_study.IdentifyResult
     column_units: dict[str, str] = field(default_factory=lambda: dict(STUDY_UNITS))
-
-    @property
-    def units(self) -> dict[str, str]:
-        """The unit of each column of the identification's tables, in the record's own names."""
-        return dict(self.column_units)
 
     @property
     def table(self) -> pd.DataFrame:

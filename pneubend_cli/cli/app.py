@@ -1,12 +1,9 @@
 """The `pneubend` Typer app, the options its commands share, and how errors reach the user.
 
-Each command (in the sibling modules) gathers options and calls one library function,
-with the config loaded here and a `CommandProgress`. Every ending prints one line on
-stderr and exits with its code (core/endings.py; design reference §5): bad input `error: ...` naming
-the file, field, line or option (exit 2); an unexpected error with the path of its saved
-traceback, never the traceback itself; on the rig, how venting went, and a warning to
-check the rig by hand when the vent was not confirmed (exit 5). Warnings print as
-`warning: ...`.
+Each command (in the sibling modules) gathers options and calls one library function. Every ending prints
+one line on stderr and exits with its code (core/endings.py): bad input `error: ...` naming the file,
+field, line or option; a bug with the path of its saved traceback, never the traceback; on the rig, how
+venting went, and a warning to check the rig by hand when the vent was not confirmed.
 """
 
 import os
@@ -105,15 +102,20 @@ VENT_UNCONFIRMED_WARNING = (
 )
 
 
-def config_argument(text: str | Path) -> Path:
-    """Parse a CONFIG argument: a YAML file, or a shipped config by name (`paper`), as the file it names
-    (`config_file`); a name that is neither is refused at once."""
-    try:
-        return config_file(text)
-    except InputError as exc:
-        raise typer.BadParameter(str(exc)) from None
+def _parser(parse: Callable[[Any], Path]) -> Callable[[Any], Path]:
+    """`parse` as a typer parser: what it refuses (an InputError) is a usage error, refused at once."""
+
+    def parsed(text: Any) -> Path:
+        try:
+            return parse(text)
+        except InputError as exc:
+            raise typer.BadParameter(str(exc)) from None
+
+    return parsed
 
 
+# A CONFIG argument: a YAML file, or a shipped config by name (`paper`); `--out` and other output directories.
+config_argument, output_dir = _parser(config_file), _parser(output_parent)
 _CONFIG_HELP = "Experiment config: a YAML file, or a shipped config by name (paper, rig_example)."
 ConfigArgument = Annotated[Path, typer.Argument(parser=config_argument, help=_CONFIG_HELP, show_default=False)]
 OptionalConfigArgument = Annotated[
@@ -127,18 +129,6 @@ ReferencesOption = Annotated[
         help="A reference name from the config, or a CSV file (t_s,angle_deg); --trajectory is the former name.",
     ),
 ]  # fmt: skip
-
-
-def output_dir(text: str | Path) -> Path:
-    """Parse a directory option that output goes to (`--out`): refused at once if it cannot be a directory.
-
-    An empty value (which would mean the working directory) and an existing file, or a
-    path through one, are errors before anything runs.
-    """
-    try:
-        return output_parent(text)
-    except InputError as exc:
-        raise typer.BadParameter(str(exc)) from None
 
 
 MethodsOption = Annotated[
@@ -207,7 +197,7 @@ def reported_errors() -> Iterator[None]:
 
 class CommandProgress(Progress):
     """What a command shows of its work: bars and notes on stderr, trials on stdout; and where the work went,
-    for `reported_ending`."""
+    for `reported`."""
 
     def __init__(self, yes: bool = False) -> None:
         super().__init__(bars=True)
@@ -236,35 +226,28 @@ class CommandProgress(Progress):
 
 
 @contextmanager
-def reported_ending(progress: CommandProgress) -> Iterator[None]:
-    """However the work ends other than completed once it has a directory (`progress.started`): one line
-    (how it ended, how venting went, what is kept: by default the log so far) and the ending's exit code.
-    An ending before that propagates (an input error is reported by `reported_errors`)."""
-    try:
-        yield
-    except typer.Exit:
-        raise
-    except BaseException as exc:
-        if progress.directory is None:
-            raise
-        ending = ending_of(exc)
-        kept = progress.kept() if callable(progress.kept) else progress.kept
-        where = kept or f"the log so far is kept in {progress.directory}"
-        if ending.failed:
-            where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
-        vented = _vented(progress.backend) if progress.backend is not None else ""
-        typer.echo(f"{ending.message}{vented}; {where}", err=True)
-        if ending.exit_code == EXIT_VENT_UNCONFIRMED:
-            typer.echo(VENT_UNCONFIRMED_WARNING, err=True)
-        raise typer.Exit(ending.exit_code) from None
-
-
-@contextmanager
 def reported(progress: CommandProgress) -> Iterator[None]:
-    """A command's work, whatever its ending: bad input before anything is written (`reported_errors`), or
-    any ending once it writes its directory (`reported_ending`)."""
-    with reported_errors(), reported_ending(progress):
-        yield
+    """A command's work, whatever its ending other than completed: bad input before it has a directory
+    (`progress.started`) as `reported_errors` reports it; once it has one, one line (how it ended, how venting
+    went, what is kept: by default the log so far) and the ending's exit code."""
+    with reported_errors():
+        try:
+            yield
+        except typer.Exit:
+            raise
+        except BaseException as exc:
+            if progress.directory is None:
+                raise
+            ending = ending_of(exc)
+            kept = progress.kept() if callable(progress.kept) else progress.kept
+            where = kept or f"the log so far is kept in {progress.directory}"
+            if ending.failed:
+                where = f"traceback saved in {save_traceback(progress.directory, exc)}; {where}"
+            vented = _vented(progress.backend) if progress.backend is not None else ""
+            typer.echo(f"{ending.message}{vented}; {where}", err=True)
+            if ending.exit_code == EXIT_VENT_UNCONFIRMED:
+                typer.echo(VENT_UNCONFIRMED_WARNING, err=True)
+            raise typer.Exit(ending.exit_code) from None
 
 
 def _vented(backend: Backend) -> str:
@@ -284,22 +267,21 @@ def load(
     seed: int | None = None,
     params_files: list[Path] | None = None,
     methods: list[Method] | list[str] | None = None,
+    options: list[OptionValue] | None = None,
 ) -> LoadedConfig:
     """The config as the API loads it (`loaded_config`) with the command line's plant fragments, --params
-    files, --set overrides, --backend and --seed applied, in that order; each option is validated as the
-    config field it sets, so `--seed -3` fails as `seed: -3` would, and is named in the error.
+    files, --set overrides, then --backend, --seed and the command's own `options` applied, in that order;
+    each option is validated as the config field it sets, so `--seed -3` fails as `seed: -3` would, and is
+    named in the error.
 
     `methods` (`-m`) name the method in place of `controller.method`: one a --params file or --set sets
     too is refused, naming both (`-m` would win silently); the command runs the methods it names."""
-    options = [
-        OptionValue(flag, field, value)
-        for flag, field, value in (("--backend", "backend", backend), ("--seed", "seed", seed))
-        if value is not None
-    ]
+    given = [OptionValue(f, field, v) for f, field, v in (("--backend", "backend", backend), ("--seed", "seed", seed))
+             if v is not None] + (options or [])  # fmt: skip
     if methods:
         named = ", ".join(dict.fromkeys(getattr(m, "value", m) for m in methods))
-        options.append(OptionValue("--method", "controller.method", named, sets=False))
-    return loaded_config(config_path, overrides, plant_fragments, params_files, options)
+        given.append(OptionValue("--method", "controller.method", named, sets=False))
+    return loaded_config(config_path, overrides, plant_fragments, params_files, given)
 
 
 def checked_option(flag: str, value: Any, constraint: Any) -> Any:
@@ -312,14 +294,6 @@ def checked_option(flag: str, value: Any, constraint: Any) -> Any:
     except ValidationError as exc:
         problems = "; ".join(error["msg"] for error in exc.errors())
         raise InputError(f"{flag} {value!r}: {problems}") from None
-
-
-def only_with(needed: str, present: bool, options: dict[str, Any]) -> None:
-    """Refuse `options` (flag -> value, None when not given) that mean something only with `needed`, when
-    `needed` is absent: an InputError naming them, never an option silently ignored."""
-    given = [flag for flag, value in options.items() if value is not None]
-    if given and not present:
-        raise InputError(f"{', '.join(given)}: only with {needed}; give {needed} or drop {' and '.join(given)}")
 
 
 def new_file_path(flag: str, path: Path) -> Path:

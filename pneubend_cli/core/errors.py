@@ -1,17 +1,12 @@
-"""Errors a user meets. The CLI prints them without a traceback (see experiment/endings.py).
+"""Errors a user meets, each printed without a traceback with its exit code (core/endings.py).
 
-InputError: bad input, fixed by editing a config, CSV or option (exit code 2).
-RigFault: the rig stopped a run for safety: an interlock, a sensor that makes no
-sense, too many missed deadlines, a driver error mid-run (exit code 3). The valve
-was vented and the log so far kept before it reaches the user.
-VentUnconfirmed: the rig's vent could not be confirmed (exit code 5): the chamber may
-still be under pressure, and a person must check the rig by hand.
-Diverged: the loop's state or output became non-finite or left physical bounds by
-orders of magnitude (exit code 4); the log up to the tick before is kept.
+InputError: bad input in a config, CSV or option (2). RigFault: the rig's safety logic stopped a run (3).
+VentUnconfirmed: the vent could not be confirmed; check the rig by hand (5). Diverged: the loop left
+physics (4).
 """
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 
 class InputError(Exception):
@@ -76,6 +71,14 @@ class Diverged(Exception):
     def details(self) -> dict:
         finite = math.isfinite(self.value)
         return {**self.where._asdict(), "value": self.value if finite else repr(self.value), "bound": self.bound}
+
+
+def only_with(needed: str, present: bool, options: dict[str, Any]) -> None:
+    """Refuse `options` (flag -> value, None when not given) that mean something only with `needed`, when
+    `needed` is absent: an InputError naming them, never an option silently ignored."""
+    given = [flag for flag, value in options.items() if value is not None]
+    if given and not present:
+        raise InputError(f"{', '.join(given)}: only with {needed}; give {needed} or drop {' and '.join(given)}")
 
 
 def a_or_an(noun: str) -> str:

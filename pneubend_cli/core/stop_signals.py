@@ -1,17 +1,10 @@
 """SIGINT, SIGTERM and SIGHUP: each ends a command as Ctrl-C does, taken only at safe points.
 
-Python runs a signal handler at whatever bytecode runs when the signal arrives. Inside
-a loop that can be the Python-level constructor numba calls while boxing a result
-tuple, and numba does not survive an exception there (the process segfaults). So while
-a loop runs (`StopFlag`), the signals only set a flag, and the loop raises itself
-between chunks, after the finished rows are written. Outside loops SIGTERM and SIGHUP
-raise `Terminated` at once (`raise_on_termination`), as SIGINT raises
-KeyboardInterrupt. Neither is an `Exception`, so no `except Exception` swallows them.
-
-Once a command's ending is recorded in its manifest, the ending is final (design §5: the
-status picks the exit code). In the command line (`exit_on_late_signals`), a stop signal
-that lands later (while the summary prints, during interpreter exit) ends the process at
-once with that ending's exit code and a one-line note, never a traceback nor another code.
+numba does not survive an exception raised by a signal handler inside a loop (the process segfaults), so
+while a loop runs (`StopFlag`) a signal only sets a flag, and the loop raises it between chunks. Outside
+loops SIGTERM and SIGHUP raise `Terminated` (`raise_on_termination`), as SIGINT raises KeyboardInterrupt;
+neither is an `Exception`. Once a command's ending is recorded it is final: in the command line
+(`exit_on_late_signals`) a later stop signal exits at once with that ending's code and a one-line note.
 """
 
 import os
@@ -65,14 +58,9 @@ def ending_recorded(exit_code: int, ending: str) -> None:
 
 @contextmanager
 def signals_held() -> Iterator[None]:
-    """(Main thread.) A stop signal that arrives inside the block is only noted, then delivered again to the
-    handlers before the block when it ends: work that follows a recorded ending (a completed study's report
-    page) is finished, never cut half-way, and the signal then ends the process as `ending_recorded` says (or
-    raises, before any ending is recorded). Handlers, not a signal mask: a signal sent to the process reaches
-    whichever of its threads does not block it.
-
-    The ending itself is recorded inside such a block (`endings.recorded`): a signal during the manifest's
-    write waits for it, and then exits with the code of the ending just recorded, as every later one does."""
+    """(Main thread.) A stop signal inside the block is only noted, and delivered again to the handlers before
+    the block when it ends: the block (the manifest's write, a report page) is never cut half-way. Handlers, not
+    a signal mask: a signal sent to the process reaches whichever of its threads does not block it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -90,13 +78,6 @@ def signals_held() -> Iterator[None]:
                 signal.signal(signum, handler)
         if noted:
             signal.raise_signal(noted[0])
-
-
-def raise_for(signum: int) -> None:
-    """Raise what `signum` stands for: KeyboardInterrupt for SIGINT, else Terminated."""
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise Terminated(signum)
 
 
 class StopFlag:
@@ -129,7 +110,9 @@ class StopFlag:
         """Raise KeyboardInterrupt or Terminated here if a stop signal arrived since the loop began."""
         if self.signum is not None:
             signum, self.signum = self.signum, None  # raised once: the signal is then the exception's to carry
-            raise_for(signum)
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise Terminated(signum)
 
     def _note(self, signum: int, _frame: object) -> None:
         if self.signum is None:

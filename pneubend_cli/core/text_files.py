@@ -1,16 +1,9 @@
 """The one place that reads a text file the user gives: config, plant fragment, CSV, saved log or manifest.
 
-Every input is UTF-8 (a UTF-8 byte-order mark, as spreadsheet programs write, is
-accepted and dropped). Anything else fails as an InputError naming the file, the line
-and the byte offset: a file in another encoding, a binary file, something that is not a
-regular file (a directory, a device such as /dev/zero, a FIFO) -- refused before it is
-opened, so reading can never block or run forever -- and, where the caller states a
-limit, a file larger than that limit.
-
-A JSON file (a manifest, metrics, a model file) is read strictly by `read_json_object`:
-an object at the top, no `NaN` or `Infinity` (the project writes strict JSON: an
-undefined figure is null), no key given twice in one object (which `json` would keep
-last-wins); every problem names the file (and the line and column where the parser tells).
+Every input is UTF-8 (a UTF-8 byte-order mark is dropped). A file in another encoding, binary data, a file
+that is not a regular file (refused before it is opened, so reading never blocks) or one over the caller's
+limit is an InputError naming the file, line and byte offset. `read_json_object` reads strict JSON: an
+object at the top, no `NaN` or `Infinity`, no key given twice in one object.
 """
 
 import codecs
@@ -59,8 +52,9 @@ def read_json_object(path: Path, what: str, max_bytes: int | None = None) -> dic
         data = json.loads(text, parse_constant=_refuse_constant, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}:{exc.lineno}:{exc.colno}: {what} is not valid JSON ({exc.msg})") from None
-    except _ConstantError as exc:
-        line, column = _first_constant(text, str(exc))
+    except _ConstantError as exc:  # where the first one starts a value (the parser stops there)
+        first = re.search(rf"[\[:,]\s*({re.escape(str(exc))})", text)
+        line, column = line_and_column(text, first.start(1) if first else 0)
         raise InputError(
             f"{path}:{line}:{column}: {what} is not strict JSON: {exc} is not a number (an undefined figure is null)"
         ) from None
@@ -94,12 +88,6 @@ def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
             raise _DuplicateKeyError(key)
         data[key] = value
     return data
-
-
-def _first_constant(text: str, name: str) -> tuple[int, int]:
-    """1-based line and column of the first `name` where a value starts (the parser stops at the first)."""
-    match = re.search(rf"[\[:,]\s*({re.escape(name)})", text)
-    return line_and_column(text, match.start(1) if match else 0)
 
 
 def regular_file_size(path: Path, what: str) -> int:
