@@ -27,6 +27,11 @@ REHEARSAL = [
     "serial.link.max_lost_samples=1000000",
     "serial.link.watchdog_ms=5000",
     "serial.link.sample_timeout_s=1.0",
+    # The kick a stalled host gives the loop must not trip an interlock: the ranges open to the twin's physical
+    # range, as the daq tests' rehearsal does (the interlocks have tests of their own).
+    "serial.input.angle.max_v=9.9",
+    "serial.limits.pressure_max_kpa=490.0",
+    "serial.limits.angle_max_deg=170.0",
 ]
 SINE = "references.0={{name: s, kind: sine, duration_s: {}, amplitude_deg: 15, offset_deg: 15}}"
 
