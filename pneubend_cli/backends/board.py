@@ -128,7 +128,7 @@ class RigBackend:
         """`vent`'s end on every rig: the outcome kept for the run report, VentUnconfirmed if it was not reached."""
         self._vent_outcome = outcome
         if not outcome.reached:
-            raise VentUnconfirmed(outcome.reason or "board_not_answering", outcome.note, outcome.pressure_kpa)
+            raise VentUnconfirmed(outcome.reason, outcome.note, outcome.pressure_kpa)
         return outcome
 
     def _wait_vented(self, settle_s: float) -> VentOutcome:

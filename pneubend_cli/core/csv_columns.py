@@ -113,8 +113,8 @@ def read_numeric_columns(
     `increasing` names a column (time) that must rise strictly from row to row;
     `finite=False` lets `nan` and `inf` cells through; `text`, if given, is read instead of `path`.
     """
-    text_read = read_text(path, what) if text is None else text
-    reader = csv.reader(io.StringIO(text_read, newline=""))
+    text = read_text(path, what) if text is None else text
+    reader = csv.reader(io.StringIO(text, newline=""))
     header = _next_row(reader, path)
     if header is None:
         raise InputError(f"{path}: empty file; expected a header '{','.join(columns)}'")
@@ -123,7 +123,7 @@ def read_numeric_columns(
     if missing:
         raise InputError(f"{path}:1: missing column(s) {', '.join(missing)}; header is {','.join(header)}")
     positions = {name: header.index(name) for name in columns}
-    plain = _plain_columns(text_read, len(header), positions, increasing, finite)
+    plain = _plain_columns(text, len(header), positions, increasing, finite)
     if plain is not None:
         return plain
     values: dict[str, list[float]] = {name: [] for name in columns}
@@ -169,23 +169,21 @@ def _plain_columns(
     body = text.partition("\n")[2]
     if not _PLAIN_TEXT.fullmatch(body) or text.count("\r") != text.count("\r\n") or _LEADING_ZERO_CELL.search(body):
         return None
-    rows = body.split("\n")
-    if rows and not rows[-1]:
-        rows.pop()  # the last line's end
-    if len(rows) < 2 or not all(row.strip(" \t\r,") for row in rows):
+    rows = body.count("\n") + (not body.endswith("\n"))
+    if rows < 2:
         return None
     try:
         table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, ndmin=2)
-    except ValueError:
+    except ValueError:  # a row of blanks, an empty cell, a cell that is no number, a row of other length
         return None
-    if table.shape != (len(rows), fields):
+    if table.shape != (rows, fields):  # loadtxt skips empty lines, which the reading line by line counts
         return None
     values = {name: table[:, position] for name, position in positions.items()}
     if finite and not all(np.isfinite(v).all() for v in values.values()):
         return None
     if increasing is not None and not (np.diff(values[increasing]) > 0).all():
         return None
-    return {name: np.ascontiguousarray(v) for name, v in values.items()}, np.arange(2, len(rows) + 2)
+    return {name: np.ascontiguousarray(v) for name, v in values.items()}, np.arange(2, rows + 2)
 
 
 def _next_row(reader, path: Path) -> list[str] | None:
